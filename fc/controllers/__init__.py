@@ -1,0 +1,49 @@
+"""The attitude/altitude control laws, each a small I/O-free class (PX4's AttitudeControl lesson).
+
+Every controller has its gains at construction and one ``update(state, setpoint, rotor_speeds)``
+that returns the wrench ``[T, tau_x, tau_y, tau_z]``; ``check_rate(rate_hz)`` refuses a control
+rate it cannot fly at. Modes, timing, links and parameters live above, in the flight controller.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from fc.vehicle import VehicleParams
+
+
+class Controller(Protocol):
+    name: str
+
+    def update(self, state: np.ndarray, setpoint: np.ndarray, rotor_speeds: np.ndarray) -> np.ndarray:
+        """Wrench ``[T, tau_x, tau_y, tau_z]`` (N, N m) for one tick."""
+
+    def check_rate(self, rate_hz: float) -> None:
+        """Raise ``fc.gains.GainError`` if the gains cannot fly at this control rate."""
+
+    def reset(self) -> None:
+        """Forget any internal state (auxiliary systems, integrators)."""
+
+
+def controller_names() -> tuple[str, ...]:
+    return tuple(_FACTORIES)
+
+
+def make_controller(name: str, vehicle: VehicleParams, **gains: float) -> Controller:
+    """A controller by its name on the command line (``--controller``), with optional gains."""
+    try:
+        factory = _FACTORIES[name]
+    except KeyError:
+        raise ValueError(f"unknown controller '{name}'; choose one of {', '.join(_FACTORIES)}") from None
+    return factory(vehicle, **gains)
+
+
+def _proposed(vehicle: VehicleParams, **gains: float) -> Controller:
+    from fc.controllers.proposed import ProposedController, ProposedGains
+
+    return ProposedController(vehicle, ProposedGains(**gains))
+
+
+_FACTORIES = {"proposed": _proposed}

@@ -1,0 +1,58 @@
+"""The tick: (sensor sample, setpoint, time) -> rotor speed commands.
+
+This object is the one piece of the flight controller that flies both in process (the lockstep
+runner of ``sitl.lockstep``) and over MAVLink (the ``fc`` process): only the transport around it
+differs. It owns the controller and the mixer and remembers the last command (the firmware knows
+what it asked the rotors for; the gyroscopic term of Eq. (3) needs it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fc.controllers import Controller
+from fc.mixer import SATURATION_POLICIES, mix
+from fc.vehicle import VehicleParams
+
+
+class FlightController:
+    """A controller and a mixer at a fixed control rate.
+
+    ``check=False`` flies a gain/rate pair that breaks the sampled-data bound: the experiments
+    that show where the paper's gains fail need it; nothing else should.
+    """
+
+    def __init__(
+        self,
+        controller: Controller,
+        vehicle: VehicleParams,
+        rate_hz: float,
+        saturation: str = "prioritised",
+        check: bool = True,
+    ) -> None:
+        if saturation not in SATURATION_POLICIES:
+            raise ValueError(
+                f"unknown saturation policy '{saturation}'; choose one of {', '.join(SATURATION_POLICIES)}"
+            )
+        if check:
+            controller.check_rate(rate_hz)
+        self.controller = controller
+        self.vehicle = vehicle
+        self.rate_hz = float(rate_hz)
+        self.saturation = saturation
+        self._policy = SATURATION_POLICIES[saturation]
+        self._vp = vehicle.as_array()
+        self.last_command = np.full(4, vehicle.hover_rotor_speed)
+        self.last_wrench = np.array([vehicle.m * vehicle.g, 0.0, 0.0, 0.0])
+
+    def tick(self, sample: np.ndarray, setpoint: np.ndarray, t: float) -> np.ndarray:
+        """One control period: rotor speed commands (rad/s) for ``sample`` tracking ``setpoint``."""
+        wrench = self.controller.update(sample, setpoint, self.last_command)
+        command = mix(wrench, self._vp, self._policy)
+        self.last_wrench = wrench
+        self.last_command = command
+        return command
+
+    def reset(self) -> None:
+        self.controller.reset()
+        self.last_command = np.full(4, self.vehicle.hover_rotor_speed)

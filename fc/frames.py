@@ -1,0 +1,169 @@
+"""Frames and quaternion math, in the one convention of the project (PAPER_NOTES section 1).
+
+- World frame NED, body frame FRD, altitude ``h = -z``.
+- Unit quaternions are Hamilton ``[w, x, y, z]`` and rotate body vectors into the world frame,
+  exactly as MAVLink's ATTITUDE_QUATERNION: ``v_world = R(q) v_body``.
+- Euler angles are ZYX (yaw applied first): ``q = qz(yaw) * qy(pitch) * qx(roll)``; the paper's
+  theta_x, theta_y, theta_z are roll, pitch, yaw.
+- Radians inside; degrees only at the user's edge.
+
+Every function is a compiled kernel (see ``fc.jit``) that also runs as plain Python.
+"""
+
+import math
+
+import numpy as np
+
+from fc.jit import njit
+
+
+@njit
+def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product ``p * q`` (the paper's otimes)."""
+    pw, px, py, pz = p[0], p[1], p[2], p[3]
+    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
+    return np.array(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ]
+    )
+
+
+@njit
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """``q^*``: the inverse rotation of a unit quaternion."""
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+@njit
+def quat_normalize(q: np.ndarray) -> np.ndarray:
+    """``q / |q|``; the caller guarantees ``q != 0``."""
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return np.array([q[0] / n, q[1] / n, q[2] / n, q[3] / n])
+
+
+@njit
+def quat_to_rotation(q: np.ndarray) -> np.ndarray:
+    """``R(q)``, the body -> world rotation matrix of a unit quaternion."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return np.array(
+        [
+            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+            [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+        ]
+    )
+
+
+@njit
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``R(q) v``: a body vector expressed in the world frame."""
+    return quat_to_rotation(q) @ v
+
+
+@njit
+def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """ZYX Euler angles (rad) -> unit quaternion ``qz(yaw) * qy(pitch) * qx(roll)``."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return np.array(
+        [
+            cy * cp * cr + sy * sp * sr,
+            cy * cp * sr - sy * sp * cr,
+            cy * sp * cr + sy * cp * sr,
+            sy * cp * cr - cy * sp * sr,
+        ]
+    )
+
+
+@njit
+def quat_to_euler(q: np.ndarray) -> tuple:
+    """Unit quaternion -> ZYX Euler angles ``(roll, pitch, yaw)`` in rad.
+
+    Pitch is in [-pi/2, pi/2]; at pitch = +-90 deg roll and yaw are not separable (gimbal lock)
+    and the split between them is arbitrary, which is why the attitude laws use quaternions.
+    """
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    s = 2.0 * (w * y - z * x)
+    s = max(-1.0, min(1.0, s))
+    pitch = math.asin(s)
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+@njit
+def euler_rate_matrix(roll: float, pitch: float) -> np.ndarray:
+    """``W(eta)``: ZYX Euler-angle rates -> body angular velocity, ``Omega = W deta``."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    return np.array(
+        [
+            [1.0, 0.0, -sp],
+            [0.0, cr, sr * cp],
+            [0.0, -sr, cr * cp],
+        ]
+    )
+
+
+@njit
+def euler_rate_matrix_derivative(roll: float, pitch: float, droll: float, dpitch: float) -> np.ndarray:
+    """``dW/dt`` along a trajectory with Euler rates ``droll, dpitch`` (W does not depend on yaw)."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    return np.array(
+        [
+            [0.0, 0.0, -cp * dpitch],
+            [0.0, -sr * droll, cr * cp * droll - sr * sp * dpitch],
+            [0.0, -cr * droll, -sr * cp * droll - cr * sp * dpitch],
+        ]
+    )
+
+
+@njit
+def euler_rate_matrix_inverse(roll: float, pitch: float) -> np.ndarray:
+    """``W^-1``: body angular velocity -> ZYX Euler rates; singular at pitch = +-90 deg."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    tp, cp = math.tan(pitch), math.cos(pitch)
+    return np.array(
+        [
+            [1.0, sr * tp, cr * tp],
+            [0.0, cr, -sr],
+            [0.0, sr / cp, cr / cp],
+        ]
+    )
+
+
+@njit
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` for 3-vectors (``np.cross`` is slow on tiny arrays)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+@njit
+def quats_to_euler(quats: np.ndarray) -> np.ndarray:
+    """Row-wise ``quat_to_euler`` of an (n, 4) array -> (n, 3) array of roll, pitch, yaw (rad)."""
+    n = quats.shape[0]
+    out = np.empty((n, 3))
+    for i in range(n):
+        r, p, y = quat_to_euler(quats[i])
+        out[i, 0] = r
+        out[i, 1] = p
+        out[i, 2] = y
+    return out
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """Angle(s) wrapped into [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def unit_quaternion_error(q: np.ndarray) -> float:
+    """How far ``q`` is from unit norm: ``| |q| - 1 |`` (for input validation at the edges)."""
+    return abs(float(np.linalg.norm(q)) - 1.0)

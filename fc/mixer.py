@@ -1,0 +1,61 @@
+"""The mixer: (thrust, body torque) -> rotor speeds within [0, rotor_max].
+
+The inverse of ``fc.allocation`` is exact while no rotor saturates. When the demand is outside
+what the rotors can give, something has to give way, and the choice changes the flight
+(PAPER_NOTES section 2):
+
+- ``PRIORITISED`` (default): thrust first, roll/pitch next, yaw last, as PX4's mixer desaturates.
+  Thrust is clamped to what four rotors give; the roll/pitch part is scaled down (direction kept)
+  until every rotor is within limits; then the yaw part is scaled into what is left. A saturated
+  yaw demand therefore never steals collective thrust, and altitude stays flat.
+- ``PER_ROTOR``: each rotor clipped on its own. Simple, but a saturated yaw step then loses
+  altitude (about 0.7 m for the paper's 60 deg yaw step).
+"""
+
+import math
+
+import numpy as np
+
+from fc.allocation import split_wrench
+from fc.jit import njit
+from fc.vehicle import P_KF, P_ROTOR_MAX
+
+PRIORITISED = 0
+PER_ROTOR = 1
+SATURATION_POLICIES = {"prioritised": PRIORITISED, "per-rotor": PER_ROTOR}
+
+
+@njit
+def _largest_scale(base: np.ndarray, part: np.ndarray, s_max: float) -> float:
+    """Largest ``a`` in [0, 1] with ``0 <= base_i + a part_i <= s_max`` for every rotor."""
+    a = 1.0
+    for i in range(4):
+        p = part[i]
+        if p > 0.0:
+            room = s_max - base[i]
+            if room < a * p:
+                a = max(0.0, room / p)
+        elif p < 0.0:
+            room = base[i]
+            if room < -a * p:
+                a = max(0.0, room / -p)
+    return a
+
+
+@njit
+def mix(wrench: np.ndarray, vp: np.ndarray, policy: int) -> np.ndarray:
+    """``[T, tau_x, tau_y, tau_z]`` -> rotor speed commands (rad/s, 4), within [0, rotor_max]."""
+    s_max = vp[P_ROTOR_MAX] * vp[P_ROTOR_MAX]
+    thrust = min(max(wrench[0], 0.0), 4.0 * vp[P_KF] * s_max)
+    base, roll_pitch, yaw = split_wrench(thrust, wrench[1], wrench[2], wrench[3], vp)
+    if policy == PER_ROTOR:
+        s = base + roll_pitch + yaw
+    else:
+        a = _largest_scale(base, roll_pitch, s_max)
+        with_rp = base + a * roll_pitch
+        b = _largest_scale(with_rp, yaw, s_max)
+        s = with_rp + b * yaw
+    out = np.empty(4)
+    for i in range(4):
+        out[i] = math.sqrt(min(max(s[i], 0.0), s_max))
+    return out

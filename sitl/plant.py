@@ -1,0 +1,162 @@
+"""The paper's quadcopter (Eq. 3-5, Table 1) integrated with fixed-step RK4.
+
+    m dv = m g e3 + R(q) [0, 0, -T] - k_t v                          Eq. (4)-(5), NED
+    J dOmega = M_B - Omega x J Omega - J_r Omega x [0, 0, w_r] - k_r Omega    Eq. (3)
+    dq = 0.5 q * (0, Omega)                                          Eq. (2)
+
+Thrust and torque come from the rotor speeds through ``fc.allocation``. Rotor speeds are limited
+to [0, rotor_max]; with ``motor_tau > 0`` they follow the command through a first-order lag,
+advanced exactly (``w += (w_cmd - w)(1 - exp(-dt/tau))``) once per step and held through the RK4
+stages. The quaternion is renormalised after every step. An optional flat ground at z = 0 stops
+the vehicle (no bounce, no slide); the paper's runs switch it off.
+
+The plant state is the 13-element ``fc.signals`` state followed by the 4 rotor speeds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fc.allocation import rotor_wrench
+from fc.jit import njit
+from fc.signals import STATE_SIZE, hover_state
+from fc.vehicle import (
+    P_G,
+    P_JR,
+    P_JX,
+    P_JY,
+    P_JZ,
+    P_KRX,
+    P_KRY,
+    P_KRZ,
+    P_KTX,
+    P_KTY,
+    P_KTZ,
+    P_M,
+    P_MOTOR_TAU,
+    P_ROTOR_MAX,
+    VehicleParams,
+)
+
+PLANT_STATE_SIZE = STATE_SIZE + 4
+ROTORS = slice(STATE_SIZE, STATE_SIZE + 4)
+
+# Events that ``advance`` reports (it never raises inside the hot path).
+EVENT_NONE = 0
+EVENT_NOT_FINITE = 1
+EVENT_GROUND_CONTACT = 2
+
+
+@njit
+def body_derivative(x: np.ndarray, w: np.ndarray, vp: np.ndarray) -> np.ndarray:
+    """``dx/dt`` of the 13-element rigid-body state at rotor speeds ``w`` (Eq. 2-5)."""
+    thrust, tau_x, tau_y, tau_z, w_r = rotor_wrench(w, vp)
+    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    p, q, r = x[10], x[11], x[12]
+    m = vp[P_M]
+    jx, jy, jz, jr = vp[P_JX], vp[P_JY], vp[P_JZ], vp[P_JR]
+    d = np.empty(STATE_SIZE)
+    d[0] = x[3]
+    d[1] = x[4]
+    d[2] = x[5]
+    # R(q) [0, 0, -T] is minus T times the third column of R(q).
+    d[3] = (-thrust * 2.0 * (qx * qz + qw * qy) - vp[P_KTX] * x[3]) / m
+    d[4] = (-thrust * 2.0 * (qy * qz - qw * qx) - vp[P_KTY] * x[4]) / m
+    d[5] = vp[P_G] + (-thrust * (1.0 - 2.0 * (qx * qx + qy * qy)) - vp[P_KTZ] * x[5]) / m
+    d[6] = 0.5 * (-qx * p - qy * q - qz * r)
+    d[7] = 0.5 * (qw * p + qy * r - qz * q)
+    d[8] = 0.5 * (qw * q - qx * r + qz * p)
+    d[9] = 0.5 * (qw * r + qx * q - qy * p)
+    # J dOmega = M_B - Omega x J Omega - J_r Omega x [0, 0, w_r] - k_r Omega
+    d[10] = (tau_x - (q * jz * r - r * jy * q) - jr * q * w_r - vp[P_KRX] * p) / jx
+    d[11] = (tau_y - (r * jx * p - p * jz * r) + jr * p * w_r - vp[P_KRY] * q) / jy
+    d[12] = (tau_z - (p * jy * q - q * jx * p) - vp[P_KRZ] * r) / jz
+    return d
+
+
+@njit
+def rk4_step(x: np.ndarray, w: np.ndarray, vp: np.ndarray, dt: float) -> np.ndarray:
+    """One classical RK4 step of ``body_derivative`` with rotor speeds held; quaternion renormalised."""
+    k1 = body_derivative(x, w, vp)
+    k2 = body_derivative(x + 0.5 * dt * k1, w, vp)
+    k3 = body_derivative(x + 0.5 * dt * k2, w, vp)
+    k4 = body_derivative(x + dt * k3, w, vp)
+    out = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    n = math.sqrt(out[6] ** 2 + out[7] ** 2 + out[8] ** 2 + out[9] ** 2)
+    for i in range(6, 10):
+        out[i] /= n
+    return out
+
+
+@njit
+def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, steps: int,
+            ground: bool) -> int:
+    """Advance the plant state (17, in place) by ``steps`` steps of ``dt`` under a rotor command.
+
+    Returns an event: EVENT_NOT_FINITE (state stopped at the last finite value),
+    EVENT_GROUND_CONTACT (touched the ground during these steps) or EVENT_NONE.
+    """
+    w_max = vp[P_ROTOR_MAX]
+    tau = vp[P_MOTOR_TAU]
+    blend = 1.0 if tau <= 0.0 else 1.0 - math.exp(-dt / tau)
+    event = EVENT_NONE
+    cmd = np.empty(4)
+    for i in range(4):
+        c = command[i]
+        cmd[i] = min(max(c, 0.0), w_max) if c == c else c  # NaN passes through to be reported
+    for _ in range(steps):
+        for i in range(4):
+            state[STATE_SIZE + i] += (cmd[i] - state[STATE_SIZE + i]) * blend
+        x = rk4_step(state[:STATE_SIZE], state[STATE_SIZE:], vp, dt)
+        for i in range(STATE_SIZE):
+            if not math.isfinite(x[i]):
+                return EVENT_NOT_FINITE
+        if ground and x[2] >= 0.0:
+            # Flat ground at z = 0: no penetration, no bounce, no slide, no spin.
+            x[2] = 0.0
+            if x[5] > 0.0:
+                x[5] = 0.0
+            x[3] = 0.0
+            x[4] = 0.0
+            x[10] = 0.0
+            x[11] = 0.0
+            x[12] = 0.0
+            event = EVENT_GROUND_CONTACT
+        state[:STATE_SIZE] = x
+    return event
+
+
+class Plant:
+    """The simulated vehicle: state, parameters and a fixed integration step."""
+
+    def __init__(self, vehicle: VehicleParams, rate_hz: float = 1000.0, ground: bool = True,
+                 state: np.ndarray | None = None) -> None:
+        if not rate_hz > 0.0 or not math.isfinite(rate_hz):
+            raise ValueError(f"plant rate {rate_hz} Hz must be a finite positive number")
+        self.vehicle = vehicle
+        self.rate_hz = float(rate_hz)
+        self.dt = 1.0 / self.rate_hz
+        self.ground = bool(ground)
+        self._vp = vehicle.as_array()
+        self.state = np.zeros(PLANT_STATE_SIZE)
+        self.reset(hover_state() if state is None else state)
+
+    def reset(self, body_state: np.ndarray, rotor_speed: float | None = None) -> None:
+        """Put the vehicle in ``body_state`` (13) with every rotor at ``rotor_speed`` (default hover)."""
+        self.state[:STATE_SIZE] = body_state
+        self.state[ROTORS] = self.vehicle.hover_rotor_speed if rotor_speed is None else rotor_speed
+
+    @property
+    def body(self) -> np.ndarray:
+        """The 13-element truth state (a view)."""
+        return self.state[:STATE_SIZE]
+
+    @property
+    def rotor_speeds(self) -> np.ndarray:
+        return self.state[ROTORS]
+
+    def step(self, command: np.ndarray, steps: int = 1) -> int:
+        """Integrate ``steps`` plant steps under a rotor speed command; returns an EVENT_* code."""
+        return advance(self.state, command, self._vp, self.dt, steps, self.ground)
