@@ -80,17 +80,26 @@ def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
     )
 
 
+GIMBAL_LOCK_TOLERANCE = 1e-14
+"""|sin(pitch)| within this of 1 is treated as exactly +-90 deg of pitch."""
+
+
 @njit
 def quat_to_euler(q: np.ndarray) -> tuple:
     """Unit quaternion -> ZYX Euler angles ``(roll, pitch, yaw)`` in rad.
 
-    Pitch is in [-pi/2, pi/2]; at pitch = +-90 deg roll and yaw are not separable (gimbal lock)
-    and the split between them is arbitrary, which is why the attitude laws use quaternions.
+    Pitch is in [-pi/2, pi/2]. At pitch = +-90 deg (gimbal lock) only roll -+ yaw is defined;
+    there yaw is reported as 0 and roll carries the whole angle, so the three angles still
+    describe the same rotation. That singularity is why the attitude laws use quaternions.
     """
     w, x, y, z = q[0], q[1], q[2], q[3]
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     s = 2.0 * (w * y - z * x)
-    s = max(-1.0, min(1.0, s))
+    if abs(s) >= 1.0 - GIMBAL_LOCK_TOLERANCE:
+        # R = Ry(+-90) Rx(roll) when yaw = 0: roll from the second row of R.
+        pitch = math.copysign(0.5 * math.pi, s)
+        roll = math.atan2(2.0 * (w * x - y * z), 1.0 - 2.0 * (x * x + z * z))
+        return roll, pitch, 0.0
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     pitch = math.asin(s)
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return roll, pitch, yaw
@@ -141,9 +150,7 @@ def euler_rate_matrix_inverse(roll: float, pitch: float) -> np.ndarray:
 @njit
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a x b`` for 3-vectors (``np.cross`` is slow on tiny arrays)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 @njit

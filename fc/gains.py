@@ -72,6 +72,4 @@ def check_sampled_data(modes: list[FirstOrderMode], rate_hz: float) -> None:
 
 def attitude_modes(gain_name: str, gain: float, inertia: tuple[float, float, float]) -> list[FirstOrderMode]:
     """The three modes ``J_i dx = -gain x`` of an inner loop whose torque gain is ``gain``."""
-    return [
-        FirstOrderMode(gain_name, gain, axis, f"J{'xyz'[i]}", inertia[i]) for i, axis in enumerate(AXES)
-    ]
+    return [FirstOrderMode(gain_name, gain, axis, f"J{'xyz'[i]}", inertia[i]) for i, axis in enumerate(AXES)]

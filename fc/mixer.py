@@ -5,8 +5,9 @@ what the rotors can give, something has to give way, and the choice changes the 
 (PAPER_NOTES section 2):
 
 - ``PRIORITISED`` (default): thrust first, roll/pitch next, yaw last, as PX4's mixer desaturates.
-  Thrust is clamped to what four rotors give; the roll/pitch part is scaled down (direction kept)
-  until every rotor is within limits; then the yaw part is scaled into what is left. A saturated
+  Thrust is clamped to what four rotors give. If the full roll/pitch demand fits with some share
+  of the yaw demand, the largest such share is taken; otherwise the roll/pitch part is scaled
+  down (direction kept) until every rotor is within limits, and yaw is scaled into what is left. A saturated
   yaw demand therefore never steals collective thrust, and altitude stays flat.
 - ``PER_ROTOR``: each rotor clipped on its own. Simple, but a saturated yaw step then loses
   altitude (about 0.7 m for the paper's 60 deg yaw step).
@@ -43,6 +44,25 @@ def _largest_scale(base: np.ndarray, part: np.ndarray, s_max: float) -> float:
 
 
 @njit
+def _feasible_interval(base: np.ndarray, part: np.ndarray, s_max: float) -> tuple:
+    """The interval ``[lo, hi]`` of ``a`` in [0, 1] with every ``0 <= base_i + a part_i <= s_max``;
+    empty when ``lo > hi``. A tolerance of 1e-9 s_max absorbs rounding."""
+    eps = 1e-9 * s_max
+    lo, hi = 0.0, 1.0
+    for i in range(4):
+        c, d = base[i], part[i]
+        if d > 0.0:
+            lo = max(lo, -(c + eps) / d)
+            hi = min(hi, (s_max + eps - c) / d)
+        elif d < 0.0:
+            lo = max(lo, (c - s_max - eps) / -d)
+            hi = min(hi, (c + eps) / -d)
+        elif c < -eps or c > s_max + eps:
+            return 1.0, 0.0
+    return lo, hi
+
+
+@njit
 def mix(wrench: np.ndarray, vp: np.ndarray, policy: int) -> np.ndarray:
     """``[T, tau_x, tau_y, tau_z]`` -> rotor speed commands (rad/s, 4), within [0, rotor_max]."""
     s_max = vp[P_ROTOR_MAX] * vp[P_ROTOR_MAX]
@@ -51,10 +71,15 @@ def mix(wrench: np.ndarray, vp: np.ndarray, policy: int) -> np.ndarray:
     if policy == PER_ROTOR:
         s = base + roll_pitch + yaw
     else:
-        a = _largest_scale(base, roll_pitch, s_max)
-        with_rp = base + a * roll_pitch
-        b = _largest_scale(with_rp, yaw, s_max)
-        s = with_rp + b * yaw
+        full_rp = base + roll_pitch
+        lo, hi = _feasible_interval(full_rp, yaw, s_max)
+        if lo <= hi:
+            # Full roll/pitch fits with some share of yaw (yaw may even be what makes it fit).
+            s = full_rp + hi * yaw
+        else:
+            a = _largest_scale(base, roll_pitch, s_max)
+            with_rp = base + a * roll_pitch
+            s = with_rp + _largest_scale(with_rp, yaw, s_max) * yaw
     out = np.empty(4)
     for i in range(4):
         out[i] = math.sqrt(min(max(s[i], 0.0), s_max))

@@ -38,8 +38,9 @@ class VehicleParams:
     g: float = _param(9.81, "m/s^2", "Table 1", "gravitational acceleration", 1e-6)
     Jx: float = _param(7.5e-3, "kg m^2", "Table 1", "moment of inertia about body x", 1e-9)
     Jy: float = _param(7.5e-3, "kg m^2", "Table 1", "moment of inertia about body y", 1e-9)
-    Jz: float = _param(1.3e-3, "kg m^2", "Table 1 as printed (1.3e-2 likely meant)",
-                       "moment of inertia about body z", 1e-9)
+    Jz: float = _param(
+        1.3e-3, "kg m^2", "Table 1 as printed (1.3e-2 likely meant)", "moment of inertia about body z", 1e-9
+    )
     Jr: float = _param(6e-5, "kg m^2", "Table 1", "rotor (motor) inertia")
     l: float = _param(0.23, "m", "Table 1", "arm length, centre to rotor axis", 1e-6)
     kf: float = _param(3.13e-5, "N s^2", "Table 1", "thrust coefficient, T_i = kf w_i^2", 1e-12)
@@ -51,8 +52,9 @@ class VehicleParams:
     kty: float = _param(0.1, "N s/m", "Table 1", "translational drag along world y")
     ktz: float = _param(0.15, "N s/m", "Table 1", "translational drag along world z")
     rotor_max: float = _param(450.0, "rad/s", "Section IV-B", "rotor speed limit (floor is 0)", 1.0)
-    motor_tau: float = _param(0.0, "s", "project (the paper assumes instant rotors)",
-                              "first-order motor lag time constant; 0 = instant")
+    motor_tau: float = _param(
+        0.0, "s", "project (the paper assumes instant rotors)", "first-order motor lag time constant; 0 = instant"
+    )
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -83,11 +85,10 @@ class VehicleParams:
         known = {f.name for f in fields(self)}
         unknown = sorted(set(values) - known)
         if unknown:
-            raise ValueError(
-                f"unknown vehicle parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
-            )
-        return replace(self, **{k: float(v) if isinstance(v, int) and not isinstance(v, bool) else v
-                                for k, v in values.items()})
+            raise ValueError(f"unknown vehicle parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        return replace(
+            self, **{k: float(v) if isinstance(v, int) and not isinstance(v, bool) else v for k, v in values.items()}
+        )
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)

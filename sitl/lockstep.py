@@ -16,7 +16,7 @@ import numpy as np
 
 from fc.flight_controller import FlightController
 from fc.signals import SETPOINT_SIZE, STATE_SIZE
-from sitl.plant import EVENT_GROUND_CONTACT, EVENT_NOT_FINITE, Plant
+from sitl.plant import EVENT_GROUND_CONTACT, EVENT_NOT_FINITE, EVENT_ROTOR_LIMIT, Plant
 
 TUMBLING_RATE = 60.0
 """rad/s about any axis: past it the vehicle is tumbling (the paper's manoeuvres stay under 10)."""
@@ -24,6 +24,11 @@ RUNAWAY_ALTITUDE = 100.0
 """m of altitude error past which the vehicle has run away."""
 CRASH_SPEED = 2.0
 """m/s of descent at ground contact that counts as a crash (a landing is slower)."""
+SATURATION_LIMIT_S = 1.0
+"""s with some rotor at a limit on every tick: the loop is no longer controlling the vehicle.
+A sampled-data instability that saturation bounds (rotors banging between 0 and their limit
+every tick, attitude looking fine) is caught here; the transients of the paper's steps saturate
+for tens of milliseconds."""
 
 
 @dataclass
@@ -73,6 +78,8 @@ def fly(plant: Plant, fc: FlightController, setpoints: np.ndarray) -> FlightReco
     n = setpoints.shape[0]
     steps = substeps(fc.rate_hz, plant.rate_hz)
     dt = 1.0 / fc.rate_hz
+    saturated_ticks = 0
+    saturation_limit = max(1, round(SATURATION_LIMIT_S * fc.rate_hz))
     states = np.empty((n, STATE_SIZE))
     rotors = np.empty((n, 4))
     commands = np.empty((n, 4))
@@ -96,12 +103,25 @@ def fly(plant: Plant, fc: FlightController, setpoints: np.ndarray) -> FlightReco
             break
         event = step(command, steps)
         if event:
-            if event == EVENT_NOT_FINITE:
+            if event & EVENT_NOT_FINITE:
                 reason, at = "state became non-finite (NaN or inf)", t + dt
                 break
-            if event == EVENT_GROUND_CONTACT and body[5] >= 0.0 and states[k, 5] > CRASH_SPEED:
+            if event & EVENT_GROUND_CONTACT and states[k, 5] > CRASH_SPEED:
                 reason, at = f"hit the ground at {states[k, 5]:.1f} m/s", t + dt
                 break
+            if event & EVENT_ROTOR_LIMIT:
+                saturated_ticks += 1
+                if saturated_ticks >= saturation_limit:
+                    reason = (
+                        f"rotor limits: some rotor at 0 or its maximum on every tick for the last"
+                        f" {SATURATION_LIMIT_S:g} s"
+                    )
+                    at = t + dt
+                    break
+            else:
+                saturated_ticks = 0
+        else:
+            saturated_ticks = 0
         if abs(body[10]) > TUMBLING_RATE or abs(body[11]) > TUMBLING_RATE or abs(body[12]) > TUMBLING_RATE:
             reason, at = f"tumbling: body rate above {TUMBLING_RATE:g} rad/s", t + dt
             break

@@ -43,10 +43,11 @@ from fc.vehicle import (
 PLANT_STATE_SIZE = STATE_SIZE + 4
 ROTORS = slice(STATE_SIZE, STATE_SIZE + 4)
 
-# Events that ``advance`` reports (it never raises inside the hot path).
+# Events that ``advance`` reports as bit flags (it never raises inside the hot path).
 EVENT_NONE = 0
 EVENT_NOT_FINITE = 1
 EVENT_GROUND_CONTACT = 2
+EVENT_ROTOR_LIMIT = 4  # some rotor was commanded to (or past) 0 or rotor_max
 
 
 @njit
@@ -91,12 +92,12 @@ def rk4_step(x: np.ndarray, w: np.ndarray, vp: np.ndarray, dt: float) -> np.ndar
 
 
 @njit
-def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, steps: int,
-            ground: bool) -> int:
+def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, steps: int, ground: bool) -> int:
     """Advance the plant state (17, in place) by ``steps`` steps of ``dt`` under a rotor command.
 
-    Returns an event: EVENT_NOT_FINITE (state stopped at the last finite value),
-    EVENT_GROUND_CONTACT (touched the ground during these steps) or EVENT_NONE.
+    Returns EVENT_* bit flags: EVENT_NOT_FINITE (state stopped at the last finite value),
+    EVENT_GROUND_CONTACT (touched the ground during these steps), EVENT_ROTOR_LIMIT (a rotor
+    command at or past its limits), or EVENT_NONE.
     """
     w_max = vp[P_ROTOR_MAX]
     tau = vp[P_MOTOR_TAU]
@@ -105,6 +106,8 @@ def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, s
     cmd = np.empty(4)
     for i in range(4):
         c = command[i]
+        if c <= 0.0 or c >= w_max:
+            event |= EVENT_ROTOR_LIMIT
         cmd[i] = min(max(c, 0.0), w_max) if c == c else c  # NaN passes through to be reported
     for _ in range(steps):
         for i in range(4):
@@ -112,7 +115,7 @@ def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, s
         x = rk4_step(state[:STATE_SIZE], state[STATE_SIZE:], vp, dt)
         for i in range(STATE_SIZE):
             if not math.isfinite(x[i]):
-                return EVENT_NOT_FINITE
+                return event | EVENT_NOT_FINITE
         if ground and x[2] >= 0.0:
             # Flat ground at z = 0: no penetration, no bounce, no slide, no spin.
             x[2] = 0.0
@@ -123,7 +126,7 @@ def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, s
             x[10] = 0.0
             x[11] = 0.0
             x[12] = 0.0
-            event = EVENT_GROUND_CONTACT
+            event |= EVENT_GROUND_CONTACT
         state[:STATE_SIZE] = x
     return event
 
@@ -131,8 +134,9 @@ def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, s
 class Plant:
     """The simulated vehicle: state, parameters and a fixed integration step."""
 
-    def __init__(self, vehicle: VehicleParams, rate_hz: float = 1000.0, ground: bool = True,
-                 state: np.ndarray | None = None) -> None:
+    def __init__(
+        self, vehicle: VehicleParams, rate_hz: float = 1000.0, ground: bool = True, state: np.ndarray | None = None
+    ) -> None:
         if not rate_hz > 0.0 or not math.isfinite(rate_hz):
             raise ValueError(f"plant rate {rate_hz} Hz must be a finite positive number")
         self.vehicle = vehicle

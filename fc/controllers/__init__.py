@@ -7,6 +7,7 @@ rate it cannot fly at. Modes, timing, links and parameters live above, in the fl
 
 from __future__ import annotations
 
+from dataclasses import fields
 from typing import Protocol
 
 import numpy as np
@@ -40,10 +41,19 @@ def make_controller(name: str, vehicle: VehicleParams, **gains: float) -> Contro
     return factory(vehicle, **gains)
 
 
+def _gains(cls: type, controller: str, gains: dict[str, float]) -> object:
+    """``cls(**gains)``, with unknown names refused by name rather than by a TypeError."""
+    known = [f.name for f in fields(cls) if f.type in ("float", float)]
+    unknown = sorted(set(gains) - set(known))
+    if unknown:
+        raise ValueError(f"unknown gain '{unknown[0]}' for {controller}; known: {', '.join(known)}")
+    return cls(**gains)
+
+
 def _proposed(vehicle: VehicleParams, **gains: float) -> Controller:
     from fc.controllers.proposed import ProposedController, ProposedGains
 
-    return ProposedController(vehicle, ProposedGains(**gains))
+    return ProposedController(vehicle, _gains(ProposedGains, "proposed", gains))
 
 
 _FACTORIES = {"proposed": _proposed}

@@ -70,8 +70,9 @@ def proposed_torque(x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2: fl
 
 
 @njit
-def proposed_wrench(x: np.ndarray, sp: np.ndarray, rotor_speeds: np.ndarray, gains: np.ndarray,
-                    vp: np.ndarray) -> np.ndarray:
+def proposed_wrench(
+    x: np.ndarray, sp: np.ndarray, rotor_speeds: np.ndarray, gains: np.ndarray, vp: np.ndarray
+) -> np.ndarray:
     """``[T, M_B]`` of the proposed controller; ``gains = [k1, k2, k3, k4, feedforward]``."""
     w_r = rotor_speeds[0] - rotor_speeds[1] + rotor_speeds[2] - rotor_speeds[3]
     torque = proposed_torque(x, sp, w_r, gains[0], gains[1], vp)

@@ -1,0 +1,1 @@
+"""The operator's and experimenter's side: scenarios, metrics, plots, the `gcs` command."""

@@ -1,0 +1,99 @@
+"""Tracking metrics per channel (PAPER_NOTES section 6). Angles in degrees, altitude in metres.
+
+- ``settling_time``: time from the moment the reference first moves until the error stays inside
+  the band for good. The band is 2 % of the change the channel is asked for (from the vehicle's
+  start to the reference's final value, or the reference's range if larger). A channel whose
+  reference does not move uses a fixed band (``FIXED_BAND``) and its time counts from 0, so 0
+  means it never left the band. ``None`` when it is still outside at the end.
+- ``overshoot_pct``: how far past the final reference the response went, in % of the change
+  (``None`` for a channel that is not asked to move).
+- ``steady_state_error``: mean |e| over the last second.
+- ``max_error``: max |e|.
+- ``iae``: integral of |e| dt (trapezoid). The paper's "IAE = (1/N) integral e dt" mixes a
+  sample count with an integral and has no absolute value; we report the integral and, as
+  ``mae``, the mean absolute error (IAE / duration). Tables say which one they show.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fc.frames import quats_to_euler, wrap_angle
+
+SETTLING_FRACTION = 0.02
+FIXED_BAND = {"roll": 1.0, "pitch": 1.0, "yaw": 1.0, "altitude": 0.02}
+"""Band (deg, m) for a channel whose reference does not move: 2 % of the paper's typical
+45-60 deg attitude steps and of its 1 m altitude step."""
+STEADY_STATE_WINDOW_S = 1.0
+_MOVE_EPS = 1e-9
+
+
+def channel_metrics(
+    t: np.ndarray, y: np.ndarray, r: np.ndarray, fixed_band: float, angle: bool = False
+) -> dict[str, float | None]:
+    """Metrics of response ``y`` tracking reference ``r`` at times ``t`` (uniform or not)."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    r = np.asarray(r, dtype=float)
+    if len(t) < 2:
+        raise ValueError("metrics need at least two samples")
+    e = y - r
+    if angle:
+        e = np.degrees(wrap_angle(np.radians(e)))
+    abs_e = np.abs(e)
+    change = max(abs(r[-1] - y[0]), float(r.max() - r.min()))
+    moving = change > _MOVE_EPS
+    if moving:
+        band = SETTLING_FRACTION * change
+        moved = np.nonzero(np.abs(r - r[0]) > _MOVE_EPS)[0]
+        t_move = t[0] if abs(r[0] - y[0]) > _MOVE_EPS or len(moved) == 0 else t[moved[0]]
+    else:
+        band = fixed_band
+        t_move = t[0]
+    outside = np.nonzero(abs_e > band)[0]
+    if len(outside) == 0:
+        settling: float | None = 0.0
+    elif outside[-1] == len(t) - 1:
+        settling = None
+    else:
+        settling = max(0.0, float(t[outside[-1] + 1] - t_move))
+    overshoot: float | None = None
+    if moving and abs(r[-1] - y[0]) > _MOVE_EPS:
+        direction = math.copysign(1.0, r[-1] - y[0])
+        past = direction * (y - r[-1])
+        overshoot = max(0.0, float(past.max())) / abs(r[-1] - y[0]) * 100.0
+    last = t >= t[-1] - STEADY_STATE_WINDOW_S
+    iae = float(np.trapezoid(abs_e, t)) if hasattr(np, "trapezoid") else float(np.trapz(abs_e, t))
+    span = float(t[-1] - t[0])
+    return {
+        "settling_time": settling,
+        "overshoot_pct": overshoot,
+        "steady_state_error": float(abs_e[last].mean()),
+        "max_error": float(abs_e.max()),
+        "iae": iae,
+        "mae": iae / span if span > 0 else 0.0,
+    }
+
+
+def response_channels(state: np.ndarray) -> dict[str, np.ndarray]:
+    """Roll, pitch, yaw (deg, yaw unwrapped) and altitude (m) of an (n, 13) state trace."""
+    euler = quats_to_euler(np.ascontiguousarray(state[:, 6:10]))
+    return {
+        "roll": np.degrees(euler[:, 0]),
+        "pitch": np.degrees(euler[:, 1]),
+        "yaw": np.degrees(np.unwrap(euler[:, 2])),
+        "altitude": -state[:, 2],
+    }
+
+
+def flight_metrics(t: np.ndarray, state: np.ndarray, references: dict[str, np.ndarray]) -> dict[str, dict]:
+    """Metrics of every channel of a flight; ``references`` in deg and m, one value per sample."""
+    response = response_channels(state)
+    if len(t) < 2:
+        return {name: {} for name in response}
+    return {
+        name: channel_metrics(t, response[name], references[name][: len(t)], FIXED_BAND[name], angle=name != "altitude")
+        for name in response
+    }

@@ -1,0 +1,40 @@
+"""Human-readable text for results (the JSON is in ``groundstation.sim``)."""
+
+from __future__ import annotations
+
+_UNITS = {"roll": "deg", "pitch": "deg", "yaw": "deg", "altitude": "m"}
+
+
+def _fmt(value: float | None, spec: str, suffix: str = "") -> str:
+    if value is None:
+        return "never" if suffix == " s" else "-"
+    return f"{value:{spec}}{suffix}"
+
+
+def sim_summary(result) -> str:
+    """A header line, a divergence line if any, and one row per channel."""
+    data = result.to_json()
+    lines = [
+        f"{data['scenario']}: {data['controller']}, control {data['rate_hz']:g} Hz, plant"
+        f" {data['plant_rate_hz']:g} Hz, {data['saturation']} mixer, Jz = {data['vehicle']['Jz']:g}",
+        f"{result.record.duration_s:.2f} s flown in {data['wall_time_s']:.3f} s wall"
+        f" ({data['real_time_factor']:g}x real time)",
+    ]
+    if data["diverged"]:
+        lines.append(f"DIVERGED: {data['diverged_reason']}")
+    header = f"{'channel':<15}{'settling':>10}{'overshoot':>11}{'ss error':>11}{'max error':>11}{'IAE':>11}{'MAE':>10}"
+    lines += ["", header, "-" * len(header)]
+    for name, m in data["channels"].items():
+        if not m:
+            continue
+        lines.append(
+            f"{name + ' (' + _UNITS[name] + ')':<15}{_fmt(m['settling_time'], '.3f', ' s'):>10}"
+            f"{_fmt(m['overshoot_pct'], '.2f', ' %'):>11}{m['steady_state_error']:>11.4g}"
+            f"{m['max_error']:>11.4g}{m['iae']:>11.4g}{m['mae']:>10.4g}"
+        )
+    lines.append("")
+    lines.append(
+        "settling: 2 % band of the commanded change (fixed 1 deg / 0.02 m band where the reference"
+        " does not move); IAE = integral |e| dt; MAE = IAE / duration"
+    )
+    return "\n".join(lines)
