@@ -51,8 +51,12 @@ def rotorpy_rtf(duration: float = 20.0, rate: float = 1000.0) -> float | None:
         sim_rate=rate,
     )
     x0 = {
-        "x": np.zeros(3), "v": np.zeros(3), "q": np.array([0, 0, 0, 1.0]), "w": np.zeros(3),
-        "wind": np.zeros(3), "rotor_speeds": np.full(4, 1788.53),
+        "x": np.zeros(3),
+        "v": np.zeros(3),
+        "q": np.array([0, 0, 0, 1.0]),
+        "w": np.zeros(3),
+        "wind": np.zeros(3),
+        "rotor_speeds": np.full(4, 1788.53),
     }
     env.vehicle.initial_state = x0
     start = time.perf_counter()

@@ -12,6 +12,7 @@ import numpy as np
 
 from fc.controllers import Controller
 from fc.mixer import SATURATION_POLICIES, mix
+from fc.signals import hover_state, level_setpoint
 from fc.vehicle import VehicleParams
 
 
@@ -44,6 +45,12 @@ class FlightController:
         self._vp = vehicle.as_array()
         self.last_command = np.full(4, vehicle.hover_rotor_speed)
         self.last_wrench = np.array([vehicle.m * vehicle.g, 0.0, 0.0, 0.0])
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Compile (or load from the cache) the kernels now, not inside the first timed tick."""
+        self.tick(hover_state(1.0), level_setpoint(1.0), 0.0)
+        self.reset()
 
     def tick(self, sample: np.ndarray, setpoint: np.ndarray, t: float) -> np.ndarray:
         """One control period: rotor speed commands (rad/s) for ``sample`` tracking ``setpoint``."""

@@ -148,6 +148,22 @@ def euler_rate_matrix_inverse(roll: float, pitch: float) -> np.ndarray:
 
 
 @njit
+def euler_rate_matrix_inverse_derivative(roll: float, pitch: float, droll: float, dpitch: float) -> np.ndarray:
+    """``d(W^-1)/dt`` along a trajectory with Euler rates ``droll, dpitch``."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    tp = sp / cp
+    sec2 = 1.0 / (cp * cp)
+    return np.array(
+        [
+            [0.0, cr * tp * droll + sr * sec2 * dpitch, -sr * tp * droll + cr * sec2 * dpitch],
+            [0.0, -sr * droll, -cr * droll],
+            [0.0, (cr * cp * droll + sr * sp * dpitch) * sec2, (-sr * cp * droll + cr * sp * dpitch) * sec2],
+        ]
+    )
+
+
+@njit
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a x b`` for 3-vectors (``np.cross`` is slow on tiny arrays)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])

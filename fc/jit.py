@@ -7,6 +7,7 @@ debugger and coverage see it). Kernels are cached next to their source after the
 
 from numba import njit as _njit
 
-njit = _njit(cache=True, fastmath=False, nogil=True)
+njit = _njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
 """Decorator for hot-path kernels: compiled, cached on disk, no fast-math (results must match
-the plain-Python reading of the same code)."""
+the plain-Python reading of the same code), and numpy's error model: a division by zero (an
+Euler law at pitch 90 deg) gives inf or NaN, which the runner reports, instead of raising."""

@@ -77,8 +77,20 @@ def mix(wrench: np.ndarray, vp: np.ndarray, policy: int) -> np.ndarray:
             # Full roll/pitch fits with some share of yaw (yaw may even be what makes it fit).
             s = full_rp + hi * yaw
         else:
-            a = _largest_scale(base, roll_pitch, s_max)
-            with_rp = base + a * roll_pitch
+            # Lower the collective (never raise it) until roll/pitch fits under the upper limit,
+            # as PX4 desaturates; then scale roll/pitch into what is left, then yaw.
+            ceiling = s_max - roll_pitch.max()
+            floor = -roll_pitch.min()
+            b = base[0]
+            if b > ceiling:
+                b = (
+                    max(ceiling, floor)
+                    if floor <= ceiling
+                    else min(b, 0.5 * (s_max - roll_pitch.max() - roll_pitch.min()))
+                )
+                b = max(b, 0.0)
+            lowered = np.full(4, b)
+            with_rp = lowered + _largest_scale(lowered, roll_pitch, s_max) * roll_pitch
             s = with_rp + _largest_scale(with_rp, yaw, s_max) * yaw
     out = np.empty(4)
     for i in range(4):

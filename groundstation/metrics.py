@@ -12,6 +12,8 @@
 - ``iae``: integral of |e| dt (trapezoid). The paper's "IAE = (1/N) integral e dt" mixes a
   sample count with an integral and has no absolute value; we report the integral and, as
   ``mae``, the mean absolute error (IAE / duration). Tables say which one they show.
+- ``attitude``: the geodesic attitude error ``2 acos |q_e0|`` (deg), a fifth channel judged
+  against zero; the Euler channels lose their meaning past pitch 90 deg, this one does not.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 from fc.frames import quats_to_euler, wrap_angle
 
 SETTLING_FRACTION = 0.02
-FIXED_BAND = {"roll": 1.0, "pitch": 1.0, "yaw": 1.0, "altitude": 0.02}
+FIXED_BAND = {"roll": 1.0, "pitch": 1.0, "yaw": 1.0, "altitude": 0.02, "attitude": 1.0}
 """Band (deg, m) for a channel whose reference does not move: 2 % of the paper's typical
 45-60 deg attitude steps and of its 1 m altitude step."""
 STEADY_STATE_WINDOW_S = 1.0
@@ -88,12 +90,29 @@ def response_channels(state: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-def flight_metrics(t: np.ndarray, state: np.ndarray, references: dict[str, np.ndarray]) -> dict[str, dict]:
-    """Metrics of every channel of a flight; ``references`` in deg and m, one value per sample."""
+def attitude_error_deg(state: np.ndarray, setpoints: np.ndarray) -> np.ndarray:
+    """Geodesic attitude error ``2 acos |q_e0|`` (deg) between each state and its setpoint.
+
+    Unlike the Euler channels it means the same thing in every pose, past pitch 90 deg included."""
+    w = np.abs(np.einsum("ij,ij->i", state[:, 6:10], setpoints[:, 0:4]))  # q_e0 = <q_d, q>
+    return np.degrees(2.0 * np.arccos(np.clip(w, 0.0, 1.0)))
+
+
+def flight_metrics(
+    t: np.ndarray, state: np.ndarray, references: dict[str, np.ndarray], setpoints: np.ndarray | None = None
+) -> dict[str, dict]:
+    """Metrics of every channel of a flight; ``references`` in deg and m, one value per sample.
+
+    With ``setpoints``, an ``attitude`` channel (geodesic error against a zero reference) too."""
     response = response_channels(state)
+    names = [*response, *(["attitude"] if setpoints is not None else [])]
     if len(t) < 2:
-        return {name: {} for name in response}
-    return {
+        return {name: {} for name in names}
+    out = {
         name: channel_metrics(t, response[name], references[name][: len(t)], FIXED_BAND[name], angle=name != "altitude")
         for name in response
     }
+    if setpoints is not None:
+        error = attitude_error_deg(state, setpoints[: len(t)])
+        out["attitude"] = channel_metrics(t, error, np.zeros_like(error), FIXED_BAND["attitude"])
+    return out

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-_UNITS = {"roll": "deg", "pitch": "deg", "yaw": "deg", "altitude": "m"}
+_UNITS = {"roll": "deg", "pitch": "deg", "yaw": "deg", "altitude": "m", "attitude": "deg"}
 
 
 def _fmt(value: float | None, spec: str, suffix: str = "") -> str:

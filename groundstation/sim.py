@@ -84,13 +84,13 @@ def simulate(scenario: Scenario, config: SimConfig | None = None) -> SimResult:
         raise ValueError(f"control rate {config.rate_hz} Hz must be a finite positive number")
     plant_rate = config.effective_plant_rate_hz
     substeps(config.rate_hz, plant_rate)
-    controller = make_controller(config.controller, config.vehicle, **config.gains)
+    controller = make_controller(config.controller, config.vehicle, config.rate_hz, **config.gains)
     fc = FlightController(controller, config.vehicle, config.rate_hz, config.saturation, check=config.check_gains)
     plant = Plant(config.vehicle, plant_rate, ground=config.ground, state=hover_state(scenario.initial_altitude))
     refs = scenario.references(config.rate_hz)
     record = fly(plant, fc, scenario.setpoints(config.rate_hz))
     references = {name: refs[name][0] for name in refs}
-    metrics = flight_metrics(record.t, record.state, references)
+    metrics = flight_metrics(record.t, record.state, references, record.setpoints)
     return SimResult(scenario, config, record, references, metrics)
 
 

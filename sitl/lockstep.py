@@ -16,7 +16,7 @@ import numpy as np
 
 from fc.flight_controller import FlightController
 from fc.signals import SETPOINT_SIZE, STATE_SIZE
-from sitl.plant import EVENT_GROUND_CONTACT, EVENT_NOT_FINITE, EVENT_ROTOR_LIMIT, Plant
+from sitl.plant import EVENT_GROUND_CONTACT, EVENT_NOT_FINITE, EVENT_ROTOR_JUMP, Plant
 
 TUMBLING_RATE = 60.0
 """rad/s about any axis: past it the vehicle is tumbling (the paper's manoeuvres stay under 10)."""
@@ -24,11 +24,12 @@ RUNAWAY_ALTITUDE = 100.0
 """m of altitude error past which the vehicle has run away."""
 CRASH_SPEED = 2.0
 """m/s of descent at ground contact that counts as a crash (a landing is slower)."""
-SATURATION_LIMIT_S = 1.0
-"""s with some rotor at a limit on every tick: the loop is no longer controlling the vehicle.
-A sampled-data instability that saturation bounds (rotors banging between 0 and their limit
-every tick, attitude looking fine) is caught here; the transients of the paper's steps saturate
-for tens of milliseconds."""
+CHATTER_S = 0.5
+"""Rotor chatter: a rotor command that jumps across a quarter of its range on most ticks (a
+score that rises 1 per jumping tick and falls 1/4 per calm one, so a jump on more than 1 tick in
+5) for this long. That is a sampled-data instability that the rotor limits bound: attitude can
+look fine while the rotors bang between 0 and their limit, and no real motor follows. Steps
+jump for a few ticks; sustained thrust saturation (a flip) does not jump at all."""
 
 
 @dataclass
@@ -78,8 +79,8 @@ def fly(plant: Plant, fc: FlightController, setpoints: np.ndarray) -> FlightReco
     n = setpoints.shape[0]
     steps = substeps(fc.rate_hz, plant.rate_hz)
     dt = 1.0 / fc.rate_hz
-    saturated_ticks = 0
-    saturation_limit = max(1, round(SATURATION_LIMIT_S * fc.rate_hz))
+    chatter = 0.0
+    chatter_limit = max(1.0, CHATTER_S * fc.rate_hz)
     states = np.empty((n, STATE_SIZE))
     rotors = np.empty((n, 4))
     commands = np.empty((n, 4))
@@ -109,19 +110,19 @@ def fly(plant: Plant, fc: FlightController, setpoints: np.ndarray) -> FlightReco
             if event & EVENT_GROUND_CONTACT and states[k, 5] > CRASH_SPEED:
                 reason, at = f"hit the ground at {states[k, 5]:.1f} m/s", t + dt
                 break
-            if event & EVENT_ROTOR_LIMIT:
-                saturated_ticks += 1
-                if saturated_ticks >= saturation_limit:
+            if event & EVENT_ROTOR_JUMP:
+                chatter += 1.0
+                if chatter >= chatter_limit:
                     reason = (
-                        f"rotor limits: some rotor at 0 or its maximum on every tick for the last"
-                        f" {SATURATION_LIMIT_S:g} s"
+                        "rotor chatter: rotor commands jump across their range tick after tick"
+                        " (a sampled-data limit cycle that only the rotor limits bound)"
                     )
                     at = t + dt
                     break
-            else:
-                saturated_ticks = 0
-        else:
-            saturated_ticks = 0
+            elif chatter > 0.0:
+                chatter = max(0.0, chatter - 0.25)
+        elif chatter > 0.0:
+            chatter = max(0.0, chatter - 0.25)
         if abs(body[10]) > TUMBLING_RATE or abs(body[11]) > TUMBLING_RATE or abs(body[12]) > TUMBLING_RATE:
             reason, at = f"tumbling: body rate above {TUMBLING_RATE:g} rad/s", t + dt
             break

@@ -47,7 +47,8 @@ ROTORS = slice(STATE_SIZE, STATE_SIZE + 4)
 EVENT_NONE = 0
 EVENT_NOT_FINITE = 1
 EVENT_GROUND_CONTACT = 2
-EVENT_ROTOR_LIMIT = 4  # some rotor was commanded to (or past) 0 or rotor_max
+EVENT_ROTOR_JUMP = 4  # some rotor was commanded more than ROTOR_JUMP_FRACTION of its range away from its speed
+ROTOR_JUMP_FRACTION = 0.25
 
 
 @njit
@@ -96,8 +97,8 @@ def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, s
     """Advance the plant state (17, in place) by ``steps`` steps of ``dt`` under a rotor command.
 
     Returns EVENT_* bit flags: EVENT_NOT_FINITE (state stopped at the last finite value),
-    EVENT_GROUND_CONTACT (touched the ground during these steps), EVENT_ROTOR_LIMIT (a rotor
-    command at or past its limits), or EVENT_NONE.
+    EVENT_GROUND_CONTACT (touched the ground during these steps), EVENT_ROTOR_JUMP (a rotor
+    commanded far from the speed it has: on most ticks in a row, a limit cycle), or EVENT_NONE.
     """
     w_max = vp[P_ROTOR_MAX]
     tau = vp[P_MOTOR_TAU]
@@ -106,9 +107,9 @@ def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, s
     cmd = np.empty(4)
     for i in range(4):
         c = command[i]
-        if c <= 0.0 or c >= w_max:
-            event |= EVENT_ROTOR_LIMIT
         cmd[i] = min(max(c, 0.0), w_max) if c == c else c  # NaN passes through to be reported
+        if abs(cmd[i] - state[STATE_SIZE + i]) > ROTOR_JUMP_FRACTION * w_max:
+            event |= EVENT_ROTOR_JUMP
     for _ in range(steps):
         for i in range(4):
             state[STATE_SIZE + i] += (cmd[i] - state[STATE_SIZE + i]) * blend
@@ -146,6 +147,7 @@ class Plant:
         self._vp = vehicle.as_array()
         self.state = np.zeros(PLANT_STATE_SIZE)
         self.reset(hover_state() if state is None else state)
+        advance(self.state, self.state[ROTORS].copy(), self._vp, self.dt, 0, self.ground)  # compile/load now
 
     def reset(self, body_state: np.ndarray, rotor_speed: float | None = None) -> None:
         """Put the vehicle in ``body_state`` (13) with every rotor at ``rotor_speed`` (default hover)."""

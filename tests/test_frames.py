@@ -8,6 +8,7 @@ from fc.frames import (
     euler_rate_matrix,
     euler_rate_matrix_derivative,
     euler_rate_matrix_inverse,
+    euler_rate_matrix_inverse_derivative,
     euler_to_quat,
     quat_conjugate,
     quat_multiply,
@@ -118,3 +119,13 @@ def test_W_derivative_matches_finite_difference(roll, pitch, dr, dp):
     minus = euler_rate_matrix(roll - h * dr, pitch - h * dp)
     numeric = (plus - minus) / (2 * h)
     np.testing.assert_allclose(euler_rate_matrix_derivative(roll, pitch, dr, dp), numeric, atol=1e-7)
+
+
+@given(angle, pitch_away_from_lock, finite, finite)
+def test_W_inverse_derivative_matches_finite_difference(roll, pitch, dr, dp):
+    h = 1e-6
+    plus = euler_rate_matrix_inverse(roll + h * dr, pitch + h * dp)
+    minus = euler_rate_matrix_inverse(roll - h * dr, pitch - h * dp)
+    np.testing.assert_allclose(
+        euler_rate_matrix_inverse_derivative(roll, pitch, dr, dp), (plus - minus) / (2 * h), atol=1e-5
+    )

@@ -70,3 +70,21 @@ def test_steady_state_error_is_the_mean_over_the_last_second():
 def test_metrics_need_two_samples():
     with pytest.raises(ValueError):
         channel_metrics(np.array([0.0]), np.array([1.0]), np.array([1.0]), 1.0)
+
+
+def test_attitude_error_is_the_rotation_angle_between_state_and_setpoint():
+    from fc.frames import euler_to_quat
+    from groundstation.metrics import attitude_error_deg
+
+    state = np.zeros((3, 13))
+    sp = np.zeros((3, 13))
+    for i, (q, qd) in enumerate(
+        [
+            ((0.3, 0.2, 0.1), (0.3, 0.2, 0.1)),
+            ((0, 0, 0), (0.5, 0, 0)),
+            ((0, math.radians(120), 0), (0, math.radians(100), 0)),
+        ]
+    ):
+        state[i, 6:10] = euler_to_quat(*q)
+        sp[i, 0:4] = -euler_to_quat(*qd)  # q and -q are the same attitude
+    np.testing.assert_allclose(attitude_error_deg(state, sp), [0.0, math.degrees(0.5), 20.0], atol=1e-6)

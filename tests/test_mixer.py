@@ -58,3 +58,12 @@ def test_saturated_roll_keeps_thrust_and_direction_when_prioritised():
     assert math.isclose(got[0], hover, rel_tol=1e-9)
     assert math.isclose(got[1] / got[2], 3.0, rel_tol=1e-9)  # direction of roll/pitch kept
     assert got[1] > 0.5  # as much roll as the rotors give at this thrust
+
+
+def test_thrust_is_lowered_not_raised_to_keep_roll_authority_at_full_thrust():
+    t_max = 4 * V.kf * W_MAX**2
+    got = _wrench_of(mix(np.array([2 * t_max, 0.3, 0.0, 0.0]), VP, PRIORITISED))  # a flip asks for 2x max
+    assert math.isclose(got[1], 0.3, rel_tol=1e-9)  # roll kept in full
+    assert 0.8 * t_max < got[0] < t_max  # thrust lowered just enough
+    low = _wrench_of(mix(np.array([0.5, 1.0, 0.0, 0.0]), VP, PRIORITISED))  # near-zero thrust
+    assert math.isclose(low[0], 0.5, rel_tol=1e-9) and low[1] < 1.0  # never raised to make room

@@ -8,7 +8,7 @@ import pytest
 from fc.frames import quat_to_euler, quat_to_rotation
 from fc.signals import hover_state
 from fc.vehicle import VehicleParams
-from sitl.plant import EVENT_GROUND_CONTACT, EVENT_ROTOR_LIMIT, Plant, rk4_step
+from sitl.plant import EVENT_GROUND_CONTACT, EVENT_ROTOR_JUMP, Plant, rk4_step
 
 
 def _fly_open_loop(vehicle, rotors, seconds, rate=1000.0, state=None, ground=False):
@@ -123,11 +123,12 @@ def test_motor_lag_follows_a_first_order_response():
     np.testing.assert_allclose(plant.rotor_speeds, expected, rtol=1e-9)
 
 
-def test_rotor_speed_is_limited_and_reported(vehicle):
+def test_rotor_speed_is_limited_and_a_large_jump_is_reported(vehicle):
     plant = Plant(vehicle, 1000.0, ground=False, state=hover_state(10))
     event = plant.step(np.array([1000.0, -5.0, 300.0, 300.0]))
     np.testing.assert_allclose(plant.rotor_speeds, [450.0, 0.0, 300.0, 300.0])
-    assert event & EVENT_ROTOR_LIMIT
+    assert event & EVENT_ROTOR_JUMP
+    assert not plant.step(np.array([440.0, 10.0, 310.0, 290.0])) & EVENT_ROTOR_JUMP  # small changes are not
 
 
 def test_ground_holds_a_resting_vehicle_and_reports_contact(vehicle):

@@ -32,13 +32,15 @@ def controller_names() -> tuple[str, ...]:
     return tuple(_FACTORIES)
 
 
-def make_controller(name: str, vehicle: VehicleParams, **gains: float) -> Controller:
-    """A controller by its name on the command line (``--controller``), with optional gains."""
+def make_controller(name: str, vehicle: VehicleParams, rate_hz: float = 4000.0, **gains: float) -> Controller:
+    """A controller by its name on the command line (``--controller``), with optional gains.
+
+    ``rate_hz`` is the control rate, for the controllers that integrate an internal state."""
     try:
         factory = _FACTORIES[name]
     except KeyError:
         raise ValueError(f"unknown controller '{name}'; choose one of {', '.join(_FACTORIES)}") from None
-    return factory(vehicle, **gains)
+    return factory(vehicle, rate_hz, **gains)
 
 
 def _gains(cls: type, controller: str, gains: dict[str, float]) -> object:
@@ -50,10 +52,39 @@ def _gains(cls: type, controller: str, gains: dict[str, float]) -> object:
     return cls(**gains)
 
 
-def _proposed(vehicle: VehicleParams, **gains: float) -> Controller:
+def _proposed(vehicle: VehicleParams, rate_hz: float, **gains: float) -> Controller:
     from fc.controllers.proposed import ProposedController, ProposedGains
 
     return ProposedController(vehicle, _gains(ProposedGains, "proposed", gains))
 
 
-_FACTORIES = {"proposed": _proposed}
+def _nonlinear1(vehicle: VehicleParams, rate_hz: float, **gains: float) -> Controller:
+    from fc.controllers.nonlinear1 import Nonlinear1Controller, Nonlinear1Gains
+
+    return Nonlinear1Controller(vehicle, _gains(Nonlinear1Gains, "nonlinear1", gains))
+
+
+def _nonlinear2(derived: bool):
+    def factory(vehicle: VehicleParams, rate_hz: float, **gains: float) -> Controller:
+        from fc.controllers.nonlinear2 import Nonlinear2Controller, Nonlinear2Gains
+
+        name = "nonlinear2-derived" if derived else "nonlinear2"
+        return Nonlinear2Controller(vehicle, _gains(Nonlinear2Gains, name, gains), derived=derived)
+
+    return factory
+
+
+def _nonlinear3(vehicle: VehicleParams, rate_hz: float, **gains: float) -> Controller:
+    from fc.controllers.nonlinear3 import Nonlinear3Controller, Nonlinear3Gains
+
+    return Nonlinear3Controller(vehicle, _gains(Nonlinear3Gains, "nonlinear3", gains), rate_hz=rate_hz)
+
+
+_FACTORIES = {
+    "proposed": _proposed,
+    "nonlinear1": _nonlinear1,
+    "nonlinear2": _nonlinear2(derived=False),
+    "nonlinear2-derived": _nonlinear2(derived=True),
+    "nonlinear3": _nonlinear3,
+}
+"""The paper's four controllers, plus Nonlinear2 as derived (its printed law is not the derivation)."""

@@ -1,0 +1,107 @@
+"""Nonlinear1 [48]: feedback linearisation of ``y = [h, roll, pitch, yaw]`` plus LQR (Section IV-A-1).
+
+The model it linearises has no drag and no rotor gyroscope (the authors of [48] left them out):
+
+    ddh   = -g + (c_roll c_pitch / m) T
+    ddeta = d(W^-1)/dt Omega + W^-1 J^-1 (M_B - Omega x J Omega)
+
+so ``ddy = b + Lambda u`` with ``Lambda = blkdiag(c_r c_p / m, W^-1 J^-1)`` and
+``b = [-g, d(W^-1)/dt Omega - W^-1 J^-1 (Omega x J Omega)]``; ``u = Lambda^-1 (V - b)`` with
+``V_i = ddy_d,i - K_i [e_i, de_i]``. As the paper says, the altitude loop ignores the desired
+altitude rate: ``de_h = dh``, not ``dh - dh_d``. ``K_i = lqr(A=[[0,1],[0,0]], B=[0,1], Q_i, R_i)``
+with ``Q_i = diag(q_i, 0)``, ``R_i = 1``: one weight per loop (attitude, altitude). [48]'s own Q/R
+are not available, so the two weights are fitted to the paper's Table 2 cases 1 and 3
+(``gcs calibrate``); every other cell is a prediction. Singular at pitch = +-90 deg.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import solve_continuous_are
+
+from fc.altitude import R33_MIN
+from fc.controllers.euler import euler_error, euler_reference, euler_state
+from fc.frames import cross, euler_rate_matrix, euler_rate_matrix_inverse_derivative, quat_to_rotation
+from fc.gains import FirstOrderMode, check_positive, check_sampled_data
+from fc.jit import njit
+from fc.vehicle import P_G, P_JX, P_JY, P_JZ, P_M, VehicleParams
+
+
+def lqr_double_integrator(q: float, r: float = 1.0) -> tuple[float, float]:
+    """``(kp, kd)`` of the LQR for ``dd e = v`` with ``Q = diag(q, 0)``, ``R = r``."""
+    A = np.array([[0.0, 1.0], [0.0, 0.0]])
+    B = np.array([[0.0], [1.0]])
+    P = solve_continuous_are(A, B, np.diag([q, 0.0]), np.array([[r]]))
+    K = (B.T @ P) / r
+    return float(K[0, 0]), float(K[0, 1])
+
+
+@dataclass(frozen=True)
+class Nonlinear1Gains:
+    """LQR weights. Defaults: fitted by ``gcs calibrate`` (``groundstation/data/calibration.toml``)."""
+
+    q_att: float = 0.0
+    q_alt: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.q_att == 0.0 or self.q_alt == 0.0:
+            from fc.calibration import calibrated
+
+            object.__setattr__(self, "q_att", self.q_att or calibrated("nonlinear1", "q_att"))
+            object.__setattr__(self, "q_alt", self.q_alt or calibrated("nonlinear1", "q_alt"))
+        check_positive(N1_Q_ATT=self.q_att, N1_Q_ALT=self.q_alt)
+
+    def as_array(self) -> np.ndarray:
+        kp, kd = lqr_double_integrator(self.q_att)
+        kp_h, kd_h = lqr_double_integrator(self.q_alt)
+        return np.array([kp, kd, kp_h, kd_h])
+
+
+@njit
+def nonlinear1_wrench(x: np.ndarray, sp: np.ndarray, gains: np.ndarray, vp: np.ndarray) -> np.ndarray:
+    """``[T, M_B]`` of Nonlinear1; ``gains = [kp_att, kd_att, kp_alt, kd_alt]``."""
+    kp, kd, kp_h, kd_h = gains[0], gains[1], gains[2], gains[3]
+    eta, deta = euler_state(x)
+    eta_d, deta_d, ddeta_d = euler_reference(sp)
+    v_att = ddeta_d - kp * euler_error(eta, eta_d) - kd * (deta - deta_d)
+    omega = x[10:13]
+    J = np.array([vp[P_JX], vp[P_JY], vp[P_JZ]])
+    w_inv_dot = euler_rate_matrix_inverse_derivative(eta[0], eta[1], deta[0], deta[1])
+    W = euler_rate_matrix(eta[0], eta[1])
+    # ddeta = w_inv_dot Omega + W^-1 J^-1 (M - Omega x J Omega)  =>  M = J W (V - w_inv_dot Omega) + Omega x J Omega
+    torque = J * (W @ (v_att - w_inv_dot @ omega)) + cross(omega, J * omega)
+    h, dh = -x[2], -x[5]
+    v_h = sp[12] - kp_h * (h - sp[10]) - kd_h * dh
+    r33 = max(quat_to_rotation(x[6:10])[2, 2], R33_MIN)
+    out = np.empty(4)
+    out[0] = vp[P_M] * (v_h + vp[P_G]) / r33
+    out[1:4] = torque
+    return out
+
+
+class Nonlinear1Controller:
+    name = "nonlinear1"
+
+    def __init__(self, vehicle: VehicleParams, gains: Nonlinear1Gains | None = None) -> None:
+        self.vehicle = vehicle
+        self.gains = gains or Nonlinear1Gains()
+        self._vp = vehicle.as_array()
+        self._gains = self.gains.as_array()
+
+    def update(self, state: np.ndarray, setpoint: np.ndarray, rotor_speeds: np.ndarray) -> np.ndarray:
+        return nonlinear1_wrench(state, setpoint, self._gains, self._vp)
+
+    def sampled_modes(self) -> list[FirstOrderMode]:
+        """After linearisation each loop is ``dd e = -kp e - kd de``; its fast mode has rate ~ kd."""
+        return [
+            FirstOrderMode("N1_KD_ATT (from N1_Q_ATT)", self._gains[1], "attitude", "1", 1.0),
+            FirstOrderMode("N1_KD_ALT (from N1_Q_ALT)", self._gains[3], "altitude", "1", 1.0),
+        ]
+
+    def check_rate(self, rate_hz: float) -> None:
+        check_sampled_data(self.sampled_modes(), rate_hz)
+
+    def reset(self) -> None:
+        """Memoryless."""
