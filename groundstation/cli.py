@@ -101,7 +101,66 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--trace", metavar="CSV", help="write every control tick to a CSV file")
     sim.add_argument("--plot", metavar="PNG", help="write a plot of the flight to a PNG file")
     sim.set_defaults(handler=_cmd_sim)
+
+    paper = sub.add_parser(
+        "paper",
+        help="reproduce the paper's Tables 2-4 and Figures 3-8, and go beyond them",
+        description="Fly every scenario of the paper with every controller (in process, on every core),"
+        " and write the tables beside the paper's numbers, the figures, a verdict on each of the paper's"
+        " claims, a convergence check at twice the rate, the mixer's saturation policies, a sampled-data"
+        " study (100 Hz to 4 kHz, with and without motor lag) and corner poses (a flip through pitch 90 deg).",
+        epilog="example:\n  gcs paper --out docs      # writes docs/paper-reproduction.md and docs/paper-figures/",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    paper.add_argument("--out", required=True, metavar="DIR", help="folder for the report, figures and JSON")
+    paper.add_argument("--json", action="store_true", help="also print every run's metrics and the tables as JSON")
+    paper.add_argument("--jobs", type=int, default=None, metavar="N", help="parallel flights (default: every core)")
+    paper.set_defaults(handler=_cmd_paper)
+
+    calibrate = sub.add_parser(
+        "calibrate",
+        help="fit Nonlinear1's LQR weights and Nonlinear3's gamma to the paper's Table 2",
+        description="Fit the three numbers the paper does not give (Nonlinear1's attitude and altitude LQR"
+        " weights, Nonlinear3's gamma) to Table 2's settling times, and write them to"
+        " fc/data/calibration.toml with the targets and what was reached.",
+    )
+    calibrate.set_defaults(handler=_cmd_calibrate)
     return parser
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    from groundstation.paper import SCENARIO_DIR
+    from groundstation.paper_document import write_reproduction
+    from groundstation.reproduction import plan, run_all
+
+    if args.jobs is not None and args.jobs < 1:
+        raise ValueError(f"--jobs {args.jobs} must be at least 1")
+    if not SCENARIO_DIR.is_dir():
+        raise ValueError(f"the paper's scenarios are not at {SCENARIO_DIR}; run from a checkout (pip install -e .)")
+    out = Path(args.out)
+    _check_writable(str(out / ".write-test"))
+    (out / ".write-test").unlink()
+    start = time.perf_counter()
+    outcomes = run_all(plan(), jobs=args.jobs)
+    data = write_reproduction(outcomes, out, time.perf_counter() - start, f"gcs paper --out {args.out}")
+    print(
+        f"written: {out / 'paper-reproduction.md'}, {out / 'paper-figures'}/, {out / 'paper-results.json'}"
+        f" ({time.perf_counter() - start:.0f} s)",
+        file=sys.stderr,
+    )
+    if args.json:
+        print(json.dumps(data))
+    return EXIT_OK
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from groundstation.calibrate import calibrate
+
+    calibrate()
+    return EXIT_OK
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
@@ -146,7 +205,12 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 
 def _check_writable(path: str) -> None:
     """Fail before a long run, not after it, when an output file cannot be written."""
+    import os
+
     try:
+        parent = os.path.dirname(path)
+        if parent and not os.path.isdir(parent) and path.endswith(".write-test"):
+            os.makedirs(parent, exist_ok=True)
         with open(path, "a", encoding="utf-8"):
             pass
     except OSError as exc:
