@@ -1,32 +1,155 @@
-"""``fc``: the flight-controller process (MAVLink over UDP). Not built yet: see issue 4."""
+"""``fc``: the flight-controller process (MAVLink 2 over UDP)."""
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
-NOT_YET = (
-    "fc: the MAVLink flight-controller process is not built yet (issue 4). Until it is, fly the"
-    " same controller tick in process with:  gcs sim scenarios/roll-45-step.toml"
-)
+from fc.controllers import controller_names
+from fc.profiles import profile_names
+
+EPILOG = """\
+what it does:
+  Runs the attitude/altitude loop at a fixed rate (FC_RATE_HZ, default 250 Hz), starts the
+  simulated plant (`sitl`) as a child process on a free loopback port, and talks MAVLink 2 to
+  ground stations: it sends to 127.0.0.1:14550 from its own port (it does not bind 14550, so
+  QGroundControl or MAVProxy can) and answers anyone who writes to it.
+
+first flight (in a second terminal, any MAVLink ground station works):
+  fc --udp 14550
+  mavproxy.py --master udpin:0.0.0.0:14550     # then: arm throttle, mode GUIDED, takeoff 2
+
+modes (ArduCopter numbers): ALT_HOLD 2, GUIDED 4, LAND 9, GUIDED_NOGPS 20.
+failsafes: setpoints silent for FS_SP_TIMEOUT (1 s) -> ALT_HOLD; GCS heartbeats silent for
+FS_GCS_TIMEOUT (5 s) while armed -> LAND. Timeouts count vehicle time.
+"""
+
+
+def _endpoint(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host = "127.0.0.1"
+    try:
+        number = int(port)
+    except ValueError:
+        number = -1
+    if not 0 < number < 65536:
+        raise argparse.ArgumentTypeError(f"expected PORT or HOST:PORT with a port in 1-65535, got '{text}'")
+    return host or "127.0.0.1", number
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got '{text}'")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="fc",
+        description="Flight controller of quadsitl: the paper's attitude/altitude controllers at a fixed"
+        " rate, with a simulated quadcopter, speaking MAVLink 2 over UDP.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--udp",
+        type=_endpoint,
+        default=("127.0.0.1", 14550),
+        metavar="[HOST:]PORT",
+        help="ground station to send telemetry to (default 127.0.0.1:14550)",
+    )
+    p.add_argument(
+        "--out",
+        type=_endpoint,
+        action="append",
+        default=[],
+        metavar="HOST:PORT",
+        help="another ground station (repeatable)",
+    )
+    p.add_argument("--controller", choices=controller_names(), help="control law (sets FC_CTRL; default proposed)")
+    p.add_argument("--rate", type=_positive, metavar="HZ", help="control loop rate (sets FC_RATE_HZ; default 250)")
+    p.add_argument(
+        "--profile",
+        default="realistic",
+        metavar="NAME|FILE",
+        help=f"sensor and actuator timing: {', '.join(profile_names())} or a TOML file (default realistic)",
+    )
+    p.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="the plant's clock drives the loop: deterministic, as fast as the machine allows",
+    )
+    p.add_argument("--speedup", type=_positive, default=1.0, metavar="N", help="run N times faster than real time")
+    p.add_argument("--no-sim", action="store_true", help="do not start the plant; wait for `sitl` on --plant-port")
+    p.add_argument(
+        "--plant-port",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="plant link port (default: a free one; 4560 with --no-sim)",
+    )
+    p.add_argument("--params", metavar="FILE", help="parameter file to load and to save changes to (NAME VALUE lines)")
+    p.add_argument("--tlog", metavar="FILE", help="record the GCS link in the standard tlog format")
+    p.add_argument("--duration", type=_positive, metavar="S", help="stop after S seconds of vehicle time")
+    p.add_argument(
+        "--altitude",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="start the simulated vehicle hovering at M metres (default: on the ground)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="sensor noise seed of the simulated plant")
+    p.add_argument(
+        "--gcs-sync",
+        type=_positive,
+        metavar="S",
+        help="with --lockstep: every S seconds of vehicle time, wait until a ground station echoes a"
+        " TIMESYNC stamped with vehicle time (scripted, repeatable flights)",
+    )
+    return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="fc",
-        description="Flight controller of quadsitl: runs the attitude/altitude loop at a fixed rate and"
-        " talks MAVLink 2 over UDP to the simulated plant and to ground stations. Not built yet"
-        " (issue 4); `gcs sim` flies the same tick in process meanwhile.",
+    args = build_parser().parse_args(argv)
+    from fc.app import FcError, FcOptions, FlightControllerProcess, install_signal_handlers
+
+    plant_port = args.plant_port if args.plant_port is not None else (4560 if args.no_sim else 0)
+    options = FcOptions(
+        udp=args.udp,
+        out=args.out,
+        controller=args.controller,
+        rate_hz=args.rate,
+        profile=args.profile,
+        lockstep=args.lockstep,
+        speedup=args.speedup,
+        sim=not args.no_sim,
+        plant_port=plant_port,
+        params=args.params,
+        tlog=args.tlog,
+        duration=args.duration,
+        altitude=args.altitude,
+        seed=args.seed,
+        gcs_sync=args.gcs_sync,
     )
-    parser.add_argument(
-        "--udp",
-        metavar="[HOST:]PORT",
-        default="14550",
-        help="where to send ground-station traffic (default 127.0.0.1:14550)",
-    )
-    parser.parse_args(argv)
-    print(NOT_YET, file=sys.stderr)
-    return 2
+    if args.gcs_sync and not args.lockstep:
+        print("fc: error: --gcs-sync needs --lockstep", file=sys.stderr)
+        return 2
+    try:
+        process = FlightControllerProcess(options)
+        install_signal_handlers(process)
+        return process.run()
+    except (FcError, ValueError) as exc:
+        print(f"fc: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"fc: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

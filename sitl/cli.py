@@ -1,20 +1,68 @@
-"""``sitl``: the plant process (HIL MAVLink server). Not built yet: see issue 4."""
+"""``sitl``: the simulated plant as a process (``fc`` starts it for you)."""
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+
+from fc.cli import _endpoint, _positive
+from fc.profiles import profile_names
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    p = argparse.ArgumentParser(
         prog="sitl",
-        description="Simulated plant of quadsitl as a process speaking MAVLink HIL messages (fc starts"
-        " it for you). Not built yet (issue 4); `gcs sim` runs the same plant in process meanwhile.",
+        description="Simulated quadcopter of quadsitl (the paper's Eq. 3-5, Table 1) as a MAVLink HIL"
+        " plant: sends ODOMETRY (truth) and HIL_SENSOR frames to fc, applies HIL_ACTUATOR_CONTROLS."
+        " fc starts it for you; run it by hand with `fc --no-sim`.",
     )
-    parser.parse_args(argv)
-    print("sitl: the plant process is not built yet (issue 4); use `gcs sim SCENARIO.toml`.", file=sys.stderr)
-    return 2
+    p.add_argument(
+        "--fc",
+        type=_endpoint,
+        default=("127.0.0.1", 4560),
+        metavar="HOST:PORT",
+        help="fc's plant link (default 127.0.0.1:4560, what `fc --no-sim` listens on)",
+    )
+    p.add_argument(
+        "--profile",
+        default="realistic",
+        metavar="NAME|FILE",
+        help=f"{', '.join(profile_names())} or a TOML file; must match fc's (default realistic)",
+    )
+    p.add_argument("--lockstep", action="store_true", help="wait for fc's reply before each step (match fc)")
+    p.add_argument("--speedup", type=_positive, default=1.0, metavar="N")
+    p.add_argument("--altitude", type=float, default=0.0, metavar="M", help="start hovering at M metres")
+    p.add_argument("--no-ground", action="store_true", help="no ground plane")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--duration", type=_positive, metavar="S")
+    p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    from fc.profiles import load_profile
+    from sitl.server import PlantServer
+
+    try:
+        server = PlantServer(
+            args.fc,
+            load_profile(args.profile),
+            lockstep=args.lockstep,
+            speedup=args.speedup,
+            ground=not args.no_ground,
+            altitude=args.altitude,
+            seed=args.seed,
+            log=lambda line: print(line, file=sys.stderr, flush=True),
+        )
+    except (ValueError, OSError) as exc:
+        print(f"sitl: error: {exc}", file=sys.stderr)
+        return 2
+
+    def stop(signum, frame):
+        server.stop = True
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, signal.SIG_IGN if args.child else stop)  # as a child, fc decides
+    server.run(args.duration)
+    return 0
 
 
 if __name__ == "__main__":

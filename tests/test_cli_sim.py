@@ -113,7 +113,7 @@ def test_help_explains_the_sampled_data_bound():
     assert out.returncode == 0 and "1538 Hz" in out.stdout and "--unchecked" in out.stdout
 
 
-@pytest.mark.parametrize("module", ["fc.cli", "sitl.cli"])
-def test_process_commands_say_plainly_that_they_are_not_built_yet(module):
-    out = subprocess.run([sys.executable, "-m", module], capture_output=True, text=True, timeout=TIMEOUT)
-    assert out.returncode == 2 and "not built yet" in out.stderr and "gcs sim" in out.stderr
+@pytest.mark.parametrize(("module", "expected"), [("fc.cli", "127.0.0.1:14550"), ("sitl.cli", "HIL_SENSOR")])
+def test_process_commands_explain_themselves(module, expected):
+    out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=TIMEOUT)
+    assert out.returncode == 0 and expected in out.stdout

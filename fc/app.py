@@ -1,0 +1,329 @@
+"""The ``fc`` process: the fixed-rate loop, the plant link, the GCS link, and the plant child.
+
+Two ways to keep time:
+- real time (default): the loop ticks on its own monotonic timer at FC_RATE_HZ (times
+  ``speedup``), samples the newest sensor frame, and services both sockets while it waits;
+- lockstep: the plant's ``time_usec`` is the clock; each sensor frame is answered at once, and
+  the loop ticks whenever the plant's time passes the next tick time.
+"""
+
+from __future__ import annotations
+
+import select
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.atmosphere import pressure_altitude_m
+from fc.autopilot import Autopilot, SensorInput
+from fc.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
+from fc.params import CONTROLLER_BY_INDEX, ParamTable
+from fc.profiles import load_profile
+from fc.vehicle import VehicleParams
+
+PLANT_WAIT_S = 10.0
+"""How long fc waits for the first frame from the plant before it gives up."""
+ABS_PRESSURE_BIT = 1 << 9
+
+
+class FcError(RuntimeError):
+    """A failure the user can fix (busy port, no plant): one line, no traceback."""
+
+
+@dataclass
+class FcOptions:
+    udp: tuple[str, int] = ("127.0.0.1", 14550)
+    out: list[tuple[str, int]] = field(default_factory=list)
+    controller: str | None = None
+    rate_hz: float | None = None
+    profile: str = "realistic"
+    lockstep: bool = False
+    speedup: float = 1.0
+    sim: bool = True
+    plant_port: int = 0
+    params: str | None = None
+    tlog: str | None = None
+    duration: float | None = None
+    altitude: float = 0.0
+    seed: int = 0
+    gcs_sync: float | None = None  # lockstep only: vehicle seconds between TIMESYNC barriers
+
+
+class FlightControllerProcess:
+    def __init__(self, options: FcOptions, log=None) -> None:
+        self.options = options
+        self.log = log or (lambda line: print(f"fc: {line}", flush=True))
+        self.profile = load_profile(options.profile)
+        self.vehicle = VehicleParams()
+        self.params = ParamTable(options.params)
+        self.autopilot = Autopilot(self.params, self.vehicle, self.profile, log=self.log)
+        for name, value in (
+            ("FC_CTRL", CONTROLLER_BY_INDEX.index(options.controller) if options.controller else None),
+            ("FC_RATE_HZ", options.rate_hz),
+        ):
+            if value is not None:
+                reason = self.params.set(name, float(value), armed=False, validate=self.autopilot.validate)
+                if reason:
+                    raise FcError(reason)
+        self.autopilot.fc = self.autopilot._flight_controller(self.params.values)
+        self.autopilot.health.period = 1.0 / self.params["FC_RATE_HZ"]
+        self.tlog = open(options.tlog, "ab") if options.tlog else None  # noqa: SIM115 - closed in close()
+        try:
+            self.plant = UdpLink(("127.0.0.1", options.plant_port), learn_peers=True)
+        except OSError as exc:
+            raise FcError(f"cannot listen for the plant on 127.0.0.1:{options.plant_port}: {exc.strerror}") from None
+        self.gcs = UdpLink(("0.0.0.0", 0), [options.udp, *options.out], tlog=self.tlog)
+        self.child: subprocess.Popen | None = None
+        self.stop = False
+        self.vehicle_time = 0.0
+        self.last_frame_usec: int | None = None
+        self.last_reply = None
+        self.last_frame_t: float | None = None
+
+    # ---- the plant child -----------------------------------------------------------------
+    def start_plant(self) -> None:
+        o = self.options
+        cmd = [
+            sys.executable,
+            "-m",
+            "sitl.cli",
+            "--fc",
+            f"127.0.0.1:{self.plant.port}",
+            "--profile",
+            o.profile,
+            "--speedup",
+            repr(o.speedup),
+            "--altitude",
+            repr(o.altitude),
+            "--seed",
+            str(o.seed),
+            "--child",
+        ]
+        if o.lockstep:
+            cmd.append("--lockstep")
+        self.child = subprocess.Popen(cmd, preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
+
+    def stop_plant(self) -> None:
+        if self.child is None or self.child.poll() is not None:
+            return
+        self.child.terminate()
+        try:
+            self.child.wait(timeout=3)
+        except subprocess.TimeoutExpired:
+            self.child.kill()
+            self.child.wait()
+
+    # ---- frames from the plant -------------------------------------------------------------
+    def _plant_messages(self) -> list:
+        """Sensor frames in arrival order; ODOMETRY (truth) comes just before its HIL_SENSOR."""
+        frames = []
+        truth = None
+        for msg, _ in self.plant.receive():
+            kind = msg.get_type()
+            if kind == "ODOMETRY":
+                truth = np.array(
+                    [msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, *msg.q, msg.rollspeed, msg.pitchspeed, msg.yawspeed]
+                )
+            elif kind == "HIL_SENSOR":
+                frames.append((msg, truth))
+                truth = None
+        return frames
+
+    def _sensor_input(self, msg, truth) -> SensorInput:
+        dt = 1.0 / self.profile.imu_rate_hz
+        baro = pressure_altitude_m(msg.abs_pressure) if msg.fields_updated & ABS_PRESSURE_BIT else None
+        return SensorInput(
+            np.array([msg.xgyro, msg.ygyro, msg.zgyro]),
+            np.array([msg.xacc, msg.yacc, msg.zacc]),
+            np.array([msg.xmag, msg.ymag, msg.zmag]),
+            baro,
+            truth,
+            dt,
+        )
+
+    def _actuators(self, time_usec: int):
+        ap = self.autopilot
+        controls = [0.0] * 16
+        for i in range(4):
+            controls[i] = float(ap.command[i]) / self.vehicle.rotor_max
+        mode = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if ap.armed else 0
+        return mavlink.MAVLink_hil_actuator_controls_message(
+            time_usec, controls, mode, 1 if self.options.lockstep else 0
+        )
+
+    # ---- ground station ------------------------------------------------------------------
+    def _service_gcs(self) -> None:
+        for msg, _ in self.gcs.receive():
+            self.autopilot.handle(msg, self.vehicle_time)
+        self._flush()
+
+    def _flush(self) -> None:
+        ap = self.autopilot
+        out = ap.outbox
+        ap.outbox = []
+        for i in range(0, len(out), 8):  # a few packets per datagram
+            self.gcs.send(*out[i : i + 8])
+
+    def _telemetry(self) -> None:
+        messages = self.autopilot.telemetry(self.vehicle_time)
+        if messages:
+            self.gcs.send(*messages)
+
+    # ---- loops -----------------------------------------------------------------------------
+    def run(self) -> int:
+        self.log(
+            f"controller {self.params.controller_name()} at {self.params['FC_RATE_HZ']:g} Hz, profile"
+            f" {self.profile.name}, {'lockstep' if self.options.lockstep else 'real time'}"
+            + (f" x{self.options.speedup:g}" if self.options.speedup != 1 else "")
+        )
+        self.log(
+            f"ground stations: {', '.join(f'{h}:{p}' for h, p in self.gcs.peers)} (from udp port {self.gcs.port});"
+            f" plant link on 127.0.0.1:{self.plant.port}"
+        )
+        if self.options.sim:
+            self.start_plant()
+        try:
+            self._wait_for_plant()
+            return self._run_lockstep() if self.options.lockstep else self._run_realtime()
+        finally:
+            self.close()
+
+    def _wait_for_plant(self) -> None:
+        deadline = time.monotonic() + PLANT_WAIT_S
+        while not self.stop:
+            self._telemetry()
+            self._service_gcs()
+            ready, _, _ = select.select([self.plant.sock], [], [], 0.05)
+            if ready:
+                return
+            if self.child is not None and self.child.poll() is not None:
+                raise FcError(f"the plant process exited with status {self.child.returncode} before sending data")
+            if time.monotonic() > deadline:
+                hint = "" if self.options.sim else f" (start it with: sitl --fc 127.0.0.1:{self.plant.port})"
+                raise FcError(f"no plant: nothing received on 127.0.0.1:{self.plant.port} for {PLANT_WAIT_S:g} s{hint}")
+
+    def _finished(self) -> bool:
+        return self.stop or (self.options.duration is not None and self.vehicle_time >= self.options.duration)
+
+    def _run_lockstep(self) -> int:
+        ap = self.autopilot
+        next_tick = 0.0
+        next_sync = 0.0
+        silent_since = time.monotonic()
+        while not self._finished():
+            ready = wait_readable([self.plant.sock, self.gcs.sock], 0.5, spin=LOCKSTEP_SPIN_S)
+            if self.gcs.sock in ready:
+                self._service_gcs()
+            if self.plant.sock not in ready:
+                if time.monotonic() - silent_since > PLANT_WAIT_S:
+                    raise FcError(f"the plant went silent for {PLANT_WAIT_S:g} s")
+                continue
+            silent_since = time.monotonic()
+            for msg, truth in self._plant_messages():
+                if msg.time_usec == self.last_frame_usec:  # a resent frame: our reply was lost
+                    self.plant.send(self.last_reply)
+                    continue
+                self.last_frame_usec = msg.time_usec
+                self.vehicle_time = msg.time_usec * 1e-6
+                ap.on_sensor(self._sensor_input(msg, truth), self.vehicle_time)
+                while self.vehicle_time + 1e-9 >= next_tick:
+                    start = time.perf_counter()
+                    ap.tick(next_tick)
+                    ap.health.record(next_tick, time.perf_counter() - start, 0.0)
+                    next_tick += 1.0 / self.params["FC_RATE_HZ"]
+                self.last_reply = self._actuators(msg.time_usec)
+                self._telemetry()
+                self._flush()
+                if self.options.gcs_sync and self.vehicle_time + 1e-9 >= next_sync:
+                    self._gcs_barrier()
+                    next_sync += self.options.gcs_sync
+                self.plant.send(self.last_reply)
+        return 0
+
+    def _gcs_barrier(self) -> None:
+        """Lockstep with the ground station in the loop: send TIMESYNC(tc1=0, ts1=vehicle time in ns)
+        and go no further until a ground station echoes it. Whatever it sends before the echo is
+        applied at exactly this vehicle time, so the same script gives the same flight."""
+        token = round(self.vehicle_time * 1e9)
+        self.gcs.send(mavlink.MAVLink_timesync_message(0, token))
+        deadline = time.monotonic() + PLANT_WAIT_S
+        while not self.stop:
+            if not wait_readable([self.gcs.sock], 0.1, spin=LOCKSTEP_SPIN_S):
+                if time.monotonic() > deadline:
+                    raise FcError(f"--gcs-sync: no ground station answered TIMESYNC for {PLANT_WAIT_S:g} s")
+                continue
+            for msg, _ in self.gcs.receive():
+                if msg.get_type() == "TIMESYNC" and msg.tc1 != 0 and msg.ts1 == token:
+                    self._flush()
+                    return
+                self.autopilot.handle(msg, self.vehicle_time)
+            self._flush()
+
+    def _run_realtime(self) -> int:
+        ap = self.autopilot
+        speedup = self.options.speedup
+        t0 = time.monotonic()
+        next_tick = t0
+        silent_since = time.monotonic()
+        while not self._finished():
+            period = 1.0 / (self.params["FC_RATE_HZ"] * speedup)
+            # wait for the tick, servicing both links; the last 0.3 ms without select, for timing
+            while True:
+                now = time.monotonic()
+                remaining = next_tick - now
+                if remaining <= 0:
+                    break
+                if remaining > 3e-4:
+                    ready, _, _ = select.select([self.plant.sock, self.gcs.sock], [], [], remaining - 3e-4)
+                    if self.plant.sock in ready:
+                        for msg, truth in self._plant_messages():
+                            ap.on_sensor(self._sensor_input(msg, truth), (time.monotonic() - t0) * speedup)
+                            silent_since = time.monotonic()
+                    if self.gcs.sock in ready:
+                        self._service_gcs()
+            start = time.monotonic()
+            late = start - next_tick
+            self.vehicle_time = (start - t0) * speedup
+            ap.tick(self.vehicle_time)
+            self.plant.send(self._actuators(int(self.vehicle_time * 1e6)))
+            self._telemetry()
+            self._flush()
+            ap.health.record(start, time.monotonic() - start, late)
+            next_tick += period
+            if late > period:  # overrun: do not try to catch up with a burst of ticks
+                next_tick = start + period
+            if time.monotonic() - silent_since > PLANT_WAIT_S:
+                raise FcError(f"the plant went silent for {PLANT_WAIT_S:g} s")
+            if self.child is not None and self.child.poll() is not None:
+                raise FcError(f"the plant process exited with status {self.child.returncode}")
+        return 0
+
+    def close(self) -> None:
+        self.stop_plant()
+        self.plant.close()
+        self.gcs.close()
+        if self.tlog is not None:
+            self.tlog.close()
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM when fc dies, however it dies (Linux prctl PR_SET_PDEATHSIG)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+def install_signal_handlers(process: FlightControllerProcess) -> None:
+    def handler(signum, frame):
+        process.stop = True
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)

@@ -1,0 +1,567 @@
+"""The autopilot: modes, arming, setpoints, failsafes, parameters and telemetry. No sockets.
+
+It takes decoded MAVLink messages and sensor frames, and gives back the messages to send and,
+each tick, the rotor command of the one ``FlightController.tick`` that also flies in process.
+Time is vehicle time in seconds since boot, given by the caller (the plant's clock in lockstep,
+the wall clock in real time), so every timeout counts vehicle time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.controllers import make_controller
+from fc.estimator import Estimator
+from fc.flight_controller import FlightController
+from fc.frames import euler_to_quat, quat_to_euler, quat_to_rotation
+from fc.gains import GainError
+from fc.loop_health import LoopHealth
+from fc.modes import ALT_HOLD, GUIDED, LAND, MODE_NAMES, SETPOINT_MODES
+from fc.params import CONTROLLER_BY_INDEX, ParamTable
+from fc.profiles import Profile
+from fc.signals import SETPOINT_SIZE
+from fc.telemetry import STREAM_RATES_HZ
+from fc.vehicle import VehicleParams
+
+SYSTEM_ID = 1
+COMPONENT_ID = 1
+FORCE_MAGIC = 21196
+PLANT_TIMEOUT_S = 0.5
+ON_GROUND_ALTITUDE_M = 0.15
+TOUCHDOWN_S = 1.0
+MAX_TAKEOFF_M = 100.0
+PREARM_MAX_TILT_DEG = 15.0
+PREARM_MAX_CLIMB_MPS = 0.5
+
+ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE = 1, 2, 4
+ATT_IGNORE_THRUST, ATT_IGNORE_ATTITUDE = 64, 128
+POS_IGNORE_Z, POS_IGNORE_VZ, POS_IGNORE_AZ = 4, 32, 256
+
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+DENIED = mavlink.MAV_RESULT_DENIED
+TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+
+
+@dataclass
+class SensorInput:
+    """One frame from the plant: raw sensors and, when the plant sends it, the truth (13)."""
+
+    gyro: np.ndarray
+    accel: np.ndarray
+    mag: np.ndarray
+    baro_alt: float | None
+    truth: np.ndarray | None
+    dt: float
+
+
+@dataclass
+class AttitudeTarget:
+    q: np.ndarray
+    rates: np.ndarray
+    mask: int
+    t: float
+
+
+@dataclass
+class AltitudeTarget:
+    h: float | None
+    dh: float
+    ddh: float
+    t: float
+
+
+class Autopilot:
+    def __init__(
+        self, params: ParamTable, vehicle: VehicleParams, profile: Profile, log: Callable[[str], None] = print
+    ) -> None:
+        self.params = params
+        self.vehicle = vehicle
+        self.profile = profile
+        self.log = log
+        self.mav = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+        self.armed = False
+        self.mode = ALT_HOLD
+        self.estimator = Estimator(vehicle.g)
+        self.estimator.set_baro_period(1.0 / profile.baro_rate_hz)
+        self.truth: np.ndarray | None = None
+        self.last_sensor_t: float | None = None
+        self.gcs_heartbeat_t: float | None = None
+        self.attitude_target: AttitudeTarget | None = None
+        self.altitude_target: AltitudeTarget | None = None
+        self.setpoint_stream_seen = False
+        self.hold_altitude = 0.0
+        self.hold_yaw = 0.0
+        self.climb: tuple[float, float, float] | None = None  # (start h, target h, start t) of a takeoff
+        self.land_start: tuple[float, float] | None = None  # (start h, start t)
+        self.touchdown_since: float | None = None
+        self.setpoint = np.zeros(SETPOINT_SIZE)
+        self.command = np.zeros(4)
+        self.health = LoopHealth(params["FC_RATE_HZ"])
+        self.intervals = {name: 1.0 / rate for name, rate in STREAM_RATES_HZ.items()}
+        self.next_due = dict.fromkeys(STREAM_RATES_HZ, 0.0)
+        self.outbox: list = []
+        self._statustext_id = 0
+        self.boot_wall = time.time()
+        self.fc = self._flight_controller(params.values)
+
+    # ---- the controller --------------------------------------------------------------------
+    def _flight_controller(self, values: dict[str, float]) -> FlightController:
+        name = CONTROLLER_BY_INDEX[int(values["FC_CTRL"])]
+        probe = ParamTable()
+        probe.values = dict(values)
+        rate = values["FC_RATE_HZ"]
+        controller = make_controller(name, self.vehicle, rate, **probe.gains_for(name))
+        return FlightController(controller, self.vehicle, rate)
+
+    def validate(self, values: dict[str, float]) -> str | None:
+        """Why a parameter set cannot fly (a gain/rate pair outside its bound), or None."""
+        try:
+            self._flight_controller(values)
+        except (GainError, ValueError) as exc:
+            return str(exc)
+        return None
+
+    @property
+    def rate_hz(self) -> float:
+        return self.params["FC_RATE_HZ"]
+
+    # ---- state -----------------------------------------------------------------------------
+    def state(self) -> np.ndarray | None:
+        """What the controller flies on: the truth (ideal profile) or the estimate."""
+        if self.profile.truth_to_controller:
+            return self.truth
+        return self.estimator.state() if self.estimator.started else None
+
+    def altitude(self) -> float:
+        x = self.state()
+        return 0.0 if x is None else float(-x[2])
+
+    def climb_rate(self) -> float:
+        x = self.state()
+        return 0.0 if x is None else float(-x[5])
+
+    def on_sensor(self, frame: SensorInput, t: float) -> None:
+        if self.last_sensor_t is None:
+            self.log("plant connected")
+            self.statustext(mavlink.MAV_SEVERITY_INFO, "plant connected")
+        self.last_sensor_t = t
+        if frame.truth is not None:
+            self.truth = frame.truth
+        self.estimator.update(frame.gyro, frame.accel, frame.mag, frame.baro_alt, frame.dt)
+
+    def plant_alive(self, t: float) -> bool:
+        return self.last_sensor_t is not None and t - self.last_sensor_t <= PLANT_TIMEOUT_S
+
+    # ---- events ----------------------------------------------------------------------------
+    def statustext(self, severity: int, text: str) -> None:
+        """STATUSTEXT, in 50-character chunks (MAVLink 2 id/chunk_seq) when longer."""
+        self._statustext_id = self._statustext_id % 65535 + 1
+        chunks = [text[i : i + 50] for i in range(0, max(len(text), 1), 50)]
+        for seq, chunk in enumerate(chunks):
+            ident = self._statustext_id if len(chunks) > 1 else 0
+            self.outbox.append(mavlink.MAVLink_statustext_message(severity, chunk.encode(), ident, seq))
+
+    def _event(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
+        self.log(text)
+        self.statustext(severity, text)
+
+    def _set_mode(self, mode: int, t: float, why: str = "") -> None:
+        self.mode = mode
+        self.hold_altitude = self.altitude()
+        x = self.state()
+        self.hold_yaw = quat_to_euler(x[6:10])[2] if x is not None else 0.0
+        self.climb = None
+        self.attitude_target = None
+        self.altitude_target = None
+        self.setpoint_stream_seen = False
+        self.land_start = (self.hold_altitude, t) if mode == LAND else None
+        self.touchdown_since = None
+        self._event(
+            f"mode {MODE_NAMES[mode]}" + (f": {why}" if why else ""),
+            mavlink.MAV_SEVERITY_WARNING if why else mavlink.MAV_SEVERITY_INFO,
+        )
+
+    def arm(self, t: float, force: bool = False) -> tuple[int, str]:
+        if self.armed:
+            return ACCEPTED, "already armed"
+        if not force:
+            if not self.plant_alive(t):
+                return TEMPORARILY_REJECTED, "pre-arm: no data from the plant"
+            x = self.state()
+            if (
+                x is None
+                or not np.all(np.isfinite(x))
+                or (not self.profile.truth_to_controller and not self.estimator.valid)
+            ):
+                return TEMPORARILY_REJECTED, "pre-arm: attitude/altitude estimate not valid yet"
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, quat_to_rotation(x[6:10])[2, 2]))))
+            if tilt > PREARM_MAX_TILT_DEG or abs(x[5]) > PREARM_MAX_CLIMB_MPS:
+                return TEMPORARILY_REJECTED, (
+                    f"pre-arm: not on the ground or hovering (tilt {tilt:.0f} deg, climb {-x[5]:.1f} m/s)"
+                )
+        self.fc.reset()
+        self.armed = True
+        self._set_mode(self.mode, t)
+        self._event("armed" + (" (forced)" if force else ""))
+        return ACCEPTED, ""
+
+    def disarm(self, t: float, force: bool = False, why: str = "") -> tuple[int, str]:
+        if not self.armed:
+            return ACCEPTED, "already disarmed"
+        if not force and self.altitude() > 0.3 and not why:
+            return DENIED, "refusing to disarm in the air (force with param2 = 21196)"
+        self.armed = False
+        self.command = np.zeros(4)
+        self._event("disarmed" + (f": {why}" if why else ""))
+        return ACCEPTED, ""
+
+    # ---- the tick --------------------------------------------------------------------------
+    def tick(self, t: float) -> np.ndarray:
+        """One control period: failsafes, the setpoint of the mode, the controller; rotor speeds."""
+        self._failsafes(t)
+        x = self.state()
+        if not self.armed or x is None:
+            self.command = np.zeros(4)
+            return self.command
+        self.setpoint = self._build_setpoint(t, x)
+        self.command = self.fc.tick(x, self.setpoint, t)
+        if self.mode == LAND:
+            self._touchdown(t)
+        return self.command
+
+    def _failsafes(self, t: float) -> None:
+        if self.armed and self.mode in SETPOINT_MODES and self.setpoint_stream_seen:
+            last = max(s.t for s in (self.attitude_target, self.altitude_target) if s is not None)
+            if t - last > self.params["FS_SP_TIMEOUT"]:
+                self._set_mode(ALT_HOLD, t, f"failsafe: setpoints silent for {self.params['FS_SP_TIMEOUT']:g} s")
+        if (
+            self.armed
+            and self.mode != LAND
+            and self.gcs_heartbeat_t is not None
+            and t - self.gcs_heartbeat_t > self.params["FS_GCS_TIMEOUT"]
+        ):
+            self._set_mode(LAND, t, f"failsafe: no GCS heartbeat for {self.params['FS_GCS_TIMEOUT']:g} s")
+
+    def _build_setpoint(self, t: float, x: np.ndarray) -> np.ndarray:
+        sp = np.zeros(SETPOINT_SIZE)
+        sp[0:4] = euler_to_quat(0.0, 0.0, self.hold_yaw)
+        sp[10] = self.hold_altitude
+        att = self.attitude_target
+        if self.mode in SETPOINT_MODES and att is not None:
+            if not att.mask & ATT_IGNORE_ATTITUDE:
+                sp[0:4] = att.q
+            for i, bit in enumerate((ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE)):
+                if not att.mask & bit:
+                    sp[4 + i] = att.rates[i]
+        alt = self.altitude_target
+        if self.mode in SETPOINT_MODES and alt is not None:
+            if alt.h is not None:
+                sp[10] = alt.h
+            sp[11], sp[12] = alt.dh, alt.ddh
+        if self.climb is not None:
+            start, target, t0 = self.climb
+            speed = self.params["TKOFF_SPEED"]
+            h = start + speed * (t - t0)
+            if h >= target:
+                self.climb = None
+                self.hold_altitude = target
+                self._event(f"takeoff complete at {target:g} m")
+                sp[10] = target
+            else:
+                sp[10], sp[11] = h, speed
+        if self.land_start is not None:
+            start, t0 = self.land_start
+            speed = self.params["LAND_SPEED"]
+            sp[10] = max(start - speed * (t - t0), -1.0)
+            sp[11] = -speed if sp[10] > -1.0 else 0.0
+        return sp
+
+    def _touchdown(self, t: float) -> None:
+        if self.altitude() < ON_GROUND_ALTITUDE_M and abs(self.climb_rate()) < 0.2:
+            if self.touchdown_since is None:
+                self.touchdown_since = t
+            elif t - self.touchdown_since >= TOUCHDOWN_S:
+                self.disarm(t, why="landed")
+        else:
+            self.touchdown_since = None
+
+    # ---- messages in -----------------------------------------------------------------------
+    def handle(self, msg, t: float) -> None:
+        """A decoded message from a ground station; answers go to ``outbox``."""
+        kind = msg.get_type()
+        handler = getattr(self, f"_on_{kind.lower()}", None)
+        if handler is not None:
+            handler(msg, t)
+
+    def _for_us(self, msg) -> bool:
+        return getattr(msg, "target_system", SYSTEM_ID) in (0, SYSTEM_ID) and getattr(
+            msg, "target_component", COMPONENT_ID
+        ) in (0, COMPONENT_ID)
+
+    def _on_heartbeat(self, msg, t: float) -> None:
+        if msg.type == mavlink.MAV_TYPE_GCS or msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+            if self.gcs_heartbeat_t is None:
+                self.log("ground station connected")
+            self.gcs_heartbeat_t = t
+
+    def _ack(self, command: int, result: int, text: str = "") -> None:
+        self.outbox.append(mavlink.MAVLink_command_ack_message(command, result, 0, 0, 0, 0))
+        if text:
+            severity = mavlink.MAV_SEVERITY_INFO if result == ACCEPTED else mavlink.MAV_SEVERITY_WARNING
+            self.statustext(severity, text)
+            if result != ACCEPTED:
+                self.log(text)
+
+    def _on_command_int(self, msg, t: float) -> None:
+        if self._for_us(msg):
+            self._ack(msg.command, UNSUPPORTED)
+
+    def _on_command_long(self, msg, t: float) -> None:
+        if not self._for_us(msg):
+            return
+        c = msg.command
+        if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            force = round(msg.param2) == FORCE_MAGIC
+            result, text = self.arm(t, force) if msg.param1 >= 0.5 else self.disarm(t, force)
+            self._ack(c, result, text if result != ACCEPTED else "")
+        elif c == mavlink.MAV_CMD_DO_SET_MODE:
+            self._ack(c, *self._request_mode(int(msg.param2), t))
+        elif c == mavlink.MAV_CMD_NAV_TAKEOFF:
+            self._ack(c, *self._takeoff(msg.param7, t))
+        elif c == mavlink.MAV_CMD_NAV_LAND:
+            if not self.armed:
+                self._ack(c, TEMPORARILY_REJECTED, "land: not armed")
+            else:
+                if self.mode != LAND:
+                    self._set_mode(LAND, t)
+                self._ack(c, ACCEPTED)
+        elif c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            self._ack(c, *self._set_interval(int(msg.param1), msg.param2))
+        elif c == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            built = self._build(self._name_of(int(msg.param1)), t)
+            if built is None:
+                self._ack(c, DENIED, f"request_message: cannot send message {int(msg.param1)}")
+            else:
+                self._ack(c, ACCEPTED)
+                self.outbox.append(built)
+        elif c == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self._ack(c, ACCEPTED)
+            self.outbox.append(self._build("AUTOPILOT_VERSION", t))
+        else:
+            self._ack(c, UNSUPPORTED)
+
+    def _on_set_mode(self, msg, t: float) -> None:
+        if msg.target_system in (0, SYSTEM_ID):
+            _result, text = self._request_mode(int(msg.custom_mode), t)
+            if text:
+                self.statustext(mavlink.MAV_SEVERITY_WARNING, text)
+
+    def _request_mode(self, mode: int, t: float) -> tuple[int, str]:
+        if mode not in MODE_NAMES:
+            return DENIED, f"unknown mode {mode}; modes: " + ", ".join(f"{n} {k}" for k, n in MODE_NAMES.items())
+        if mode == LAND and not self.armed:
+            return TEMPORARILY_REJECTED, "LAND: not armed"
+        if mode != self.mode:
+            self._set_mode(mode, t)
+        return ACCEPTED, ""
+
+    def _takeoff(self, altitude: float, t: float) -> tuple[int, str]:
+        if not self.armed:
+            return TEMPORARILY_REJECTED, "takeoff: arm first"
+        if not (math.isfinite(altitude) and 0.0 < altitude <= MAX_TAKEOFF_M):
+            return DENIED, f"takeoff: altitude {altitude:g} m must be in (0, {MAX_TAKEOFF_M:g}]"
+        if self.mode not in SETPOINT_MODES:
+            self._set_mode(GUIDED, t)
+        self.climb = (self.altitude(), float(altitude), t)
+        self.altitude_target = None
+        self._event(f"takeoff to {altitude:g} m")
+        return ACCEPTED, ""
+
+    def _name_of(self, msgid: int) -> str | None:
+        cls = mavlink.mavlink_map.get(msgid)
+        return None if cls is None else cls.msgname
+
+    def _set_interval(self, msgid: int, interval_us: float) -> tuple[int, str]:
+        name = self._name_of(msgid)
+        if name not in STREAM_RATES_HZ:
+            return DENIED, f"set_message_interval: message {msgid} is not a stream of this vehicle"
+        if interval_us < 0:
+            self.intervals[name] = math.inf
+        elif interval_us == 0:
+            self.intervals[name] = 1.0 / STREAM_RATES_HZ[name]
+        else:
+            self.intervals[name] = max(interval_us * 1e-6, 1.0 / self.rate_hz)
+        return ACCEPTED, ""
+
+    def _on_set_attitude_target(self, msg, t: float) -> None:
+        if not self._for_us(msg) or self.mode not in SETPOINT_MODES:
+            return
+        q = np.array(msg.q, dtype=float)
+        rates = np.array([msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate], dtype=float)
+        n = float(np.linalg.norm(q))
+        if not (msg.type_mask & ATT_IGNORE_ATTITUDE) and (not np.all(np.isfinite(q)) or abs(n - 1.0) > 1e-3):
+            self.statustext(
+                mavlink.MAV_SEVERITY_WARNING, f"SET_ATTITUDE_TARGET ignored: |q| = {n:.4g}, not a unit quaternion"
+            )
+            return
+        if not np.all(np.isfinite(rates)):
+            self.statustext(mavlink.MAV_SEVERITY_WARNING, "SET_ATTITUDE_TARGET ignored: body rates not finite")
+            return
+        self.attitude_target = AttitudeTarget(q / n if n > 0 else q, rates, int(msg.type_mask), t)
+        self.setpoint_stream_seen = True
+
+    def _on_set_position_target_local_ned(self, msg, t: float) -> None:
+        if not self._for_us(msg) or self.mode not in SETPOINT_MODES:
+            return
+        m = int(msg.type_mask)
+        values = [msg.z, msg.vz, msg.afz]
+        used = [not m & POS_IGNORE_Z, not m & POS_IGNORE_VZ, not m & POS_IGNORE_AZ]
+        if any(u and not math.isfinite(v) for u, v in zip(used, values, strict=True)):
+            self.statustext(mavlink.MAV_SEVERITY_WARNING, "SET_POSITION_TARGET_LOCAL_NED ignored: not finite")
+            return
+        h = -msg.z if used[0] else (self.altitude_target.h if self.altitude_target else self.hold_altitude)
+        self.climb = None
+        self.altitude_target = AltitudeTarget(h, -msg.vz if used[1] else 0.0, -msg.afz if used[2] else 0.0, t)
+        self.setpoint_stream_seen = True
+
+    def _param_value(self, name: str):
+        names = self.params.names()
+        return mavlink.MAVLink_param_value_message(
+            name.encode(), self.params[name], mavlink.MAV_PARAM_TYPE_REAL32, len(names), names.index(name)
+        )
+
+    def _on_param_request_list(self, msg, t: float) -> None:
+        if self._for_us(msg):
+            self.outbox.extend(self._param_value(n) for n in self.params.names())
+
+    def _on_param_request_read(self, msg, t: float) -> None:
+        if not self._for_us(msg):
+            return
+        names = self.params.names()
+        name = (
+            msg.param_id.rstrip("\x00")
+            if msg.param_index < 0
+            else (names[msg.param_index] if msg.param_index < len(names) else "")
+        )
+        if name in names:
+            self.outbox.append(self._param_value(name))
+
+    def _on_param_set(self, msg, t: float) -> None:
+        if not self._for_us(msg):
+            return
+        name = msg.param_id.rstrip("\x00")
+        if name not in self.params.names():
+            self.statustext(mavlink.MAV_SEVERITY_WARNING, f"PARAM_SET: unknown parameter {name}")
+            return
+        reason = self.params.set(name, float(msg.param_value), self.armed, self.validate)
+        if reason:
+            self.statustext(mavlink.MAV_SEVERITY_WARNING, f"{name} refused: {reason}")
+            self.log(f"parameter {name} refused: {reason}")
+        else:
+            self.fc = self._flight_controller(self.params.values)
+            self.health.period = 1.0 / self.rate_hz
+            self.log(f"parameter {name} = {self.params[name]:g}")
+        self.outbox.append(self._param_value(name))
+
+    def _on_timesync(self, msg, t: float) -> None:
+        if msg.tc1 == 0:  # a request; a reply's tc1 must not be 0 (that would read as a request)
+            self.outbox.append(mavlink.MAVLink_timesync_message(max(int(t * 1e9), 1), msg.ts1))
+
+    def _on_file_transfer_protocol(self, msg, t: float) -> None:
+        """FTP is not offered: NAK every request, so MAVProxy falls back to the parameter protocol."""
+        request = bytes(msg.payload)
+        seq = (int.from_bytes(request[0:2], "little") + 1) % 65536
+        nak = bytearray(251)
+        nak[0:2] = seq.to_bytes(2, "little")
+        nak[2] = request[2]  # session
+        nak[3] = 129  # NAK
+        nak[4] = 1  # size of data: one error code
+        nak[5] = request[3]  # the opcode that failed
+        nak[12] = 4  # kErrUnknownCommand
+        self.outbox.append(mavlink.MAVLink_file_transfer_protocol_message(0, msg.target_system or 255, 0, nak))
+
+    # ---- messages out ----------------------------------------------------------------------
+    def telemetry(self, t: float) -> list:
+        """Every stream that is due at vehicle time ``t``."""
+        out = []
+        for name, interval in self.intervals.items():
+            if t >= self.next_due[name]:
+                self.next_due[name] = max(self.next_due[name] + interval, t) if interval != math.inf else math.inf
+                built = self._build(name, t)
+                if built is not None:
+                    out.extend(built if isinstance(built, list) else [built])
+        return out
+
+    def _build(self, name: str | None, t: float):
+        ms = int(t * 1000) & 0xFFFFFFFF
+        x = self.state()
+        if name == "HEARTBEAT":
+            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+            status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+            return mavlink.MAVLink_heartbeat_message(
+                mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, base, self.mode, status, 3
+            )
+        if name == "SYS_STATUS":
+            sensors = (
+                mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+                | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+                | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+            )
+            healthy = sensors if self.plant_alive(t) else 0
+            load = min(1000, int(self.health.load() * 1000))
+            # voltage UINT16_MAX and current/remaining -1: "no battery" (a simulated vehicle has none)
+            return mavlink.MAVLink_sys_status_message(
+                sensors, sensors, healthy, load, 65535, -1, -1, 0, 0, min(self.health.overruns, 65535), 0, 0, 0, 0, 0, 0
+            )
+        if name == "SYSTEM_TIME":
+            return mavlink.MAVLink_system_time_message(int((self.boot_wall + t) * 1e6), ms)
+        if name == "NAMED_VALUE_FLOAT":
+            h = self.health
+            return [
+                mavlink.MAVLink_named_value_float_message(ms, b"LOOP_HZ", h.achieved_rate_hz()),
+                mavlink.MAVLink_named_value_float_message(ms, b"JITTER_P99", h.jitter_p99_ms()),
+                mavlink.MAVLink_named_value_float_message(ms, b"OVERRUNS", float(h.overruns)),
+            ]
+        if name == "AUTOPILOT_VERSION":
+            caps = (
+                mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+            )
+            return mavlink.MAVLink_autopilot_version_message(
+                caps, 0x00010000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18
+            )
+        if name == "SERVO_OUTPUT_RAW":
+            pwm = [int(1000 + 1000 * min(max(w / self.vehicle.rotor_max, 0.0), 1.0)) for w in self.command]
+            return mavlink.MAVLink_servo_output_raw_message(int(t * 1e6) & 0xFFFFFFFF, 0, *pwm, *([0] * 12))
+        if x is None:
+            return None
+        if name == "ATTITUDE":
+            r, p, y = quat_to_euler(x[6:10])
+            return mavlink.MAVLink_attitude_message(ms, r, p, y, x[10], x[11], x[12])
+        if name == "ATTITUDE_QUATERNION":
+            return mavlink.MAVLink_attitude_quaternion_message(ms, *x[6:10], x[10], x[11], x[12], [1.0, 0.0, 0.0, 0.0])
+        if name == "ATTITUDE_TARGET":
+            sp = self.setpoint
+            thrust = float(self.fc.last_wrench[0]) / (4 * self.vehicle.kf * self.vehicle.rotor_max**2)
+            return mavlink.MAVLink_attitude_target_message(
+                ms, 0, [float(v) for v in sp[0:4]], sp[4], sp[5], sp[6], min(max(thrust, 0.0), 1.0)
+            )
+        if name == "LOCAL_POSITION_NED":
+            return mavlink.MAVLink_local_position_ned_message(ms, x[0], x[1], x[2], x[3], x[4], x[5])
+        if name == "POSITION_TARGET_LOCAL_NED":
+            sp = self.setpoint
+            mask = 1 | 2 | 8 | 16 | 64 | 128 | 1024 | 2048  # only z, vz, afz are controlled
+            return mavlink.MAVLink_position_target_local_ned_message(
+                ms, mavlink.MAV_FRAME_LOCAL_NED, mask, 0, 0, -sp[10], 0, 0, -sp[11], 0, 0, -sp[12], 0, 0
+            )
+        return None

@@ -1,0 +1,117 @@
+"""A MAVLink 2 endpoint on one UDP socket: pymavlink packs and parses, we decide who hears it.
+
+Sends go to every known peer: the configured targets and anyone who has written to us (as
+PX4 and ArduPilot SITL answer whoever talks to them). Malformed datagrams are counted and
+dropped. With a tlog, every packet in and out is recorded in the standard format: an 8-byte
+big-endian microsecond Unix timestamp, then the raw packet (mavlogdump.py reads it).
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+import struct
+import time
+from typing import BinaryIO
+
+from pymavlink.dialects.v20 import common as mavlink
+
+MAX_DATAGRAMS_PER_CALL = 64
+
+
+LOCKSTEP_SPIN_S = 0.002
+"""In lockstep the two processes take turns; spinning this long before sleeping in select cuts a
+round trip from ~90 us (the wake-up) to ~10 us on the CI machine, at the cost of busy cores."""
+
+
+def wait_readable(socks: list, timeout: float, spin: float = 0.0) -> list:
+    """The sockets of ``socks`` with data, waiting up to ``timeout`` (spinning the first ``spin`` s)."""
+    if spin > 0.0:
+        end = time.perf_counter() + min(spin, timeout)
+        while True:
+            ready, _, _ = select.select(socks, [], [], 0)
+            if ready:
+                return ready
+            now = time.perf_counter()
+            if now >= end:
+                timeout -= spin
+                break
+    ready, _, _ = select.select(socks, [], [], max(timeout, 0.0))
+    return ready
+
+
+class UdpLink:
+    def __init__(
+        self,
+        bind: tuple[str, int],
+        targets: list[tuple[str, int]] | None = None,
+        system: int = 1,
+        component: int = 1,
+        tlog: BinaryIO | None = None,
+        learn_peers: bool = True,
+    ) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.sock.bind(bind)
+        self.sock.setblocking(False)
+        self.peers: list[tuple[str, int]] = list(targets or [])
+        self.learn_peers = learn_peers
+        self.mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
+        self.mav.robust_parsing = True
+        self.tlog = tlog
+        self.bad_packets = 0
+        self.received = 0
+
+    @property
+    def port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def _log(self, raw: bytes) -> None:
+        if self.tlog is not None:
+            self.tlog.write(struct.pack(">Q", int(time.time() * 1e6)) + raw)
+
+    def send(self, *messages) -> None:
+        """Pack ``messages`` into one datagram and send it to every peer."""
+        if not messages:
+            return
+        packets = [m.pack(self.mav) for m in messages]
+        for p in packets:
+            self._log(p)
+        data = b"".join(packets)
+        for peer in self.peers:
+            try:  # noqa: SIM105 - contextlib.suppress costs more on this hot path
+                self.sock.sendto(data, peer)
+            except OSError:  # nobody listening there (ICMP refused), or the network is down
+                pass
+
+    def receive(self) -> list:
+        """Every message waiting (at most MAX_DATAGRAMS_PER_CALL datagrams), as (message, address)."""
+        out = []
+        for _ in range(MAX_DATAGRAMS_PER_CALL):
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except ConnectionRefusedError:  # an earlier send hit a closed port; harmless
+                continue
+            try:
+                messages = self.mav.parse_buffer(data) or []
+            except Exception:  # pymavlink raises on some corrupt frames even when robust
+                self.bad_packets += 1
+                continue
+            good = False
+            for m in messages:
+                if m.get_type() == "BAD_DATA":
+                    self.bad_packets += 1
+                    continue
+                good = True
+                self._log(m.get_msgbuf())
+                out.append((m, addr))
+            if good:
+                self.received += 1
+                if self.learn_peers and addr not in self.peers:
+                    self.peers.append(addr)
+        return out
+
+    def close(self) -> None:
+        self.sock.close()

@@ -1,0 +1,76 @@
+"""Timing profiles (``fc/data/profiles/*.toml``): what the plant measures and how the rotors respond.
+
+Both processes read the same file: ``sitl`` for its sensor models, motor lag and latency, ``fc``
+for whether it flies on the truth (``ideal``) or on its own estimate (``realistic``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+PROFILE_DIR = Path(__file__).resolve().parent / "data" / "profiles"
+
+
+@dataclass(frozen=True)
+class Profile:
+    name: str
+    description: str
+    truth_to_controller: bool
+    physics_rate_hz: float
+    imu_rate_hz: float
+    baro_rate_hz: float
+    gyro_noise: float
+    gyro_bias: tuple[float, float, float]
+    accel_noise: float
+    accel_bias: tuple[float, float, float]
+    mag_noise: float
+    baro_noise_m: float
+    motor_tau: float
+    actuator_latency_frames: int
+
+    @property
+    def baro_every(self) -> int:
+        """IMU frames per baro sample."""
+        return max(1, round(self.imu_rate_hz / self.baro_rate_hz))
+
+
+def profile_names() -> tuple[str, ...]:
+    return tuple(sorted(p.stem for p in PROFILE_DIR.glob("*.toml")))
+
+
+def load_profile(name_or_path: str) -> Profile:
+    """A profile by name (``ideal``, ``realistic``) or from a TOML file of the same keys."""
+    path = Path(name_or_path)
+    if not path.suffix:
+        path = PROFILE_DIR / f"{name_or_path}.toml"
+        if not path.is_file():
+            raise ValueError(
+                f"unknown profile '{name_or_path}'; choose one of {', '.join(profile_names())} or give a TOML file"
+            )
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such profile file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML ({exc})") from None
+    names = {f.name for f in fields(Profile)} - {"name"}
+    unknown = sorted(set(data) - names)
+    missing = sorted(names - set(data))
+    if unknown or missing:
+        raise ValueError(f"{path}: unknown keys {unknown}" if unknown else f"{path}: missing keys {missing}")
+    for key in ("gyro_bias", "accel_bias"):
+        data[key] = tuple(float(v) for v in data[key])
+        if len(data[key]) != 3:
+            raise ValueError(f"{path}: {key} must have three values")
+    for key in ("physics_rate_hz", "imu_rate_hz", "baro_rate_hz"):
+        if not (isinstance(data[key], (int, float)) and data[key] > 0 and math.isfinite(data[key])):
+            raise ValueError(f"{path}: {key} must be a positive number")
+    return Profile(name=path.stem, **data)

@@ -1,0 +1,15 @@
+"""Telemetry streams of the GCS link: the one table of default rates (DESIGN.md, near PX4's SITL
+link). Each is changed at run time by MAV_CMD_SET_MESSAGE_INTERVAL."""
+
+STREAM_RATES_HZ: dict[str, float] = {
+    "HEARTBEAT": 1.0,
+    "ATTITUDE": 50.0,
+    "ATTITUDE_QUATERNION": 50.0,
+    "ATTITUDE_TARGET": 50.0,
+    "LOCAL_POSITION_NED": 50.0,
+    "POSITION_TARGET_LOCAL_NED": 10.0,
+    "SERVO_OUTPUT_RAW": 10.0,
+    "SYS_STATUS": 1.0,
+    "SYSTEM_TIME": 1.0,
+    "NAMED_VALUE_FLOAT": 1.0,  # loop health: LOOP_HZ, JITTER_P99, OVERRUNS
+}

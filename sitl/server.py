@@ -1,0 +1,189 @@
+"""The plant process: physics, sensors and motor timing behind the HIL MAVLink messages.
+
+sitl -> fc, one datagram per IMU frame: ODOMETRY (the truth, world NED, float precision) then
+HIL_SENSOR (gyro, accel, mag, baro, with ``fields_updated``). fc -> sitl: HIL_ACTUATOR_CONTROLS,
+``controls[0..3]`` = rotor speed command / rotor_max, armed in ``mode``, lockstep in ``flags``.
+
+- Lockstep: ``time_usec`` of the frames is the clock. sitl sends frame k and waits for the reply
+  that echoes its ``time_usec``; only then it steps. A lost datagram (either way) is repaired by
+  resending frame k after ``RESEND_S``; fc answers a repeated frame with its previous reply.
+- Real time: sitl steps on the wall clock (times ``speedup``) and uses the newest command.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import time
+from collections import deque
+from collections.abc import Callable
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
+from fc.profiles import Profile
+from fc.signals import hover_state
+from fc.vehicle import VehicleParams
+from sitl.plant import Plant, body_derivative
+from sitl.sensors import BARO_BITS, SensorModel
+
+RESEND_S = 0.05
+FC_SILENT_EXIT_S = 10.0
+LOCKSTEP_FLAG = 1  # HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+class PlantServer:
+    def __init__(
+        self,
+        fc_address: tuple[str, int],
+        profile: Profile,
+        lockstep: bool = False,
+        speedup: float = 1.0,
+        ground: bool = True,
+        altitude: float = 0.0,
+        seed: int = 0,
+        log: Callable[[str], None] = print,
+        vehicle: VehicleParams | None = None,
+    ) -> None:
+        self.profile = profile
+        self.lockstep = lockstep
+        self.speedup = speedup
+        self.log = log
+        self.vehicle = (vehicle or VehicleParams()).with_overrides(motor_tau=profile.motor_tau)
+        steps = profile.physics_rate_hz / profile.imu_rate_hz
+        if abs(steps - round(steps)) > 1e-9 or steps < 1:
+            raise ValueError(
+                f"profile {profile.name}: physics rate {profile.physics_rate_hz:g} Hz must be a whole"
+                f" multiple of the IMU rate {profile.imu_rate_hz:g} Hz"
+            )
+        self.steps = round(steps)
+        self.frame_dt = 1.0 / profile.imu_rate_hz
+        on_ground = ground and altitude <= 0.0
+        self.plant = Plant(self.vehicle, profile.physics_rate_hz, ground=ground, state=hover_state(max(altitude, 0.0)))
+        if on_ground:
+            self.plant.reset(self.plant.body.copy(), rotor_speed=0.0)
+        self.sensors = SensorModel(profile, self.vehicle.g, seed)
+        self.link = UdpLink(("127.0.0.1", 0), [fc_address], system=1, component=51, learn_peers=False)
+        self.vp = self.vehicle.as_array()
+        self.command = np.zeros(4)
+        self.pending: deque[np.ndarray] = deque([np.zeros(4)] * profile.actuator_latency_frames)
+        self.frame = 0
+        self.stop = False
+
+    def frame_messages(self, time_usec: int) -> tuple:
+        x = self.plant.body
+        accel = body_derivative(x, self.plant.rotor_speeds, self.vp)[3:6]
+        if self.plant.ground and x[2] >= 0.0 and accel[2] > 0.0:
+            accel = np.zeros(3)  # resting on the ground: the ground pushes back
+        s = self.sensors.measure(x, accel)
+        odometry = mavlink.MAVLink_odometry_message(
+            time_usec,
+            mavlink.MAV_FRAME_LOCAL_NED,
+            mavlink.MAV_FRAME_LOCAL_NED,
+            x[0],
+            x[1],
+            x[2],
+            [float(v) for v in x[6:10]],
+            x[3],
+            x[4],
+            x[5],
+            x[10],
+            x[11],
+            x[12],
+            [math.nan] * 21,
+            [math.nan] * 21,
+            0,
+            mavlink.MAV_ESTIMATOR_TYPE_NAIVE,
+            100,
+        )
+        sensor = mavlink.MAVLink_hil_sensor_message(
+            time_usec,
+            *s.accel,
+            *s.gyro,
+            *s.mag,
+            s.abs_pressure,
+            0.0,
+            s.pressure_alt,
+            s.temperature,
+            s.fields_updated,
+            0,
+        )
+        # The truth goes every frame when the controller flies on it (ideal), else with the baro.
+        if self.profile.truth_to_controller or s.fields_updated & BARO_BITS:
+            return odometry, sensor
+        return (sensor,)
+
+    def apply(self, msg) -> None:
+        """The newest rotor command (disarmed, or not finite: rotors stop)."""
+        armed = bool(msg.mode & ARMED_FLAG)
+        controls = np.array(msg.controls[:4], dtype=float) * self.vehicle.rotor_max
+        self.latest = controls if armed and np.all(np.isfinite(controls)) else np.zeros(4)
+
+    latest = np.zeros(4)
+
+    def step(self) -> None:
+        """One IMU frame of physics, under the command of ``actuator_latency_frames`` frames ago."""
+        self.pending.append(self.latest)
+        self.command = self.pending.popleft()
+        self.plant.step(self.command, self.steps)
+        self.frame += 1
+
+    def time_usec(self) -> int:
+        return round(self.frame * self.frame_dt * 1e6)
+
+    def run(self, duration: float | None = None) -> None:
+        try:
+            if self.lockstep:
+                self._run_lockstep(duration)
+            else:
+                self._run_realtime(duration)
+        finally:
+            self.link.close()
+
+    def _run_lockstep(self, duration: float | None) -> None:
+        last_reply = time.monotonic()
+        while not self.stop and (duration is None or self.frame * self.frame_dt < duration):
+            stamp = self.time_usec()
+            frame = self.frame_messages(stamp)
+            self.link.send(*frame)
+            sent = time.monotonic()
+            replied = False
+            while not replied and not self.stop:
+                ready = wait_readable([self.link.sock], RESEND_S, spin=LOCKSTEP_SPIN_S)
+                if ready:
+                    for msg, _ in self.link.receive():
+                        if msg.get_type() == "HIL_ACTUATOR_CONTROLS" and msg.time_usec == stamp:
+                            self.apply(msg)
+                            replied = True
+                            last_reply = time.monotonic()
+                if not replied and time.monotonic() - sent >= RESEND_S:
+                    if time.monotonic() - last_reply > FC_SILENT_EXIT_S:
+                        self.log(f"sitl: no reply from fc for {FC_SILENT_EXIT_S:g} s; stopping")
+                        return
+                    self.link.send(*frame)  # the same frame again: the reply or the frame was lost
+                    sent = time.monotonic()
+            if replied:
+                self.step()
+
+    def _run_realtime(self, duration: float | None) -> None:
+        period = self.frame_dt / self.speedup
+        start = time.monotonic()
+        last_reply = start
+        while not self.stop and (duration is None or self.frame * self.frame_dt < duration):
+            self.link.send(*self.frame_messages(self.time_usec()))
+            deadline = start + (self.frame + 1) * period
+            while True:  # until the frame's wall-clock deadline, taking commands as they come
+                for msg, _ in self.link.receive():
+                    if msg.get_type() == "HIL_ACTUATOR_CONTROLS":
+                        self.apply(msg)
+                        last_reply = time.monotonic()
+                wait = deadline - time.monotonic()
+                if wait <= 0:
+                    break
+                select.select([self.link.sock], [], [], wait)
+            self.step()
+            if time.monotonic() - last_reply > FC_SILENT_EXIT_S:
+                self.log(f"sitl: no command from fc for {FC_SILENT_EXIT_S:g} s; stopping")
+                return

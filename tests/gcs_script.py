@@ -1,0 +1,131 @@
+"""A scripted ground station for tests: real pymavlink on a real UDP port, and a real fc process.
+
+With ``fc --lockstep --gcs-sync S`` the flight waits at every TIMESYNC barrier for this client, so
+a script runs its actions at exact vehicle times and two runs of it are the same flight.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+
+from pymavlink import mavutil
+
+mavlink = mavutil.mavlink
+SYNC_S = 0.02
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def fc_process(*args: str, port: int | None = None, params: str | None = None):
+    """``fc --udp PORT ARGS`` in its own session; always stopped, children included."""
+    port = port or free_udp_port()
+    cmd = [sys.executable, "-m", "fc.cli", "--udp", str(port), *args]
+    if params:
+        cmd += ["--params", params]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        yield proc, port
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=5)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # anything left in the session, sitl included
+        proc.wait(timeout=5)
+        if proc.stdout:
+            proc.output = proc.stdout.read()
+            proc.stdout.close()
+
+
+class ScriptedGcs:
+    """Connects on ``udpin:127.0.0.1:PORT``; records every message; drives a synced lockstep flight."""
+
+    def __init__(self, port: int) -> None:
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+        self.t = 0.0
+        self.log: list = []  # (vehicle time, message)
+        self.statustexts: list[str] = []
+        self._last_heartbeat = -math.inf
+        self.heartbeats = True
+
+    @property
+    def mav(self):
+        return self.conn.mav
+
+    def _record(self, msg) -> None:
+        self.log.append((self.t, msg))
+        if msg.get_type() == "STATUSTEXT":
+            self.statustexts.append(msg.text)
+
+    def wait_for(self, kind: str, timeout: float = 10.0, condition: Callable | None = None):
+        """Next message of ``kind`` (wall-clock timeout, for the non-synced parts)."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            msg = self.conn.recv_match(blocking=True, timeout=0.2)
+            if msg is None:
+                continue
+            self._record(msg)
+            if msg.get_type() == kind and (condition is None or condition(msg)):
+                return msg
+        raise AssertionError(f"no {kind} within {timeout} s")
+
+    def fly(self, until: float, step: Callable[[ScriptedGcs, float], None], timeout: float = 60.0) -> None:
+        """Answer barriers until vehicle time ``until``, calling ``step(self, t)`` at each one."""
+        end = time.monotonic() + timeout
+        while self.t < until:
+            if time.monotonic() > end:
+                raise AssertionError(f"flight did not reach t = {until} s within {timeout} s wall (at {self.t})")
+            msg = self.conn.recv_match(blocking=True, timeout=1.0)
+            if msg is None:
+                continue
+            if msg.get_type() == "TIMESYNC" and msg.tc1 == 0:
+                self.t = msg.ts1 * 1e-9
+                if self.heartbeats and self.t - self._last_heartbeat >= 1.0:
+                    self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                    self._last_heartbeat = self.t
+                step(self, self.t)
+                self.mav.timesync_send(1, msg.ts1)
+            else:
+                self._record(msg)
+
+    # ---- conveniences -----------------------------------------------------------------------
+    def command(self, command: int, *params: float) -> None:
+        p = [*params, 0, 0, 0, 0, 0, 0, 0][:7]
+        self.mav.command_long_send(1, 1, command, 0, *p)
+
+    def acks(self, command: int) -> list:
+        return [m for _, m in self.log if m.get_type() == "COMMAND_ACK" and m.command == command]
+
+    def last(self, kind: str):
+        for _, m in reversed(self.log):
+            if m.get_type() == kind:
+                return m
+        return None
+
+    def series(self, kind: str, field: str) -> list[tuple[float, float]]:
+        return [
+            (m.time_boot_ms / 1000.0 if hasattr(m, "time_boot_ms") else t, getattr(m, field))
+            for t, m in self.log
+            if m.get_type() == kind
+        ]
+
+    def attitude_target(self, roll_deg: float) -> None:
+        half = math.radians(roll_deg) / 2
+        self.mav.set_attitude_target_send(0, 1, 1, 0b111, [math.cos(half), math.sin(half), 0, 0], 0, 0, 0, 0.5)
+
+    def close(self) -> None:
+        self.conn.close()

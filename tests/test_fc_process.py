@@ -1,0 +1,306 @@
+"""fc and sitl as real processes, flown by a real pymavlink ground station."""
+
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+from gcs_script import SYNC_S, ScriptedGcs, fc_process, free_udp_port, mavlink
+
+ARM, TAKEOFF, LAND = 400, 22, 21
+ALT_HOLD, GUIDED, LAND_MODE = 2, 4, 9
+SYNCED = ("--lockstep", "--gcs-sync", str(SYNC_S))
+
+
+def _armer(g, t):
+    """Arm, retrying every 0.2 s until accepted (pre-arm checks wait for the estimator)."""
+    if not g.armed_ok and t - g.arm_tried >= 0.2:
+        g.command(ARM, 1)
+        g.arm_tried = t
+
+
+def _ack_ok(g, command):
+    return any(a.result == mavlink.MAV_RESULT_ACCEPTED for a in g.acks(command))
+
+
+def _flight_script(roll_deg=20.0, hold_s=4.0, takeoff_m=2.0, stop_stream_at=None):
+    """Arm, take off, hold a roll target streamed at 50 Hz, then land; returns step()."""
+    state = {"phase": "arm", "t_phase": 0.0}
+
+    def step(g, t):
+        if not hasattr(g, "armed_ok"):
+            g.armed_ok, g.arm_tried = False, -1.0
+            g.mav.param_request_list_send(1, 1)
+        g.armed_ok = g.armed_ok or _ack_ok(g, ARM)
+        phase = state["phase"]
+        if phase == "arm":
+            _armer(g, t)
+            if g.armed_ok:
+                g.command(TAKEOFF, 0, 0, 0, 0, 0, 0, takeoff_m)
+                state.update(phase="climb", t_phase=t)
+        elif phase == "climb":
+            pos = g.last("LOCAL_POSITION_NED")
+            if pos is not None and -pos.z > takeoff_m - 0.05 and t - state["t_phase"] > 1.0:
+                state.update(phase="hold", t_phase=t)
+                g.hold_t = t
+        elif phase == "hold":
+            if stop_stream_at is None or t - state["t_phase"] < stop_stream_at:
+                g.attitude_target(roll_deg)
+                g.last_setpoint_t = t
+            if t - state["t_phase"] >= hold_s:
+                g.command(LAND)
+                state.update(phase="land", t_phase=t)
+        g.phase = state["phase"]
+        g.phase_t = state["t_phase"]
+
+    return step
+
+
+@pytest.fixture
+def synced_flight():
+    flights = []
+
+    def run(until, step, *extra, params=None):
+        ctx = fc_process(*SYNCED, *extra, params=params)
+        proc, port = ctx.__enter__()
+        flights.append(ctx)
+        g = ScriptedGcs(port)
+        try:
+            g.fly(until, step)
+        finally:
+            g.close()
+        return g, proc
+
+    yield run
+    for ctx in flights:
+        ctx.__exit__(None, None, None)
+
+
+def test_a_client_lists_parameters_arms_takes_off_holds_20_deg_roll_lands_and_disarms(synced_flight):
+    step = _flight_script()
+    g, _ = synced_flight(25.0, step)
+    names = {m.param_id for _, m in g.log if m.get_type() == "PARAM_VALUE"}
+    assert {
+        "FC_CTRL",
+        "ATT_K1",
+        "ATT_K2",
+        "ALT_K3",
+        "ALT_K4",
+        "FC_RATE_HZ",
+        "FS_SP_TIMEOUT",
+        "FS_GCS_TIMEOUT",
+        "N1_Q_ATT",
+        "N2_C1",
+        "N3_GAMMA",
+    } <= names
+    assert _ack_ok(g, ARM) and _ack_ok(g, TAKEOFF) and _ack_ok(g, LAND)
+    alt = g.series("LOCAL_POSITION_NED", "z")
+    assert max(-z for _, z in alt) == pytest.approx(2.0, abs=0.15)
+    hold_end = max(t for t, _ in alt if t <= g.phase_t) if g.phase == "land" else None
+    assert hold_end is not None, "the script never reached LAND"
+    rolls = [math.degrees(r) for t, r in g.series("ATTITUDE", "roll") if hold_end - 1.0 <= t <= hold_end]
+    assert rolls and abs(sum(rolls) / len(rolls) - 20.0) < 1.5
+    final = g.last("HEARTBEAT")
+    assert not final.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # landed and disarmed itself
+    assert any("landed" in s for s in g.statustexts)
+    assert -alt[-1][1] < 0.2
+
+
+def test_setpoint_stream_loss_falls_back_to_alt_hold_within_the_timeout(synced_flight):
+    step = _flight_script(hold_s=6.0, stop_stream_at=2.0)
+    g, _ = synced_flight(20.0, step)
+    stopped = g.last_setpoint_t
+    switched = [t for t, m in g.log if m.get_type() == "STATUSTEXT" and "setpoints silent" in m.text]
+    assert switched, "never fell back to ALT_HOLD"
+    # FS_SP_TIMEOUT = 1 s after the last setpoint, and within the issue's 0.5 s margin
+    assert 1.0 <= switched[0] - stopped <= 1.0 + 0.5
+    after = [m.custom_mode for t, m in g.log if m.get_type() == "HEARTBEAT" and switched[0] < t < switched[0] + 1.5]
+    assert after and all(mode == ALT_HOLD for mode in after)
+
+
+def test_gcs_heartbeat_loss_while_armed_lands(synced_flight):
+    state = {}
+
+    def step(g, t):
+        if not hasattr(g, "armed_ok"):
+            g.armed_ok, g.arm_tried = False, -1.0
+        g.armed_ok = g.armed_ok or _ack_ok(g, ARM)
+        if not g.armed_ok:
+            _armer(g, t)
+        elif "t_armed" not in state:
+            state["t_armed"] = t
+            g.command(TAKEOFF, 0, 0, 0, 0, 0, 0, 1.0)
+        elif t - state["t_armed"] > 3.0:
+            g.heartbeats = False
+
+    g, _ = synced_flight(14.0, step)
+    assert any("no GCS heartbeat" in s for s in g.statustexts)
+    assert any(m.custom_mode == LAND_MODE for _, m in g.log if m.get_type() == "HEARTBEAT")
+
+
+def test_a_refused_parameter_keeps_its_old_value_and_says_why(synced_flight):
+    def step(g, t):
+        if t == 0.0 or not hasattr(g, "sent"):
+            g.sent = True
+            g.mav.param_set_send(1, 1, b"ATT_K2", 100.0, mavlink.MAV_PARAM_TYPE_REAL32)
+            g.mav.param_set_send(1, 1, b"FS_SP_TIMEOUT", 2.5, mavlink.MAV_PARAM_TYPE_REAL32)
+            g.mav.param_set_send(1, 1, b"FC_CTRL", 7, mavlink.MAV_PARAM_TYPE_REAL32)
+
+    g, _ = synced_flight(0.5, step)
+    values = {}
+    for _, m in g.log:
+        if m.get_type() == "PARAM_VALUE":
+            values.setdefault(m.param_id, []).append(m.param_value)
+    assert values["ATT_K2"][-1] == pytest.approx(0.2)  # the old value
+    assert values["FS_SP_TIMEOUT"][-1] == pytest.approx(2.5)  # an accepted one
+    assert values["FC_CTRL"][-1] == 0
+    assert any("ATT_K2 refused" in s for s in g.statustexts)
+    joined = " ".join(g.statustexts)
+    assert "sampled-data bound" in joined
+
+
+def test_parameters_persist_to_the_params_file(synced_flight, tmp_path):
+    path = tmp_path / "fc.parm"
+
+    def step(g, t):
+        if not hasattr(g, "sent"):
+            g.sent = True
+            g.mav.param_set_send(1, 1, b"FS_GCS_TIMEOUT", 7.0, mavlink.MAV_PARAM_TYPE_REAL32)
+
+    synced_flight(0.3, step, params=str(path))
+    assert "FS_GCS_TIMEOUT 7" in path.read_text()
+    g, _ = synced_flight(0.1, lambda g, t: g.mav.param_request_read_send(1, 1, b"FS_GCS_TIMEOUT", -1), params=str(path))
+    assert g.last("PARAM_VALUE").param_value == pytest.approx(7.0)
+
+
+def _telemetry(g):
+    keep = ("ATTITUDE", "LOCAL_POSITION_NED", "SERVO_OUTPUT_RAW", "HEARTBEAT")
+    return [
+        (m.get_type(), tuple(v for k, v in m.to_dict().items() if k != "mavpackettype"))
+        for _, m in g.log
+        if m.get_type() in keep
+    ]
+
+
+def test_two_lockstep_runs_of_the_same_commands_give_identical_telemetry(synced_flight):
+    runs = []
+    for _ in range(2):
+        g, _ = synced_flight(10.0, _flight_script(roll_deg=15.0, hold_s=2.0, takeoff_m=1.0))
+        runs.append(_telemetry(g))
+    assert len(runs[0]) > 500
+    assert runs[0] == runs[1]
+
+
+def test_commands_are_acknowledged_and_unknown_ones_unsupported(synced_flight):
+    def step(g, t):
+        if not hasattr(g, "sent"):
+            g.sent = True
+            g.command(31010)  # MAV_CMD_USER_1: not ours
+            g.command(511, 30, 100000)  # ATTITUDE every 100 ms
+            g.command(512, 148)  # AUTOPILOT_VERSION, once
+            g.command(176, 1, 99)  # an unknown mode
+            g.mav.command_long_send(1, 0, 176, 0, 1, GUIDED, 0, 0, 0, 0, 0)  # component 0: broadcast
+
+    g, _ = synced_flight(2.0, step)
+    results = {a.command: a.result for _, a in g.log if a.get_type() == "COMMAND_ACK"}
+    assert results[31010] == mavlink.MAV_RESULT_UNSUPPORTED
+    assert results[511] == mavlink.MAV_RESULT_ACCEPTED and results[512] == mavlink.MAV_RESULT_ACCEPTED
+    assert g.last("AUTOPILOT_VERSION") is not None
+    assert [a.result for _, a in g.log if a.get_type() == "COMMAND_ACK" and a.command == 176] == [
+        mavlink.MAV_RESULT_DENIED,
+        mavlink.MAV_RESULT_ACCEPTED,
+    ]
+    late = [m for t, m in g.log if m.get_type() == "ATTITUDE" and m.time_boot_ms > 500]
+    span = (late[-1].time_boot_ms - late[0].time_boot_ms) / 1000.0
+    assert (len(late) - 1) / span == pytest.approx(10.0, rel=0.15)
+
+
+def test_fc_sends_its_first_heartbeat_to_the_gcs_port_quickly_in_real_time():
+    with fc_process() as (_proc, port):
+        g = ScriptedGcs(port)
+        start = time.monotonic()
+        hb = g.wait_for("HEARTBEAT", timeout=10)
+        assert time.monotonic() - start < 5
+        assert hb.type == mavlink.MAV_TYPE_QUADROTOR and hb.custom_mode == ALT_HOLD
+        assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        g.mav.timesync_send(0, 12345)
+        ts = g.wait_for("TIMESYNC", condition=lambda m: m.ts1 == 12345 and m.tc1 != 0)
+        assert ts.tc1 > 0
+        g.close()
+
+
+def _children(pid):
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [int(p) for p in f.read().split()]
+    except FileNotFoundError:
+        return []
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as f:
+        return f.read().split()[2] != "Z"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_stops_fc_and_its_plant(sig):
+    with fc_process() as (proc, port):
+        g = ScriptedGcs(port)
+        g.wait_for("HEARTBEAT", timeout=10)
+        g.wait_for("STATUSTEXT", timeout=10, condition=lambda m: "plant connected" in m.text)
+        kids = _children(proc.pid)
+        assert kids
+        proc.send_signal(sig)
+        assert proc.wait(timeout=10) == 0
+        end = time.monotonic() + 5
+        while any(_alive(k) for k in kids) and time.monotonic() < end:
+            time.sleep(0.05)
+        assert not any(_alive(k) for k in kids)
+        g.close()
+
+
+def test_a_busy_plant_port_is_a_one_line_error():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        port = busy.getsockname()[1]
+        out = subprocess.run(
+            [sys.executable, "-m", "fc.cli", "--no-sim", "--plant-port", str(port), "--udp", str(free_udp_port())],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+    assert out.returncode == 2 and "cannot listen for the plant" in out.stderr and "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["--udp", "99999"], "port in 1-65535"),
+        (["--gcs-sync", "0.02"], "--gcs-sync needs --lockstep"),
+        (["--profile", "bumpy"], "unknown profile 'bumpy'"),
+        (["--rate", "50"], "breaks the sampled-data bound"),
+    ],
+)
+def test_bad_options_are_clear_errors(args, expected):
+    out = subprocess.run([sys.executable, "-m", "fc.cli", *args], capture_output=True, text=True, timeout=30)
+    assert out.returncode == 2 and expected in out.stderr and "Traceback" not in out.stderr
+
+
+def test_tlog_is_readable_by_pymavlink(synced_flight, tmp_path):
+    tlog = tmp_path / "flight.tlog"
+    synced_flight(1.0, lambda g, t: None, "--tlog", str(tlog))
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(tlog))
+    kinds = []
+    while (m := log.recv_match()) is not None:
+        kinds.append(m.get_type())
+    assert "HEARTBEAT" in kinds and "ATTITUDE" in kinds and "TIMESYNC" in kinds
