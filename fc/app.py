@@ -9,6 +9,7 @@ Two ways to keep time:
 
 from __future__ import annotations
 
+import gc
 import select
 import signal
 import subprocess
@@ -29,6 +30,11 @@ from fc.vehicle import VehicleParams
 PLANT_WAIT_S = 10.0
 """How long fc waits for the first frame from the plant before it gives up."""
 ABS_PRESSURE_BIT = 1 << 9
+GCS_DATAGRAMS_PER_WAIT = 4
+SPIN_S = 5e-4
+"""The real-time loop spins (no select) for the last 0.5 ms before a tick: select wakes up late."""
+GC_IDLE_S = 1.5e-3
+GC_THRESHOLD = 2000
 
 
 class FcError(RuntimeError):
@@ -157,8 +163,8 @@ class FlightControllerProcess:
         )
 
     # ---- ground station ------------------------------------------------------------------
-    def _service_gcs(self) -> None:
-        for msg, _ in self.gcs.receive():
+    def _service_gcs(self, max_datagrams: int = 64) -> None:
+        for msg, _ in self.gcs.receive(max_datagrams):
             self.autopilot.handle(msg, self.vehicle_time)
         self._flush()
 
@@ -191,6 +197,7 @@ class FlightControllerProcess:
             self._wait_for_plant()
             return self._run_lockstep() if self.options.lockstep else self._run_realtime()
         finally:
+            gc.enable()
             self.close()
 
     def _wait_for_plant(self) -> None:
@@ -212,6 +219,8 @@ class FlightControllerProcess:
 
     def _run_lockstep(self) -> int:
         ap = self.autopilot
+        gc.freeze()
+        gc.disable()  # collected every GC_LOCKSTEP_FRAMES frames instead, between two frames
         next_tick = 0.0
         next_sync = 0.0
         silent_since = time.monotonic()
@@ -230,6 +239,8 @@ class FlightControllerProcess:
                     continue
                 self.last_frame_usec = msg.time_usec
                 self.vehicle_time = msg.time_usec * 1e-6
+                if gc.get_count()[0] > GC_THRESHOLD:
+                    gc.collect(0)
                 ap.on_sensor(self._sensor_input(msg, truth), self.vehicle_time)
                 while self.vehicle_time + 1e-9 >= next_tick:
                     start = time.perf_counter()
@@ -267,25 +278,33 @@ class FlightControllerProcess:
     def _run_realtime(self) -> int:
         ap = self.autopilot
         speedup = self.options.speedup
+        # The cyclic garbage collector can stall for milliseconds: keep it out of the tick's way.
+        # Everything built so far is frozen out of it, and young objects are collected only in idle time.
+        gc.freeze()
+        gc.disable()
         t0 = time.monotonic()
         next_tick = t0
         silent_since = time.monotonic()
         while not self._finished():
             period = 1.0 / (self.params["FC_RATE_HZ"] * speedup)
-            # wait for the tick, servicing both links; the last 0.3 ms without select, for timing
+            # wait for the tick, servicing both links; the last SPIN_S without select, for timing
             while True:
                 now = time.monotonic()
                 remaining = next_tick - now
                 if remaining <= 0:
                     break
-                if remaining > 3e-4:
-                    ready, _, _ = select.select([self.plant.sock, self.gcs.sock], [], [], remaining - 3e-4)
+                if remaining > GC_IDLE_S and gc.get_count()[0] > GC_THRESHOLD:
+                    gc.collect(0)
+                    continue
+                if remaining > SPIN_S:
+                    ready, _, _ = select.select([self.plant.sock, self.gcs.sock], [], [], remaining - SPIN_S)
                     if self.plant.sock in ready:
                         for msg, truth in self._plant_messages():
                             ap.on_sensor(self._sensor_input(msg, truth), (time.monotonic() - t0) * speedup)
                             silent_since = time.monotonic()
                     if self.gcs.sock in ready:
-                        self._service_gcs()
+                        # a few at a time, then look at the clock again: a flood must not delay the tick
+                        self._service_gcs(max_datagrams=GCS_DATAGRAMS_PER_WAIT)
             start = time.monotonic()
             late = start - next_tick
             self.vehicle_time = (start - t0) * speedup

@@ -109,6 +109,10 @@ class Estimator:
         self.g = g
         self.baro_dt = baro_period_s
         self.memory = np.zeros(ESTIMATOR_SIZE)
+        # compile (or load) the kernel now, not in the first tick of a flight
+        estimator_update(
+            self.memory.copy(), np.zeros(3), np.array([0.0, 0.0, -g]), np.ones(3), 0.0, True, 0.004, baro_period_s, g
+        )
         self.memory[E_Q] = 1.0
 
     def reset(self) -> None:

@@ -84,10 +84,10 @@ class UdpLink:
             except OSError:  # nobody listening there (ICMP refused), or the network is down
                 pass
 
-    def receive(self) -> list:
-        """Every message waiting (at most MAX_DATAGRAMS_PER_CALL datagrams), as (message, address)."""
+    def receive(self, max_datagrams: int = MAX_DATAGRAMS_PER_CALL) -> list:
+        """The messages waiting (at most ``max_datagrams`` datagrams), as (message, address)."""
         out = []
-        for _ in range(MAX_DATAGRAMS_PER_CALL):
+        for _ in range(max_datagrams):
             try:
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):

@@ -12,6 +12,7 @@ HIL_SENSOR (gyro, accel, mag, baro, with ``fields_updated``). fc -> sitl: HIL_AC
 
 from __future__ import annotations
 
+import gc
 import math
 import select
 import time
@@ -144,6 +145,8 @@ class PlantServer:
 
     def _run_lockstep(self, duration: float | None) -> None:
         last_reply = time.monotonic()
+        gc.freeze()
+        gc.disable()  # young objects are collected between frames, not whenever they pile up
         while not self.stop and (duration is None or self.frame * self.frame_dt < duration):
             stamp = self.time_usec()
             frame = self.frame_messages(stamp)
@@ -166,6 +169,8 @@ class PlantServer:
                     sent = time.monotonic()
             if replied:
                 self.step()
+                if gc.get_count()[0] > 2000:
+                    gc.collect(0)
 
     def _run_realtime(self, duration: float | None) -> None:
         period = self.frame_dt / self.speedup
