@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+import time
 
 from fc.controllers import controller_names
 from fc.mixer import SATURATION_POLICIES
@@ -125,7 +126,204 @@ def build_parser() -> argparse.ArgumentParser:
         " fc/data/calibration.toml with the targets and what was reached.",
     )
     calibrate.set_defaults(handler=_cmd_calibrate)
+    _vehicle_commands(sub)
     return parser
+
+
+VEHICLE_EPILOG = """\
+A first flight (fc in one terminal, gcs in another; `env` because bash's own `fc` builtin
+would answer a bare `fc`):
+  env fc --udp 14550
+  gcs demo                 # arm, take off to 2 m, hold roll 20 deg for 5 s, land
+Or step by step: gcs status, gcs arm, gcs takeoff 2, gcs attitude --roll 20, gcs land --wait.
+Each gcs command is a ground station that comes and goes: while armed, fc lands when no ground
+station has sent a heartbeat for FS_GCS_TIMEOUT (5 s), so chain them quickly or raise it first
+(gcs param set FS_GCS_TIMEOUT 60).
+"""
+
+
+def _vehicle_commands(sub) -> None:
+    from groundstation.client import DEFAULT_CONNECT
+
+    def add(name: str, help_text: str, handler) -> argparse.ArgumentParser:
+        p = sub.add_parser(
+            name,
+            help=help_text,
+            description=help_text.capitalize() + ".",
+            epilog=VEHICLE_EPILOG,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        p.add_argument(
+            "--connect",
+            default=DEFAULT_CONNECT,
+            metavar="URL",
+            help=f"where to listen for the vehicle (default {DEFAULT_CONNECT}, as QGroundControl)",
+        )
+        p.add_argument("--timeout", type=_rate, default=10.0, metavar="S", help="how long to wait for the vehicle")
+        p.set_defaults(handler=handler)
+        return p
+
+    p = add("status", "print the vehicle's mode, arming state, attitude and altitude", _cmd_status)
+    p.add_argument("--json", action="store_true")
+    p = add("arm", "arm the vehicle (pre-arm checks apply)", _cmd_arm)
+    p.add_argument("--force", action="store_true", help="skip the pre-arm checks (param2 = 21196)")
+    p = add("disarm", "disarm the vehicle (refused in the air unless --force)", _cmd_disarm)
+    p.add_argument("--force", action="store_true")
+    p = add("mode", "switch mode: ALT_HOLD, GUIDED, GUIDED_NOGPS, LAND (or their numbers)", _cmd_mode)
+    p.add_argument("name")
+    p = add("takeoff", "climb to an altitude (m) in GUIDED", _cmd_takeoff)
+    p.add_argument("altitude", type=float)
+    p = add("land", "land, and disarm on touchdown", _cmd_land)
+    p.add_argument("--wait", action="store_true", help="wait until the vehicle has disarmed")
+    p = add(
+        "attitude",
+        "stream an attitude target (deg) in GUIDED for a while; ALT_HOLD follows when it stops",
+        _cmd_attitude,
+    )
+    for axis in ("roll", "pitch", "yaw"):
+        p.add_argument(f"--{axis}", type=float, default=0.0, metavar="DEG")
+    p.add_argument("--duration", type=_rate, default=5.0, metavar="S")
+    p.add_argument("--altitude", type=float, default=None, metavar="M", help="also hold this altitude")
+    p = add("altitude", "stream an altitude setpoint (m) in GUIDED for a while", _cmd_altitude)
+    p.add_argument("metres", type=float)
+    p.add_argument("--duration", type=_rate, default=5.0, metavar="S")
+    p = add("demo", "a first flight in one session: arm, take off, hold a roll target, land", _cmd_demo)
+    p.add_argument("--altitude", type=_rate, default=2.0, metavar="M")
+    p.add_argument("--roll", type=float, default=20.0, metavar="DEG")
+    p.add_argument("--hold", type=_rate, default=5.0, metavar="S")
+    p = add("param", "list parameters, or get or set one", _cmd_param)
+    p.add_argument("action", choices=("list", "get", "set"))
+    p.add_argument("name", nargs="?")
+    p.add_argument("value", nargs="?", type=float)
+
+
+def _vehicle(args: argparse.Namespace):
+    from groundstation.client import Vehicle
+
+    return Vehicle(args.connect, args.timeout)
+
+
+def _cmd_status(args: argparse.Namespace) -> int:
+    state = _vehicle(args).state()
+    if args.json:
+        print(json.dumps(state))
+    else:
+
+        def f(v, unit):
+            return "?" if v is None else f"{v:.1f}{unit}"
+
+        print(
+            f"{state['mode']}, {'ARMED' if state['armed'] else 'disarmed'}, altitude {f(state['altitude_m'], ' m')}"
+            f" (climb {f(state['climb_mps'], ' m/s')}), roll {f(state['roll_deg'], ' deg')},"
+            f" pitch {f(state['pitch_deg'], ' deg')}, yaw {f(state['yaw_deg'], ' deg')}"
+        )
+    return EXIT_OK
+
+
+def _cmd_arm(args: argparse.Namespace) -> int:
+    v = _vehicle(args)
+    v.command(400, 1, 21196 if args.force else 0)
+    print("armed")
+    return EXIT_OK
+
+
+def _cmd_disarm(args: argparse.Namespace) -> int:
+    _vehicle(args).command(400, 0, 21196 if args.force else 0)
+    print("disarmed")
+    return EXIT_OK
+
+
+def _cmd_mode(args: argparse.Namespace) -> int:
+    _vehicle(args).set_mode(args.name)
+    print(f"mode {args.name.upper()}")
+    return EXIT_OK
+
+
+def _cmd_takeoff(args: argparse.Namespace) -> int:
+    v = _vehicle(args)
+    v.command(22, 0, 0, 0, 0, 0, 0, args.altitude)
+    print(f"taking off to {args.altitude:g} m")
+    return EXIT_OK
+
+
+def _cmd_land(args: argparse.Namespace) -> int:
+    v = _vehicle(args)
+    v.command(21)
+    print("landing")
+    if args.wait:
+        from groundstation.client import mavlink
+
+        hb = v.pump(
+            120.0,
+            "HEARTBEAT",
+            lambda m: m.get_srcComponent() == 1 and not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+        )
+        if hb is None:
+            print("gcs land: still armed after 120 s", file=sys.stderr)
+            return EXIT_DIVERGED
+        print("landed and disarmed")
+    return EXIT_OK
+
+
+def _guided(v) -> None:
+    state = v.state()
+    if state["mode"] not in ("GUIDED", "GUIDED_NOGPS"):
+        v.set_mode("GUIDED")
+
+
+def _cmd_attitude(args: argparse.Namespace) -> int:
+    for axis in ("roll", "pitch", "yaw"):
+        if not math.isfinite(getattr(args, axis)):
+            raise ValueError(f"--{axis} must be a finite number of degrees")
+    v = _vehicle(args)
+    _guided(v)
+    v.stream_attitude(args.roll, args.pitch, args.yaw, args.duration, altitude=args.altitude)
+    state = v.state()
+    print(
+        f"streamed roll {args.roll:g}, pitch {args.pitch:g}, yaw {args.yaw:g} deg for {args.duration:g} s;"
+        f" now roll {state['roll_deg']:.1f}, pitch {state['pitch_deg']:.1f} deg ({state['mode']} follows)"
+    )
+    return EXIT_OK
+
+
+def _cmd_altitude(args: argparse.Namespace) -> int:
+    if not math.isfinite(args.metres):
+        raise ValueError("altitude must be a finite number of metres")
+    v = _vehicle(args)
+    _guided(v)
+    end = time.monotonic() + args.duration
+    while time.monotonic() < end:
+        v.send_altitude(args.metres)
+        v.pump(0.05)
+    print(f"altitude now {v.state()['altitude_m']:.2f} m (setpoint {args.metres:g} m)")
+    return EXIT_OK
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from groundstation.client import demo
+
+    if not (math.isfinite(args.roll) and abs(args.roll) < 90):
+        raise ValueError("--roll must be between -90 and 90 degrees")
+    result = demo(_vehicle(args), args.altitude, args.roll, args.hold)
+    print(f"flew to {result['altitude_m']:.2f} m and held roll {result['roll_deg']:.1f} deg")
+    return EXIT_OK
+
+
+def _cmd_param(args: argparse.Namespace) -> int:
+    v = _vehicle(args)
+    if args.action == "list":
+        for name, value in v.params().items():
+            print(f"{name:<16} {value:g}")
+    elif args.name is None or (args.action == "set" and args.value is None):
+        raise ValueError(f"param {args.action} needs a NAME" + (" and a VALUE" if args.action == "set" else ""))
+    elif args.action == "get":
+        values = v.params()
+        if args.name not in values:
+            raise ValueError(f"unknown parameter {args.name}")
+        print(f"{args.name} {values[args.name]:g}")
+    else:
+        print(f"{args.name} {v.set_param(args.name, args.value):g}")
+    return EXIT_OK
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
@@ -225,6 +423,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:  # ScenarioError, GainError, bad vehicle file, bad rates
         print(f"gcs {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except RuntimeError as exc:  # VehicleError: not heard, or refused
+        print(f"gcs {args.command}: {exc}", file=sys.stderr)
+        return EXIT_DIVERGED
     except KeyboardInterrupt:
         return 130
 

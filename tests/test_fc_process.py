@@ -304,3 +304,19 @@ def test_tlog_is_readable_by_pymavlink(synced_flight, tmp_path):
     while (m := log.recv_match()) is not None:
         kinds.append(m.get_type())
     assert "HEARTBEAT" in kinds and "ATTITUDE" in kinds and "TIMESYNC" in kinds
+
+
+@pytest.mark.parametrize("controller", ["proposed", "nonlinear1", "nonlinear2", "nonlinear3", "nonlinear2-derived"])
+def test_every_controller_flies_with_the_default_profile_and_gains(synced_flight, controller):
+    step = _flight_script(roll_deg=10.0, hold_s=3.0, takeoff_m=1.0)
+    g, _ = synced_flight(12.0, step, "--controller", controller)
+    assert g.phase == "land", f"{controller} never finished its hold"
+    alt = [-z for t, z in g.series("LOCAL_POSITION_NED", "z") if g.hold_t < t < g.hold_t + 3.0]
+    assert alt and max(abs(a - 1.0) for a in alt) < 0.25
+    rolls = [math.degrees(r) for t, r in g.series("ATTITUDE", "roll") if g.hold_t + 2.0 < t < g.hold_t + 3.0]
+    assert rolls
+    if controller == "nonlinear2-derived":  # stable but slow: its roll settles in ~10 s (the paper study)
+        assert 0.0 < rolls[0] < rolls[-1] < 10.0
+    else:
+        assert all(abs(r - 10.0) < 3.0 for r in rolls)
+    assert not any("failsafe" in s for s in g.statustexts)

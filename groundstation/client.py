@@ -1,0 +1,211 @@
+"""The ground station's MAVLink side: one vehicle, found by its heartbeat, and the commands an
+operator sends it. pymavlink does the wire; this module decides what to wait for and what an
+answer means."""
+
+from __future__ import annotations
+
+import math
+import time
+
+from pymavlink import mavutil
+
+from fc.frames import euler_to_quat
+from fc.modes import MODE_BY_NAME, MODE_NAMES
+
+mavlink = mavutil.mavlink
+DEFAULT_CONNECT = "udpin:0.0.0.0:14550"
+RESULTS = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed", 5: "in progress"}
+
+
+class VehicleError(RuntimeError):
+    """The vehicle was not heard, or it refused; the message says which and why."""
+
+
+class Vehicle:
+    def __init__(self, connect: str = DEFAULT_CONNECT, timeout: float = 10.0) -> None:
+        try:
+            self.conn = mavutil.mavlink_connection(connect, source_system=255, source_component=190)
+        except OSError as exc:
+            reason = exc.strerror or exc
+            raise VehicleError(f"cannot open {connect}: {reason} (is another ground station on it?)") from None
+        self.statustexts: list[str] = []
+        self._last_heartbeat = 0.0
+        self.heartbeat = self._wait_heartbeat(connect, timeout)
+
+    def _wait_heartbeat(self, connect: str, timeout: float):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.keepalive()
+            m = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+            if m is not None and m.get_srcComponent() == 1 and m.type != mavlink.MAV_TYPE_GCS:
+                self.conn.target_system = m.get_srcSystem()
+                self.conn.target_component = m.get_srcComponent()
+                return m
+        raise VehicleError(f"no vehicle heard on {connect} within {timeout:g} s: is `fc --udp 14550` running?")
+
+    @property
+    def mav(self):
+        return self.conn.mav
+
+    def keepalive(self) -> None:
+        """A GCS heartbeat at 2 Hz: fc lands when they stop for FS_GCS_TIMEOUT."""
+        if time.monotonic() - self._last_heartbeat >= 0.5:
+            self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            self._last_heartbeat = time.monotonic()
+
+    def pump(self, seconds: float, kind: str | None = None, condition=None):
+        """Receive for up to ``seconds``; return the first ``kind`` message meeting ``condition``."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.keepalive()
+            m = self.conn.recv_match(blocking=True, timeout=min(0.2, max(end - time.monotonic(), 0.01)))
+            if m is None:
+                continue
+            if m.get_type() == "STATUSTEXT":
+                if m.id and m.chunk_seq > 0 and self.statustexts:  # MAVLink 2 chunks: one text again
+                    self.statustexts[-1] += m.text
+                else:
+                    self.statustexts.append(m.text)
+            if kind is not None and m.get_type() == kind and (condition is None or condition(m)):
+                return m
+        return None
+
+    def command(self, command: int, *params: float, timeout: float = 3.0) -> None:
+        """COMMAND_LONG and its ACK; a refusal raises with the vehicle's own reason."""
+        before = len(self.statustexts)
+        p = [*params, 0, 0, 0, 0, 0, 0, 0][:7]
+        self.mav.command_long_send(self.conn.target_system, self.conn.target_component, command, 0, *p)
+        ack = self.pump(timeout, "COMMAND_ACK", lambda m: m.command == command)
+        if ack is None:
+            raise VehicleError(f"no answer to command {command} within {timeout:g} s")
+        if ack.result != mavlink.MAV_RESULT_ACCEPTED:
+            self.pump(0.2)
+            reasons = "; ".join(self.statustexts[before:]) or "no reason given"
+            raise VehicleError(f"{RESULTS.get(ack.result, ack.result)}: {reasons}")
+
+    def state(self) -> dict:
+        hb = self.pump(2.0, "HEARTBEAT", lambda m: m.get_srcComponent() == 1) or self.heartbeat
+        att = self.pump(1.0, "ATTITUDE")
+        pos = self.pump(1.0, "LOCAL_POSITION_NED")
+        return {
+            "mode": MODE_NAMES.get(hb.custom_mode, str(hb.custom_mode)),
+            "armed": bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
+            "roll_deg": None if att is None else math.degrees(att.roll),
+            "pitch_deg": None if att is None else math.degrees(att.pitch),
+            "yaw_deg": None if att is None else math.degrees(att.yaw),
+            "altitude_m": None if pos is None else -pos.z,
+            "climb_mps": None if pos is None else -pos.vz,
+        }
+
+    def set_mode(self, name: str) -> None:
+        mode = mode_number(name)
+        self.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
+
+    def stream_attitude(
+        self,
+        roll: float,
+        pitch: float,
+        yaw: float,
+        seconds: float,
+        rate_hz: float = 50.0,
+        altitude: float | None = None,
+    ) -> None:
+        """Stream SET_ATTITUDE_TARGET (and an altitude, if given) at ``rate_hz`` for ``seconds``."""
+        q = [float(v) for v in euler_to_quat(math.radians(roll), math.radians(pitch), math.radians(yaw))]
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.mav.set_attitude_target_send(
+                0, self.conn.target_system, self.conn.target_component, 0b111, q, 0, 0, 0, 0.5
+            )
+            if altitude is not None:
+                self.send_altitude(altitude)
+            self.pump(1.0 / rate_hz)
+
+    def send_altitude(self, altitude: float) -> None:
+        ignore_all_but_z = 0b110111111011
+        self.mav.set_position_target_local_ned_send(
+            0,
+            self.conn.target_system,
+            self.conn.target_component,
+            mavlink.MAV_FRAME_LOCAL_NED,
+            ignore_all_but_z,
+            0,
+            0,
+            -altitude,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
+
+    def params(self) -> dict[str, float]:
+        self.mav.param_request_list_send(self.conn.target_system, self.conn.target_component)
+        values: dict[str, float] = {}
+        count = None
+        end = time.monotonic() + 5.0
+        while time.monotonic() < end and (count is None or len(values) < count):
+            m = self.pump(0.5, "PARAM_VALUE")
+            if m is not None:
+                values[m.param_id] = m.param_value
+                count = m.param_count
+        return values
+
+    def set_param(self, name: str, value: float) -> float:
+        before = len(self.statustexts)
+        self.mav.param_set_send(
+            self.conn.target_system, self.conn.target_component, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32
+        )
+        m = self.pump(3.0, "PARAM_VALUE", lambda m: m.param_id == name)
+        if m is None:
+            raise VehicleError(f"no answer for {name} (unknown parameter?) {'; '.join(self.statustexts[before:])}")
+        if not math.isclose(m.param_value, value, rel_tol=1e-6, abs_tol=1e-9):
+            self.pump(0.2)
+            reasons = "; ".join(self.statustexts[before:]) or "no reason given"
+            raise VehicleError(f"{name} kept {m.param_value:g}: {reasons}")
+        return m.param_value
+
+
+def mode_number(name: str) -> int:
+    if name.upper() in MODE_BY_NAME:
+        return MODE_BY_NAME[name.upper()]
+    if name.isdigit() and int(name) in MODE_NAMES:
+        return int(name)
+    raise VehicleError(f"unknown mode '{name}'; modes: {', '.join(MODE_BY_NAME)}")
+
+
+def demo(v: Vehicle, altitude: float = 2.0, roll: float = 20.0, hold: float = 5.0, say=print) -> dict:
+    """A first flight in one ground-station session: arm, take off, hold a roll, land."""
+    end = time.monotonic() + 15.0
+    while True:
+        try:
+            v.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            break
+        except VehicleError as exc:
+            if time.monotonic() > end:
+                raise
+            say(f"waiting: {exc}")
+            v.pump(0.5)
+    say("armed")
+    v.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude)
+    say(f"taking off to {altitude:g} m")
+    top = v.pump(60.0, "LOCAL_POSITION_NED", lambda m: -m.z > altitude - 0.05)
+    if top is None:
+        raise VehicleError(f"did not reach {altitude:g} m within 60 s")
+    v.pump(1.0)
+    say(f"holding roll {roll:g} deg for {hold:g} s")
+    v.stream_attitude(roll, 0.0, 0.0, hold)
+    att = v.pump(1.0, "ATTITUDE")
+    held = math.degrees(att.roll) if att else float("nan")
+    v.command(mavlink.MAV_CMD_NAV_LAND)
+    say("landing")
+    landed = v.pump(
+        120.0, "HEARTBEAT", lambda m: m.get_srcComponent() == 1 and not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    )
+    if landed is None:
+        raise VehicleError("still armed 120 s after LAND")
+    say("landed and disarmed")
+    return {"altitude_m": -top.z, "roll_deg": held}
