@@ -86,6 +86,29 @@ def lockstep_factor(flight_s: float = 20.0) -> float:
     return flight_s / (time.monotonic() - start)
 
 
+def first_heartbeat_s() -> float:
+    """From starting ``fc --udp PORT`` to its first HEARTBEAT on PORT."""
+    port_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    port_sock.bind(("127.0.0.1", 0))
+    port_sock.settimeout(10)
+    start = time.monotonic()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fc.cli", "--udp", str(port_sock.getsockname()[1])],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    parser = mavlink.MAVLink(None)
+    try:
+        while True:
+            data, _ = port_sock.recvfrom(65535)
+            if any(m.get_type() == "HEARTBEAT" for m in parser.parse_buffer(data) or []):
+                return time.monotonic() - start
+    finally:
+        proc.terminate()
+        proc.wait()
+        port_sock.close()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=30.0)
@@ -114,6 +137,8 @@ def main() -> None:
             f" overruns {r['OVERRUNS']:.0f}, load {r['LOAD']:.0f} %"
         )
     print(f"lockstep over UDP, 20 s flight (realistic profile): {lockstep_factor():.1f}x real time")
+    times = sorted(first_heartbeat_s() for _ in range(3))
+    print(f"fc --udp PORT to the first HEARTBEAT on PORT: {times[1]:.2f} s (median of 3; worst {times[-1]:.2f} s)")
 
 
 if __name__ == "__main__":

@@ -16,9 +16,10 @@ what it does:
   ground stations: it sends to 127.0.0.1:14550 from its own port (it does not bind 14550, so
   QGroundControl or MAVProxy can) and answers anyone who writes to it.
 
-first flight (in a second terminal, any MAVLink ground station works):
-  fc --udp 14550
-  mavproxy.py --master udpin:0.0.0.0:14550     # then: arm throttle, mode GUIDED, takeoff 2
+first flight (bash and zsh answer a bare `fc` with their history builtin: use env, or python -m fc):
+  env fc --udp 14550
+  gcs demo                                     # in a second terminal: arm, take off, roll 20 deg, land
+  mavproxy.py --master udpin:0.0.0.0:14550     # or any MAVLink ground station
 
 modes (ArduCopter numbers): ALT_HOLD 2, GUIDED 4, LAND 9, GUIDED_NOGPS 20.
 failsafes: setpoints silent for FS_SP_TIMEOUT (1 s) -> ALT_HOLD; GCS heartbeats silent for

@@ -17,6 +17,10 @@ from typing import BinaryIO
 from pymavlink.dialects.v20 import common as mavlink
 
 MAX_DATAGRAMS_PER_CALL = 64
+MAX_ERRORS_PER_CALL = 1024
+PEER_TIMEOUT_S = 10.0
+"""A ground station that has written to us and then been silent this long is forgotten: sending to
+a closed port makes the kernel queue an ICMP error on our socket for every datagram."""
 
 
 LOCKSTEP_SPIN_S = 0.002
@@ -55,6 +59,8 @@ class UdpLink:
         self.sock.bind(bind)
         self.sock.setblocking(False)
         self.peers: list[tuple[str, int]] = list(targets or [])
+        self.targets = set(self.peers)  # configured: never forgotten
+        self.last_heard: dict[tuple[str, int], float] = {}
         self.learn_peers = learn_peers
         self.mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
         self.mav.robust_parsing = True
@@ -87,13 +93,18 @@ class UdpLink:
     def receive(self, max_datagrams: int = MAX_DATAGRAMS_PER_CALL) -> list:
         """The messages waiting (at most ``max_datagrams`` datagrams), as (message, address)."""
         out = []
-        for _ in range(max_datagrams):
+        datagrams = errors = 0
+        while datagrams < max_datagrams:
             try:
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
                 break
-            except ConnectionRefusedError:  # an earlier send hit a closed port; harmless
+            except ConnectionRefusedError:  # an earlier send hit a closed port: not a datagram
+                errors += 1
+                if errors >= MAX_ERRORS_PER_CALL:
+                    break
                 continue
+            datagrams += 1
             try:
                 messages = self.mav.parse_buffer(data) or []
             except Exception:  # pymavlink raises on some corrupt frames even when robust
@@ -109,9 +120,18 @@ class UdpLink:
                 out.append((m, addr))
             if good:
                 self.received += 1
+                self.last_heard[addr] = time.monotonic()
                 if self.learn_peers and addr not in self.peers:
                     self.peers.append(addr)
+        self._forget_silent_peers()
         return out
+
+    def _forget_silent_peers(self) -> None:
+        now = time.monotonic()
+        stale = [p for p in self.peers if p not in self.targets and now - self.last_heard.get(p, now) > PEER_TIMEOUT_S]
+        for p in stale:
+            self.peers.remove(p)
+            self.last_heard.pop(p, None)
 
     def close(self) -> None:
         self.sock.close()

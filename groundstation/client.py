@@ -47,9 +47,14 @@ class Vehicle:
     def mav(self):
         return self.conn.mav
 
-    def keepalive(self) -> None:
-        """A GCS heartbeat at 2 Hz: fc lands when they stop for FS_GCS_TIMEOUT."""
-        if time.monotonic() - self._last_heartbeat >= 0.5:
+    def keepalive(self, now: bool = False) -> None:
+        """A GCS heartbeat at 2 Hz: fc lands when they stop for FS_GCS_TIMEOUT.
+
+        Listening (udpin), there is nobody to send to until the vehicle has been heard; a heartbeat
+        sent before that is lost, so it does not count."""
+        if not getattr(self.conn, "clients", True):
+            return
+        if now or time.monotonic() - self._last_heartbeat >= 0.5:
             self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             self._last_heartbeat = time.monotonic()
 
@@ -74,6 +79,7 @@ class Vehicle:
         """COMMAND_LONG and its ACK; a refusal raises with the vehicle's own reason."""
         before = len(self.statustexts)
         p = [*params, 0, 0, 0, 0, 0, 0, 0][:7]
+        self.keepalive(now=True)  # the link is alive before arming: a fresh heartbeat first
         self.mav.command_long_send(self.conn.target_system, self.conn.target_component, command, 0, *p)
         ack = self.pump(timeout, "COMMAND_ACK", lambda m: m.command == command)
         if ack is None:

@@ -69,7 +69,10 @@ class ScriptedGcs:
     def _record(self, msg) -> None:
         self.log.append((self.t, msg))
         if msg.get_type() == "STATUSTEXT":
-            self.statustexts.append(msg.text)
+            if msg.id and msg.chunk_seq > 0 and self.statustexts:  # a MAVLink 2 chunk: one text again
+                self.statustexts[-1] += msg.text
+            else:
+                self.statustexts.append(msg.text)
 
     def wait_for(self, kind: str, timeout: float = 10.0, condition: Callable | None = None):
         """Next message of ``kind`` (wall-clock timeout, for the non-synced parts)."""

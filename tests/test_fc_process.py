@@ -320,3 +320,76 @@ def test_every_controller_flies_with_the_default_profile_and_gains(synced_flight
     else:
         assert all(abs(r - 10.0) < 3.0 for r in rolls)
     assert not any("failsafe" in s for s in g.statustexts)
+
+
+def test_fc_no_sim_flies_with_a_plant_started_by_hand():
+    plant_port = free_udp_port()
+    with fc_process("--no-sim", "--plant-port", str(plant_port)) as (_proc, port):
+        sitl = subprocess.Popen(
+            [sys.executable, "-m", "sitl.cli", "--fc", f"127.0.0.1:{plant_port}"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        try:
+            g = ScriptedGcs(port)
+            g.wait_for("STATUSTEXT", timeout=20, condition=lambda m: "plant connected" in m.text)
+            att = g.wait_for("ATTITUDE", timeout=5)
+            assert abs(att.roll) < 0.1
+            g.close()
+        finally:
+            sitl.terminate()
+            sitl.wait(timeout=10)
+
+
+def test_a_missing_plant_is_a_one_line_error():
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fc.cli",
+            "--no-sim",
+            "--plant-port",
+            str(free_udp_port()),
+            "--udp",
+            str(free_udp_port()),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2
+    assert "no plant: nothing received" in out.stderr and "sitl --fc" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_altitude_setpoints_ftp_nak_and_controller_change_while_armed(synced_flight):
+    state = {}
+
+    def step(g, t):
+        if not hasattr(g, "armed_ok"):
+            g.armed_ok, g.arm_tried = False, -1.0
+            ftp = bytearray(251)
+            ftp[3] = 4  # OpenFileRO, as MAVProxy asks for @PARAM/param.pck
+            g.mav.file_transfer_protocol_send(0, 1, 1, ftp)
+        g.armed_ok = g.armed_ok or _ack_ok(g, ARM)
+        if not g.armed_ok:
+            _armer(g, t)
+            return
+        if "t_armed" not in state:
+            state["t_armed"] = t
+            g.command(176, 1, GUIDED)
+            g.mav.param_set_send(1, 1, b"FC_CTRL", 1, mavlink.MAV_PARAM_TYPE_REAL32)
+        ignore_all_but_z = 0b110111111011
+        g.mav.set_position_target_local_ned_send(
+            0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, ignore_all_but_z, 0, 0, -1.5, 0, 0, 0, 0, 0, 0, 0, 0
+        )
+
+    g, _ = synced_flight(12.0, step)
+    nak = g.last("FILE_TRANSFER_PROTOCOL")
+    assert nak is not None and nak.payload[3] == 129  # NAK: fall back to the parameter protocol
+    assert any("FC_CTRL refused" in s and "disarmed" in s for s in g.statustexts)
+    assert g.last("PARAM_VALUE").param_value == 0  # still the proposed controller
+    alt = g.series("LOCAL_POSITION_NED", "z")
+    assert -alt[-1][1] == pytest.approx(1.5, abs=0.1)
+    target = g.last("POSITION_TARGET_LOCAL_NED")
+    assert target.z == pytest.approx(-1.5)

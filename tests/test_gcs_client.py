@@ -21,7 +21,7 @@ def test_no_vehicle_is_a_clear_error():
 
 
 def test_demo_flies_a_first_flight_and_the_commands_report_the_vehicles_answers():
-    with fc_process("--speedup", "2") as (_proc, port):
+    with fc_process("--speedup", "2") as (proc, port):
         connect = ("--connect", f"udpin:127.0.0.1:{port}")
         status = gcs("status", *connect, "--json")
         assert status.returncode == 0, status.stderr
@@ -31,7 +31,10 @@ def test_demo_flies_a_first_flight_and_the_commands_report_the_vehicles_answers(
         bad_mode = gcs("mode", "CIRCLE", *connect)
         assert bad_mode.returncode == 1 and "unknown mode 'CIRCLE'" in bad_mode.stderr
         demo = gcs("demo", *connect, "--altitude", "1.5", "--hold", "3")
-        assert demo.returncode == 0, demo.stderr + demo.stdout
+        if demo.returncode != 0:
+            proc.terminate()
+            log, _ = proc.communicate(timeout=10)
+            raise AssertionError(f"{demo.stderr}{demo.stdout}\nfc said:\n{log}")
         assert "landed and disarmed" in demo.stdout
         flew = demo.stdout.strip().splitlines()[-1]  # "flew to 1.49 m and held roll 19.3 deg"
         altitude, roll = float(flew.split()[2]), float(flew.split()[-2])
