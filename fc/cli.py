@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 from fc.controllers import controller_names
+from fc.inputs import endpoint, positive_number
 from fc.profiles import profile_names
 
 EPILOG = """\
@@ -27,29 +27,6 @@ FS_GCS_TIMEOUT (5 s) while armed -> LAND. Timeouts count vehicle time.
 """
 
 
-def _endpoint(text: str) -> tuple[str, int]:
-    host, sep, port = text.rpartition(":")
-    if not sep:
-        host = "127.0.0.1"
-    try:
-        number = int(port)
-    except ValueError:
-        number = -1
-    if not 0 < number < 65536:
-        raise argparse.ArgumentTypeError(f"expected PORT or HOST:PORT with a port in 1-65535, got '{text}'")
-    return host or "127.0.0.1", number
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got '{text}'")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="fc",
@@ -60,21 +37,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--udp",
-        type=_endpoint,
+        type=endpoint,
         default=("127.0.0.1", 14550),
         metavar="[HOST:]PORT",
         help="ground station to send telemetry to (default 127.0.0.1:14550)",
     )
     p.add_argument(
         "--out",
-        type=_endpoint,
+        type=endpoint,
         action="append",
         default=[],
         metavar="HOST:PORT",
         help="another ground station (repeatable)",
     )
     p.add_argument("--controller", choices=controller_names(), help="control law (sets FC_CTRL; default proposed)")
-    p.add_argument("--rate", type=_positive, metavar="HZ", help="control loop rate (sets FC_RATE_HZ; default 250)")
+    p.add_argument(
+        "--rate", type=positive_number, metavar="HZ", help="control loop rate (sets FC_RATE_HZ; default 250)"
+    )
     p.add_argument(
         "--profile",
         default="realistic",
@@ -86,7 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the plant's clock drives the loop: deterministic, as fast as the machine allows",
     )
-    p.add_argument("--speedup", type=_positive, default=1.0, metavar="N", help="run N times faster than real time")
+    p.add_argument(
+        "--speedup", type=positive_number, default=1.0, metavar="N", help="run N times faster than real time"
+    )
     p.add_argument("--no-sim", action="store_true", help="do not start the plant; wait for `sitl` on --plant-port")
     p.add_argument(
         "--plant-port",
@@ -97,7 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--params", metavar="FILE", help="parameter file to load and to save changes to (NAME VALUE lines)")
     p.add_argument("--tlog", metavar="FILE", help="record the GCS link in the standard tlog format")
-    p.add_argument("--duration", type=_positive, metavar="S", help="stop after S seconds of vehicle time")
+    p.add_argument("--duration", type=positive_number, metavar="S", help="stop after S seconds of vehicle time")
     p.add_argument(
         "--altitude",
         type=float,
@@ -108,7 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="sensor noise seed of the simulated plant")
     p.add_argument(
         "--gcs-sync",
-        type=_positive,
+        type=positive_number,
         metavar="S",
         help="with --lockstep: every S seconds of vehicle time, wait until a ground station echoes a"
         " TIMESYNC stamped with vehicle time (scripted, repeatable flights)",
@@ -145,10 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         process = FlightControllerProcess(options)
         install_signal_handlers(process)
         return process.run()
-    except (FcError, ValueError) as exc:
-        print(f"fc: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
+    except (FcError, ValueError, OSError) as exc:
         print(f"fc: error: {exc}", file=sys.stderr)
         return 2
 

@@ -7,14 +7,10 @@ for whether it flies on the truth (``ideal``) or on its own estimate (``realisti
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from fc.inputs import read_toml
 
 PROFILE_DIR = Path(__file__).resolve().parent / "data" / "profiles"
 
@@ -55,12 +51,7 @@ def load_profile(name_or_path: str) -> Profile:
             raise ValueError(
                 f"unknown profile '{name_or_path}'; choose one of {', '.join(profile_names())} or give a TOML file"
             )
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no such profile file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, "profile")
     names = {f.name for f in fields(Profile)} - {"name"}
     unknown = sorted(set(data) - names)
     missing = sorted(names - set(data))

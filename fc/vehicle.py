@@ -14,16 +14,10 @@ and every result says which value it used (``VehicleParams.Jz`` is in every JSON
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 
 def _param(default: float, unit: str, source: str, doc: str, minimum: float = 0.0) -> float:
@@ -100,13 +94,9 @@ class VehicleParams:
         The file holds plain ``name = value`` pairs, or the same under a ``[vehicle]`` table.
         Errors name the file and the key.
         """
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ValueError(f"{path}: no such vehicle file") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"{path}: not valid TOML ({exc})") from None
+        from fc.inputs import read_toml
+
+        data = read_toml(path, "vehicle")
         if set(data) == {"vehicle"} and isinstance(data["vehicle"], dict):
             data = data["vehicle"]
         try:

@@ -9,6 +9,7 @@ import sys
 import time
 
 from fc.controllers import controller_names
+from fc.inputs import positive_number
 from fc.mixer import SATURATION_POLICIES
 from fc.vehicle import VehicleParams
 
@@ -41,16 +42,6 @@ def _gain(text: str) -> tuple[str, float]:
     return name.strip(), number
 
 
-def _rate(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"expected a positive rate in Hz, got '{text}'")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="gcs",
@@ -71,10 +62,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--controller", default="proposed", choices=controller_names(), help="control law (default: proposed)"
     )
-    sim.add_argument("--rate", type=_rate, default=None, metavar="HZ", help="control loop rate in Hz (default: 4000)")
+    sim.add_argument(
+        "--rate", type=positive_number, default=None, metavar="HZ", help="control loop rate in Hz (default: 4000)"
+    )
     sim.add_argument(
         "--plant-rate",
-        type=_rate,
+        type=positive_number,
         default=None,
         metavar="HZ",
         help="physics rate in Hz, a whole multiple of --rate (default: --rate, at least 1000)",
@@ -159,7 +152,9 @@ def _vehicle_commands(sub) -> None:
             metavar="URL",
             help=f"where to listen for the vehicle (default {DEFAULT_CONNECT}, as QGroundControl)",
         )
-        p.add_argument("--timeout", type=_rate, default=10.0, metavar="S", help="how long to wait for the vehicle")
+        p.add_argument(
+            "--timeout", type=positive_number, default=10.0, metavar="S", help="how long to wait for the vehicle"
+        )
         p.set_defaults(handler=handler)
         return p
 
@@ -182,15 +177,15 @@ def _vehicle_commands(sub) -> None:
     )
     for axis in ("roll", "pitch", "yaw"):
         p.add_argument(f"--{axis}", type=float, default=0.0, metavar="DEG")
-    p.add_argument("--duration", type=_rate, default=5.0, metavar="S")
+    p.add_argument("--duration", type=positive_number, default=5.0, metavar="S")
     p.add_argument("--altitude", type=float, default=None, metavar="M", help="also hold this altitude")
     p = add("altitude", "stream an altitude setpoint (m) in GUIDED for a while", _cmd_altitude)
     p.add_argument("metres", type=float)
-    p.add_argument("--duration", type=_rate, default=5.0, metavar="S")
+    p.add_argument("--duration", type=positive_number, default=5.0, metavar="S")
     p = add("demo", "a first flight in one session: arm, take off, hold a roll target, land", _cmd_demo)
-    p.add_argument("--altitude", type=_rate, default=2.0, metavar="M")
+    p.add_argument("--altitude", type=positive_number, default=2.0, metavar="M")
     p.add_argument("--roll", type=float, default=20.0, metavar="DEG")
-    p.add_argument("--hold", type=_rate, default=5.0, metavar="S")
+    p.add_argument("--hold", type=positive_number, default=5.0, metavar="S")
     p = add("param", "list parameters, or get or set one", _cmd_param)
     p.add_argument("action", choices=("list", "get", "set"))
     p.add_argument("name", nargs="?")

@@ -42,7 +42,8 @@ def _responses(
             ax.plot(tr["t"], tr[ch], label=label, **STYLE[c])
             ax.set_ylabel(f"{ch} ({UNITS[ch]})")
             ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, ncol=3, loc="best")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=7, ncol=3, loc="best")
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(title)
     fig.tight_layout()

@@ -17,19 +17,14 @@ Shapes (every one also takes ``initial``, the value before it starts, default 0)
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from fc.inputs import read_toml
 from fc.signals import setpoints_from_euler
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 CHANNELS = {"roll": "deg", "pitch": "deg", "yaw": "deg", "altitude": "m"}
 ANGLE_CHANNELS = ("roll", "pitch", "yaw")
@@ -143,15 +138,9 @@ def load_scenario(path: str | Path) -> Scenario:
     """Read and check a scenario file; every problem is a ``ScenarioError`` naming the file."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario ({exc.__class__.__name__})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+        data = read_toml(path, "scenario")
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     return parse_scenario(data, str(path), default_name=path.stem)
 
 

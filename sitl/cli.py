@@ -6,7 +6,7 @@ import argparse
 import signal
 import sys
 
-from fc.cli import _endpoint, _positive
+from fc.inputs import endpoint, positive_number
 from fc.profiles import profile_names
 
 
@@ -19,7 +19,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument(
         "--fc",
-        type=_endpoint,
+        type=endpoint,
         default=("127.0.0.1", 4560),
         metavar="HOST:PORT",
         help="fc's plant link (default 127.0.0.1:4560, what `fc --no-sim` listens on)",
@@ -31,11 +31,11 @@ def main(argv: list[str] | None = None) -> int:
         help=f"{', '.join(profile_names())} or a TOML file; must match fc's (default realistic)",
     )
     p.add_argument("--lockstep", action="store_true", help="wait for fc's reply before each step (match fc)")
-    p.add_argument("--speedup", type=_positive, default=1.0, metavar="N")
+    p.add_argument("--speedup", type=positive_number, default=1.0, metavar="N")
     p.add_argument("--altitude", type=float, default=0.0, metavar="M", help="start hovering at M metres")
     p.add_argument("--no-ground", action="store_true", help="no ground plane")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--duration", type=_positive, metavar="S")
+    p.add_argument("--duration", type=positive_number, metavar="S")
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     from fc.profiles import load_profile
