@@ -23,6 +23,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from fc.atmosphere import pressure_altitude_m
 from fc.autopilot import Autopilot, SensorInput
 from fc.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
+from fc.modes import ALT_HOLD
 from fc.params import CONTROLLER_BY_INDEX, ParamTable
 from fc.profiles import load_profile
 from fc.vehicle import VehicleParams
@@ -67,29 +68,46 @@ class FlightControllerProcess:
         self.profile = load_profile(options.profile)
         self.vehicle = VehicleParams()
         self.params = ParamTable(options.params)
-        self.autopilot = Autopilot(self.params, self.vehicle, self.profile, log=self.log)
-        for name, value in (
-            ("FC_CTRL", CONTROLLER_BY_INDEX.index(options.controller) if options.controller else None),
-            ("FC_RATE_HZ", options.rate_hz),
-        ):
-            if value is not None:
-                reason = self.params.set(name, float(value), armed=False, validate=self.autopilot.validate)
-                if reason:
-                    raise FcError(reason)
-        self.autopilot.fc = self.autopilot._flight_controller(self.params.values)
-        self.autopilot.health.period = 1.0 / self.params["FC_RATE_HZ"]
+        self.child: subprocess.Popen | None = None
+        self.stop = False
+        self.vehicle_time = 0.0
+        self.last_frame_usec: int | None = None
+        self.last_reply = None
         self.tlog = open(options.tlog, "ab") if options.tlog else None  # noqa: SIM115 - closed in close()
         try:
             self.plant = UdpLink(("127.0.0.1", options.plant_port), learn_peers=True)
         except OSError as exc:
             raise FcError(f"cannot listen for the plant on 127.0.0.1:{options.plant_port}: {exc.strerror}") from None
         self.gcs = UdpLink(("0.0.0.0", 0), [options.udp, *options.out], tlog=self.tlog)
-        self.child: subprocess.Popen | None = None
-        self.stop = False
-        self.vehicle_time = 0.0
-        self.last_frame_usec: int | None = None
-        self.last_reply = None
-        self.last_frame_t: float | None = None
+        # Say we are here before the kernels compile (seconds on a fresh checkout), and let the
+        # plant compile its own on the other core meanwhile.
+        self.gcs.send(
+            mavlink.MAVLink_heartbeat_message(
+                mavlink.MAV_TYPE_QUADROTOR,
+                mavlink.MAV_AUTOPILOT_GENERIC,
+                mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                ALT_HOLD,
+                mavlink.MAV_STATE_BOOT,
+                3,
+            )
+        )
+        if options.sim:
+            self.start_plant()
+        try:
+            self.autopilot = Autopilot(self.params, self.vehicle, self.profile, log=self.log)
+            for name, value in (
+                ("FC_CTRL", CONTROLLER_BY_INDEX.index(options.controller) if options.controller else None),
+                ("FC_RATE_HZ", options.rate_hz),
+            ):
+                if value is not None:
+                    reason = self.params.set(name, float(value), armed=False, validate=self.autopilot.validate)
+                    if reason:
+                        raise FcError(reason)
+            self.autopilot.fc = self.autopilot._flight_controller(self.params.values)
+            self.autopilot.health.period = 1.0 / self.params["FC_RATE_HZ"]
+        except BaseException:
+            self.close()
+            raise
 
     # ---- the plant child -----------------------------------------------------------------
     def start_plant(self) -> None:
@@ -191,8 +209,6 @@ class FlightControllerProcess:
             f"ground stations: {', '.join(f'{h}:{p}' for h, p in self.gcs.peers)} (from udp port {self.gcs.port});"
             f" plant link on 127.0.0.1:{self.plant.port}"
         )
-        if self.options.sim:
-            self.start_plant()
         try:
             self._wait_for_plant()
             return self._run_lockstep() if self.options.lockstep else self._run_realtime()
