@@ -17,7 +17,6 @@ import math
 
 import numpy as np
 
-from fc.atmosphere import pressure_altitude_m
 from fc.frames import cross, euler_to_quat, quat_multiply, quat_normalize, quat_to_rotation
 from fc.jit import njit
 from fc.signals import STATE_SIZE
@@ -169,7 +168,3 @@ class Estimator:
         x[6:10] = self.memory[E_Q : E_Q + 4]
         x[10:13] = self.memory[E_RATE : E_RATE + 3]
         return x
-
-
-def baro_altitude(pressure_hpa: float) -> float:
-    return pressure_altitude_m(pressure_hpa)

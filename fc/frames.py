@@ -185,8 +185,3 @@ def quats_to_euler(quats: np.ndarray) -> np.ndarray:
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     """Angle(s) wrapped into [-pi, pi)."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
-
-
-def unit_quaternion_error(q: np.ndarray) -> float:
-    """How far ``q`` is from unit norm: ``| |q| - 1 |`` (for input validation at the edges)."""
-    return abs(float(np.linalg.norm(q)) - 1.0)
