@@ -11,6 +11,7 @@ Targets (issue 4): jitter p99 <= 0.5 ms and no overruns at the default rate, idl
 from __future__ import annotations
 
 import argparse
+import os
 import socket
 import subprocess
 import sys
@@ -25,10 +26,18 @@ SETTLE_S = 10.0
 """The jitter window holds 2000 ticks (8 s at 250 Hz): let start-up leave it before measuring."""
 
 
+def steal_ms() -> float:
+    """CPU time the hypervisor took from this VM since boot (ms): ticks it delays, no guest can fix."""
+    with open("/proc/stat") as f:
+        fields = f.readline().split()
+    return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
+
+
 def watch(g: ScriptedGcs, seconds: float) -> dict[str, float]:
     """fc's own loop-health reports over ``seconds`` (the worst of each; overruns counted in the window)."""
     worst = {"LOOP_HZ_MIN": float("inf"), "JITTER_P99": 0.0, "OVERRUNS": 0.0, "LOAD": 0.0}
     overruns_at_start = None
+    steal_at_start = steal_ms()
     end = time.monotonic() + seconds
     last_hb = 0.0
     while time.monotonic() < end:
@@ -47,6 +56,7 @@ def watch(g: ScriptedGcs, seconds: float) -> dict[str, float]:
         elif m.name == "OVERRUNS":
             overruns_at_start = m.value if overruns_at_start is None else overruns_at_start
             worst["OVERRUNS"] = m.value - overruns_at_start
+    worst["STEAL_MS"] = steal_ms() - steal_at_start
     return worst
 
 
@@ -113,8 +123,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--flood", type=float, default=5000.0, help="messages per second")
+    parser.add_argument("--priority", type=int, default=0, help="fc --priority (SCHED_FIFO; 0: normal)")
     args = parser.parse_args()
-    with fc_process() as (_proc, port):
+    extra = ("--priority", str(args.priority)) if args.priority else ()
+    with fc_process(*extra) as (_proc, port):
         g = ScriptedGcs(port)
         g.wait_for("HEARTBEAT", timeout=15)
         g.wait_for("STATUSTEXT", timeout=15, condition=lambda m: "plant connected" in m.text)
@@ -130,11 +142,12 @@ def main() -> None:
         thread.join()
         g.close()
     rate = 250.0
+    print(f"scheduling: {'SCHED_FIFO priority ' + str(args.priority) if args.priority else 'normal'}")
     for label, r in (("idle", idle), (f"flood {box[0] / args.seconds:.0f} msg/s", loaded)):
         print(
             f"real time, {args.seconds:g} s {label}: loop {r['LOOP_HZ_MIN']:.1f} Hz at worst"
             f" ({r['LOOP_HZ_MIN'] / rate:.3f}x nominal), jitter p99 {r['JITTER_P99']:.3f} ms at worst,"
-            f" overruns {r['OVERRUNS']:.0f}, load {r['LOAD']:.0f} %"
+            f" overruns {r['OVERRUNS']:.0f}, load {r['LOAD']:.0f} %, host steal {r['STEAL_MS']:.0f} ms"
         )
     print(f"lockstep over UDP, 20 s flight (realistic profile): {lockstep_factor():.1f}x real time")
     times = sorted(first_heartbeat_s() for _ in range(3))

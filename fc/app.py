@@ -10,6 +10,7 @@ Two ways to keep time:
 from __future__ import annotations
 
 import gc
+import os
 import select
 import signal
 import subprocess
@@ -59,6 +60,7 @@ class FcOptions:
     altitude: float = 0.0
     seed: int = 0
     gcs_sync: float | None = None  # lockstep only: vehicle seconds between TIMESYNC barriers
+    priority: int = 0  # real time only: SCHED_FIFO priority of the loop (0: normal scheduling)
 
 
 class FlightControllerProcess:
@@ -298,6 +300,8 @@ class FlightControllerProcess:
         # Everything built so far is frozen out of it, and young objects are collected only in idle time.
         gc.freeze()
         gc.disable()
+        if self.options.priority:
+            _real_time_priority(self.options.priority)
         t0 = time.monotonic()
         next_tick = t0
         silent_since = time.monotonic()
@@ -344,6 +348,18 @@ class FlightControllerProcess:
         self.gcs.close()
         if self.tlog is not None:
             self.tlog.close()
+
+
+def _real_time_priority(priority: int) -> None:
+    """Run this process's loop under SCHED_FIFO: on a shared machine, normal scheduling lets other
+    processes delay a tick by milliseconds (Linux still caps real-time tasks at 95 % of a core)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (PermissionError, AttributeError, OSError) as exc:
+        raise FcError(
+            f"--priority {priority}: cannot switch to real-time scheduling ({exc});"
+            " it needs root or CAP_SYS_NICE, or leave --priority out"
+        ) from None
 
 
 def _die_with_parent() -> None:

@@ -94,6 +94,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --lockstep: every S seconds of vehicle time, wait until a ground station echoes a"
         " TIMESYNC stamped with vehicle time (scripted, repeatable flights)",
     )
+    p.add_argument(
+        "--priority",
+        type=int,
+        default=0,
+        metavar="N",
+        help="real time: run the loop at SCHED_FIFO priority N (1-99; needs root or CAP_SYS_NICE); keeps"
+        " the tick on time when the machine is busy",
+    )
     return p
 
 
@@ -118,7 +126,11 @@ def main(argv: list[str] | None = None) -> int:
         altitude=args.altitude,
         seed=args.seed,
         gcs_sync=args.gcs_sync,
+        priority=args.priority,
     )
+    if not 0 <= args.priority <= 99:
+        print(f"fc: error: --priority {args.priority} must be in 1-99 (0: normal scheduling)", file=sys.stderr)
+        return 2
     if args.gcs_sync and not args.lockstep:
         print("fc: error: --gcs-sync needs --lockstep", file=sys.stderr)
         return 2

@@ -393,3 +393,10 @@ def test_altitude_setpoints_ftp_nak_and_controller_change_while_armed(synced_fli
     assert -alt[-1][1] == pytest.approx(1.5, abs=0.1)
     target = g.last("POSITION_TARGET_LOCAL_NED")
     assert target.z == pytest.approx(-1.5)
+
+
+def test_priority_out_of_range_is_refused():
+    out = subprocess.run(
+        [sys.executable, "-m", "fc.cli", "--priority", "150"], capture_output=True, text=True, timeout=30
+    )
+    assert out.returncode == 2 and "must be in 1-99" in out.stderr
