@@ -105,8 +105,7 @@ class FlightControllerProcess:
                     reason = self.params.set(name, float(value), armed=False, validate=self.autopilot.validate)
                     if reason:
                         raise FcError(reason)
-            self.autopilot.fc = self.autopilot._flight_controller(self.params.values)
-            self.autopilot.health.period = 1.0 / self.params["FC_RATE_HZ"]
+            self.autopilot.apply_params()
         except BaseException:
             self.close()
             raise

@@ -23,7 +23,7 @@ from fc.frames import euler_to_quat, quat_to_euler, quat_to_rotation
 from fc.gains import GainError
 from fc.loop_health import LoopHealth
 from fc.modes import ALT_HOLD, GUIDED, LAND, MODE_NAMES, SETPOINT_MODES
-from fc.params import CONTROLLER_BY_INDEX, ParamTable
+from fc.params import CONTROLLER_BY_INDEX, ParamTable, gains_for
 from fc.profiles import Profile
 from fc.signals import SETPOINT_SIZE
 from fc.telemetry import STREAM_RATES_HZ
@@ -114,11 +114,14 @@ class Autopilot:
     # ---- the controller --------------------------------------------------------------------
     def _flight_controller(self, values: dict[str, float]) -> FlightController:
         name = CONTROLLER_BY_INDEX[int(values["FC_CTRL"])]
-        probe = ParamTable()
-        probe.values = dict(values)
         rate = values["FC_RATE_HZ"]
-        controller = make_controller(name, self.vehicle, rate, **probe.gains_for(name))
+        controller = make_controller(name, self.vehicle, rate, **gains_for(values, name))
         return FlightController(controller, self.vehicle, rate)
+
+    def apply_params(self) -> None:
+        """Fly with the current parameter values: a new controller at the current rate."""
+        self.fc = self._flight_controller(self.params.values)
+        self.health.period = 1.0 / self.rate_hz
 
     def validate(self, values: dict[str, float]) -> str | None:
         """Why a parameter set cannot fly (a gain/rate pair outside its bound), or None."""
@@ -465,8 +468,7 @@ class Autopilot:
             self.statustext(mavlink.MAV_SEVERITY_WARNING, f"{name} refused: {reason}")
             self.log(f"parameter {name} refused: {reason}")
         else:
-            self.fc = self._flight_controller(self.params.values)
-            self.health.period = 1.0 / self.rate_hz
+            self.apply_params()
             self.log(f"parameter {name} = {self.params[name]:g}")
         self.outbox.append(self._param_value(name))
 

@@ -61,6 +61,7 @@ class UdpLink:
         self.peers: list[tuple[str, int]] = list(targets or [])
         self.targets = set(self.peers)  # configured: never forgotten
         self.last_heard: dict[tuple[str, int], float] = {}
+        self._next_forget = 0.0
         self.learn_peers = learn_peers
         self.mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
         self.mav.robust_parsing = True
@@ -128,6 +129,9 @@ class UdpLink:
 
     def _forget_silent_peers(self) -> None:
         now = time.monotonic()
+        if now < self._next_forget:  # receive() is on the 250 Hz path: look a tenth of the timeout apart
+            return
+        self._next_forget = now + PEER_TIMEOUT_S / 10
         stale = [p for p in self.peers if p not in self.targets and now - self.last_heard.get(p, now) > PEER_TIMEOUT_S]
         for p in stale:
             self.peers.remove(p)

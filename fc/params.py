@@ -84,6 +84,16 @@ BY_NAME = {s.name: s for s in SPECS}
 MAX_NAME = 16  # MAVLink param_id is 16 characters
 
 
+def gains_for(values: dict[str, float], controller: str) -> dict[str, float]:
+    """The gains-dataclass overrides of ``controller`` in a set of parameter values (Nonlinear3
+    also takes ALT_K3/K4: it flies with the proposed altitude law)."""
+    base = "nonlinear2" if controller == "nonlinear2-derived" else controller
+    out = {s.gain: values[s.name] for s in SPECS if s.controller == base and s.gain}
+    if controller == "nonlinear3":
+        out.update(k3=values["ALT_K3"], k4=values["ALT_K4"])
+    return out
+
+
 class ParamTable:
     """Current values; ``set`` validates (range, armed state, the caller's checks) and persists."""
 
@@ -107,12 +117,7 @@ class ParamTable:
         return CONTROLLER_BY_INDEX[int(self.values["FC_CTRL"])]
 
     def gains_for(self, controller: str) -> dict[str, float]:
-        """The gains dataclass overrides of ``controller`` (Nonlinear3 also takes ALT_K3/K4)."""
-        base = "nonlinear2" if controller == "nonlinear2-derived" else controller
-        out = {s.gain: self.values[s.name] for s in SPECS if s.controller == base and s.gain}
-        if controller == "nonlinear3":
-            out.update(k3=self.values["ALT_K3"], k4=self.values["ALT_K4"])
-        return out
+        return gains_for(self.values, controller)
 
     def set(
         self, name: str, value: float, armed: bool, validate: Callable[[dict[str, float]], str | None] | None = None
