@@ -1,6 +1,6 @@
 """Resident memory of fc and sitl over an hour of flight (lockstep, so it takes minutes).
 
-    python bench/bench_memory.py [--hours 1]
+    python bench/bench_memory.py [--hours 1] [--real-time]
 
 A ground station arms, takes off to 2 m, and streams a slowly swinging roll target (GUIDED) for the
 whole flight; fc's and sitl's VmRSS are sampled as the flight goes. Target (issue 4): each under
@@ -35,9 +35,11 @@ def children(pid: int) -> list[int]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--hours", type=float, default=1.0)
+    parser.add_argument("--real-time", action="store_true", help="fly in real time (an hour takes an hour)")
     args = parser.parse_args()
     flight_s = args.hours * 3600.0
-    with fc_process("--lockstep", "--duration", str(flight_s + 30)) as (proc, port):
+    clock = () if args.real_time else ("--lockstep",)
+    with fc_process(*clock, "--duration", str(flight_s + 30)) as (proc, port):
         g = ScriptedGcs(port)
         g.wait_for("HEARTBEAT", timeout=15)
         g.wait_for("STATUSTEXT", timeout=15, condition=lambda m: "plant connected" in m.text)

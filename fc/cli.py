@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from fc import jit
 from fc.controllers import controller_names
 from fc.inputs import endpoint, positive_number
 from fc.profiles import profile_names
@@ -107,6 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    jit.use("aot")  # a long-running process: compiled kernels without numba in memory (fc/jit.py)
     from fc.app import FcError, FcOptions, FlightControllerProcess, install_signal_handlers
 
     plant_port = args.plant_port if args.plant_port is not None else (4560 if args.no_sim else 0)

@@ -43,7 +43,7 @@ def _initial_attitude(accel: np.ndarray, mag: np.ndarray) -> np.ndarray:
     return euler_to_quat(roll, pitch, -math.atan2(m[1], m[0]))
 
 
-@njit
+@njit(export="void(f8[:], f8[:], f8[:], f8[:], f8, b1, f8, f8, f8)")
 def estimator_update(
     e: np.ndarray,
     gyro: np.ndarray,

@@ -45,7 +45,7 @@ def quat_normalize(q: np.ndarray) -> np.ndarray:
     return np.array([q[0] / n, q[1] / n, q[2] / n, q[3] / n])
 
 
-@njit
+@njit(export="f8[:, ::1](f8[:])")
 def quat_to_rotation(q: np.ndarray) -> np.ndarray:
     """``R(q)``, the body -> world rotation matrix of a unit quaternion."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -64,7 +64,7 @@ def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return quat_to_rotation(q) @ v
 
 
-@njit
+@njit(export="f8[::1](f8, f8, f8)")
 def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """ZYX Euler angles (rad) -> unit quaternion ``qz(yaw) * qy(pitch) * qx(roll)``."""
     cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
@@ -84,7 +84,7 @@ GIMBAL_LOCK_TOLERANCE = 1e-14
 """|sin(pitch)| within this of 1 is treated as exactly +-90 deg of pitch."""
 
 
-@njit
+@njit(export="UniTuple(f8, 3)(f8[:])")
 def quat_to_euler(q: np.ndarray) -> tuple:
     """Unit quaternion -> ZYX Euler angles ``(roll, pitch, yaw)`` in rad.
 

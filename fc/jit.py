@@ -1,13 +1,211 @@
-"""One place that decides how the hot-path kernels are compiled.
+"""One place that decides how the hot-path kernels run.
 
-The physics step and the control tick must cost a few microseconds; numba compiles the same
-Python the tests read. ``NUMBA_DISABLE_JIT=1`` runs every kernel as plain Python (slow, but a
-debugger and coverage see it). Kernels are cached next to their source after the first compile.
+The physics step and the control tick must cost a few microseconds, and the kernels stay plain
+Python that the tests read. ``QUADSITL_KERNELS`` chooses, per process, how that Python runs:
+
+- ``jit`` (the default): numba compiles each kernel on its first call and caches it on disk
+  next to the source. In-process flights (``gcs sim``, ``gcs paper``, the tests) use it.
+- ``aot``: the ``fc`` and ``sitl`` processes (their entry points select it). The kernels that
+  Python calls (``@njit(export=SIGNATURE)``) come from one extension module that numba.pycc
+  compiles ahead of time from this same source (``fc/aot.py``), once, into a cache, in a
+  separate process. The running process never imports numba: numba and LLVM cost about
+  125 MB resident in any process that runs a JIT-compiled kernel, which a flight controller
+  that runs for hours should not carry. Kernels only other kernels call stay plain Python here.
+- ``python``: nothing is compiled (slow; a debugger and coverage see every line).
+
+If the ahead-of-time build fails (no C compiler, no Python headers), the process says so once on
+stderr and runs the kernels as plain Python: correct, and fast enough for a real-time flight.
 """
 
-from numba import njit as _njit
+from __future__ import annotations
 
-njit = _njit(cache=True, fastmath=False, nogil=True, error_model="numpy")
-"""Decorator for hot-path kernels: compiled, cached on disk, no fast-math (results must match
-the plain-Python reading of the same code), and numpy's error model: a division by zero (an
-Euler law at pitch 90 deg) gives inf or NaN, which the runner reports, instead of raising."""
+import contextlib
+import fcntl
+import hashlib
+import importlib
+import importlib.machinery
+import importlib.metadata
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+ENV = "QUADSITL_KERNELS"
+BACKENDS = ("jit", "aot", "python")
+MODULE_NAME = "quadsitl_kernels"
+KERNEL_MODULES = (
+    "fc.frames",
+    "fc.allocation",
+    "fc.mixer",
+    "fc.altitude",
+    "fc.signals",
+    "fc.estimator",
+    "fc.controllers.euler",
+    "fc.controllers.proposed",
+    "fc.controllers.nonlinear1",
+    "fc.controllers.nonlinear2",
+    "fc.controllers.nonlinear3",
+    "sitl.plant",
+)
+"""Every module with ``@njit`` kernels: the ahead-of-time build imports them all, and its cache key
+hashes their source."""
+
+EXPORTS: dict[str, tuple[str, Callable]] = {}
+"""symbol -> (numba signature, plain Python function), for every ``@njit(export=...)`` kernel."""
+
+
+def exports() -> dict[str, tuple[str, Callable]]:
+    """Every exported kernel, its module imported first."""
+    for name in KERNEL_MODULES:
+        importlib.import_module(name)
+    return EXPORTS
+
+
+class KernelBuildError(RuntimeError):
+    pass
+
+
+def backend() -> str:
+    name = os.environ.get(ENV, "jit")
+    if name not in BACKENDS:
+        raise SystemExit(f"{ENV}={name!r}: choose one of {', '.join(BACKENDS)}")
+    return name
+
+
+def use(name: str) -> None:
+    """Select a backend for this process and its children, unless the environment already chose
+    one or a kernel module is already imported (it was decorated under the backend of that time)."""
+    if name not in BACKENDS:
+        raise ValueError(f"unknown kernel backend {name!r}; choose one of {', '.join(BACKENDS)}")
+    if not any(m in sys.modules for m in KERNEL_MODULES):
+        os.environ.setdefault(ENV, name)
+
+
+def njit(fn: Callable | None = None, *, export: str | None = None) -> Any:
+    """Decorator for hot-path kernels: compiled and cached, no fast-math (results must match the
+    plain-Python reading of the same code), and numpy's error model (a division by zero, as in an
+    Euler law at pitch 90 deg, gives inf or NaN, which the runner reports, instead of raising).
+
+    ``export``: the numba signature of a kernel that Python code calls, for the ``aot`` backend.
+    """
+    if fn is None:
+        return lambda f: njit(f, export=export)
+    symbol = f"{fn.__module__}.{fn.__name__}".replace(".", "__")
+    if export is not None:
+        EXPORTS[symbol] = (export, fn)
+    chosen = backend()
+    if chosen == "python" or (chosen == "aot" and export is None):
+        return fn
+    if chosen == "aot":
+        return AotKernel(symbol, fn)
+    from numba import njit as numba_njit
+
+    return numba_njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(fn)
+
+
+class AotKernel:
+    """A kernel from the ahead-of-time module, loaded (built first if needed) on the first call."""
+
+    __slots__ = ("_fn", "py_func", "symbol")
+
+    def __init__(self, symbol: str, fn: Callable) -> None:
+        self.symbol = symbol
+        self.py_func = fn
+        self._fn: Callable | None = None
+
+    def __call__(self, *args: Any) -> Any:
+        fn = self._fn
+        if fn is None:
+            module = compiled_module()
+            fn = self._fn = getattr(module, self.symbol) if module is not None else self.py_func
+        return fn(*args)
+
+
+_MODULE: Any = None
+_LOADED = False
+
+
+def compiled_module() -> Any:
+    """The ahead-of-time kernel module, built on first use; None when it cannot be built."""
+    global _MODULE, _LOADED
+    if not _LOADED:
+        _LOADED = True
+        try:
+            _MODULE = _load_or_build()
+        except KernelBuildError as exc:
+            print(f"quadsitl: {exc}; running the kernels as plain Python (slower)", file=sys.stderr, flush=True)
+    return _MODULE
+
+
+def cache_key() -> str:
+    """Changes whenever a kernel's source, this file, the build, numba or Python changes."""
+    h = hashlib.sha256()
+    sources = [Path(__file__), Path(__file__).with_name("aot.py")]
+    for name in KERNEL_MODULES:
+        spec = importlib.util.find_spec(name)
+        if spec is None or spec.origin is None:
+            raise KernelBuildError(f"kernel module {name} not found")
+        sources.append(Path(spec.origin))
+    for path in sources:
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    try:
+        numba_version = importlib.metadata.version("numba")
+    except importlib.metadata.PackageNotFoundError:
+        numba_version = "none"
+    h.update(f"{numba_version} {sys.version} {sys.platform} {os.uname().machine}".encode())
+    return h.hexdigest()[:16]
+
+
+def cache_root() -> Path:
+    """Next to the source, as numba's cache is; the user's cache when the package is read-only."""
+    here = Path(__file__).resolve().parent / "__pycache__" / "aot"
+    with contextlib.suppress(OSError):
+        here.mkdir(parents=True, exist_ok=True)
+        if os.access(here, os.W_OK):
+            return here
+    user = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quadsitl" / "aot"
+    user.mkdir(parents=True, exist_ok=True)
+    return user
+
+
+def _load_or_build() -> Any:
+    root = cache_root()
+    directory = root / cache_key()
+    suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+    path = directory / f"{MODULE_NAME}{suffix}"
+    if not path.exists():
+        with open(root / "build.lock", "w") as lock:  # fc and its plant start together: one builds
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not path.exists():
+                _build(directory)
+                for old in root.iterdir():  # earlier sources' builds
+                    if old.is_dir() and old != directory:
+                        shutil.rmtree(old, ignore_errors=True)
+    spec = importlib.util.spec_from_file_location(MODULE_NAME, path)
+    if spec is None or spec.loader is None:
+        raise KernelBuildError(f"cannot load {path}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _build(directory: Path) -> None:
+    print("quadsitl: compiling the kernels ahead of time (once, about a minute)...", file=sys.stderr, flush=True)
+    staging = directory.with_name(directory.name + ".tmp")
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    env = {**os.environ, ENV: "jit"}
+    done = subprocess.run(
+        [sys.executable, "-m", "fc.aot", str(staging)], env=env, capture_output=True, text=True, check=False
+    )
+    if done.returncode != 0:
+        shutil.rmtree(staging, ignore_errors=True)
+        tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
+        raise KernelBuildError(f"the ahead-of-time kernel build failed: {tail[0]}")
+    shutil.rmtree(directory, ignore_errors=True)
+    staging.rename(directory)  # appears whole or not at all

@@ -62,7 +62,7 @@ def _feasible_interval(base: np.ndarray, part: np.ndarray, s_max: float) -> tupl
     return lo, hi
 
 
-@njit
+@njit(export="f8[::1](f8[:], f8[:], i8)")
 def mix(wrench: np.ndarray, vp: np.ndarray, policy: int) -> np.ndarray:
     """``[T, tau_x, tau_y, tau_z]`` -> rotor speed commands (rad/s, 4), within [0, rotor_max]."""
     s_max = vp[P_ROTOR_MAX] * vp[P_ROTOR_MAX]

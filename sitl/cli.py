@@ -6,6 +6,7 @@ import argparse
 import signal
 import sys
 
+from fc import jit
 from fc.inputs import endpoint, positive_number
 from fc.profiles import profile_names
 
@@ -38,6 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=positive_number, metavar="S")
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
+    jit.use("aot")  # a long-running process: compiled kernels without numba in memory (fc/jit.py)
     from fc.profiles import load_profile
     from sitl.server import PlantServer
 

@@ -51,7 +51,7 @@ EVENT_ROTOR_JUMP = 4  # some rotor was commanded more than ROTOR_JUMP_FRACTION o
 ROTOR_JUMP_FRACTION = 0.25
 
 
-@njit
+@njit(export="f8[::1](f8[:], f8[:], f8[:])")
 def body_derivative(x: np.ndarray, w: np.ndarray, vp: np.ndarray) -> np.ndarray:
     """``dx/dt`` of the 13-element rigid-body state at rotor speeds ``w`` (Eq. 2-5)."""
     thrust, tau_x, tau_y, tau_z, w_r = rotor_wrench(w, vp)
@@ -92,7 +92,7 @@ def rk4_step(x: np.ndarray, w: np.ndarray, vp: np.ndarray, dt: float) -> np.ndar
     return out
 
 
-@njit
+@njit(export="i8(f8[:], f8[:], f8[:], f8, i8, b1)")
 def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, steps: int, ground: bool) -> int:
     """Advance the plant state (17, in place) by ``steps`` steps of ``dt`` under a rotor command.
 

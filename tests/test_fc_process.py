@@ -267,6 +267,25 @@ def test_a_signal_stops_fc_and_its_plant(sig):
         g.close()
 
 
+def _mapped_files(pid: int) -> str:
+    with open(f"/proc/{pid}/maps") as f:
+        return f.read()
+
+
+def test_fc_and_its_plant_fly_without_numba_in_memory():
+    """The processes run the ahead-of-time kernels (fc/jit.py): numba and LLVM would cost them
+    about 125 MB resident each. A lazily imported numba would show up as its libraries here."""
+    with fc_process("--lockstep", "--gcs-sync", "0.5") as (proc, port):
+        g = ScriptedGcs(port)
+        g.wait_for("STATUSTEXT", timeout=10, condition=lambda m: "plant connected" in m.text)
+        g.fly(2.0, lambda g, t: None)  # the kernels have run: fc ticked, the plant stepped
+        for pid in (proc.pid, *_children(proc.pid)):
+            maps = _mapped_files(pid)
+            assert "quadsitl_kernels" in maps, pid
+            assert "llvmlite" not in maps and "numba" not in maps, pid
+        g.close()
+
+
 def test_a_busy_plant_port_is_a_one_line_error():
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
         busy.bind(("127.0.0.1", 0))

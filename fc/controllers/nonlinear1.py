@@ -59,7 +59,7 @@ class Nonlinear1Gains:
         return np.array([kp, kd, kp_h, kd_h])
 
 
-@njit
+@njit(export="f8[::1](f8[:], f8[:], f8[:], f8[:])")
 def nonlinear1_wrench(x: np.ndarray, sp: np.ndarray, gains: np.ndarray, vp: np.ndarray) -> np.ndarray:
     """``[T, M_B]`` of Nonlinear1; ``gains = [kp_att, kd_att, kp_alt, kd_alt]``."""
     kp, kd, kp_h, kd_h = gains[0], gains[1], gains[2], gains[3]

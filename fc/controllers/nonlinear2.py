@@ -59,7 +59,7 @@ class Nonlinear2Gains:
         return np.array([self.c1, self.c2, self.c3, self.c4, self.c5, self.c6, self.c7, self.c8])
 
 
-@njit
+@njit(export="f8[::1](f8[:], f8[:], f8[:], f8[:], b1, f8[:])")
 def nonlinear2_wrench(
     x: np.ndarray, sp: np.ndarray, rotor_speeds: np.ndarray, c: np.ndarray, derived: bool, vp: np.ndarray
 ) -> np.ndarray:

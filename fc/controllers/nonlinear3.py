@@ -44,7 +44,7 @@ class Nonlinear3Gains:
         check_positive(N3_A1=self.a1, N3_A2=self.a2, N3_GAMMA=self.gamma, ALT_K3=self.k3, ALT_K4=self.k4)
 
 
-@njit
+@njit(export="f8[::1](f8[:], f8[:], f8[:], f8, f8, f8, f8, f8, f8, f8[:])")
 def nonlinear3_wrench(
     x: np.ndarray,
     sp: np.ndarray,

@@ -69,7 +69,7 @@ def proposed_torque(x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2: fl
     return -k1 * J * dq_ve - k2 * x_e + J * feedforward + cross(omega, J * omega) + gyro + k_r * omega
 
 
-@njit
+@njit(export="f8[::1](f8[:], f8[:], f8[:], f8[:], f8[:])")
 def proposed_wrench(
     x: np.ndarray, sp: np.ndarray, rotor_speeds: np.ndarray, gains: np.ndarray, vp: np.ndarray
 ) -> np.ndarray:

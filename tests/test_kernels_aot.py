@@ -1,0 +1,147 @@
+"""The ahead-of-time kernels of the fc and sitl processes (fc/jit.py) are the JIT kernels: same
+source, same options, same numbers, NaN for NaN where a pose or a sample is degenerate."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fc import jit
+from fc.controllers import make_controller
+from fc.controllers.nonlinear3 import Nonlinear3Gains
+from fc.estimator import ESTIMATOR_SIZE
+from fc.frames import euler_to_quat
+from fc.mixer import SATURATION_POLICIES
+from fc.signals import hover_state, level_setpoint
+from fc.vehicle import VehicleParams
+
+VEHICLE = VehicleParams()
+VP = VEHICLE.as_array()
+
+
+def _state(roll: float = 0.3, pitch: float = -0.2, yaw: float = 0.5) -> np.ndarray:
+    x = hover_state(1.5)
+    x[3:6] = [0.2, -0.1, 0.3]
+    x[6:10] = euler_to_quat(roll, pitch, yaw)
+    x[10:13] = [0.4, -0.3, 0.2]
+    return x
+
+
+def _setpoint() -> np.ndarray:
+    sp = level_setpoint(2.0)
+    sp[0:4] = euler_to_quat(0.5, 0.1, -0.3)
+    sp[4:7] = [0.1, 0.0, 0.05]
+    sp[7:10] = [0.0, 0.2, 0.0]
+    sp[11] = 0.3
+    return sp
+
+
+def _gains(name: str) -> np.ndarray:
+    return make_controller(name, VEHICLE)._gains
+
+
+ROTORS = np.array([300.0, 310.0, 290.0, 305.0])
+N3 = Nonlinear3Gains()
+FLIP = _state(0.0, math.pi / 2, 0.0)  # Euler laws divide by cos(pitch) here
+
+CASES = {
+    "fc__controllers__proposed__proposed_wrench": [(_state(), _setpoint(), ROTORS, _gains("proposed"), VP)],
+    "fc__controllers__nonlinear1__nonlinear1_wrench": [
+        (_state(), _setpoint(), _gains("nonlinear1"), VP),
+        (FLIP, _setpoint(), _gains("nonlinear1"), VP),
+    ],
+    "fc__controllers__nonlinear2__nonlinear2_wrench": [
+        (_state(), _setpoint(), ROTORS, _gains("nonlinear2"), False, VP),
+        (_state(), _setpoint(), ROTORS, _gains("nonlinear2-derived"), True, VP),
+        (FLIP, _setpoint(), ROTORS, _gains("nonlinear2-derived"), True, VP),
+    ],
+    "fc__controllers__nonlinear3__nonlinear3_wrench": [
+        (_state(), _setpoint(), np.zeros(9), N3.a1, N3.a2, N3.gamma, N3.k3, N3.k4, 0.004, VP),
+        (
+            _state(),
+            _setpoint(),
+            np.array([1.0, 0.1, 0.0, 0.0, 0.2, 0.1, 0.0, 0.0, 1.0]),
+            2.0,
+            1.0,
+            5.0,
+            4.0,
+            3.0,
+            0.004,
+            VP,
+        ),
+    ],
+    "fc__mixer__mix": [
+        (np.array([w, 0.01, -0.02, 0.003]), VP, policy)
+        for w in (3.0, 6.4, 30.0)
+        for policy in SATURATION_POLICIES.values()
+    ],
+    "fc__estimator__estimator_update": [
+        (
+            np.zeros(ESTIMATOR_SIZE),
+            np.array([0.01, -0.02, 0.03]),
+            np.array([0.1, 0.2, -9.8]),
+            np.array([0.2, 0.0, 0.4]),
+            12.0,
+            has_baro,
+            0.004,
+            0.02,
+            9.81,
+        )
+        for has_baro in (True, False)
+    ]
+    + [(np.zeros(ESTIMATOR_SIZE), np.zeros(3), np.zeros(3), np.zeros(3), 0.0, True, 0.004, 0.02, 9.81)],  # 0/0
+    "fc__frames__quat_to_euler": [(_state()[6:10],), (FLIP[6:10],)],
+    "fc__frames__euler_to_quat": [(0.3, -1.2, 2.9)],
+    "fc__frames__quat_to_rotation": [(_state()[6:10],)],
+    "sitl__plant__advance": [
+        (np.concatenate([_state(), ROTORS]), ROTORS * 1.01, VP, 0.001, 4, ground) for ground in (True, False)
+    ],
+    "sitl__plant__body_derivative": [(_state(), ROTORS, VP)],
+}
+
+
+@pytest.fixture(scope="module")
+def compiled():
+    module = jit.compiled_module()
+    assert module is not None, "the ahead-of-time build failed"
+    return module
+
+
+def test_every_exported_kernel_is_compared_here():
+    assert sorted(CASES) == sorted(jit.exports())
+
+
+def _copy(args: tuple) -> tuple:
+    return tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args)
+
+
+@pytest.mark.parametrize("symbol", sorted(CASES))
+def test_the_compiled_kernel_gives_the_jit_kernels_numbers(compiled, symbol):
+    module_name, _, name = symbol.replace("__", ".").rpartition(".")
+    jitted = getattr(__import__(module_name, fromlist=[name]), name)
+    for args in CASES[symbol]:
+        a, b = _copy(args), _copy(args)
+        with np.errstate(all="ignore"):
+            expected = jitted(*a)
+            got = getattr(compiled, symbol)(*b)
+        np.testing.assert_array_equal(np.asarray(got), np.asarray(expected))
+        for before, after in zip(a, b, strict=True):  # kernels that work in place
+            np.testing.assert_array_equal(after, before)
+
+
+def test_a_failed_build_runs_the_kernels_as_plain_python(monkeypatch, capsys):
+    def fail():
+        raise jit.KernelBuildError("the ahead-of-time kernel build failed: gcc: not found")
+
+    monkeypatch.setattr(jit, "_LOADED", False)
+    monkeypatch.setattr(jit, "_MODULE", None)
+    monkeypatch.setattr(jit, "_load_or_build", fail)
+    _, fn = jit.EXPORTS["fc__mixer__mix"]
+    kernel = jit.AotKernel("fc__mixer__mix", fn)
+    wrench = np.array([6.4, 0.01, -0.02, 0.003])
+    from fc.mixer import mix
+
+    np.testing.assert_allclose(kernel(wrench, VP, 0), mix(wrench, VP, 0), rtol=1e-12)
+    assert "gcc: not found; running the kernels as plain Python" in capsys.readouterr().err
