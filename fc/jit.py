@@ -195,7 +195,7 @@ def _load_or_build() -> Any:
 
 
 def _build(directory: Path) -> None:
-    print("quadsitl: compiling the kernels ahead of time (once, about a minute)...", file=sys.stderr, flush=True)
+    print("quadsitl: compiling the kernels ahead of time (once, about 20 s)...", file=sys.stderr, flush=True)
     staging = directory.with_name(directory.name + ".tmp")
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir(parents=True)
