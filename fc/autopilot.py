@@ -42,6 +42,8 @@ PREARM_MAX_CLIMB_MPS = 0.5
 ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE = 1, 2, 4
 ATT_IGNORE_THRUST, ATT_IGNORE_ATTITUDE = 64, 128
 POS_IGNORE_Z, POS_IGNORE_VZ, POS_IGNORE_AZ = 4, 32, 256
+POS_VERTICAL_ONLY = 1 | 2 | 8 | 16 | 64 | 128 | 1024 | 2048
+"""SET/POSITION_TARGET_LOCAL_NED type_mask that leaves only z, vz and afz: no horizontal loop here."""
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
@@ -562,8 +564,7 @@ class Autopilot:
             return mavlink.MAVLink_local_position_ned_message(ms, x[0], x[1], x[2], x[3], x[4], x[5])
         if name == "POSITION_TARGET_LOCAL_NED":
             sp = self.setpoint
-            mask = 1 | 2 | 8 | 16 | 64 | 128 | 1024 | 2048  # only z, vz, afz are controlled
             return mavlink.MAVLink_position_target_local_ned_message(
-                ms, mavlink.MAV_FRAME_LOCAL_NED, mask, 0, 0, -sp[10], 0, 0, -sp[11], 0, 0, -sp[12], 0, 0
+                ms, mavlink.MAV_FRAME_LOCAL_NED, POS_VERTICAL_ONLY, 0, 0, -sp[10], 0, 0, -sp[11], 0, 0, -sp[12], 0, 0
             )
         return None

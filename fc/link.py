@@ -28,6 +28,11 @@ LOCKSTEP_SPIN_S = 0.002
 round trip from ~90 us (the wake-up) to ~10 us on the CI machine, at the cost of busy cores."""
 
 
+def tlog_record(raw: bytes, unix_time: float | None = None) -> bytes:
+    """One tlog record: the 8-byte big-endian Unix time in microseconds, then the raw packet."""
+    return struct.pack(">Q", int((time.time() if unix_time is None else unix_time) * 1e6)) + raw
+
+
 def wait_readable(socks: list, timeout: float, spin: float = 0.0) -> list:
     """The sockets of ``socks`` with data, waiting up to ``timeout`` (spinning the first ``spin`` s)."""
     if spin > 0.0:
@@ -75,7 +80,7 @@ class UdpLink:
 
     def _log(self, raw: bytes) -> None:
         if self.tlog is not None:
-            self.tlog.write(struct.pack(">Q", int(time.time() * 1e6)) + raw)
+            self.tlog.write(tlog_record(raw))
 
     def send(self, *messages) -> None:
         """Pack ``messages`` into one datagram and send it to every peer."""

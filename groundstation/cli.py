@@ -120,6 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     calibrate.set_defaults(handler=_cmd_calibrate)
     _vehicle_commands(sub)
+    _log_commands(sub)
     return parser
 
 
@@ -190,6 +191,54 @@ def _vehicle_commands(sub) -> None:
     p.add_argument("action", choices=("list", "get", "set"))
     p.add_argument("name", nargs="?")
     p.add_argument("value", nargs="?", type=float)
+    p = add(
+        "fly",
+        "fly a scenario file over MAVLink (arm, take off, GUIDED setpoints, land) and print its metrics",
+        _cmd_fly,
+    )
+    p.add_argument("scenario", help="scenario TOML file, as for gcs sim (see scenarios/)")
+    p.add_argument(
+        "--start-altitude",
+        type=positive_number,
+        default=None,
+        metavar="M",
+        help="where the scenario starts when its initial_altitude is 0, which is the ground here (default 2 m)",
+    )
+    p.add_argument("--no-land", action="store_true", help="stay in the air (ALT_HOLD takes over) after the scenario")
+    p.add_argument("--tlog", metavar="FILE", help="also write everything sent and received to this tlog")
+    p.add_argument("--json", action="store_true", help="print one JSON object (the names of gcs sim --json)")
+    p = add("record", "write every packet the vehicle sends to a tlog, until Ctrl-C or --duration", _cmd_record)
+    p.add_argument("file", help="tlog to append to")
+    p.add_argument("--duration", type=positive_number, default=None, metavar="S")
+
+
+def _log_commands(sub) -> None:
+    replay = sub.add_parser(
+        "replay",
+        help="send a tlog's packets to a ground station again, at the recorded pace",
+        description="Send a tlog's packets, unchanged, to a ground station (QGroundControl, MAVProxy,"
+        " another gcs) at the pace they were recorded, divided by --speed.",
+    )
+    replay.add_argument("file", help="tlog (fc --tlog, gcs record, gcs fly --tlog, QGroundControl)")
+    replay.add_argument(
+        "--out", default="udpout:127.0.0.1:14550", metavar="URL", help="where to send (default udpout:127.0.0.1:14550)"
+    )
+    replay.add_argument(
+        "--speed", type=float, default=1.0, metavar="X", help="pace: X times the recorded speed; 0 = at once"
+    )
+    replay.set_defaults(handler=_cmd_replay)
+    report = sub.add_parser(
+        "report",
+        help="metrics of a recorded flight: modes, events, and how it tracked its targets",
+        description="Read a tlog and print its modes, events and, per channel, how the vehicle's"
+        " ATTITUDE and LOCAL_POSITION_NED tracked the ATTITUDE_TARGET and POSITION_TARGET_LOCAL_NED it"
+        " reported (held between reports), over the time it was armed or over --from/--to.",
+    )
+    report.add_argument("file", help="tlog")
+    report.add_argument("--from", dest="start", type=float, default=None, metavar="S", help="vehicle time (s)")
+    report.add_argument("--to", dest="end", type=float, default=None, metavar="S", help="vehicle time (s)")
+    report.add_argument("--json", action="store_true", help="print one JSON object")
+    report.set_defaults(handler=_cmd_report)
 
 
 def _vehicle(args: argparse.Namespace):
@@ -318,6 +367,75 @@ def _cmd_param(args: argparse.Namespace) -> int:
         print(f"{args.name} {values[args.name]:g}")
     else:
         print(f"{args.name} {v.set_param(args.name, args.value):g}")
+    return EXIT_OK
+
+
+def _cmd_fly(args: argparse.Namespace) -> int:
+    from groundstation.fly import fly_scenario
+    from groundstation.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    if args.tlog:
+        _check_writable(args.tlog)
+    v = _vehicle(args)
+    say = (lambda line: print(line, file=sys.stderr)) if args.json else print
+    try:
+        data = fly_scenario(v, scenario, args.start_altitude, land=not args.no_land, say=say)
+    finally:
+        if args.tlog and v.recording:
+            from fc.link import tlog_record
+
+            with open(args.tlog, "ab") as f:
+                f.writelines(tlog_record(m.get_msgbuf(), stamp) for stamp, m in v.recording)
+    if args.json:
+        print(json.dumps(data))
+    else:
+        from groundstation.report import flight_summary
+
+        print(flight_summary(data))
+    return EXIT_DIVERGED if data["diverged"] else EXIT_OK
+
+
+def _cmd_record(args: argparse.Namespace) -> int:
+    from groundstation.tlog import record
+
+    _check_writable(args.file)
+    print(f"recording {args.connect} to {args.file} (Ctrl-C stops)", file=sys.stderr)
+    count = record(args.connect, args.file, args.duration, say=lambda line: print(line, file=sys.stderr))
+    print(f"{count} packets written to {args.file}")
+    return EXIT_OK if count else EXIT_DIVERGED
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from groundstation.tlog import read_tlog, replay
+
+    log = read_tlog(args.file)
+    span = log.raw[-1][0] - log.raw[0][0]
+    pace = "at once" if args.speed == 0 else f"over {span / args.speed:.0f} s" if args.speed > 0 else ""
+    print(f"replaying {len(log.raw)} packets ({span:.0f} s recorded) to {args.out} {pace}", file=sys.stderr)
+    sent = replay(log, args.out, args.speed, say=lambda line: print(line, file=sys.stderr))
+    print(f"{sent} packets sent" + (f"; {log.bad_records} damaged records skipped" if log.bad_records else ""))
+    return EXIT_OK
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from groundstation.tlog import flight_report, read_tlog
+
+    log = read_tlog(args.file)
+    window = None
+    if args.start is not None or args.end is not None:
+        window = (args.start if args.start is not None else -math.inf, args.end if args.end is not None else math.inf)
+        if not window[0] < window[1]:
+            raise ValueError(f"--from {args.start} must be before --to {args.end}")
+    data = {"file": args.file, **flight_report(log.messages, window), "bad_records": log.bad_records}
+    if args.json:
+        print(json.dumps(data))
+    else:
+        from groundstation.report import flight_summary
+
+        print(flight_summary(data))
+        if log.bad_records:
+            print(f"{log.bad_records} damaged records skipped")
     return EXIT_OK
 
 

@@ -29,8 +29,15 @@ class Vehicle:
             reason = exc.strerror or exc
             raise VehicleError(f"cannot open {connect}: {reason} (is another ground station on it?)") from None
         self.statustexts: list[str] = []
+        self.recording: list | None = None  # (unix time, message) in and out, once record() is called
         self._last_heartbeat = 0.0
         self.heartbeat = self._wait_heartbeat(connect, timeout)
+
+    def record(self) -> list:
+        """From now on keep every message received and sent (a tlog's worth) in ``recording``."""
+        self.recording = []
+        self.mav.set_send_callback(lambda msg, *args, **kwargs: self.recording.append((time.time(), msg)))
+        return self.recording
 
     def _wait_heartbeat(self, connect: str, timeout: float):
         end = time.monotonic() + timeout
@@ -66,14 +73,32 @@ class Vehicle:
             m = self.conn.recv_match(blocking=True, timeout=min(0.2, max(end - time.monotonic(), 0.01)))
             if m is None:
                 continue
-            if m.get_type() == "STATUSTEXT":
-                if m.id and m.chunk_seq > 0 and self.statustexts:  # MAVLink 2 chunks: one text again
-                    self.statustexts[-1] += m.text
-                else:
-                    self.statustexts.append(m.text)
+            self._take(m)
             if kind is not None and m.get_type() == kind and (condition is None or condition(m)):
                 return m
         return None
+
+    def latest(self, kind: str, timeout: float = 2.0):
+        """The newest ``kind`` message: the next one, then whatever is already queued behind it,
+        so that a caller paced by the vehicle's clock does not fall behind it."""
+        m = self.pump(timeout, kind)
+        while m is not None:
+            queued = self.conn.recv_match(blocking=False)
+            if queued is None:
+                break
+            self._take(queued)
+            if queued.get_type() == kind:
+                m = queued
+        return m
+
+    def _take(self, m) -> None:
+        if self.recording is not None:
+            self.recording.append((time.time(), m))
+        if m.get_type() == "STATUSTEXT":
+            if m.id and m.chunk_seq > 0 and self.statustexts:  # MAVLink 2 chunks: one text again
+                self.statustexts[-1] += m.text
+            else:
+                self.statustexts.append(m.text)
 
     def command(self, command: int, *params: float, timeout: float = 3.0) -> None:
         """COMMAND_LONG and its ACK; a refusal raises with the vehicle's own reason."""
@@ -183,9 +208,9 @@ def mode_number(name: str) -> int:
     raise VehicleError(f"unknown mode '{name}'; modes: {', '.join(MODE_BY_NAME)}")
 
 
-def demo(v: Vehicle, altitude: float = 2.0, roll: float = 20.0, hold: float = 5.0, say=print) -> dict:
-    """A first flight in one ground-station session: arm, take off, hold a roll, land."""
-    end = time.monotonic() + 15.0
+def arm_when_ready(v: Vehicle, say=print, timeout: float = 15.0) -> None:
+    """Arm, retrying while a pre-arm check still fails (the estimator settles after boot)."""
+    end = time.monotonic() + timeout
     while True:
         try:
             v.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
@@ -196,22 +221,39 @@ def demo(v: Vehicle, altitude: float = 2.0, roll: float = 20.0, hold: float = 5.
             say(f"waiting: {exc}")
             v.pump(0.5)
     say("armed")
+
+
+def take_off(v: Vehicle, altitude: float, say=print) -> float:
+    """NAV_TAKEOFF to ``altitude`` (m); returns the altitude reached, a second after reaching it."""
     v.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude)
     say(f"taking off to {altitude:g} m")
     top = v.pump(60.0, "LOCAL_POSITION_NED", lambda m: -m.z > altitude - 0.05)
     if top is None:
         raise VehicleError(f"did not reach {altitude:g} m within 60 s")
     v.pump(1.0)
+    return -top.z
+
+
+def land_and_wait(v: Vehicle, say=print, timeout: float = 120.0) -> None:
+    v.command(mavlink.MAV_CMD_NAV_LAND)
+    say("landing")
+    landed = v.pump(
+        timeout,
+        "HEARTBEAT",
+        lambda m: m.get_srcComponent() == 1 and not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+    )
+    if landed is None:
+        raise VehicleError(f"still armed {timeout:g} s after LAND")
+    say("landed and disarmed")
+
+
+def demo(v: Vehicle, altitude: float = 2.0, roll: float = 20.0, hold: float = 5.0, say=print) -> dict:
+    """A first flight in one ground-station session: arm, take off, hold a roll, land."""
+    arm_when_ready(v, say)
+    reached = take_off(v, altitude, say)
     say(f"holding roll {roll:g} deg for {hold:g} s")
     v.stream_attitude(roll, 0.0, 0.0, hold)
     att = v.pump(1.0, "ATTITUDE")
     held = math.degrees(att.roll) if att else float("nan")
-    v.command(mavlink.MAV_CMD_NAV_LAND)
-    say("landing")
-    landed = v.pump(
-        120.0, "HEARTBEAT", lambda m: m.get_srcComponent() == 1 and not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    )
-    if landed is None:
-        raise VehicleError("still armed 120 s after LAND")
-    say("landed and disarmed")
-    return {"altitude_m": -top.z, "roll_deg": held}
+    land_and_wait(v, say)
+    return {"altitude_m": reached, "roll_deg": held}

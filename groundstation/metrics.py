@@ -2,9 +2,10 @@
 
 - ``settling_time``: time from the moment the reference first moves until the error stays inside
   the band for good. The band is 2 % of the change the channel is asked for (from the vehicle's
-  start to the reference's final value, or the reference's range if larger). A channel whose
-  reference does not move uses a fixed band (``FIXED_BAND``) and its time counts from 0, so 0
-  means it never left the band. ``None`` when it is still outside at the end.
+  start to the reference's final value, or the reference's range if larger). A channel asked to
+  change by no more than a fixed band (``FIXED_BAND``), a reference that does not move included,
+  is judged against that band from time 0, so 0 means it never left the band. ``None`` when it
+  is still outside at the end.
 - ``overshoot_pct``: how far past the final reference the response went, in % of the change
   (``None`` for a channel that is not asked to move).
 - ``steady_state_error``: mean |e| over the last second.
@@ -46,7 +47,9 @@ def channel_metrics(
         e = np.degrees(wrap_angle(np.radians(e)))
     abs_e = np.abs(e)
     change = max(abs(r[-1] - y[0]), float(r.max() - r.min()))
-    moving = change > _MOVE_EPS
+    # a change smaller than the fixed band is no command to judge at 2 % of itself: telemetry
+    # noise about a held zero, or a hold that starts a few tenths of a degree off
+    moving = change > fixed_band
     if moving:
         band = SETTLING_FRACTION * change
         moved = np.nonzero(np.abs(r - r[0]) > _MOVE_EPS)[0]

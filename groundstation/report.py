@@ -22,9 +22,14 @@ def sim_summary(result) -> str:
     ]
     if data["diverged"]:
         lines.append(f"DIVERGED: {data['diverged_reason']}")
+    return "\n".join(lines + channel_table(data["channels"]))
+
+
+def channel_table(channels: dict[str, dict]) -> list[str]:
+    """One row per channel of metrics, and the line that says what they mean."""
     header = f"{'channel':<15}{'settling':>10}{'overshoot':>11}{'ss error':>11}{'max error':>11}{'IAE':>11}{'MAE':>10}"
-    lines += ["", header, "-" * len(header)]
-    for name, m in data["channels"].items():
+    lines = ["", header, "-" * len(header)]
+    for name, m in channels.items():
         if not m:
             continue
         lines.append(
@@ -37,4 +42,26 @@ def sim_summary(result) -> str:
         "settling: 2 % band of the commanded change (fixed 1 deg / 0.02 m band where the reference"
         " does not move); IAE = integral |e| dt; MAE = IAE / duration"
     )
-    return "\n".join(lines)
+    return lines
+
+
+def flight_summary(data: dict) -> str:
+    """``gcs fly`` and ``gcs report``: what flew, its modes and events, and the metrics table."""
+    what = data.get("scenario") or data.get("file", "flight")
+    controller = data.get("controller") or "controller unknown"
+    rate = f", control {data['rate_hz']:g} Hz" if data.get("rate_hz") else ""
+    lines = [f"{what}: {controller}{rate}, {data['messages']} messages over {data['duration_s']:g} s"]
+    if data.get("wall_time_s") is not None:
+        lines.append(f"flown in {data['wall_time_s']:.1f} s wall ({data['real_time_factor']:g}x real time)")
+    if data.get("diverged"):
+        lines.append(f"INTERRUPTED: {data['diverged_reason']}")
+    if data.get("modes"):
+        lines.append("modes: " + ", ".join(f"{mode} ({t:g} s)" for t, mode in data["modes"]))
+    for t, text in data.get("events", []):
+        lines.append(f"  {t:8.2f} s  {text}")
+    if not data["channels"]:
+        return "\n".join([*lines, "no ATTITUDE and ATTITUDE_TARGET telemetry to judge"])
+    window = data.get("window_s")
+    if window:
+        lines.append(f"metrics over vehicle time {window[0]:g}-{window[1]:g} s, against the vehicle's reported targets")
+    return "\n".join(lines + channel_table(data["channels"]))

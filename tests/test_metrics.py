@@ -46,8 +46,18 @@ def test_channel_still_outside_at_the_end_never_settles():
 def test_a_delayed_step_is_timed_from_when_the_reference_moves():
     r = np.where(T >= 4.0, 1.0, 0.0)
     y = np.where(T >= 4.0, 1 - np.exp(-(T - 4.0) / 0.5), 0.0)
-    m = channel_metrics(T, y, r, fixed_band=1.0)
+    m = channel_metrics(T, y, r, fixed_band=0.1)  # a step of 1 is a command against a band of 0.1
     assert math.isclose(m["settling_time"], 0.5 * math.log(50), abs_tol=2 * DT)
+
+
+def test_telemetry_noise_about_a_still_reference_is_judged_against_the_fixed_band():
+    y = 0.03 * np.sin(7.0 * T) + 0.025  # a held zero, as an estimator reports it
+    m = channel_metrics(T, y, np.zeros_like(T), fixed_band=1.0)
+    assert m["settling_time"] == 0.0 and m["overshoot_pct"] is None
+    far = channel_metrics(T, y + 5.0, np.zeros_like(T), fixed_band=1.0)  # starting 5 off is a command
+    assert far["settling_time"] is None and far["overshoot_pct"] is not None
+    small = channel_metrics(T, y, np.full_like(T, 0.2), fixed_band=1.0)  # a hold 0.2 off: the fixed band
+    assert small["settling_time"] == 0.0
 
 
 def test_angle_errors_wrap_around_180_degrees():

@@ -1,0 +1,279 @@
+"""Telemetry logs (tlog, the format of QGroundControl, MAVProxy and ``fc --tlog``): read, record,
+replay, and report how a recorded flight tracked the targets the vehicle reported.
+
+A record is an 8-byte big-endian Unix time in microseconds, then one raw MAVLink packet
+(``fc.link.tlog_record``). The reader walks the packets by their own length fields, so a damaged
+record is counted and skipped rather than taking the rest of the file with it.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.link import tlog_record
+from fc.modes import MODE_NAMES
+from groundstation.metrics import FIXED_BAND, channel_metrics
+
+STX_V1, STX_V2 = 0xFE, 0xFD
+SIGNED = 0x01
+"""MAVLink 2 incompat flag: a 13-byte signature follows the checksum."""
+
+
+class TlogError(ValueError):
+    """A tlog that cannot be read: the message names the file and what is wrong."""
+
+
+@dataclass
+class Tlog:
+    path: str
+    messages: list = field(default_factory=list)  # (unix time, message), in file order
+    raw: list[tuple[float, bytes]] = field(default_factory=list)
+    bad_records: int = 0
+
+
+def _packet_length(data: bytes, at: int) -> int | None:
+    if at >= len(data):
+        return None
+    if data[at] == STX_V2 and at + 3 <= len(data):
+        return 12 + data[at + 1] + (13 if data[at + 2] & SIGNED else 0)
+    if data[at] == STX_V1 and at + 2 <= len(data):
+        return 8 + data[at + 1]
+    return None
+
+
+def read_tlog(path: str | Path) -> Tlog:
+    """Every packet of a tlog, parsed; damaged records counted in ``bad_records``."""
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise TlogError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise TlogError(f"{path}: cannot read it ({exc.strerror})") from None
+    log = Tlog(str(path))
+    parser = mavlink.MAVLink(None)
+    parser.robust_parsing = True
+    at = 0
+    while at + 8 < len(data):
+        (stamp_us,) = struct.unpack_from(">Q", data, at)
+        length = _packet_length(data, at + 8)
+        if length is None or at + 8 + length > len(data):
+            log.bad_records += 1
+            at = _resync(data, at + 1)
+            continue
+        packet = data[at + 8 : at + 8 + length]
+        try:
+            msg = parser.decode(bytearray(packet))
+        except Exception:  # pymavlink raises its MAVError and struct errors alike on a bad packet
+            msg = None
+        if msg is None or msg.get_type() == "BAD_DATA":
+            log.bad_records += 1
+            at = _resync(data, at + 1)
+            continue
+        log.messages.append((stamp_us * 1e-6, msg))
+        log.raw.append((stamp_us * 1e-6, bytes(packet)))
+        at += 8 + length
+    if not log.messages:
+        raise TlogError(f"{path}: no MAVLink packets in it: is it a tlog?")
+    return log
+
+
+def _resync(data: bytes, start: int) -> int:
+    """The next offset whose byte 8 on is a MAVLink start byte (a record may start there)."""
+    for at in range(start, len(data) - 8):
+        if data[at + 8] in (STX_V1, STX_V2):
+            return at
+    return len(data)
+
+
+def record(
+    connect: str,
+    path: str,
+    duration: float | None = None,
+    say: Callable[[str], None] = print,
+    every_s: float = 5.0,
+) -> int:
+    """Write every packet heard on ``connect`` to ``path`` until ``duration`` or Ctrl-C.
+
+    A passive listener: it sends nothing, so it never stands in for a ground station that
+    the vehicle's GCS-loss failsafe is watching. Returns the number of packets written."""
+    try:
+        conn = mavutil.mavlink_connection(connect, source_system=255, source_component=191)
+    except OSError as exc:
+        raise TlogError(f"cannot open {connect}: {exc.strerror or exc} (is another ground station on it?)") from None
+    count = 0
+    start = time.monotonic()
+    next_report = start + every_s
+    try:
+        with open(path, "ab") as out:
+            try:
+                while duration is None or time.monotonic() - start < duration:
+                    msg = conn.recv_match(blocking=True, timeout=0.2)
+                    if msg is not None and msg.get_type() != "BAD_DATA":
+                        out.write(tlog_record(msg.get_msgbuf()))
+                        count += 1
+                    if time.monotonic() >= next_report:
+                        out.flush()
+                        say(f"recorded {count} packets in {time.monotonic() - start:.0f} s")
+                        next_report += every_s
+            except KeyboardInterrupt:
+                pass
+    except OSError as exc:
+        raise TlogError(f"cannot write {path}: {exc.strerror}") from None
+    finally:
+        conn.close()
+    return count
+
+
+def replay(log: Tlog, out: str, speed: float = 1.0, say: Callable[[str], None] = print, every_s: float = 5.0) -> int:
+    """Send a tlog's packets, unchanged, to ``out`` (e.g. ``udpout:127.0.0.1:14550``), paced by their
+    timestamps divided by ``speed`` (0: as fast as possible). Returns the number sent."""
+    if not (speed >= 0 and math.isfinite(speed)):
+        raise TlogError(f"--speed {speed}: a non-negative number (0 = as fast as possible)")
+    try:
+        conn = mavutil.mavlink_connection(out, source_system=255, source_component=191)
+    except OSError as exc:
+        raise TlogError(f"cannot open {out}: {exc.strerror or exc}") from None
+    t_first = log.raw[0][0]
+    start = time.monotonic()
+    next_report = start + every_s
+    sent = 0
+    try:
+        for stamp, packet in log.raw:
+            if speed > 0:
+                wait = start + (stamp - t_first) / speed - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+            conn.write(packet)
+            sent += 1
+            if time.monotonic() >= next_report:
+                say(f"replayed {sent} of {len(log.raw)} packets ({stamp - t_first:.0f} s of the log)")
+                next_report += every_s
+    except KeyboardInterrupt:
+        pass
+    finally:
+        conn.close()
+    return sent
+
+
+# ---- the report of a recorded flight -----------------------------------------------------------
+def _vehicle_messages(messages: Iterable, kind: str) -> list:
+    return [m for _, m in messages if m.get_type() == kind and m.get_srcComponent() == 1]
+
+
+def _is_vehicle_heartbeat(m) -> bool:
+    return m.get_type() == "HEARTBEAT" and m.type != mavlink.MAV_TYPE_GCS and m.get_srcComponent() == 1
+
+
+def _held(t_target: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The last target at or before each time (the vehicle holds a setpoint until the next)."""
+    idx = np.clip(np.searchsorted(t_target, t, side="right") - 1, 0, len(t_target) - 1)
+    return values[idx]
+
+
+def _euler_deg(q: np.ndarray) -> np.ndarray:
+    from fc.frames import quats_to_euler
+
+    return np.degrees(quats_to_euler(np.ascontiguousarray(q, dtype=float)))
+
+
+def flight_report(messages: list, window: tuple[float, float] | None = None) -> dict:
+    """Modes, events and tracking metrics of a flight, from the vehicle's own telemetry.
+
+    The response is ATTITUDE and LOCAL_POSITION_NED; the reference is what the vehicle said it
+    was tracking (ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED), held between reports. Times are
+    vehicle seconds (``time_boot_ms``); ``window`` limits the metrics to ``[start, end]``; without
+    it they cover the time the vehicle was armed (the whole log if it never was)."""
+    att = _vehicle_messages(messages, "ATTITUDE")
+    att_sp = _vehicle_messages(messages, "ATTITUDE_TARGET")
+    pos = _vehicle_messages(messages, "LOCAL_POSITION_NED")
+    pos_sp = _vehicle_messages(messages, "POSITION_TARGET_LOCAL_NED")
+    params = {m.param_id: m.param_value for _, m in messages if m.get_type() == "PARAM_VALUE"}
+    # events and mode changes, stamped with the vehicle time of the telemetry just before them
+    events: list[tuple[float, str]] = []
+    changes: list[tuple[float, str]] = []
+    vehicle_t = 0.0
+    last = None
+    for _, m in messages:
+        if m.get_srcComponent() != 1:
+            continue
+        stamp = getattr(m, "time_boot_ms", None)
+        if stamp is not None:
+            vehicle_t = stamp * 1e-3
+        if m.get_type() == "STATUSTEXT":
+            events.append((round(vehicle_t, 3), m.text))
+        elif _is_vehicle_heartbeat(m):
+            armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            now = (MODE_NAMES.get(m.custom_mode, str(m.custom_mode)), armed)
+            if now != last:
+                changes.append((round(vehicle_t, 3), f"{now[0]}{', armed' if armed else ''}"))
+                last = now
+    out: dict = {
+        "messages": len(messages),
+        "duration_s": round(messages[-1][0] - messages[0][0], 3) if messages else 0.0,
+        "controller": _controller_name(params.get("FC_CTRL")),
+        "rate_hz": params.get("FC_RATE_HZ"),
+        "modes": changes,
+        "events": events,
+        "window_s": None,
+        "channels": {},
+    }
+    if len(att) < 2 or not att_sp:
+        return out
+    t = np.array([m.time_boot_ms for m in att]) * 1e-3
+    if window is None:
+        window = _armed_window(messages, t)
+    keep = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+    if keep.sum() < 2:
+        return out
+    out["window_s"] = [round(float(t[keep][0]), 3), round(float(t[keep][-1]), 3)]
+    t_sp = np.array([m.time_boot_ms for m in att_sp]) * 1e-3
+    target = _euler_deg(np.array([m.q for m in att_sp]))
+    response = np.degrees(np.array([[m.roll, m.pitch, m.yaw] for m in att]))
+    for i, name in enumerate(("roll", "pitch", "yaw")):
+        y = response[keep, i]
+        r = _held(t_sp, target[:, i], t[keep])
+        if name == "yaw":
+            y, r = np.degrees(np.unwrap(np.radians(y))), np.degrees(np.unwrap(np.radians(r)))
+        out["channels"][name] = channel_metrics(t[keep], y, r, FIXED_BAND[name], angle=True)
+    if len(pos) >= 2 and pos_sp:
+        tp = np.array([m.time_boot_ms for m in pos]) * 1e-3
+        keep_p = (tp >= window[0] - 1e-9) & (tp <= window[1] + 1e-9)
+        if keep_p.sum() >= 2:
+            h = -np.array([m.z for m in pos])[keep_p]
+            t_psp = np.array([m.time_boot_ms for m in pos_sp]) * 1e-3
+            r = _held(t_psp, -np.array([m.z for m in pos_sp]), tp[keep_p])
+            out["channels"]["altitude"] = channel_metrics(tp[keep_p], h, r, FIXED_BAND["altitude"])
+    return out
+
+
+def _controller_name(index: float | None) -> str | None:
+    if index is None:
+        return None
+    from fc.params import CONTROLLER_BY_INDEX
+
+    i = int(index)
+    return CONTROLLER_BY_INDEX[i] if 0 <= i < len(CONTROLLER_BY_INDEX) else None
+
+
+def _armed_window(messages: list, t: np.ndarray) -> tuple[float, float]:
+    """Vehicle time from the first to the last armed heartbeat's neighbouring ATTITUDE sample."""
+    armed_at: list[float] = []
+    last_t = None
+    for _, m in messages:
+        if m.get_type() == "ATTITUDE" and m.get_srcComponent() == 1:
+            last_t = m.time_boot_ms * 1e-3
+        elif _is_vehicle_heartbeat(m) and m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED and last_t is not None:
+            armed_at.append(last_t)
+    if not armed_at:
+        return float(t[0]), float(t[-1])
+    return armed_at[0], armed_at[-1]

@@ -1,0 +1,152 @@
+"""`gcs fly`, `record`, `replay` and `report` against a real fc process in real time: a scenario
+flown over MAVLink, its tlog written, read back, replayed and judged."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+
+import pytest
+from gcs_script import fc_process
+
+from groundstation.tlog import TlogError, flight_report, read_tlog
+
+SCENARIO = """\
+name = "roll-20-step"
+duration = 4.0
+[roll]
+shape = "step"
+final = 20.0
+start = 0.5
+"""
+
+
+def gcs(*args: str, timeout: float = 90.0) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "groundstation.cli", *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory):
+    """One real-time flight of SCENARIO by `gcs fly --tlog`, then 2 s of `gcs record`.
+
+    The ideal profile: the controller sees the true state, so the roll channel shows the control
+    law's own response (the realistic profile's estimator slows a 20 deg step, see docs/findings.md)."""
+    d = tmp_path_factory.mktemp("flown")
+    scenario = d / "roll-20-step.toml"
+    scenario.write_text(SCENARIO)
+    with fc_process("--profile", "ideal") as (_, port):
+        connect = f"udpin:127.0.0.1:{port}"
+        fly = gcs("fly", str(scenario), "--connect", connect, "--json", "--tlog", str(d / "fly.tlog"))
+        record = gcs("record", str(d / "rec.tlog"), "--connect", connect, "--duration", "2")
+    assert fly.returncode == 0, fly.stderr + fly.stdout
+    return {"fly": json.loads(fly.stdout), "fly_err": fly.stderr, "tlog": d / "fly.tlog", "record": record, "dir": d}
+
+
+def test_gcs_fly_flies_the_scenario_and_judges_it_by_the_vehicles_telemetry(flown):
+    data = flown["fly"]
+    assert data["scenario"] == "roll-20-step" and data["controller"] == "proposed" and data["rate_hz"] == 250
+    assert not data["diverged"] and data["start_altitude_m"] == 2.0
+    roll = data["channels"]["roll"]
+    assert roll["settling_time"] is not None and roll["settling_time"] < 3.0
+    assert roll["steady_state_error"] < 0.5 and roll["max_error"] == pytest.approx(20.0, abs=0.5)
+    assert data["channels"]["altitude"]["max_error"] < 0.1  # 2 m held through the roll
+    assert any(text == "disarmed: landed" for _, text in data["events"])
+
+
+def test_the_tlog_of_a_flight_gives_the_flights_own_metrics(flown):
+    log = read_tlog(flown["tlog"])
+    assert log.bad_records == 0
+    window = flown["fly"]["window_s"]
+    again = flight_report(log.messages, (window[0], window[1]))
+    assert again["channels"] == flown["fly"]["channels"]
+    sent = [m for _, m in log.messages if m.get_type() == "SET_ATTITUDE_TARGET"]
+    assert 150 < len(sent) <= 201  # both directions are logged; one setpoint per 50 Hz ATTITUDE, 4 s
+
+
+def test_gcs_report_reads_the_tlog(flown):
+    out = gcs("report", str(flown["tlog"]), "--json")
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data["controller"] == "proposed" and data["bad_records"] == 0
+    modes = [mode for _, mode in data["modes"]]
+    assert "GUIDED, armed" in modes and "LAND, armed" in modes
+    text = gcs("report", str(flown["tlog"]))
+    assert text.returncode == 0 and "roll (deg)" in text.stdout and "disarmed: landed" in text.stdout
+
+
+def test_a_damaged_record_is_counted_and_skipped(flown, tmp_path):
+    data = bytearray(flown["tlog"].read_bytes())
+    whole = read_tlog(flown["tlog"])
+    middle = len(data) // 2
+    data[middle : middle + 40] = b"\x00" * 40
+    broken = tmp_path / "broken.tlog"
+    broken.write_bytes(bytes(data))
+    log = read_tlog(broken)
+    assert log.bad_records >= 1
+    assert len(whole.messages) - 4 <= len(log.messages) < len(whole.messages)
+
+
+@pytest.mark.parametrize(
+    ("content", "expected"), [(None, "no such file"), (b"# not a tlog\n" * 50, "no MAVLink packets")]
+)
+def test_a_file_that_is_not_a_tlog_is_a_clear_error(tmp_path, content, expected):
+    path = tmp_path / "flight.tlog"
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(TlogError, match=expected):
+        read_tlog(path)
+    out = gcs("report", str(path))
+    assert out.returncode == 2 and expected in out.stderr and "Traceback" not in out.stderr
+
+
+def test_gcs_replay_sends_every_packet_unchanged(flown):
+    log = read_tlog(flown["tlog"])
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as rx:
+        rx.bind(("127.0.0.1", 0))
+        rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+        rx.settimeout(5.0)
+        port = rx.getsockname()[1]
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "groundstation.cli",
+                "replay",
+                str(flown["tlog"]),
+                "--speed",
+                "0",
+                "--out",
+                f"udpout:127.0.0.1:{port}",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        got = []
+        try:
+            while len(got) < len(log.raw):
+                got.append(rx.recv(65535))
+        except TimeoutError:
+            pass
+        finally:
+            out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert got == [packet for _, packet in log.raw]
+    assert f"{len(log.raw)} packets sent" in out
+
+
+def test_gcs_record_writes_what_the_vehicle_sends(flown):
+    rec = flown["record"]
+    assert rec.returncode == 0, rec.stderr
+    log = read_tlog(flown["dir"] / "rec.tlog")
+    kinds = {m.get_type() for _, m in log.messages}
+    assert {"HEARTBEAT", "ATTITUDE", "SYS_STATUS"} <= kinds
+    stamps = [s for s, _ in log.messages]
+    boot = [m.time_boot_ms for _, m in log.messages if m.get_type() == "ATTITUDE"]
+    assert stamps == sorted(stamps) and boot == sorted(boot)
+    assert 1.5 < (boot[-1] - boot[0]) / 1000 < 2.5 and len(boot) > 60  # 2 s of a 50 Hz stream
+    assert not [m for _, m in log.messages if m.get_srcComponent() != 1]  # it listened, it sent nothing
