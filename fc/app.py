@@ -61,6 +61,7 @@ class FcOptions:
     seed: int = 0
     gcs_sync: float | None = None  # lockstep only: vehicle seconds between TIMESYNC barriers
     priority: int = 0  # real time only: SCHED_FIFO priority of the loop (0: normal scheduling)
+    signing_key: bytes | None = None  # MAVLink 2 signing on the GCS link
 
 
 class FlightControllerProcess:
@@ -80,7 +81,8 @@ class FlightControllerProcess:
             self.plant = UdpLink(("127.0.0.1", options.plant_port), learn_peers=True)
         except OSError as exc:
             raise FcError(f"cannot listen for the plant on 127.0.0.1:{options.plant_port}: {exc.strerror}") from None
-        self.gcs = UdpLink(("0.0.0.0", 0), [options.udp, *options.out], tlog=self.tlog)
+        self.gcs = UdpLink(("0.0.0.0", 0), [options.udp, *options.out], tlog=self.tlog, signing_key=options.signing_key)
+        self._unsigned_logged = 0
         # Say we are here before the kernels compile (seconds on a fresh checkout), and let the
         # plant compile its own on the other core meanwhile.
         self.gcs.send(
@@ -185,6 +187,11 @@ class FlightControllerProcess:
     def _service_gcs(self, max_datagrams: int = 64) -> None:
         for msg, _ in self.gcs.receive(max_datagrams):
             self.autopilot.handle(msg, self.vehicle_time)
+        rejected = self.gcs.unsigned_from
+        while self._unsigned_logged < len(rejected):  # once per sender: a flood must not flood the log
+            host, port = rejected[self._unsigned_logged]
+            self.log(f"ignoring MAVLink from {host}:{port}: not signed with our key (--signing-key)")
+            self._unsigned_logged += 1
         self._flush()
 
     def _flush(self) -> None:

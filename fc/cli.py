@@ -7,7 +7,7 @@ import sys
 
 from fc import jit
 from fc.controllers import controller_names
-from fc.inputs import endpoint, positive_number
+from fc.inputs import endpoint, positive_number, signing_key
 from fc.profiles import profile_names
 
 EPILOG = """\
@@ -79,6 +79,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--params", metavar="FILE", help="parameter file to load and to save changes to (NAME VALUE lines)")
     p.add_argument("--tlog", metavar="FILE", help="record the GCS link in the standard tlog format")
+    p.add_argument(
+        "--signing-key",
+        type=signing_key,
+        metavar="KEY",
+        help="MAVLink 2 signing on the GCS link: sign everything, ignore what is not signed with KEY"
+        " (64 hex digits, or a passphrase hashed as MAVProxy's `signing setup` does; @FILE reads it"
+        " from a file, out of sight of ps)",
+    )
     p.add_argument("--duration", type=positive_number, metavar="S", help="stop after S seconds of vehicle time")
     p.add_argument(
         "--altitude",
@@ -129,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         gcs_sync=args.gcs_sync,
         priority=args.priority,
+        signing_key=args.signing_key,
     )
     if not 0 <= args.priority <= 99:
         print(f"fc: error: --priority {args.priority} must be in 1-99 (0: normal scheduling)", file=sys.stderr)

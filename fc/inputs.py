@@ -4,7 +4,9 @@ command-line values (one place, for fc, sitl and gcs alike)."""
 from __future__ import annotations
 
 import argparse
+import hashlib
 import math
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -53,3 +55,20 @@ def endpoint(text: str) -> tuple[str, int]:
     if not 0 < number < 65536:
         raise argparse.ArgumentTypeError(f"expected PORT or HOST:PORT with a port in 1-65535, got '{text}'")
     return host or "127.0.0.1", number
+
+
+def signing_key(text: str) -> bytes:
+    """argparse type: a MAVLink 2 signing key. 64 hex digits are the 32-byte key itself; any other
+    text is a passphrase, hashed with SHA-256 as MAVProxy's ``signing setup`` does; ``@FILE``
+    reads either from the first line of FILE (a key on the command line shows in ``ps``)."""
+    if text.startswith("@"):
+        try:
+            text = Path(text[1:]).read_text(encoding="utf-8").splitlines()[0].strip() if text[1:] else ""
+        except (OSError, UnicodeDecodeError, IndexError) as exc:
+            reason = getattr(exc, "strerror", None) or "empty"
+            raise argparse.ArgumentTypeError(f"cannot read a signing key from {text[1:]}: {reason}") from None
+    if not text:
+        raise argparse.ArgumentTypeError("the signing key is empty")
+    if re.fullmatch(r"[0-9a-fA-F]{64}", text):
+        return bytes.fromhex(text)
+    return hashlib.sha256(text.encode()).digest()

@@ -17,6 +17,10 @@ from typing import BinaryIO
 from pymavlink.dialects.v20 import common as mavlink
 
 MAX_DATAGRAMS_PER_CALL = 64
+SIGNING_EPOCH = 1420070400
+"""MAVLink 2 signing timestamps count 10 us units since 2015-01-01 00:00 UTC."""
+UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
+"""What a signed link still takes unsigned, as ArduPilot does: a radio's own status reports."""
 MAX_ERRORS_PER_CALL = 1024
 PEER_TIMEOUT_S = 10.0
 """A ground station that has written to us and then been silent this long is forgotten: sending to
@@ -31,6 +35,17 @@ round trip from ~90 us (the wake-up) to ~10 us on the CI machine, at the cost of
 def tlog_record(raw: bytes, unix_time: float | None = None) -> bytes:
     """One tlog record: the 8-byte big-endian Unix time in microseconds, then the raw packet."""
     return struct.pack(">Q", int((time.time() if unix_time is None else unix_time) * 1e6)) + raw
+
+
+def enable_signing(mav: mavlink.MAVLink, key: bytes) -> None:
+    """Sign everything ``mav`` packs with ``key``; take only messages signed with it (and
+    UNSIGNED_ALLOWED). Our timestamps start at the wall clock, as a receiver expects."""
+    signing = mav.signing
+    signing.secret_key = key
+    signing.sign_outgoing = True
+    signing.link_id = 0
+    signing.timestamp = int(max(time.time() - SIGNING_EPOCH, 0) * 100_000)
+    signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
 
 
 def wait_readable(socks: list, timeout: float, spin: float = 0.0) -> list:
@@ -58,6 +73,7 @@ class UdpLink:
         component: int = 1,
         tlog: BinaryIO | None = None,
         learn_peers: bool = True,
+        signing_key: bytes | None = None,
     ) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -73,6 +89,10 @@ class UdpLink:
         self.tlog = tlog
         self.bad_packets = 0
         self.received = 0
+        self.unsigned_rejected = 0
+        self.unsigned_from: list[tuple[str, int]] = []  # senders rejected so far, first time each
+        if signing_key is not None:
+            enable_signing(self.mav, signing_key)
 
     @property
     def port(self) -> int:
@@ -119,7 +139,12 @@ class UdpLink:
             good = False
             for m in messages:
                 if m.get_type() == "BAD_DATA":
-                    self.bad_packets += 1
+                    if "signature" in str(getattr(m, "reason", "")):
+                        self.unsigned_rejected += 1
+                        if addr not in self.unsigned_from:
+                            self.unsigned_from.append(addr)
+                    else:
+                        self.bad_packets += 1
                     continue
                 good = True
                 self._log(m.get_msgbuf())

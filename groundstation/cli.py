@@ -9,7 +9,7 @@ import sys
 import time
 
 from fc.controllers import controller_names
-from fc.inputs import positive_number
+from fc.inputs import positive_number, signing_key
 from fc.mixer import SATURATION_POLICIES
 from fc.vehicle import VehicleParams
 
@@ -156,6 +156,14 @@ def _vehicle_commands(sub) -> None:
         p.add_argument(
             "--timeout", type=positive_number, default=10.0, metavar="S", help="how long to wait for the vehicle"
         )
+        if name != "record":
+            p.add_argument(
+                "--signing-key",
+                type=signing_key,
+                default=None,
+                metavar="KEY",
+                help="MAVLink 2 signing, as fc --signing-key (64 hex digits, a passphrase, or @FILE)",
+            )
         p.set_defaults(handler=handler)
         return p
 
@@ -244,7 +252,7 @@ def _log_commands(sub) -> None:
 def _vehicle(args: argparse.Namespace):
     from groundstation.client import Vehicle
 
-    return Vehicle(args.connect, args.timeout)
+    return Vehicle(args.connect, args.timeout, args.signing_key)
 
 
 def _cmd_status(args: argparse.Namespace) -> int:

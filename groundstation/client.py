@@ -5,6 +5,7 @@ answer means."""
 from __future__ import annotations
 
 import math
+import os
 import time
 
 from pymavlink import mavutil
@@ -22,12 +23,19 @@ class VehicleError(RuntimeError):
 
 
 class Vehicle:
-    def __init__(self, connect: str = DEFAULT_CONNECT, timeout: float = 10.0) -> None:
+    def __init__(self, connect: str = DEFAULT_CONNECT, timeout: float = 10.0, signing_key: bytes | None = None) -> None:
+        # MAVLink 2 from the first packet: pymavlink otherwise starts in 1 and, on hearing a 2 packet,
+        # swaps in a fresh parser, forgetting the signing set up on the old one
+        os.environ["MAVLINK20"] = "1"
         try:
-            self.conn = mavutil.mavlink_connection(connect, source_system=255, source_component=190)
+            self.conn = mavutil.mavlink_connection(
+                connect, source_system=255, source_component=190, dialect=mavutil.current_dialect
+            )
         except OSError as exc:
             reason = exc.strerror or exc
             raise VehicleError(f"cannot open {connect}: {reason} (is another ground station on it?)") from None
+        if signing_key is not None:  # sign what we send; take only what is signed with the same key
+            self.conn.setup_signing(signing_key, sign_outgoing=True)
         self.statustexts: list[str] = []
         self.recording: list | None = None  # (unix time, message) in and out, once record() is called
         self._last_heartbeat = 0.0
@@ -48,6 +56,9 @@ class Vehicle:
                 self.conn.target_system = m.get_srcSystem()
                 self.conn.target_component = m.get_srcComponent()
                 return m
+        signing = self.conn.mav.signing
+        if signing.secret_key is not None and (signing.badsig_count or signing.reject_count):
+            raise VehicleError(f"a vehicle on {connect} is not signing with our --signing-key (or not signing)")
         raise VehicleError(f"no vehicle heard on {connect} within {timeout:g} s: is `fc --udp 14550` running?")
 
     @property

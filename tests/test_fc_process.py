@@ -2,6 +2,7 @@
 
 import math
 import os
+import select
 import signal
 import socket
 import subprocess
@@ -10,6 +11,8 @@ import time
 
 import pytest
 from gcs_script import SYNC_S, ScriptedGcs, fc_process, free_udp_port, mavlink
+
+from fc.inputs import signing_key
 
 ARM, TAKEOFF, LAND = 400, 22, 21
 ALT_HOLD, GUIDED, LAND_MODE = 2, 4, 9
@@ -419,3 +422,37 @@ def test_priority_out_of_range_is_refused():
         [sys.executable, "-m", "fc.cli", "--priority", "150"], capture_output=True, text=True, timeout=30
     )
     assert out.returncode == 2 and "must be in 1-99" in out.stderr
+
+
+def _wait_for_line(proc, text: str, timeout: float = 10.0) -> str:
+    """The first line of fc's output containing ``text`` (fc prints one line per event)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        ready, _, _ = select.select([proc.stdout], [], [], 0.2)
+        if ready:
+            line = proc.stdout.readline()
+            if text in line:
+                return line
+    raise AssertionError(f"fc never printed {text!r} within {timeout} s")
+
+
+def test_with_a_signing_key_fc_signs_everything_and_obeys_only_signed_commands():
+    from groundstation.client import Vehicle, VehicleError, arm_when_ready
+
+    key = signing_key("correct horse battery staple")
+    with fc_process("--signing-key", "correct horse battery staple") as (proc, port):
+        _wait_for_line(proc, "plant connected")
+        stranger = Vehicle(f"udpin:127.0.0.1:{port}", timeout=10)  # hears fc: signatures are optional to read
+        raw = stranger.heartbeat.get_msgbuf()
+        assert raw[0] == 0xFD and raw[2] & 0x01 and len(raw) == 12 + raw[1] + 13  # MAVLink 2, signed
+        stranger.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+        assert "not signed with our key" in _wait_for_line(proc, "ignoring MAVLink from")
+        assert stranger.pump(0.5, "COMMAND_ACK") is None  # an answer would have followed the log line
+        stranger.conn.close()
+        owner = Vehicle(f"udpin:127.0.0.1:{port}", timeout=10, signing_key=key)
+        arm_when_ready(owner, say=lambda line: None)  # accepted once the estimator is valid
+        assert owner.conn.mav.signing.goodsig_count > 0 and owner.conn.mav.signing.badsig_count == 0
+        owner.command(400, 0)
+        owner.conn.close()
+        with pytest.raises(VehicleError, match="not signing with our --signing-key"):  # a wrong key trusts nothing
+            Vehicle(f"udpin:127.0.0.1:{port}", timeout=3, signing_key=signing_key("wrong"))
