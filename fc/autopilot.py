@@ -529,11 +529,22 @@ class Autopilot:
             return mavlink.MAVLink_system_time_message(int((self.boot_wall + t) * 1e6), ms)
         if name == "NAMED_VALUE_FLOAT":
             h = self.health
-            return [
+            out = [
                 mavlink.MAVLink_named_value_float_message(ms, b"LOOP_HZ", h.achieved_rate_hz()),
                 mavlink.MAVLink_named_value_float_message(ms, b"JITTER_P99", h.jitter_p99_ms()),
                 mavlink.MAVLink_named_value_float_message(ms, b"OVERRUNS", float(h.overruns)),
             ]
+            if self.truth is not None and not self.profile.truth_to_controller and self.estimator.started:
+                # only a simulator can say how wrong the estimate is: worth showing
+                x = self.estimator.state()
+                dot = abs(float(np.dot(x[6:10], self.truth[6:10])))
+                out.append(
+                    mavlink.MAVLink_named_value_float_message(
+                        ms, b"EST_ATT", math.degrees(2.0 * math.acos(min(dot, 1.0)))
+                    )
+                )
+                out.append(mavlink.MAVLink_named_value_float_message(ms, b"EST_ALT", float(self.truth[2] - x[2])))
+            return out
         if name == "AUTOPILOT_VERSION":
             caps = (
                 mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2

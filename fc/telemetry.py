@@ -11,5 +11,6 @@ STREAM_RATES_HZ: dict[str, float] = {
     "SERVO_OUTPUT_RAW": 10.0,
     "SYS_STATUS": 1.0,
     "SYSTEM_TIME": 1.0,
-    "NAMED_VALUE_FLOAT": 1.0,  # loop health: LOOP_HZ, JITTER_P99, OVERRUNS
+    "NAMED_VALUE_FLOAT": 1.0,  # loop health: LOOP_HZ, JITTER_P99, OVERRUNS; and in simulation the
+    # estimator's error against the truth: EST_ATT (deg, geodesic), EST_ALT (m, estimate - truth)
 }
