@@ -147,21 +147,24 @@ class FlightControllerProcess:
 
     # ---- frames from the plant -------------------------------------------------------------
     def _plant_messages(self) -> list:
-        """Sensor frames in arrival order; ODOMETRY (truth) comes just before its HIL_SENSOR."""
+        """Sensor frames in arrival order, as (HIL_SENSOR, truth, GPS velocity): ODOMETRY (truth) and
+        HIL_GPS come just before the HIL_SENSOR of their frame."""
         frames = []
-        truth = None
+        truth = gps = None
         for msg, _ in self.plant.receive():
             kind = msg.get_type()
             if kind == "ODOMETRY":
                 truth = np.array(
                     [msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, *msg.q, msg.rollspeed, msg.pitchspeed, msg.yawspeed]
                 )
+            elif kind == "HIL_GPS":
+                gps = np.array([msg.vn, msg.ve, msg.vd], dtype=float) * 0.01 if msg.fix_type >= 3 else None
             elif kind == "HIL_SENSOR":
-                frames.append((msg, truth))
-                truth = None
+                frames.append((msg, truth, gps))
+                truth = gps = None
         return frames
 
-    def _sensor_input(self, msg, truth) -> SensorInput:
+    def _sensor_input(self, msg, truth, gps) -> SensorInput:
         dt = 1.0 / self.profile.imu_rate_hz
         baro = pressure_altitude_m(msg.abs_pressure) if msg.fields_updated & ABS_PRESSURE_BIT else None
         return SensorInput(
@@ -171,6 +174,7 @@ class FlightControllerProcess:
             baro,
             truth,
             dt,
+            gps,
         )
 
     def _actuators(self, time_usec: int):
@@ -257,7 +261,7 @@ class FlightControllerProcess:
                     raise FcError(f"the plant went silent for {PLANT_WAIT_S:g} s")
                 continue
             silent_since = time.monotonic()
-            for msg, truth in self._plant_messages():
+            for msg, truth, gps in self._plant_messages():
                 if msg.time_usec == self.last_frame_usec:  # a resent frame: our reply was lost
                     self.plant.send(self.last_reply)
                     continue
@@ -265,7 +269,7 @@ class FlightControllerProcess:
                 self.vehicle_time = msg.time_usec * 1e-6
                 if gc.get_count()[0] > GC_THRESHOLD:
                     gc.collect(0)
-                ap.on_sensor(self._sensor_input(msg, truth), self.vehicle_time)
+                ap.on_sensor(self._sensor_input(msg, truth, gps), self.vehicle_time)
                 while self.vehicle_time + 1e-9 >= next_tick:
                     start = time.perf_counter()
                     ap.tick(next_tick)
@@ -325,8 +329,8 @@ class FlightControllerProcess:
                 if remaining > SPIN_S:
                     ready, _, _ = select.select([self.plant.sock, self.gcs.sock], [], [], remaining - SPIN_S)
                     if self.plant.sock in ready:
-                        for msg, truth in self._plant_messages():
-                            ap.on_sensor(self._sensor_input(msg, truth), (time.monotonic() - t0) * speedup)
+                        for msg, truth, gps in self._plant_messages():
+                            ap.on_sensor(self._sensor_input(msg, truth, gps), (time.monotonic() - t0) * speedup)
                             silent_since = time.monotonic()
                     if self.gcs.sock in ready:
                         # a few at a time, then look at the clock again: a flood must not delay the tick

@@ -61,6 +61,7 @@ class SensorInput:
     baro_alt: float | None
     truth: np.ndarray | None
     dt: float
+    gps_velocity: np.ndarray | None = None  # NED, m/s, on the frames with a new GPS sample
 
 
 @dataclass
@@ -159,7 +160,7 @@ class Autopilot:
         self.last_sensor_t = t
         if frame.truth is not None:
             self.truth = frame.truth
-        self.estimator.update(frame.gyro, frame.accel, frame.mag, frame.baro_alt, frame.dt)
+        self.estimator.update(frame.gyro, frame.accel, frame.mag, frame.baro_alt, frame.dt, frame.gps_velocity)
 
     def plant_alive(self, t: float) -> bool:
         return self.last_sensor_t is not None and t - self.last_sensor_t <= PLANT_TIMEOUT_S

@@ -1,14 +1,19 @@
 """State estimation for the ``realistic`` profile: attitude and altitude from raw sensors.
 
-- Attitude: a Mahony complementary filter. Gyro rates are integrated; the accelerometer (when it
-  reads close to 1 g, i.e. the vehicle is not accelerating much) and the magnetometer (heading
-  only) pull the estimate back, and an integral term learns the gyro bias.
+- Attitude: a Mahony complementary filter. Gyro rates are integrated; the accelerometer's
+  gravity direction and the magnetometer (heading only) pull the estimate back, and an integral
+  term learns the gyro bias. With GPS velocity (the ``realistic`` profile), the vehicle's own
+  acceleration, differentiated from it, is taken out of the accelerometer's specific force
+  before gravity is read from it (both low-passed alike, in the world frame). Without GPS
+  (``realistic-nogps``) the accelerometer is trusted only while it reads close to 1 g, and a
+  sustained tilt, in which the vehicle accelerates sideways, corrupts the estimate: there is
+  then nothing that can tell its thrust from gravity.
 - Altitude: a second-order complementary filter. The vertical acceleration from the
   accelerometer (rotated to the world frame, gravity removed) predicts; each barometer sample
   corrects, with gains that put the filter's poles at ``ALT_FILTER_HZ``.
 
 A multicopter's accelerometer sees thrust, not gravity, whenever it accelerates; that is why the
-tilt correction is gated and weak (``KP_ACCEL``), as in every small autopilot.
+tilt correction is gated and weak (``KP_ACCEL``), and why autopilots compensate it with GPS.
 """
 
 from __future__ import annotations
@@ -24,14 +29,18 @@ from fc.signals import STATE_SIZE
 KP_ACCEL = 0.3  # rad/s per unit of direction error
 KP_MAG = 0.3
 KI_BIAS = 0.02
-ACCEL_GATE = 0.05  # trust the accelerometer only within 5 % of 1 g: rejects sustained tilt (1/cos 18 deg)
+ACCEL_GATE = 0.05  # unaided, trust the accelerometer only within 5 % of 1 g (a sustained 18 deg tilt reads 1/cos)
+ACCEL_GATE_AIDED = 0.15  # GPS-compensated: the compensation's own noise is a few % of g
+ACCEL_COMP_TAU_S = 0.5  # low-pass of the world specific force and of the GPS acceleration, alike
+GPS_TIMEOUT_S = 0.5  # a GPS velocity older than this no longer compensates the accelerometer
 ALT_FILTER_HZ = 0.5
 SETTLE_S = 1.0  # estimate valid after this much data
 
 
 # Layout of the estimator's memory (one float array, so the update is one compiled call).
 E_Q, E_BIAS, E_H, E_DH, E_H0, E_HAS_H0, E_STARTED, E_ELAPSED, E_RATE = 0, 4, 7, 8, 9, 10, 11, 12, 13
-ESTIMATOR_SIZE = 16
+E_GPS_V, E_A_GPS, E_F_W, E_GPS_SAMPLES, E_GPS_AGE = 16, 19, 22, 25, 26
+ESTIMATOR_SIZE = 27
 
 
 @njit
@@ -43,7 +52,7 @@ def _initial_attitude(accel: np.ndarray, mag: np.ndarray) -> np.ndarray:
     return euler_to_quat(roll, pitch, -math.atan2(m[1], m[0]))
 
 
-@njit(export="void(f8[:], f8[:], f8[:], f8[:], f8, b1, f8, f8, f8)")
+@njit(export="void(f8[:], f8[:], f8[:], f8[:], f8, b1, f8[:], b1, f8, f8, f8)")
 def estimator_update(
     e: np.ndarray,
     gyro: np.ndarray,
@@ -51,22 +60,44 @@ def estimator_update(
     mag: np.ndarray,
     baro_alt: float,
     has_baro: bool,
+    gps_velocity: np.ndarray,
+    has_gps: bool,
     dt: float,
     baro_dt: float,
     g: float,
 ) -> None:
-    """One IMU frame into the estimator memory ``e`` (in place)."""
+    """One IMU frame into the estimator memory ``e`` (in place); ``gps_velocity`` (NED) when
+    ``has_gps``, a new GPS sample with this frame."""
     if e[E_STARTED] == 0.0:
         e[E_Q : E_Q + 4] = _initial_attitude(accel, mag)
+        e[E_F_W : E_F_W + 3] = quat_to_rotation(e[E_Q : E_Q + 4]) @ accel
         e[E_STARTED] = 1.0
     e[E_ELAPSED] += dt
     q = e[E_Q : E_Q + 4].copy()
     R = quat_to_rotation(q)
+    # the vehicle's acceleration from GPS velocity, and the specific force, both in the world frame
+    alpha = dt / (ACCEL_COMP_TAU_S + dt)
+    e[E_F_W : E_F_W + 3] += alpha * (R @ accel - e[E_F_W : E_F_W + 3])
+    e[E_GPS_AGE] += dt
+    if has_gps:
+        if e[E_GPS_SAMPLES] > 0.0:
+            interval = e[E_GPS_AGE]
+            raw = (gps_velocity - e[E_GPS_V : E_GPS_V + 3]) / interval
+            e[E_A_GPS : E_A_GPS + 3] += interval / (ACCEL_COMP_TAU_S + interval) * (raw - e[E_A_GPS : E_A_GPS + 3])
+        e[E_GPS_V : E_GPS_V + 3] = gps_velocity
+        e[E_GPS_SAMPLES] = min(e[E_GPS_SAMPLES] + 1.0, 1e6)
+        e[E_GPS_AGE] = 0.0
+    if e[E_GPS_SAMPLES] >= 2.0 and e[E_GPS_AGE] < GPS_TIMEOUT_S:
+        down = R.T @ (e[E_A_GPS : E_A_GPS + 3] - e[E_F_W : E_F_W + 3])  # a - f = g e3, read in the body
+        gate = ACCEL_GATE_AIDED
+    else:
+        down = -accel
+        gate = ACCEL_GATE
     error = np.zeros(3)
-    norm = math.sqrt(accel @ accel)
-    if abs(norm - g) < ACCEL_GATE * g:
+    norm = math.sqrt(down @ down)
+    if abs(norm - g) < gate * g:
         predicted_down = R.T @ np.array([0.0, 0.0, 1.0])
-        error += KP_ACCEL * cross(-accel / norm, predicted_down)
+        error += KP_ACCEL * cross(down / norm, predicted_down)
     m_norm = math.sqrt(mag @ mag)
     if m_norm > 0.0:
         m_body = mag / m_norm
@@ -101,6 +132,9 @@ def estimator_update(
         e[E_DH] += w * w * err * baro_dt
 
 
+_NO_GPS = np.zeros(3)
+
+
 class Estimator:
     """The estimator's memory and its update; ``state()`` is what the controller flies on."""
 
@@ -110,7 +144,17 @@ class Estimator:
         self.memory = np.zeros(ESTIMATOR_SIZE)
         # compile (or load) the kernel now, not in the first tick of a flight
         estimator_update(
-            self.memory.copy(), np.zeros(3), np.array([0.0, 0.0, -g]), np.ones(3), 0.0, True, 0.004, baro_period_s, g
+            self.memory.copy(),
+            np.zeros(3),
+            np.array([0.0, 0.0, -g]),
+            np.ones(3),
+            0.0,
+            True,
+            np.zeros(3),
+            True,
+            0.004,
+            baro_period_s,
+            g,
         )
         self.memory[E_Q] = 1.0
 
@@ -146,8 +190,17 @@ class Estimator:
         """Enough data has come in, and nothing is NaN."""
         return self.started and self.memory[E_ELAPSED] >= SETTLE_S and bool(np.all(np.isfinite(self.memory)))
 
-    def update(self, gyro: np.ndarray, accel: np.ndarray, mag: np.ndarray, baro_alt: float | None, dt: float) -> None:
-        """One IMU frame; ``baro_alt`` (m above sea level) when a new baro sample came with it."""
+    def update(
+        self,
+        gyro: np.ndarray,
+        accel: np.ndarray,
+        mag: np.ndarray,
+        baro_alt: float | None,
+        dt: float,
+        gps_velocity: np.ndarray | None = None,
+    ) -> None:
+        """One IMU frame; ``baro_alt`` (m above sea level) and ``gps_velocity`` (NED, m/s) when a new
+        sample of them came with it."""
         estimator_update(
             self.memory,
             gyro,
@@ -155,6 +208,8 @@ class Estimator:
             mag,
             0.0 if baro_alt is None else baro_alt,
             baro_alt is not None,
+            _NO_GPS if gps_velocity is None else gps_velocity,
+            gps_velocity is not None,
             dt,
             self.baro_dt,
             self.g,

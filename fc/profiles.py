@@ -1,7 +1,8 @@
 """Timing profiles (``fc/data/profiles/*.toml``): what the plant measures and how the rotors respond.
 
 Both processes read the same file: ``sitl`` for its sensor models, motor lag and latency, ``fc``
-for whether it flies on the truth (``ideal``) or on its own estimate (``realistic``).
+for whether it flies on the truth (``ideal``) or on its own estimate (``realistic``, aided by GPS
+velocity; ``realistic-nogps``, IMU, magnetometer and baro only).
 """
 
 from __future__ import annotations
@@ -31,11 +32,18 @@ class Profile:
     baro_noise_m: float
     motor_tau: float
     actuator_latency_frames: int
+    gps_rate_hz: float = 0.0  # GPS velocity (HIL_GPS); 0: no GPS
+    gps_velocity_noise: float = 0.0  # m/s
 
     @property
     def baro_every(self) -> int:
         """IMU frames per baro sample."""
         return max(1, round(self.imu_rate_hz / self.baro_rate_hz))
+
+    @property
+    def gps_every(self) -> int:
+        """IMU frames per GPS sample (0: no GPS)."""
+        return max(1, round(self.imu_rate_hz / self.gps_rate_hz)) if self.gps_rate_hz > 0 else 0
 
 
 def profile_names() -> tuple[str, ...]:
@@ -53,8 +61,9 @@ def load_profile(name_or_path: str) -> Profile:
             )
     data = read_toml(path, "profile")
     names = {f.name for f in fields(Profile)} - {"name"}
+    optional = {"gps_rate_hz", "gps_velocity_noise"}
     unknown = sorted(set(data) - names)
-    missing = sorted(names - set(data))
+    missing = sorted(names - optional - set(data))
     if unknown or missing:
         raise ValueError(f"{path}: unknown keys {unknown}" if unknown else f"{path}: missing keys {missing}")
     for key in ("gyro_bias", "accel_bias"):
@@ -64,4 +73,7 @@ def load_profile(name_or_path: str) -> Profile:
     for key in ("physics_rate_hz", "imu_rate_hz", "baro_rate_hz"):
         if not (isinstance(data[key], (int, float)) and data[key] > 0 and math.isfinite(data[key])):
             raise ValueError(f"{path}: {key} must be a positive number")
+    for key in optional & set(data):
+        if not (isinstance(data[key], (int, float)) and data[key] >= 0 and math.isfinite(data[key])):
+            raise ValueError(f"{path}: {key} must be a number, 0 or more")
     return Profile(name=path.stem, **data)

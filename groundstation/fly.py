@@ -22,6 +22,9 @@ from groundstation.tlog import flight_report
 SETPOINT_TABLE_HZ = 250.0
 SETPOINT_MODES = ("GUIDED", "GUIDED_NOGPS")
 DEFAULT_START_ALTITUDE_M = 2.0
+SETTLE_ALTITUDE_M, SETTLE_TILT_RAD, SETTLE_HOLD_S, SETTLE_TIMEOUT_S = 0.01, 0.01, 1.0, 15.0
+"""Where a scenario starts: within 1 cm and 0.6 deg of a level hover for a second (the metrics'
+fixed bands are 2 cm and 1 deg), or after 15 s of trying."""
 
 
 def _mode(hb) -> str:
@@ -46,6 +49,8 @@ def fly_scenario(
     arm_when_ready(v, say)
     take_off(v, base, say)
     v.set_mode("GUIDED")
+    if not _settle(v, base):
+        say(f"not settled within {SETTLE_TIMEOUT_S:g} s of GUIDED: flying the scenario anyway")
     table = scenario.setpoints(SETPOINT_TABLE_HZ)
     first = v.latest("ATTITUDE")
     if first is None:
@@ -119,6 +124,30 @@ def fly_scenario(
         }
     )
     return report
+
+
+def _settle(v: Vehicle, altitude: float) -> bool:
+    """Wait (vehicle time) until the vehicle has hovered level at ``altitude`` for SETTLE_HOLD_S,
+    the state a scenario starts from in ``gcs sim``; False after SETTLE_TIMEOUT_S."""
+    start = since = None
+    h = None
+    while True:
+        m = v.latest("ATTITUDE")
+        pos = v.latest("LOCAL_POSITION_NED", timeout=0.1)
+        if m is None:
+            return False
+        if pos is not None:
+            h = -pos.z
+        t = m.time_boot_ms * 1e-3
+        start = t if start is None else start
+        calm = (
+            h is not None and abs(h - altitude) < SETTLE_ALTITUDE_M and max(abs(m.roll), abs(m.pitch)) < SETTLE_TILT_RAD
+        )
+        since = (since if since is not None else t) if calm else None
+        if since is not None and t - since >= SETTLE_HOLD_S:
+            return True
+        if t - start > SETTLE_TIMEOUT_S:
+            return False
 
 
 def _last_vehicle_heartbeat(recording: list):

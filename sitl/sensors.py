@@ -1,4 +1,4 @@
-"""Sensor models of the plant: IMU (gyro, accelerometer, magnetometer) and barometer.
+"""Sensor models of the plant: IMU (gyro, accelerometer, magnetometer), barometer, GPS velocity.
 
 An accelerometer measures specific force, not acceleration: ``f = R^T (a - g e3)`` in the body
 frame (NED), so a vehicle at rest reads ``-g`` along body z. Noise is white and Gaussian, biases
@@ -41,6 +41,7 @@ class SensorFrame:
     pressure_alt: float
     temperature: float
     fields_updated: int
+    gps_velocity: np.ndarray | None = None  # NED, m/s, on the frames a GPS sample is due
 
 
 class SensorModel:
@@ -56,7 +57,7 @@ class SensorModel:
         """One IMU frame (and a baro sample every ``profile.baro_every`` frames)."""
         p = self.profile
         R = quat_to_rotation(state[6:10])
-        noise = self.rng.standard_normal(10)
+        noise = self.rng.standard_normal(13)
         gyro = state[10:13] + np.asarray(p.gyro_bias) + p.gyro_noise * noise[0:3]
         specific = R.T @ (accel_world - np.array([0.0, 0.0, self.g]))
         accel = specific + np.asarray(p.accel_bias) + p.accel_noise * noise[3:6]
@@ -67,5 +68,8 @@ class SensorModel:
             self._last_alt = alt
             self._last_pressure = pressure_hpa(alt)
             fields |= BARO_BITS
+        gps = None
+        if p.gps_every and self.frame % p.gps_every == 0:
+            gps = state[3:6] + p.gps_velocity_noise * noise[10:13]
         self.frame += 1
-        return SensorFrame(gyro, accel, mag, self._last_pressure, self._last_alt, 20.0, fields)
+        return SensorFrame(gyro, accel, mag, self._last_pressure, self._last_alt, 20.0, fields, gps)

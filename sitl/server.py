@@ -35,6 +35,11 @@ LOCKSTEP_FLAG = 1  # HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
+GPS_ORIGIN = (47.397742, 8.545594, 488.0)
+"""Latitude, longitude (deg) and altitude (m) of the local origin: PX4 SITL's default home."""
+EARTH_RADIUS_M = 6_371_000.0
+
+
 class PlantServer:
     def __init__(
         self,
@@ -111,10 +116,36 @@ class PlantServer:
             s.fields_updated,
             0,
         )
+        frame: tuple = (sensor,)
+        if s.gps_velocity is not None:
+            frame = (self._hil_gps(time_usec, x, s.gps_velocity), *frame)
         # The truth goes every frame when the controller flies on it (ideal), else with the baro.
         if self.profile.truth_to_controller or s.fields_updated & BARO_BITS:
-            return odometry, sensor
-        return (sensor,)
+            frame = (odometry, *frame)
+        return frame
+
+    @staticmethod
+    def _hil_gps(time_usec: int, x: np.ndarray, velocity: np.ndarray):
+        """HIL_GPS: a 3D fix at the local position (about GPS_ORIGIN) and the measured velocity."""
+        lat0, lon0, alt0 = GPS_ORIGIN
+        lat = lat0 + math.degrees(x[0] / EARTH_RADIUS_M)
+        lon = lon0 + math.degrees(x[1] / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
+        vn, ve, vd = (round(float(v) * 100.0) for v in velocity)
+        return mavlink.MAVLink_hil_gps_message(
+            time_usec,
+            3,  # 3D fix
+            round(lat * 1e7),
+            round(lon * 1e7),
+            round((alt0 - x[2]) * 1000.0),
+            80,  # eph, epv (cm): a good fix
+            120,
+            round(math.hypot(vn, ve)),
+            vn,
+            ve,
+            vd,
+            round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0),
+            12,
+        )
 
     def apply(self, msg) -> None:
         """The newest rotor command (disarmed, or not finite: rotors stop)."""

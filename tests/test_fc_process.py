@@ -456,3 +456,27 @@ def test_with_a_signing_key_fc_signs_everything_and_obeys_only_signed_commands()
         owner.conn.close()
         with pytest.raises(VehicleError, match="not signing with our --signing-key"):  # a wrong key trusts nothing
             Vehicle(f"udpin:127.0.0.1:{port}", timeout=3, signing_key=signing_key("wrong"))
+
+
+@pytest.mark.parametrize(("profile", "worst"), [("realistic", (0.0, 2.5)), ("realistic-nogps", (5.0, 90.0))])
+def test_fc_reports_its_estimates_error_and_gps_keeps_it_small_in_a_roll_hold(synced_flight, profile, worst):
+    """EST_ATT: the angle between fc's estimate and the plant's truth. In a 20 deg roll hold the
+    vehicle accelerates sideways; without GPS its thrust soon reads as gravity (docs/findings.md)."""
+    step = _flight_script(roll_deg=20.0, hold_s=8.0)
+    g, _ = synced_flight(20.0, step, "--profile", profile)
+    assert g.phase == "land"
+    errors = [
+        m.value
+        for _, m in g.log
+        if m.get_type() == "NAMED_VALUE_FLOAT"
+        and m.name == "EST_ATT"
+        and g.hold_t + 2 < m.time_boot_ms / 1000 < g.phase_t
+    ]
+    assert len(errors) >= 5
+    assert worst[0] < max(errors) < worst[1]
+
+
+def test_a_controller_flying_on_the_truth_reports_no_estimate_error(synced_flight):
+    g, _ = synced_flight(3.0, lambda g, t: None, "--profile", "ideal")
+    names = {m.name for _, m in g.log if m.get_type() == "NAMED_VALUE_FLOAT"}
+    assert "LOOP_HZ" in names and "EST_ATT" not in names

@@ -33,8 +33,8 @@ def gcs(*args: str, timeout: float = 90.0) -> subprocess.CompletedProcess:
 def flown(tmp_path_factory):
     """One real-time flight of SCENARIO by `gcs fly --tlog`, then 2 s of `gcs record`.
 
-    The ideal profile: the controller sees the true state, so the roll channel shows the control
-    law's own response (the realistic profile's estimator slows a 20 deg step, see docs/findings.md)."""
+    The ideal profile: the controller flies on the true state, so the roll channel shows the
+    control law's own response, not also the estimator's."""
     d = tmp_path_factory.mktemp("flown")
     scenario = d / "roll-20-step.toml"
     scenario.write_text(SCENARIO)

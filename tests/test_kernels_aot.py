@@ -11,7 +11,7 @@ import pytest
 from fc import jit
 from fc.controllers import make_controller
 from fc.controllers.nonlinear3 import Nonlinear3Gains
-from fc.estimator import ESTIMATOR_SIZE
+from fc.estimator import E_A_GPS, E_F_W, E_GPS_AGE, E_GPS_SAMPLES, E_Q, E_STARTED, ESTIMATOR_SIZE
 from fc.frames import euler_to_quat
 from fc.mixer import SATURATION_POLICIES
 from fc.signals import hover_state, level_setpoint
@@ -40,6 +40,16 @@ def _setpoint() -> np.ndarray:
 
 def _gains(name: str) -> np.ndarray:
     return make_controller(name, VEHICLE)._gains
+
+
+def _aided_memory() -> np.ndarray:
+    """An estimator that has run for a while with GPS: the GPS-compensated branch."""
+    e = np.zeros(ESTIMATOR_SIZE)
+    e[E_Q : E_Q + 4] = euler_to_quat(0.2, -0.1, 0.3)
+    e[E_STARTED], e[E_GPS_SAMPLES], e[E_GPS_AGE] = 1.0, 5.0, 0.1
+    e[E_F_W : E_F_W + 3] = [0.9, -0.3, -9.7]
+    e[E_A_GPS : E_A_GPS + 3] = [0.8, -0.2, 0.05]
+    return e
 
 
 ROTORS = np.array([300.0, 310.0, 290.0, 305.0])
@@ -79,19 +89,37 @@ CASES = {
     ],
     "fc__estimator__estimator_update": [
         (
-            np.zeros(ESTIMATOR_SIZE),
+            memory.copy(),
             np.array([0.01, -0.02, 0.03]),
             np.array([0.1, 0.2, -9.8]),
             np.array([0.2, 0.0, 0.4]),
             12.0,
             has_baro,
+            np.array([0.5, -0.2, 0.1]),
+            has_gps,
             0.004,
             0.02,
             9.81,
         )
+        for memory in (np.zeros(ESTIMATOR_SIZE), _aided_memory())
         for has_baro in (True, False)
+        for has_gps in (True, False)
     ]
-    + [(np.zeros(ESTIMATOR_SIZE), np.zeros(3), np.zeros(3), np.zeros(3), 0.0, True, 0.004, 0.02, 9.81)],  # 0/0
+    + [
+        (
+            np.zeros(ESTIMATOR_SIZE),
+            np.zeros(3),
+            np.zeros(3),
+            np.zeros(3),
+            0.0,
+            True,
+            np.zeros(3),
+            True,
+            0.004,
+            0.02,
+            9.81,
+        )
+    ],  # 0/0
     "fc__frames__quat_to_euler": [(_state()[6:10],), (FLIP[6:10],)],
     "fc__frames__euler_to_quat": [(0.3, -1.2, 2.9)],
     "fc__frames__quat_to_rotation": [(_state()[6:10],)],
