@@ -6,11 +6,16 @@ OVERRUNS; SYS_STATUS load); and the lockstep speed over UDP.
 
 Targets (issue 4): jitter p99 <= 0.5 ms and no overruns at the default rate, idle and under
 5,000 messages/s; lockstep >= 20x real time for a 20 s flight.
+
+The peer: a bare 250 Hz loop (no MAVLink, no plant, the same wait: select, then spin the last
+0.5 ms; the same statistics, fc.loop_health) runs in its own process through the same windows.
+What it suffers is the host's doing, not fc's; the two are printed side by side.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import socket
 import subprocess
@@ -31,6 +36,44 @@ def steal_ms() -> float:
     with open("/proc/stat") as f:
         fields = f.readline().split()
     return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
+
+
+def reference_loop(seconds: float, rate_hz: float = 250.0) -> None:
+    """The peer loop: print "monotonic_time jitter_p99_ms overruns" once a second."""
+    import gc
+    import select
+
+    from fc.app import SPIN_S
+    from fc.loop_health import LoopHealth
+
+    gc.freeze()
+    gc.disable()
+    health = LoopHealth(rate_hz)
+    period = 1.0 / rate_hz
+    start = next_tick = time.monotonic()
+    next_report = start + 1.0
+    while next_tick - start < seconds:
+        while (remaining := next_tick - time.monotonic()) > 0:
+            if remaining > SPIN_S:
+                select.select([], [], [], remaining - SPIN_S)
+        now = time.monotonic()
+        health.record(now, 0.0, now - next_tick)
+        next_tick += period
+        if now - next_tick > period:
+            next_tick = now + period
+        if now >= next_report:
+            print(f"{now:.6f} {health.jitter_p99_ms():.4f} {health.overruns}", flush=True)
+            next_report += 1.0
+
+
+def peer_window(lines: list[str], start: float, end: float) -> tuple[float, int]:
+    """The peer's worst jitter p99 and its overruns between ``start`` and ``end`` (monotonic)."""
+    rows = [tuple(map(float, line.split())) for line in lines]
+    inside = [r for r in rows if start <= r[0] <= end]
+    before = [r for r in rows if r[0] < start]
+    if not inside:
+        return math.nan, 0
+    return max(r[1] for r in inside), int(inside[-1][2] - (before[-1][2] if before else 0))
 
 
 def watch(g: ScriptedGcs, seconds: float) -> dict[str, float]:
@@ -57,6 +100,7 @@ def watch(g: ScriptedGcs, seconds: float) -> dict[str, float]:
             overruns_at_start = m.value if overruns_at_start is None else overruns_at_start
             worst["OVERRUNS"] = m.value - overruns_at_start
     worst["STEAL_MS"] = steal_ms() - steal_at_start
+    worst["WINDOW"] = (end - seconds, end)
     return worst
 
 
@@ -124,13 +168,26 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--flood", type=float, default=5000.0, help="messages per second")
     parser.add_argument("--priority", type=int, default=0, help="fc --priority (SCHED_FIFO; 0: normal)")
+    parser.add_argument("--reference-loop", type=float, metavar="S", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.reference_loop:
+        reference_loop(args.reference_loop)
+        return
     extra = ("--priority", str(args.priority)) if args.priority else ()
+    peer_lines: list[str] = []
     with fc_process(*extra) as (_proc, port):
         g = ScriptedGcs(port)
         g.wait_for("HEARTBEAT", timeout=15)
         g.wait_for("STATUSTEXT", timeout=15, condition=lambda m: "plant connected" in m.text)
         fc_address = next(iter(g.conn.clients))  # udpin: the address fc sends from
+        peer = subprocess.Popen(
+            [sys.executable, __file__, "--reference-loop", str(SETTLE_S + 2 * args.seconds + 5)],
+            stdout=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "QUADSITL_KERNELS": "aot"},  # fc's constants without loading numba
+        )
+        reader = threading.Thread(target=lambda: peer_lines.extend(peer.stdout), daemon=True)
+        reader.start()
         watch(g, SETTLE_S)  # start-up: the plant child, the estimator converging; the window fills
         idle = watch(g, args.seconds)
         stop = threading.Event()
@@ -141,13 +198,18 @@ def main() -> None:
         stop.set()
         thread.join()
         g.close()
+        peer.terminate()
+        peer.wait()
+        reader.join(timeout=5)
     rate = 250.0
     print(f"scheduling: {'SCHED_FIFO priority ' + str(args.priority) if args.priority else 'normal'}")
     for label, r in (("idle", idle), (f"flood {box[0] / args.seconds:.0f} msg/s", loaded)):
+        peer_jitter, peer_overruns = peer_window(peer_lines, *r["WINDOW"])
         print(
             f"real time, {args.seconds:g} s {label}: loop {r['LOOP_HZ_MIN']:.1f} Hz at worst"
             f" ({r['LOOP_HZ_MIN'] / rate:.3f}x nominal), jitter p99 {r['JITTER_P99']:.3f} ms at worst,"
-            f" overruns {r['OVERRUNS']:.0f}, load {r['LOAD']:.0f} %, host steal {r['STEAL_MS']:.0f} ms"
+            f" overruns {r['OVERRUNS']:.0f}, load {r['LOAD']:.0f} %, host steal {r['STEAL_MS']:.0f} ms;"
+            f" the bare peer loop: jitter p99 {peer_jitter:.3f} ms at worst, overruns {peer_overruns}"
         )
     print(f"lockstep over UDP, 20 s flight (realistic profile): {lockstep_factor():.1f}x real time")
     times = sorted(first_heartbeat_s() for _ in range(3))

@@ -37,6 +37,7 @@ from typing import Any
 ENV = "QUADSITL_KERNELS"
 BACKENDS = ("jit", "aot", "python")
 MODULE_NAME = "quadsitl_kernels"
+BUILD_TIMEOUT_S = 600
 KERNEL_MODULES = (
     "fc.frames",
     "fc.allocation",
@@ -200,9 +201,18 @@ def _build(directory: Path) -> None:
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir(parents=True)
     env = {**os.environ, ENV: "jit"}
-    done = subprocess.run(
-        [sys.executable, "-m", "fc.aot", str(staging)], env=env, capture_output=True, text=True, check=False
-    )
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "fc.aot", str(staging)],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=False,
+            timeout=BUILD_TIMEOUT_S,
+        )
+    except subprocess.TimeoutExpired:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise KernelBuildError(f"the ahead-of-time kernel build took over {BUILD_TIMEOUT_S} s") from None
     if done.returncode != 0:
         shutil.rmtree(staging, ignore_errors=True)
         tail = (done.stderr or done.stdout).strip().splitlines()[-1:] or ["no output"]
