@@ -197,7 +197,7 @@ def _load_or_build() -> Any:
 
 def _build(directory: Path) -> None:
     print("quadsitl: compiling the kernels ahead of time (once, about 20 s)...", file=sys.stderr, flush=True)
-    staging = directory.with_name(directory.name + ".tmp")
+    staging = directory.with_name(f"{directory.name}.tmp{os.getpid()}")  # an orphaned build has its own
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir(parents=True)
     env = {**os.environ, ENV: "jit"}
