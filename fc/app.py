@@ -35,6 +35,9 @@ ABS_PRESSURE_BIT = 1 << 9
 GCS_DATAGRAMS_PER_WAIT = 4
 SPIN_S = 5e-4
 """The real-time loop spins (no select) for the last 0.5 ms before a tick: select wakes up late."""
+QUIET_S = 3e-4
+"""Before the spin, no datagram is read either: parsing one costs up to ~0.3 ms of Python, and a
+frame read just before the tick delays it. It waits for the next wait (the sample is a tick older)."""
 GC_IDLE_S = 1.5e-3
 GC_THRESHOLD = 2000
 
@@ -317,7 +320,7 @@ class FlightControllerProcess:
         silent_since = time.monotonic()
         while not self._finished():
             period = 1.0 / (self.params["FC_RATE_HZ"] * speedup)
-            # wait for the tick, servicing both links; the last SPIN_S without select, for timing
+            # wait for the tick, servicing both links; then QUIET_S + SPIN_S of spinning, for timing
             while True:
                 now = time.monotonic()
                 remaining = next_tick - now
@@ -326,8 +329,8 @@ class FlightControllerProcess:
                 if remaining > GC_IDLE_S and gc.get_count()[0] > GC_THRESHOLD:
                     gc.collect(0)
                     continue
-                if remaining > SPIN_S:
-                    ready, _, _ = select.select([self.plant.sock, self.gcs.sock], [], [], remaining - SPIN_S)
+                if remaining > SPIN_S + QUIET_S:
+                    ready, _, _ = select.select([self.plant.sock, self.gcs.sock], [], [], remaining - SPIN_S - QUIET_S)
                     if self.plant.sock in ready:
                         for msg, truth, gps in self._plant_messages():
                             ap.on_sensor(self._sensor_input(msg, truth, gps), (time.monotonic() - t0) * speedup)
