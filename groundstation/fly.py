@@ -11,6 +11,7 @@ is judged against what the vehicle said it was tracking.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 
@@ -47,6 +48,16 @@ def fly_scenario(
     v.mav.param_request_read_send(v.conn.target_system, v.conn.target_component, b"FC_RATE_HZ", -1)
     base = scenario.initial_altitude if scenario.initial_altitude > 0 else (start_altitude or DEFAULT_START_ALTITUDE_M)
     arm_when_ready(v, say)
+    try:
+        return _fly_armed(v, scenario, base, land, say, recording)
+    except BaseException:  # Ctrl-C or a lost link included: do not leave the vehicle in the air
+        with contextlib.suppress(Exception):
+            v.command(mavlink.MAV_CMD_NAV_LAND, timeout=1.0)
+            say("gcs fly stopped early: LAND sent")
+        raise
+
+
+def _fly_armed(v: Vehicle, scenario: Scenario, base: float, land: bool, say, recording: list) -> dict:
     take_off(v, base, say)
     v.set_mode("GUIDED")
     if not _settle(v, base):
