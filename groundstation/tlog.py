@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 from pymavlink import mavutil
-from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.dialects.v20 import all as mavlink  # every dialect: QGroundControl's tlogs, ArduPilot's
 
 from fc.link import tlog_record
 from fc.modes import MODE_NAMES
@@ -63,11 +63,13 @@ def read_tlog(path: str | Path) -> Tlog:
     parser = mavlink.MAVLink(None)
     parser.robust_parsing = True
     at = 0
+    in_step = True  # False from a damaged record until a packet whose CRC checks out
     while at + 8 < len(data):
         (stamp_us,) = struct.unpack_from(">Q", data, at)
         length = _packet_length(data, at + 8)
         if length is None or at + 8 + length > len(data):
             log.bad_records += 1
+            in_step = False
             at = _resync(data, at + 1)
             continue
         packet = data[at + 8 : at + 8 + length]
@@ -75,16 +77,28 @@ def read_tlog(path: str | Path) -> Tlog:
             msg = parser.decode(bytearray(packet))
         except Exception:  # pymavlink raises its MAVError and struct errors alike on a bad packet
             msg = None
-        if msg is None or msg.get_type() == "BAD_DATA":
+        # an unknown message id has no CRC we can check: believe it in step, never to resync on
+        unknown = msg is not None and msg.get_type().startswith("UNKNOWN")
+        if (
+            msg is None
+            or msg.get_type() == "BAD_DATA"
+            or (unknown and not (in_step and _record_starts(data, at + 8 + length)))
+        ):
             log.bad_records += 1
+            in_step = False
             at = _resync(data, at + 1)
             continue
+        in_step = True
         log.messages.append((stamp_us * 1e-6, msg))
         log.raw.append((stamp_us * 1e-6, bytes(packet)))
         at += 8 + length
     if not log.messages:
         raise TlogError(f"{path}: no MAVLink packets in it: is it a tlog?")
     return log
+
+
+def _record_starts(data: bytes, at: int) -> bool:
+    return at == len(data) or (at + 8 < len(data) and data[at + 8] in (STX_V1, STX_V2))
 
 
 def _resync(data: bytes, start: int) -> int:

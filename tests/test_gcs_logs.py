@@ -78,16 +78,22 @@ def test_gcs_report_reads_the_tlog(flown):
     assert text.returncode == 0 and "roll (deg)" in text.stdout and "disarmed: landed" in text.stdout
 
 
-def test_a_damaged_record_is_counted_and_skipped(flown, tmp_path):
-    data = bytearray(flown["tlog"].read_bytes())
+def test_a_damaged_record_costs_that_record_only(flown, tmp_path):
+    """40 zeroed bytes lose exactly the packets they touch (a touched timestamp alone loses
+    nothing), wherever they fall: the reader resyncs only on a packet whose CRC checks out."""
+    data = flown["tlog"].read_bytes()
     whole = read_tlog(flown["tlog"])
-    middle = len(data) // 2
-    data[middle : middle + 40] = b"\x00" * 40
-    broken = tmp_path / "broken.tlog"
-    broken.write_bytes(bytes(data))
-    log = read_tlog(broken)
-    assert log.bad_records >= 1
-    assert len(whole.messages) - 4 <= len(log.messages) < len(whole.messages)
+    starts, at = [], 0
+    for _, packet in whole.raw:
+        starts.append((at + 8, at + 8 + len(packet)))
+        at += 8 + len(packet)
+    for damage in range(len(data) // 3, len(data) // 3 + 600, 13):
+        broken = bytearray(data)
+        broken[damage : damage + 40] = bytes(40)
+        (tmp_path / "broken.tlog").write_bytes(bytes(broken))
+        log = read_tlog(tmp_path / "broken.tlog")
+        touched = sum(1 for a, b in starts if a < damage + 40 and b > damage)
+        assert log.bad_records >= 1 and len(whole.messages) - len(log.messages) == touched, damage
 
 
 @pytest.mark.parametrize(
