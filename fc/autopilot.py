@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from fc.controllers import make_controller
 from fc.estimator import Estimator
 from fc.flight_controller import FlightController
-from fc.frames import euler_to_quat, quat_to_euler, quat_to_rotation
+from fc.frames import attitude_angle, euler_to_quat, quat_to_euler, quat_to_rotation
 from fc.gains import GainError
 from fc.loop_health import LoopHealth
 from fc.modes import ALT_HOLD, GUIDED, LAND, MODE_NAMES, SETPOINT_MODES
@@ -538,12 +538,8 @@ class Autopilot:
             if self.truth is not None and not self.profile.truth_to_controller and self.estimator.started:
                 # only a simulator can say how wrong the estimate is: worth showing
                 x = self.estimator.state()
-                dot = abs(float(np.dot(x[6:10], self.truth[6:10])))
-                out.append(
-                    mavlink.MAVLink_named_value_float_message(
-                        ms, b"EST_ATT", math.degrees(2.0 * math.acos(min(dot, 1.0)))
-                    )
-                )
+                error = math.degrees(attitude_angle(x[6:10], self.truth[6:10]))
+                out.append(mavlink.MAVLink_named_value_float_message(ms, b"EST_ATT", error))
                 out.append(mavlink.MAVLink_named_value_float_message(ms, b"EST_ALT", float(self.truth[2] - x[2])))
             return out
         if name == "AUTOPILOT_VERSION":

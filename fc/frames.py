@@ -7,7 +7,8 @@
   theta_x, theta_y, theta_z are roll, pitch, yaw.
 - Radians inside; degrees only at the user's edge.
 
-Every function is a compiled kernel (see ``fc.jit``) that also runs as plain Python.
+Every function is a compiled kernel (see ``fc.jit``) that also runs as plain Python, but the
+last two, which are numpy over one value or many.
 """
 
 import math
@@ -185,3 +186,10 @@ def quats_to_euler(quats: np.ndarray) -> np.ndarray:
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     """Angle(s) wrapped into [-pi, pi)."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def attitude_angle(p: np.ndarray, q: np.ndarray) -> np.ndarray | float:
+    """The rotation (rad) between attitudes ``p`` and ``q`` (one quaternion each, or rows of
+    them): ``2 acos |<p, q>|``, the same for ``q`` and ``-q``, meaningful in every pose."""
+    w = np.abs(np.sum(np.asarray(p) * np.asarray(q), axis=-1))
+    return 2.0 * np.arccos(np.clip(w, 0.0, 1.0))

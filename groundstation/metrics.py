@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from fc.frames import quats_to_euler, wrap_angle
+from fc.frames import attitude_angle, quats_to_euler, wrap_angle
 
 SETTLING_FRACTION = 0.02
 FIXED_BAND = {"roll": 1.0, "pitch": 1.0, "yaw": 1.0, "altitude": 0.02, "attitude": 1.0}
@@ -97,8 +97,7 @@ def attitude_error_deg(state: np.ndarray, setpoints: np.ndarray) -> np.ndarray:
     """Geodesic attitude error ``2 acos |q_e0|`` (deg) between each state and its setpoint.
 
     Unlike the Euler channels it means the same thing in every pose, past pitch 90 deg included."""
-    w = np.abs(np.einsum("ij,ij->i", state[:, 6:10], setpoints[:, 0:4]))  # q_e0 = <q_d, q>
-    return np.degrees(2.0 * np.arccos(np.clip(w, 0.0, 1.0)))
+    return np.degrees(attitude_angle(state[:, 6:10], setpoints[:, 0:4]))  # q_e0 = <q_d, q>
 
 
 def flight_metrics(

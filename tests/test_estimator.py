@@ -10,17 +10,13 @@ import pytest
 
 from fc.atmosphere import pressure_altitude_m
 from fc.estimator import E_GPS_AGE, GPS_TIMEOUT_S, Estimator
-from fc.frames import euler_to_quat
+from fc.frames import attitude_angle, euler_to_quat
 from fc.profiles import load_profile
 from fc.signals import hover_state
 from sitl.sensors import ABS_PRESSURE_BIT, SensorModel
 
 G = 9.81
 RAMP_S = 0.5
-
-
-def attitude_error_deg(q: np.ndarray, q_true: np.ndarray) -> float:
-    return math.degrees(2.0 * math.acos(min(1.0, abs(float(np.dot(q, q_true))))))
 
 
 def tilt_then_level(roll_deg: float, level_at: float = math.inf) -> Callable[[float], tuple[float, float]]:
@@ -59,7 +55,7 @@ def fly(profile_name: str, roll: Callable, seconds: float, gps_until: float = ma
         est.update(frame.gyro, frame.accel, frame.mag, baro, dt, frame.gps_velocity if t < gps_until else None)
         x[3:6] += accel_world * dt
         if k % round(1.0 / dt) == 0:
-            out.append((t, attitude_error_deg(est.q, x[6:10])))
+            out.append((t, math.degrees(attitude_angle(est.q, x[6:10]))))
     return out, est
 
 

@@ -129,3 +129,14 @@ def test_W_inverse_derivative_matches_finite_difference(roll, pitch, dr, dp):
     np.testing.assert_allclose(
         euler_rate_matrix_inverse_derivative(roll, pitch, dr, dp), (plus - minus) / (2 * h), atol=1e-5
     )
+
+
+def test_attitude_angle_is_the_rotation_between_two_attitudes_for_one_or_many():
+    from fc.frames import attitude_angle
+
+    p = euler_to_quat(0.1, -0.2, 0.3)
+    q = quat_multiply(p, euler_to_quat(0.25, 0.0, 0.0))  # p, then 0.25 rad more about body x
+    assert math.isclose(attitude_angle(p, q), 0.25, abs_tol=1e-9)
+    assert math.isclose(attitude_angle(p, -q), 0.25, abs_tol=1e-9)  # q and -q: one attitude
+    rows = attitude_angle(np.stack([p, p]), np.stack([q, p]))
+    np.testing.assert_allclose(rows, [0.25, 0.0], atol=1e-7)
