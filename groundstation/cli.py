@@ -299,21 +299,14 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
 
 
 def _cmd_land(args: argparse.Namespace) -> int:
-    v = _vehicle(args)
-    v.command(21)
-    print("landing")
-    if args.wait:
-        from groundstation.client import mavlink
+    from groundstation.client import land_and_wait
 
-        hb = v.pump(
-            120.0,
-            "HEARTBEAT",
-            lambda m: m.get_srcComponent() == 1 and not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
-        )
-        if hb is None:
-            print("gcs land: still armed after 120 s", file=sys.stderr)
-            return EXIT_DIVERGED
-        print("landed and disarmed")
+    v = _vehicle(args)
+    if args.wait:
+        land_and_wait(v)  # a vehicle still armed after 120 s: exit status 1, with the reason
+    else:
+        v.command(21)
+        print("landing")
     return EXIT_OK
 
 

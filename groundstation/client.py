@@ -52,7 +52,7 @@ class Vehicle:
         while time.monotonic() < end:
             self.keepalive()
             m = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
-            if m is not None and m.get_srcComponent() == 1 and m.type != mavlink.MAV_TYPE_GCS:
+            if m is not None and is_vehicle_heartbeat(m):
                 self.conn.target_system = m.get_srcSystem()
                 self.conn.target_component = m.get_srcComponent()
                 return m
@@ -126,12 +126,12 @@ class Vehicle:
             raise VehicleError(f"{RESULTS.get(ack.result, ack.result)}: {reasons}")
 
     def state(self) -> dict:
-        hb = self.pump(2.0, "HEARTBEAT", lambda m: m.get_srcComponent() == 1) or self.heartbeat
+        hb = self.pump(2.0, "HEARTBEAT", is_vehicle_heartbeat) or self.heartbeat
         att = self.pump(1.0, "ATTITUDE")
         pos = self.pump(1.0, "LOCAL_POSITION_NED")
         return {
-            "mode": MODE_NAMES.get(hb.custom_mode, str(hb.custom_mode)),
-            "armed": bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
+            "mode": mode_name(hb),
+            "armed": is_armed(hb),
             "roll_deg": None if att is None else math.degrees(att.roll),
             "pitch_deg": None if att is None else math.degrees(att.pitch),
             "yaw_deg": None if att is None else math.degrees(att.yaw),
@@ -211,6 +211,19 @@ class Vehicle:
         return m.param_value
 
 
+def is_vehicle_heartbeat(m) -> bool:
+    """A HEARTBEAT from the autopilot (component 1), not from a ground station."""
+    return m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.type != mavlink.MAV_TYPE_GCS
+
+
+def is_armed(heartbeat) -> bool:
+    return bool(heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+def mode_name(heartbeat) -> str:
+    return MODE_NAMES.get(heartbeat.custom_mode, str(heartbeat.custom_mode))
+
+
 def mode_number(name: str) -> int:
     if name.upper() in MODE_BY_NAME:
         return MODE_BY_NAME[name.upper()]
@@ -248,11 +261,7 @@ def take_off(v: Vehicle, altitude: float, say=print) -> float:
 def land_and_wait(v: Vehicle, say=print, timeout: float = 120.0) -> None:
     v.command(mavlink.MAV_CMD_NAV_LAND)
     say("landing")
-    landed = v.pump(
-        timeout,
-        "HEARTBEAT",
-        lambda m: m.get_srcComponent() == 1 and not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
-    )
+    landed = v.pump(timeout, "HEARTBEAT", lambda m: is_vehicle_heartbeat(m) and not is_armed(m))
     if landed is None:
         raise VehicleError(f"still armed {timeout:g} s after LAND")
     say("landed and disarmed")

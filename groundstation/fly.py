@@ -16,7 +16,16 @@ import time
 from collections.abc import Callable
 
 from fc.autopilot import ATT_IGNORE_THRUST, POS_VERTICAL_ONLY
-from groundstation.client import Vehicle, arm_when_ready, land_and_wait, mavlink, take_off
+from groundstation.client import (
+    Vehicle,
+    arm_when_ready,
+    is_armed,
+    is_vehicle_heartbeat,
+    land_and_wait,
+    mavlink,
+    mode_name,
+    take_off,
+)
 from groundstation.scenario import Scenario
 from groundstation.tlog import flight_report
 
@@ -28,12 +37,6 @@ SETTLE_ALTITUDE_M, SETTLE_TILT_RAD, SETTLE_HOLD_S, SETTLE_TIMEOUT_S = 0.01, 0.01
 fixed bands are 2 cm and 1 deg), or after 15 s of trying."""
 
 
-def _mode(hb) -> str:
-    from fc.modes import MODE_NAMES
-
-    return MODE_NAMES.get(hb.custom_mode, str(hb.custom_mode))
-
-
 def fly_scenario(
     v: Vehicle,
     scenario: Scenario,
@@ -43,13 +46,13 @@ def fly_scenario(
 ) -> dict:
     """Fly ``scenario`` on the vehicle; returns the report (``gcs sim --json``'s names where they
     apply), with ``diverged`` true when the vehicle left GUIDED or disarmed during the scenario."""
-    recording = v.record()
+    v.record()
     v.mav.param_request_read_send(v.conn.target_system, v.conn.target_component, b"FC_CTRL", -1)
     v.mav.param_request_read_send(v.conn.target_system, v.conn.target_component, b"FC_RATE_HZ", -1)
     base = scenario.initial_altitude if scenario.initial_altitude > 0 else (start_altitude or DEFAULT_START_ALTITUDE_M)
     arm_when_ready(v, say)
     try:
-        return _fly_armed(v, scenario, base, land, say, recording)
+        return _fly_armed(v, scenario, base, land, say)
     except BaseException:  # Ctrl-C or a lost link included: do not leave the vehicle in the air
         with contextlib.suppress(Exception):
             v.command(mavlink.MAV_CMD_NAV_LAND, timeout=1.0)
@@ -57,7 +60,7 @@ def fly_scenario(
         raise
 
 
-def _fly_armed(v: Vehicle, scenario: Scenario, base: float, land: bool, say, recording: list) -> dict:
+def _fly_armed(v: Vehicle, scenario: Scenario, base: float, land: bool, say) -> dict:
     take_off(v, base, say)
     v.set_mode("GUIDED")
     if not _settle(v, base):
@@ -110,10 +113,9 @@ def _fly_armed(v: Vehicle, scenario: Scenario, base: float, land: bool, say, rec
             interrupted = f"the vehicle stopped reporting ATTITUDE at t = {s:.2f} s"
             break
         s = msg.time_boot_ms * 1e-3 - t0
-        hb = _last_vehicle_heartbeat(recording)
-        armed = hb is not None and hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        if hb is not None and (_mode(hb) not in SETPOINT_MODES or not armed):
-            interrupted = f"the vehicle switched to {_mode(hb)} at t = {s:.2f} s"
+        hb = _last_vehicle_heartbeat(v.recording)
+        if hb is not None and (mode_name(hb) not in SETPOINT_MODES or not is_armed(hb)):
+            interrupted = f"the vehicle switched to {mode_name(hb)} at t = {s:.2f} s"
             break
         if s - last_report >= 5.0:
             say(f"t = {s:.0f} s")
@@ -122,7 +124,7 @@ def _fly_armed(v: Vehicle, scenario: Scenario, base: float, land: bool, say, rec
     window = (t0, t0 + min(s, scenario.duration))
     if land:
         land_and_wait(v, say)
-    report = flight_report(recording, window)
+    report = flight_report(v.recording, window)
     report.update(
         {
             "scenario": scenario.name,
@@ -163,6 +165,6 @@ def _settle(v: Vehicle, altitude: float) -> bool:
 
 def _last_vehicle_heartbeat(recording: list):
     for _, m in reversed(recording[-200:]):
-        if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.type != mavlink.MAV_TYPE_GCS:
+        if is_vehicle_heartbeat(m):
             return m
     return None

@@ -20,7 +20,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mavlink  # every dialect: QGroundControl's tlogs, ArduPilot's
 
 from fc.link import tlog_record
-from fc.modes import MODE_NAMES
+from groundstation.client import is_armed, is_vehicle_heartbeat, mode_name
 from groundstation.metrics import FIXED_BAND, channel_metrics
 
 STX_V1, STX_V2 = 0xFE, 0xFD
@@ -184,10 +184,6 @@ def _vehicle_messages(messages: Iterable, kind: str) -> list:
     return [m for _, m in messages if m.get_type() == kind and m.get_srcComponent() == 1]
 
 
-def _is_vehicle_heartbeat(m) -> bool:
-    return m.get_type() == "HEARTBEAT" and m.type != mavlink.MAV_TYPE_GCS and m.get_srcComponent() == 1
-
-
 def _held(t_target: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
     """The last target at or before each time (the vehicle holds a setpoint until the next)."""
     idx = np.clip(np.searchsorted(t_target, t, side="right") - 1, 0, len(t_target) - 1)
@@ -225,9 +221,9 @@ def flight_report(messages: list, window: tuple[float, float] | None = None) -> 
             vehicle_t = stamp * 1e-3
         if m.get_type() == "STATUSTEXT":
             events.append((round(vehicle_t, 3), m.text))
-        elif _is_vehicle_heartbeat(m):
-            armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            now = (MODE_NAMES.get(m.custom_mode, str(m.custom_mode)), armed)
+        elif is_vehicle_heartbeat(m):
+            armed = is_armed(m)
+            now = (mode_name(m), armed)
             if now != last:
                 changes.append((round(vehicle_t, 3), f"{now[0]}{', armed' if armed else ''}"))
                 last = now
@@ -286,7 +282,7 @@ def _armed_window(messages: list, t: np.ndarray) -> tuple[float, float]:
     for _, m in messages:
         if m.get_type() == "ATTITUDE" and m.get_srcComponent() == 1:
             last_t = m.time_boot_ms * 1e-3
-        elif _is_vehicle_heartbeat(m) and m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED and last_t is not None:
+        elif is_vehicle_heartbeat(m) and is_armed(m) and last_t is not None:
             armed_at.append(last_t)
     if not armed_at:
         return float(t[0]), float(t[-1])
