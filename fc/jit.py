@@ -4,7 +4,10 @@ The physics step and the control tick must cost a few microseconds, and the kern
 Python that the tests read. ``QUADSITL_KERNELS`` chooses, per process, how that Python runs:
 
 - ``jit`` (the default): numba compiles each kernel on its first call and caches it on disk
-  next to the source. In-process flights (``gcs sim``, ``gcs paper``, the tests) use it.
+  next to the source. In-process flights (``gcs sim``, ``gcs paper``, the tests) use it. The
+  cache lives in a directory named by the hash of every kernel module's source (``cache_key``):
+  numba keys its own cache by each file's timestamp alone, so a kernel that calls a kernel of
+  another file would keep flying the old callee after that file was edited.
 - ``aot``: the ``fc`` and ``sitl`` processes (their entry points select it). The kernels that
   Python calls (``@njit(export=SIGNATURE)``) come from one extension module that numba.pycc
   compiles ahead of time from this same source (``fc/aot.py``), once, into a cache, in a
@@ -103,9 +106,36 @@ def njit(fn: Callable | None = None, *, export: str | None = None) -> Any:
         return fn
     if chosen == "aot":
         return AotKernel(symbol, fn)
+    _point_numba_cache()
     from numba import njit as numba_njit
 
     return numba_njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(fn)
+
+
+_NUMBA_CACHE: str | None = None
+
+
+def _point_numba_cache() -> None:
+    """numba's on-disk cache, in a directory of its own for this version of the kernels' source.
+
+    Set in the environment too: numba re-reads its configuration from ``NUMBA_*`` variables
+    whenever one changes, and child processes compute the same directory."""
+    global _NUMBA_CACHE
+    if _NUMBA_CACHE is None:
+        root = cache_root("jit")
+        key = cache_key()
+        directory = root / key
+        if not directory.exists():
+            directory.mkdir(parents=True, exist_ok=True)
+            for old in root.iterdir():  # the caches of earlier sources
+                if old.is_dir() and old != directory:
+                    shutil.rmtree(old, ignore_errors=True)
+        _NUMBA_CACHE = str(directory)
+    if os.environ.get("NUMBA_CACHE_DIR") != _NUMBA_CACHE:
+        os.environ["NUMBA_CACHE_DIR"] = _NUMBA_CACHE
+        from numba.core import config
+
+        config.CACHE_DIR = _NUMBA_CACHE
 
 
 class AotKernel:
@@ -142,15 +172,34 @@ def compiled_module() -> Any:
     return _MODULE
 
 
+_CACHE_KEY: str | None = None
+
+
 def cache_key() -> str:
     """Changes whenever a kernel's source, this file, the build, numba or Python changes."""
+    global _CACHE_KEY
+    if _CACHE_KEY is None:
+        _CACHE_KEY = _hash_sources()
+    return _CACHE_KEY
+
+
+def _kernel_source(name: str) -> Path:
+    """The file of kernel module ``name``, found without importing it (this runs while the kernel
+    modules are being imported)."""
+    package, _, rest = name.partition(".")
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.submodule_search_locations:
+        raise KernelBuildError(f"kernel package {package} not found")
+    path = Path(next(iter(spec.submodule_search_locations))).joinpath(*rest.split(".")).with_suffix(".py")
+    if not path.is_file():
+        raise KernelBuildError(f"kernel module {name} not found at {path}")
+    return path
+
+
+def _hash_sources() -> str:
     h = hashlib.sha256()
     sources = [Path(__file__), Path(__file__).with_name("aot.py")]
-    for name in KERNEL_MODULES:
-        spec = importlib.util.find_spec(name)
-        if spec is None or spec.origin is None:
-            raise KernelBuildError(f"kernel module {name} not found")
-        sources.append(Path(spec.origin))
+    sources += [_kernel_source(name) for name in KERNEL_MODULES]
     for path in sources:
         h.update(path.name.encode())
         h.update(path.read_bytes())
@@ -162,14 +211,14 @@ def cache_key() -> str:
     return h.hexdigest()[:16]
 
 
-def cache_root() -> Path:
+def cache_root(kind: str = "aot") -> Path:
     """Next to the source, as numba's cache is; the user's cache when the package is read-only."""
-    here = Path(__file__).resolve().parent / "__pycache__" / "aot"
+    here = Path(__file__).resolve().parent / "__pycache__" / kind
     with contextlib.suppress(OSError):
         here.mkdir(parents=True, exist_ok=True)
         if os.access(here, os.W_OK):
             return here
-    user = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quadsitl" / "aot"
+    user = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quadsitl" / kind
     user.mkdir(parents=True, exist_ok=True)
     return user
 
