@@ -18,20 +18,18 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.atmosphere import pressure_altitude_m
 from fc.autopilot import Autopilot, SensorInput
 from fc.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
 from fc.modes import ALT_HOLD
 from fc.params import CONTROLLER_BY_INDEX, ParamTable
+from fc.plant_link import actuator_controls, sensor_frames, sensor_input
 from fc.profiles import load_profile
 from fc.vehicle import VehicleParams
 
 PLANT_WAIT_S = 10.0
 """How long fc waits for the first frame from the plant before it gives up."""
-ABS_PRESSURE_BIT = 1 << 9
 GCS_DATAGRAMS_PER_WAIT = 4
 SPIN_S = 5e-4
 """The real-time loop spins (no select) for the last 0.5 ms before a tick: select wakes up late."""
@@ -85,7 +83,6 @@ class FlightControllerProcess:
         except OSError as exc:
             raise FcError(f"cannot listen for the plant on 127.0.0.1:{options.plant_port}: {exc.strerror}") from None
         self.gcs = UdpLink(("0.0.0.0", 0), [options.udp, *options.out], tlog=self.tlog, signing_key=options.signing_key)
-        self._unsigned_logged = 0
         # Say we are here before the kernels compile (seconds on a fresh checkout), and let the
         # plant compile its own on the other core meanwhile.
         self.gcs.send(
@@ -150,55 +147,20 @@ class FlightControllerProcess:
 
     # ---- frames from the plant -------------------------------------------------------------
     def _plant_messages(self) -> list:
-        """Sensor frames in arrival order, as (HIL_SENSOR, truth, GPS velocity): ODOMETRY (truth) and
-        HIL_GPS come just before the HIL_SENSOR of their frame."""
-        frames = []
-        truth = gps = None
-        for msg, _ in self.plant.receive():
-            kind = msg.get_type()
-            if kind == "ODOMETRY":
-                truth = np.array(
-                    [msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, *msg.q, msg.rollspeed, msg.pitchspeed, msg.yawspeed]
-                )
-            elif kind == "HIL_GPS":
-                gps = np.array([msg.vn, msg.ve, msg.vd], dtype=float) * 0.01 if msg.fix_type >= 3 else None
-            elif kind == "HIL_SENSOR":
-                frames.append((msg, truth, gps))
-                truth = gps = None
-        return frames
+        return sensor_frames(msg for msg, _ in self.plant.receive())
 
     def _sensor_input(self, msg, truth, gps) -> SensorInput:
-        dt = 1.0 / self.profile.imu_rate_hz
-        baro = pressure_altitude_m(msg.abs_pressure) if msg.fields_updated & ABS_PRESSURE_BIT else None
-        return SensorInput(
-            np.array([msg.xgyro, msg.ygyro, msg.zgyro]),
-            np.array([msg.xacc, msg.yacc, msg.zacc]),
-            np.array([msg.xmag, msg.ymag, msg.zmag]),
-            baro,
-            truth,
-            dt,
-            gps,
-        )
+        return sensor_input(msg, truth, gps, self.profile)
 
     def _actuators(self, time_usec: int):
         ap = self.autopilot
-        controls = [0.0] * 16
-        for i in range(4):
-            controls[i] = float(ap.command[i]) / self.vehicle.rotor_max
-        mode = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if ap.armed else 0
-        return mavlink.MAVLink_hil_actuator_controls_message(
-            time_usec, controls, mode, 1 if self.options.lockstep else 0
-        )
+        return actuator_controls(ap.command, self.vehicle.rotor_max, ap.armed, time_usec, self.options.lockstep)
 
     # ---- ground station ------------------------------------------------------------------
     def _service_gcs(self, max_datagrams: int = 64) -> None:
         for msg, _ in self.gcs.receive(max_datagrams):
             self.autopilot.handle(msg, self.vehicle_time)
-        rejected = self.gcs.unsigned_from
-        while self._unsigned_logged < len(rejected):  # once per sender: a flood must not flood the log
-            host, port = rejected[self._unsigned_logged]
-            self.log(f"ignoring MAVLink from {host}:{port}: not signed with our key (--signing-key)")
-            self._unsigned_logged += 1
+        self.autopilot.link_errors(self.gcs, self.vehicle_time)
         self._flush()
 
     def _flush(self) -> None:

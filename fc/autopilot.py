@@ -17,6 +17,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.controllers import make_controller
+from fc.envelope import BODY_RATE_MAX_RADPS, VERTICAL_ACCEL_MAX_MPS2, fence_violation
 from fc.estimator import Estimator
 from fc.flight_controller import FlightController
 from fc.frames import attitude_angle, euler_to_quat, quat_to_euler, quat_to_rotation
@@ -25,6 +26,7 @@ from fc.loop_health import LoopHealth
 from fc.modes import ALT_HOLD, GUIDED, LAND, MODE_NAMES, SETPOINT_MODES
 from fc.params import CONTROLLER_BY_INDEX, ParamTable, gains_for
 from fc.profiles import Profile
+from fc.refusals import Refusals
 from fc.signals import SETPOINT_SIZE
 from fc.telemetry import STREAM_RATES_HZ
 from fc.vehicle import VehicleParams
@@ -32,10 +34,10 @@ from fc.vehicle import VehicleParams
 SYSTEM_ID = 1
 COMPONENT_ID = 1
 FORCE_MAGIC = 21196
+FTP_ERR_FILE_NOT_FOUND = 10
 PLANT_TIMEOUT_S = 0.5
 ON_GROUND_ALTITUDE_M = 0.15
 TOUCHDOWN_S = 1.0
-MAX_TAKEOFF_M = 100.0
 PREARM_MAX_TILT_DEG = 15.0
 PREARM_MAX_CLIMB_MPS = 0.5
 
@@ -49,6 +51,14 @@ ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
 TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
 UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+
+
+def whole_number(value: float) -> int | None:
+    """A COMMAND_LONG parameter read as an integer (a mode, a message id), or None when it is not
+    a finite number in range: MAVSDK sends NaN in every parameter it does not use."""
+    if not abs(value) < 2.0**31:  # NaN and inf fail this too
+        return None
+    return round(value)
 
 
 @dataclass
@@ -111,6 +121,8 @@ class Autopilot:
         self.next_due = dict.fromkeys(STREAM_RATES_HZ, 0.0)
         self.outbox: list = []
         self._statustext_id = 0
+        self.refusals = Refusals(say=lambda text: self._event(text, mavlink.MAV_SEVERITY_WARNING))
+        self._link_counts = (0, 0)  # the GCS link's bad and unsigned datagrams, as last counted
         self.boot_wall = time.time()
         self.fc = self._flight_controller(params.values)
 
@@ -119,7 +131,7 @@ class Autopilot:
         name = CONTROLLER_BY_INDEX[int(values["FC_CTRL"])]
         rate = values["FC_RATE_HZ"]
         controller = make_controller(name, self.vehicle, rate, **gains_for(values, name))
-        return FlightController(controller, self.vehicle, rate)
+        return FlightController(controller, self.vehicle, rate, climb_rate_max=values["ALT_VEL_MAX"])
 
     def apply_params(self) -> None:
         """Fly with the current parameter values: a new controller at the current rate."""
@@ -128,6 +140,9 @@ class Autopilot:
 
     def validate(self, values: dict[str, float]) -> str | None:
         """Why a parameter set cannot fly (a gain/rate pair outside its bound), or None."""
+        if values["FENCE_ALT_MIN"] >= values["FENCE_ALT_MAX"]:
+            lo, hi = values["FENCE_ALT_MIN"], values["FENCE_ALT_MAX"]
+            return f"FENCE_ALT_MIN ({lo:g} m) must be below FENCE_ALT_MAX ({hi:g} m)"
         try:
             self._flight_controller(values)
         except (GainError, ValueError) as exc:
@@ -232,6 +247,7 @@ class Autopilot:
     def tick(self, t: float) -> np.ndarray:
         """One control period: failsafes, the setpoint of the mode, the controller; rotor speeds."""
         self._failsafes(t)
+        self.refusals.flush(t)
         x = self.state()
         if not self.armed or x is None:
             self.command = np.zeros(4)
@@ -303,13 +319,30 @@ class Autopilot:
         """A decoded message from a ground station; answers go to ``outbox``."""
         kind = msg.get_type()
         handler = getattr(self, f"_on_{kind.lower()}", None)
-        if handler is not None:
+        if handler is None:
+            return
+        try:
             handler(msg, t)
+        except Exception as exc:  # no packet may stop the flight controller; each is counted
+            self.refusals.refuse("RJ_ERROR", f"{kind} ignored: {exc.__class__.__name__}: {exc}", t)
 
     def _for_us(self, msg) -> bool:
         return getattr(msg, "target_system", SYSTEM_ID) in (0, SYSTEM_ID) and getattr(
             msg, "target_component", COMPONENT_ID
         ) in (0, COMPONENT_ID)
+
+    def link_errors(self, link, t: float) -> None:
+        """The GCS link's malformed and unsigned datagrams so far (``fc.link.UdpLink`` counts them),
+        as refusals: counted, and said at a bounded rate."""
+        bad = link.bad_packets - self._link_counts[0]
+        unsigned = link.unsigned_rejected - self._link_counts[1]
+        if bad:
+            self.refusals.refuse("RJ_FRAME", "ignoring malformed MAVLink on the GCS link", t, bad)
+        if unsigned:
+            host, port = link.last_unsigned_from or ("?", 0)
+            text = f"ignoring MAVLink from {host}:{port}: not signed with our key (--signing-key)"
+            self.refusals.refuse("RJ_SIGN", text, t, unsigned)
+        self._link_counts = (link.bad_packets, link.unsigned_rejected)
 
     def _on_heartbeat(self, msg, t: float) -> None:
         if msg.type == mavlink.MAV_TYPE_GCS or msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
@@ -317,13 +350,15 @@ class Autopilot:
                 self.log("ground station connected")
             self.gcs_heartbeat_t = t
 
-    def _ack(self, command: int, result: int, text: str = "") -> None:
+    def _ack(self, command: int, result: int, text: str = "", t: float = 0.0) -> None:
+        """Every COMMAND_LONG gets its COMMAND_ACK; a refusal's reason is counted and said at a
+        bounded rate (``fc.refusals``)."""
         self.outbox.append(mavlink.MAVLink_command_ack_message(command, result, 0, 0, 0, 0))
-        if text:
-            severity = mavlink.MAV_SEVERITY_INFO if result == ACCEPTED else mavlink.MAV_SEVERITY_WARNING
-            self.statustext(severity, text)
-            if result != ACCEPTED:
-                self.log(text)
+        if text and result == ACCEPTED:
+            self.statustext(mavlink.MAV_SEVERITY_INFO, text)
+        elif result not in (ACCEPTED, UNSUPPORTED):
+            reason = "RJ_TKOFF" if command == mavlink.MAV_CMD_NAV_TAKEOFF else "RJ_CMD"
+            self.refusals.refuse(reason, text or f"command {command} refused", t)
 
     def _on_command_int(self, msg, t: float) -> None:
         if self._for_us(msg):
@@ -334,29 +369,42 @@ class Autopilot:
             return
         c = msg.command
         if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = round(msg.param2) == FORCE_MAGIC
-            result, text = self.arm(t, force) if msg.param1 >= 0.5 else self.disarm(t, force)
-            self._ack(c, result, text if result != ACCEPTED else "")
+            arm = whole_number(msg.param1)
+            if arm not in (0, 1):
+                self._ack(c, DENIED, f"arm/disarm: param1 {msg.param1:g} must be 1 (arm) or 0 (disarm)", t)
+                return
+            force = whole_number(msg.param2) == FORCE_MAGIC  # NaN (MAVSDK's "unused") is no force
+            result, text = self.arm(t, force) if arm else self.disarm(t, force)
+            self._ack(c, result, text if result != ACCEPTED else "", t)
         elif c == mavlink.MAV_CMD_DO_SET_MODE:
-            self._ack(c, *self._request_mode(int(msg.param2), t))
+            mode = whole_number(msg.param2)
+            if mode is None:
+                self._ack(c, DENIED, f"set mode: param2 {msg.param2:g} is not a mode number", t)
+            else:
+                self._ack(c, *self._request_mode(mode, t), t)
         elif c == mavlink.MAV_CMD_NAV_TAKEOFF:
-            self._ack(c, *self._takeoff(msg.param7, t))
+            self._ack(c, *self._takeoff(msg.param7, t), t)
         elif c == mavlink.MAV_CMD_NAV_LAND:
             if not self.armed:
-                self._ack(c, TEMPORARILY_REJECTED, "land: not armed")
+                self._ack(c, TEMPORARILY_REJECTED, "land: not armed", t)
             else:
                 if self.mode != LAND:
                     self._set_mode(LAND, t)
                 self._ack(c, ACCEPTED)
         elif c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            self._ack(c, *self._set_interval(int(msg.param1), msg.param2))
+            msgid = whole_number(msg.param1)
+            if msgid is None or not math.isfinite(msg.param2):
+                self._ack(c, DENIED, "set_message_interval: param1 and param2 must be numbers", t)
+            else:
+                self._ack(c, *self._set_interval(msgid, msg.param2), t)
         elif c == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            built = self._build(self._name_of(int(msg.param1)), t)
+            msgid = whole_number(msg.param1)
+            built = None if msgid is None else self._build(self._name_of(msgid), t)
             if built is None:
-                self._ack(c, DENIED, f"request_message: cannot send message {int(msg.param1)}")
+                self._ack(c, DENIED, f"request_message: cannot send message {msg.param1:g}", t)
             else:
                 self._ack(c, ACCEPTED)
-                self.outbox.append(built)
+                self.outbox.extend(built if isinstance(built, list) else [built])
         elif c == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self._ack(c, ACCEPTED)
             self.outbox.append(self._build("AUTOPILOT_VERSION", t))
@@ -367,7 +415,7 @@ class Autopilot:
         if msg.target_system in (0, SYSTEM_ID):
             _result, text = self._request_mode(int(msg.custom_mode), t)
             if text:
-                self.statustext(mavlink.MAV_SEVERITY_WARNING, text)
+                self.refusals.refuse("RJ_CMD", f"SET_MODE refused: {text}", t)
 
     def _request_mode(self, mode: int, t: float) -> tuple[int, str]:
         if mode not in MODE_NAMES:
@@ -378,11 +426,15 @@ class Autopilot:
             self._set_mode(mode, t)
         return ACCEPTED, ""
 
+    def _fence(self, altitude: float) -> str | None:
+        return fence_violation(altitude, self.params["FENCE_ALT_MIN"], self.params["FENCE_ALT_MAX"])
+
     def _takeoff(self, altitude: float, t: float) -> tuple[int, str]:
         if not self.armed:
             return TEMPORARILY_REJECTED, "takeoff: arm first"
-        if not (math.isfinite(altitude) and 0.0 < altitude <= MAX_TAKEOFF_M):
-            return DENIED, f"takeoff: altitude {altitude:g} m must be in (0, {MAX_TAKEOFF_M:g}]"
+        outside = self._fence(altitude) if math.isfinite(altitude) else "altitude is not a finite number"
+        if outside or altitude <= 0.0:
+            return DENIED, f"takeoff refused: {outside or f'altitude {altitude:g} m is not above the ground'}"
         if self.mode not in SETPOINT_MODES:
             self._set_mode(GUIDED, t)
         self.climb = (self.altitude(), float(altitude), t)
@@ -406,31 +458,50 @@ class Autopilot:
             self.intervals[name] = max(interval_us * 1e-6, 1.0 / self.rate_hz)
         return ACCEPTED, ""
 
+    def _setpoint_mode(self, kind: str, t: float) -> bool:
+        if self.mode in SETPOINT_MODES:
+            return True
+        self.refusals.refuse("RJ_MODE", f"{kind} ignored: mode {MODE_NAMES[self.mode]}, setpoints need GUIDED", t)
+        return False
+
     def _on_set_attitude_target(self, msg, t: float) -> None:
-        if not self._for_us(msg) or self.mode not in SETPOINT_MODES:
+        if not self._for_us(msg) or not self._setpoint_mode("SET_ATTITUDE_TARGET", t):
             return
+        mask = int(msg.type_mask)
         q = np.array(msg.q, dtype=float)
         rates = np.array([msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate], dtype=float)
-        n = float(np.linalg.norm(q))
-        if not (msg.type_mask & ATT_IGNORE_ATTITUDE) and (not np.all(np.isfinite(q)) or abs(n - 1.0) > 1e-3):
-            self.statustext(
-                mavlink.MAV_SEVERITY_WARNING, f"SET_ATTITUDE_TARGET ignored: |q| = {n:.4g}, not a unit quaternion"
-            )
+        if not mask & ATT_IGNORE_ATTITUDE:
+            n = math.sqrt(sum(v * v for v in msg.q))  # inf or NaN when a component is
+            if not abs(n - 1.0) <= 1e-3:  # written so that NaN is refused too
+                text = f"SET_ATTITUDE_TARGET ignored: |q| = {n:.4g}, not a unit quaternion"
+                self.refusals.refuse("RJ_ATT_Q", text, t)
+                return
+            q /= n
+        used = [not mask & bit for bit in (ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE)]
+        if any(u and not abs(w) <= BODY_RATE_MAX_RADPS for u, w in zip(used, rates, strict=True)):
+            text = f"SET_ATTITUDE_TARGET ignored: body rates must be finite, within {BODY_RATE_MAX_RADPS:g} rad/s"
+            self.refusals.refuse("RJ_ATT_W", text, t)
             return
-        if not np.all(np.isfinite(rates)):
-            self.statustext(mavlink.MAV_SEVERITY_WARNING, "SET_ATTITUDE_TARGET ignored: body rates not finite")
-            return
-        self.attitude_target = AttitudeTarget(q / n if n > 0 else q, rates, int(msg.type_mask), t)
+        self.attitude_target = AttitudeTarget(q, rates, mask, t)
         self.setpoint_stream_seen = True
 
     def _on_set_position_target_local_ned(self, msg, t: float) -> None:
-        if not self._for_us(msg) or self.mode not in SETPOINT_MODES:
+        if not self._for_us(msg) or not self._setpoint_mode("SET_POSITION_TARGET_LOCAL_NED", t):
             return
         m = int(msg.type_mask)
-        values = [msg.z, msg.vz, msg.afz]
         used = [not m & POS_IGNORE_Z, not m & POS_IGNORE_VZ, not m & POS_IGNORE_AZ]
-        if any(u and not math.isfinite(v) for u, v in zip(used, values, strict=True)):
-            self.statustext(mavlink.MAV_SEVERITY_WARNING, "SET_POSITION_TARGET_LOCAL_NED ignored: not finite")
+        bounds = (math.inf, self.params["ALT_VEL_MAX"], VERTICAL_ACCEL_MAX_MPS2)
+        if any(u and not abs(v) <= b for u, v, b in zip(used, (msg.z, msg.vz, msg.afz), bounds, strict=True)):
+            self.refusals.refuse(
+                "RJ_ALT",
+                "SET_POSITION_TARGET_LOCAL_NED ignored: z, vz, afz must be finite, |vz| <= ALT_VEL_MAX"
+                f" ({bounds[1]:g} m/s), |afz| <= {bounds[2]:g} m/s^2",
+                t,
+            )
+            return
+        outside = self._fence(-msg.z) if used[0] else None
+        if outside:
+            self.refusals.refuse("RJ_FENCE", f"altitude setpoint refused: {outside}", t)
             return
         h = -msg.z if used[0] else (self.altitude_target.h if self.altitude_target else self.hold_altitude)
         self.climb = None
@@ -464,12 +535,11 @@ class Autopilot:
             return
         name = msg.param_id.rstrip("\x00")
         if name not in self.params.names():
-            self.statustext(mavlink.MAV_SEVERITY_WARNING, f"PARAM_SET: unknown parameter {name}")
+            self.refusals.refuse("RJ_PARAM", f"PARAM_SET: unknown parameter {name!r}", t)
             return
         reason = self.params.set(name, float(msg.param_value), self.armed, self.validate)
         if reason:
-            self.statustext(mavlink.MAV_SEVERITY_WARNING, f"{name} refused: {reason}")
-            self.log(f"parameter {name} refused: {reason}")
+            self.refusals.refuse("RJ_PARAM", f"{name} refused: {reason}", t)
         else:
             self.apply_params()
             self.log(f"parameter {name} = {self.params[name]:g}")
@@ -489,8 +559,10 @@ class Autopilot:
         nak[3] = 129  # NAK
         nak[4] = 1  # size of data: one error code
         nak[5] = request[3]  # the opcode that failed
-        nak[12] = 4  # kErrUnknownCommand
-        self.outbox.append(mavlink.MAVLink_file_transfer_protocol_message(0, msg.target_system or 255, 0, nak))
+        nak[12] = FTP_ERR_FILE_NOT_FOUND  # as ArduPilot's GCS_FTP: MAVProxy then asks for the parameters
+        self.outbox.append(
+            mavlink.MAVLink_file_transfer_protocol_message(0, msg.get_srcSystem(), msg.get_srcComponent(), nak)
+        )
 
     # ---- messages out ----------------------------------------------------------------------
     def telemetry(self, t: float) -> list:
@@ -522,10 +594,21 @@ class Autopilot:
             )
             healthy = sensors if self.plant_alive(t) else 0
             load = min(1000, int(self.health.load() * 1000))
-            # voltage UINT16_MAX and current/remaining -1: "no battery" (a simulated vehicle has none)
+            comm = min(self.refusals.total("RJ_FRAME") + self.refusals.total("RJ_SIGN"), 65535)
+            refused = min(self.refusals.total(), 65535)
+            overruns = min(self.health.overruns, 65535)
+            # voltage UINT16_MAX and current/remaining -1: "no battery" (a simulated vehicle has none);
+            # errors_comm: datagrams that were not MAVLink for us; errors_count1: every refused input;
+            # errors_count2: loop overruns
             return mavlink.MAVLink_sys_status_message(
-                sensors, sensors, healthy, load, 65535, -1, -1, 0, 0, min(self.health.overruns, 65535), 0, 0, 0, 0, 0, 0
+                sensors, sensors, healthy, load, 65535, -1, -1, 0, comm, refused, overruns, 0, 0, 0, 0, 0
             )
+        if name == "NAMED_VALUE_INT":
+            counts = self.refusals.counters()
+            return [
+                mavlink.MAVLink_named_value_int_message(ms, reason.encode(), min(n, 2**31 - 1))
+                for reason, n in counts.items()
+            ] or None
         if name == "SYSTEM_TIME":
             return mavlink.MAVLink_system_time_message(int((self.boot_wall + t) * 1e6), ms)
         if name == "NAMED_VALUE_FLOAT":

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from fc.controllers import Controller
+from fc.envelope import CLIMB_RATE_MAX_MPS, carrot_reach, limit_climb
 from fc.mixer import SATURATION_POLICIES, mix
 from fc.signals import hover_state, level_setpoint
 from fc.vehicle import VehicleParams
@@ -21,6 +22,9 @@ class FlightController:
 
     ``check=False`` flies a gain/rate pair that breaks the sampled-data bound: the experiments
     that show where the paper's gains fail need it; nothing else should.
+
+    ``climb_rate_max`` (m/s) bounds how fast a far altitude target is flown (``fc.envelope``);
+    steps within a few metres fly unchanged.
     """
 
     def __init__(
@@ -30,6 +34,7 @@ class FlightController:
         rate_hz: float,
         saturation: str = "prioritised",
         check: bool = True,
+        climb_rate_max: float = CLIMB_RATE_MAX_MPS,
     ) -> None:
         if saturation not in SATURATION_POLICIES:
             raise ValueError(
@@ -42,6 +47,7 @@ class FlightController:
         self.rate_hz = float(rate_hz)
         self.saturation = saturation
         self._policy = SATURATION_POLICIES[saturation]
+        self.climb_reach = carrot_reach(climb_rate_max, controller.climb_time_constant)
         self._vp = vehicle.as_array()
         self.last_command = np.full(4, vehicle.hover_rotor_speed)
         self.last_wrench = np.array([vehicle.m * vehicle.g, 0.0, 0.0, 0.0])
@@ -54,6 +60,7 @@ class FlightController:
 
     def tick(self, sample: np.ndarray, setpoint: np.ndarray, t: float) -> np.ndarray:
         """One control period: rotor speed commands (rad/s) for ``sample`` tracking ``setpoint``."""
+        setpoint = limit_climb(setpoint, -sample[2], self.climb_reach)
         wrench = self.controller.update(sample, setpoint, self.last_command)
         command = mix(wrench, self._vp, self._policy)
         self.last_wrench = wrench

@@ -88,9 +88,10 @@ class UdpLink:
         self.mav.robust_parsing = True
         self.tlog = tlog
         self.bad_packets = 0
-        self.received = 0
+        self.received = 0  # datagrams with at least one good message
+        self.datagrams = 0  # every datagram read
         self.unsigned_rejected = 0
-        self.unsigned_from: list[tuple[str, int]] = []  # senders rejected so far, first time each
+        self.last_unsigned_from: tuple[str, int] | None = None
         if signing_key is not None:
             enable_signing(self.mav, signing_key)
 
@@ -131,18 +132,22 @@ class UdpLink:
                     break
                 continue
             datagrams += 1
+            self.datagrams += 1
             try:
                 messages = self.mav.parse_buffer(data) or []
             except Exception:  # pymavlink raises on some corrupt frames even when robust
                 self.bad_packets += 1
+                self._forget_partial_frame()
                 continue
+            if self.mav.buf_len():
+                self.bad_packets += 1
+                self._forget_partial_frame()
             good = False
             for m in messages:
                 if m.get_type() == "BAD_DATA":
                     if "signature" in str(getattr(m, "reason", "")):
                         self.unsigned_rejected += 1
-                        if addr not in self.unsigned_from:
-                            self.unsigned_from.append(addr)
+                        self.last_unsigned_from = addr
                     else:
                         self.bad_packets += 1
                     continue
@@ -156,6 +161,15 @@ class UdpLink:
                     self.peers.append(addr)
         self._forget_silent_peers()
         return out
+
+    def _forget_partial_frame(self) -> None:
+        """A MAVLink frame cut short by the end of its datagram: over UDP the next datagram never
+        continues it, and left in the parser it would swallow the start of a good one."""
+        mav = self.mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        mav.have_prefix_error = False
 
     def _forget_silent_peers(self) -> None:
         now = time.monotonic()

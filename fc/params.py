@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from fc.envelope import CLIMB_RATE_MAX_MPS, FENCE_ALT_MAX_M, FENCE_ALT_MIN_M
 from fc.gain_sets import gain_set
 
 CONTROLLER_BY_INDEX = ("proposed", "nonlinear1", "nonlinear2", "nonlinear3", "nonlinear2-derived")
@@ -66,6 +67,9 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("FS_GCS_TIMEOUT", 5.0, 0.5, 600, "ground-station heartbeat silence (s) before LAND, while armed"),
     ParamSpec("LAND_SPEED", 0.5, 0.1, 3.0, "descent speed in LAND (m/s)"),
     ParamSpec("TKOFF_SPEED", 1.0, 0.1, 5.0, "climb speed of a takeoff (m/s)"),
+    ParamSpec("FENCE_ALT_MAX", FENCE_ALT_MAX_M, 1.0, 10000.0, "highest altitude setpoint or takeoff accepted (m)"),
+    ParamSpec("FENCE_ALT_MIN", FENCE_ALT_MIN_M, -100.0, 9999.0, "lowest altitude setpoint accepted (m; ground 0)"),
+    ParamSpec("ALT_VEL_MAX", CLIMB_RATE_MAX_MPS, 0.1, 20.0, "fastest climb or descent toward a far target (m/s)"),
     _gain("ATT_K1", "proposed", "k1", 4.0, "proposed attitude gain k1 (Eq. 16)"),
     _gain("ATT_K2", "proposed", "k2", 4.0, "proposed attitude gain k2 (Eq. 21)"),
     _gain("ALT_K3", "proposed", "k3", 4.0, "altitude gain k3 (Eq. 34), also Nonlinear3's"),

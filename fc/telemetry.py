@@ -13,4 +13,5 @@ STREAM_RATES_HZ: dict[str, float] = {
     "SYSTEM_TIME": 1.0,
     "NAMED_VALUE_FLOAT": 1.0,  # loop health: LOOP_HZ, JITTER_P99, OVERRUNS; and in simulation the
     # estimator's error against the truth: EST_ATT (deg, geodesic), EST_ALT (m, estimate - truth)
+    "NAMED_VALUE_INT": 1.0,  # refused input so far, one per reason that has any (fc.refusals.REASONS)
 }

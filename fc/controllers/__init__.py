@@ -27,6 +27,11 @@ class Controller(Protocol):
     def reset(self) -> None:
         """Forget any internal state (auxiliary systems, integrators)."""
 
+    @property
+    def climb_time_constant(self) -> float:
+        """Seconds: held ``D`` metres below (above) its altitude target, the law settles to climbing
+        (descending) at ``D / climb_time_constant`` and never faster (``fc.envelope``)."""
+
 
 def controller_names() -> tuple[str, ...]:
     return tuple(_FACTORIES)

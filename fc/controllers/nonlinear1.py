@@ -103,5 +103,10 @@ class Nonlinear1Controller:
     def check_rate(self, rate_hz: float) -> None:
         check_sampled_data(self.sampled_modes(), rate_hz)
 
+    @property
+    def climb_time_constant(self) -> float:
+        """``kd / kp`` (s) of the altitude loop ``dd e = -kp e - kd de`` (drag only slows it)."""
+        return float(self._gains[3] / self._gains[2])
+
     def reset(self) -> None:
         """Memoryless."""

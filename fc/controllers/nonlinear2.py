@@ -132,5 +132,11 @@ class Nonlinear2Controller:
     def check_rate(self, rate_hz: float) -> None:
         check_sampled_data(self.sampled_modes(), rate_hz)
 
+    @property
+    def climb_time_constant(self) -> float:
+        """``(c7 + c8) / (1 + c7 c8)`` (s): the altitude errors obey ``dd e7 = -(1 + c7 c8) e7 - (c7 + c8) de7``."""
+        g = self.gains
+        return (g.c7 + g.c8) / (1.0 + g.c7 * g.c8)
+
     def reset(self) -> None:
         """Memoryless."""

@@ -114,5 +114,10 @@ class Nonlinear3Controller:
     def check_rate(self, rate_hz: float) -> None:
         check_sampled_data(self.sampled_modes(), rate_hz)
 
+    @property
+    def climb_time_constant(self) -> float:
+        """``k4 / k3`` (s), of the borrowed altitude law (Eq. 34)."""
+        return self.gains.k4 / self.gains.k3
+
     def reset(self) -> None:
         self._memory[:] = 0.0

@@ -106,5 +106,10 @@ class ProposedController:
     def check_rate(self, rate_hz: float) -> None:
         check_sampled_data(self.sampled_modes(), rate_hz)
 
+    @property
+    def climb_time_constant(self) -> float:
+        """``k4 / k3`` (s): held ``D`` metres off its target, Eq. (34) climbs at ``D / (k4 / k3)``."""
+        return self.gains.k4 / self.gains.k3
+
     def reset(self) -> None:
         """The proposed law is memoryless."""

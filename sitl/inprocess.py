@@ -1,0 +1,100 @@
+"""fc's autopilot and sitl's plant in one process, in lockstep, with a real GCS socket.
+
+The same pieces as the ``fc`` and ``sitl`` processes (``PlantServer``'s frames and physics, the
+plant link's decoding, ``Autopilot``, ``UdpLink``), without the plant link's sockets: each IMU
+frame goes straight to the autopilot, and every datagram waiting on the GCS socket is read and
+handled between two frames. So a test or a benchmark can throw 100,000 datagrams at the
+autopilot and be sure that each one was parsed and handled, at a known vehicle time, while the
+vehicle flies; over UDP to a real-time ``fc`` the kernel would drop most of a flood unread.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from fc.autopilot import Autopilot
+from fc.link import UdpLink
+from fc.params import ParamTable
+from fc.plant_link import sensor_frames, sensor_input
+from fc.profiles import load_profile
+from fc.vehicle import VehicleParams
+from sitl.server import PlantServer
+
+
+class InProcessVehicle:
+    """``fc`` + ``sitl`` in lockstep in this process; ``gcs_port`` is the GCS socket to write to."""
+
+    def __init__(self, profile: str = "ideal", altitude: float = 0.0, seed: int = 0, params: str | None = None) -> None:
+        self.profile = load_profile(profile)
+        self.lines: list[str] = []
+        self.plant = PlantServer(
+            ("127.0.0.1", 9), self.profile, lockstep=True, altitude=altitude, seed=seed, log=self.lines.append
+        )
+        self.plant.link.close()  # frames go straight to the autopilot
+        self.vehicle = VehicleParams()
+        self.autopilot = Autopilot(ParamTable(params), self.vehicle, self.profile, log=self.lines.append)
+        self.gcs = UdpLink(("127.0.0.1", 0), [])
+        self.t = 0.0
+        self._next_tick = 0.0
+        self.sent: list = []  # every message the autopilot sent, in order
+
+    @property
+    def gcs_port(self) -> int:
+        return self.gcs.port
+
+    @property
+    def state(self) -> np.ndarray:
+        """The plant's truth (fc.signals layout)."""
+        return self.plant.plant.body
+
+    def run(self, seconds: float, between_frames: Callable[[InProcessVehicle], None] | None = None) -> None:
+        """Fly ``seconds`` of vehicle time; ``between_frames(self)`` runs before each frame's GCS
+        datagrams are read (a test sends its datagrams there)."""
+        ap = self.autopilot
+        end = self.t + seconds
+        while self.t < end - 1e-12:
+            stamp = self.plant.time_usec()
+            self.t = stamp * 1e-6
+            for msg, truth, gps in sensor_frames(self.plant.frame_messages(stamp)):
+                ap.on_sensor(sensor_input(msg, truth, gps, self.profile), self.t)
+            while self.t + 1e-9 >= self._next_tick:
+                ap.tick(self._next_tick)
+                ap.health.record(self._next_tick, 0.0, 0.0)
+                self._next_tick += 1.0 / ap.rate_hz
+            self.plant.latest = ap.command.copy() if ap.armed else np.zeros(4)
+            if between_frames is not None:
+                between_frames(self)
+            self.service_gcs()
+            self.sent.extend(ap.telemetry(self.t))
+            self.sent.extend(ap.outbox)
+            ap.outbox = []
+            self.plant.step()
+
+    def service_gcs(self) -> None:
+        """Every datagram waiting on the GCS socket, parsed and handled now."""
+        while True:
+            before = self.gcs.datagrams
+            for msg, _ in self.gcs.receive():
+                self.autopilot.handle(msg, self.t)
+            self.autopilot.link_errors(self.gcs, self.t)
+            if self.gcs.datagrams == before:
+                return
+
+    def messages(self, kind: str) -> list:
+        return [m for m in self.sent if m.get_type() == kind]
+
+    def statustexts(self) -> list[str]:
+        """Every STATUSTEXT, its MAVLink 2 chunks joined again."""
+        texts: list[str] = []
+        for m in self.messages("STATUSTEXT"):
+            text = m.text.decode() if isinstance(m.text, bytes) else m.text
+            if m.id and m.chunk_seq > 0 and texts:
+                texts[-1] += text
+            else:
+                texts.append(text)
+        return texts
+
+    def close(self) -> None:
+        self.gcs.close()
