@@ -21,13 +21,16 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.autopilot import Autopilot, SensorInput
-from fc.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
+from fc.link import LOCKSTEP_SPIN_S, UdpLink, gcs_bind_address, wait_readable
 from fc.modes import ALT_HOLD
 from fc.params import CONTROLLER_BY_INDEX, ParamTable
 from fc.plant_link import actuator_controls, sensor_frames, sensor_input
 from fc.profiles import load_profile
 from fc.vehicle import VehicleParams
 
+MAX_WALL_RATE_HZ = 2500.0
+"""Real time: the most ticks (fc) or frames (sitl) per wall-clock second that the Python loops
+hold; past it a loop falls behind for good and the pair cannot keep time (use --lockstep)."""
 PLANT_WAIT_S = 10.0
 """How long fc waits for the first frame from the plant before it gives up."""
 GCS_DATAGRAMS_PER_WAIT = 4
@@ -63,6 +66,7 @@ class FcOptions:
     gcs_sync: float | None = None  # lockstep only: vehicle seconds between TIMESYNC barriers
     priority: int = 0  # real time only: SCHED_FIFO priority of the loop (0: normal scheduling)
     signing_key: bytes | None = None  # MAVLink 2 signing on the GCS link
+    listen: str | None = None  # the GCS socket's address; None: loopback unless a remote GCS is named
 
 
 class FlightControllerProcess:
@@ -82,7 +86,15 @@ class FlightControllerProcess:
             self.plant = UdpLink(("127.0.0.1", options.plant_port), learn_peers=True)
         except OSError as exc:
             raise FcError(f"cannot listen for the plant on 127.0.0.1:{options.plant_port}: {exc.strerror}") from None
-        self.gcs = UdpLink(("0.0.0.0", 0), [options.udp, *options.out], tlog=self.tlog, signing_key=options.signing_key)
+        ground_stations = [options.udp, *options.out]
+        bind, warning = gcs_bind_address(options.listen, ground_stations)
+        try:
+            self.gcs = UdpLink((bind, 0), ground_stations, tlog=self.tlog, signing_key=options.signing_key)
+        except OSError as exc:
+            self.plant.close()
+            raise FcError(f"cannot open the GCS link on {bind}: {exc.strerror}") from None
+        if warning:
+            self.log(warning + ("" if options.signing_key else " (no --signing-key)"))
         # Say we are here before the kernels compile (seconds on a fresh checkout), and let the
         # plant compile its own on the other core meanwhile.
         self.gcs.send(
@@ -95,9 +107,10 @@ class FlightControllerProcess:
                 3,
             )
         )
-        if options.sim:
-            self.start_plant()
         try:
+            self._check_timing(options.rate_hz or self.params["FC_RATE_HZ"])
+            if options.sim:
+                self.start_plant()
             self.autopilot = Autopilot(self.params, self.vehicle, self.profile, log=self.log)
             for name, value in (
                 ("FC_CTRL", CONTROLLER_BY_INDEX.index(options.controller) if options.controller else None),
@@ -111,6 +124,18 @@ class FlightControllerProcess:
         except BaseException:
             self.close()
             raise
+
+    def _check_timing(self, rate_hz: float) -> None:
+        """Refuse, before anything starts, a rate and profile pair the plant link cannot serve."""
+        if self.options.lockstep:
+            return
+        speedup = self.options.speedup
+        for what, rate in (("control rate", rate_hz), ("IMU rate", self.profile.imu_rate_hz)):
+            if rate * speedup > MAX_WALL_RATE_HZ:
+                raise FcError(
+                    f"{what} {rate:g} Hz x speedup {speedup:g} is {rate * speedup:g} per wall second; the real-time"
+                    f" loops hold at most {MAX_WALL_RATE_HZ:g} (lower --speedup or --rate, or use --lockstep)"
+                )
 
     # ---- the plant child -----------------------------------------------------------------
     def start_plant(self) -> None:
@@ -183,7 +208,8 @@ class FlightControllerProcess:
             + (f" x{self.options.speedup:g}" if self.options.speedup != 1 else "")
         )
         self.log(
-            f"ground stations: {', '.join(f'{h}:{p}' for h, p in self.gcs.peers)} (from udp port {self.gcs.port});"
+            f"ground stations: {', '.join(f'{h}:{p}' for h, p in self.gcs.peers)}"
+            f" (from {self.gcs.sock.getsockname()[0]}:{self.gcs.port});"
             f" plant link on 127.0.0.1:{self.plant.port}"
         )
         try:
@@ -291,15 +317,8 @@ class FlightControllerProcess:
                 if remaining > GC_IDLE_S and gc.get_count()[0] > GC_THRESHOLD:
                     gc.collect(0)
                     continue
-                if remaining > SPIN_S + QUIET_S:
-                    ready, _, _ = select.select([self.plant.sock, self.gcs.sock], [], [], remaining - SPIN_S - QUIET_S)
-                    if self.plant.sock in ready:
-                        for msg, truth, gps in self._plant_messages():
-                            ap.on_sensor(self._sensor_input(msg, truth, gps), (time.monotonic() - t0) * speedup)
-                            silent_since = time.monotonic()
-                    if self.gcs.sock in ready:
-                        # a few at a time, then look at the clock again: a flood must not delay the tick
-                        self._service_gcs(max_datagrams=GCS_DATAGRAMS_PER_WAIT)
+                if remaining > SPIN_S + QUIET_S and self._service_links(remaining - SPIN_S - QUIET_S, t0):
+                    silent_since = time.monotonic()
             start = time.monotonic()
             late = start - next_tick
             self.vehicle_time = (start - t0) * speedup
@@ -308,6 +327,10 @@ class FlightControllerProcess:
             self._telemetry()
             self._flush()
             ap.health.record(start, time.monotonic() - start, late)
+            # Right after the tick is the best time to read, and above ~1.2 kHz the only time: the
+            # wait before a tick is then all spin and quiet, and reads nothing.
+            if self._service_links(0.0, t0):
+                silent_since = time.monotonic()
             next_tick += period
             if late > period:  # overrun: do not try to catch up with a burst of ticks
                 next_tick = start + period
@@ -316,6 +339,21 @@ class FlightControllerProcess:
             if self.child is not None and self.child.poll() is not None:
                 raise FcError(f"the plant process exited with status {self.child.returncode}")
         return 0
+
+    def _service_links(self, timeout: float, t0: float) -> bool:
+        """Wait up to ``timeout`` for either link; take the plant's frames and a few GCS datagrams
+        (then look at the clock again: a flood must not delay the tick). True if a frame came."""
+        ready, _, _ = select.select([self.plant.sock, self.gcs.sock], [], [], timeout)
+        frames = False
+        if self.plant.sock in ready:
+            for msg, truth, gps in self._plant_messages():
+                self.autopilot.on_sensor(
+                    self._sensor_input(msg, truth, gps), (time.monotonic() - t0) * self.options.speedup
+                )
+                frames = True
+        if self.gcs.sock in ready:
+            self._service_gcs(max_datagrams=GCS_DATAGRAMS_PER_WAIT)
+        return frames
 
     def close(self) -> None:
         self.stop_plant()

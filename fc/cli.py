@@ -15,7 +15,8 @@ what it does:
   Runs the attitude/altitude loop at a fixed rate (FC_RATE_HZ, default 250 Hz), starts the
   simulated plant (`sitl`) as a child process on a free loopback port, and talks MAVLink 2 to
   ground stations: it sends to 127.0.0.1:14550 from its own port (it does not bind 14550, so
-  QGroundControl or MAVProxy can) and answers anyone who writes to it.
+  QGroundControl or MAVProxy can) and answers anyone who writes to it. That port is on
+  loopback unless --udp/--out name a remote ground station or --listen says otherwise.
 
 first flight (bash and zsh answer a bare `fc` with their history builtin: use env, or python -m fc):
   env fc --udp 14550
@@ -50,6 +51,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="HOST:PORT",
         help="another ground station (repeatable)",
+    )
+    p.add_argument(
+        "--listen",
+        metavar="ADDRESS",
+        help="address of the GCS link's socket (default 127.0.0.1, or 0.0.0.0 when --udp/--out name a"
+        " remote ground station); fc says so when it is not loopback",
     )
     p.add_argument("--controller", choices=controller_names(), help="control law (sets FC_CTRL; default proposed)")
     p.add_argument(
@@ -138,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         gcs_sync=args.gcs_sync,
         priority=args.priority,
         signing_key=args.signing_key,
+        listen=args.listen,
     )
     if not 0 <= args.priority <= 99:
         print(f"fc: error: --priority {args.priority} must be in 1-99 (0: normal scheduling)", file=sys.stderr)

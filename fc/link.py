@@ -8,6 +8,7 @@ big-endian microsecond Unix timestamp, then the raw packet (mavlogdump.py reads 
 
 from __future__ import annotations
 
+import ipaddress
 import select
 import socket
 import struct
@@ -30,6 +31,36 @@ a closed port makes the kernel queue an ICMP error on our socket for every datag
 LOCKSTEP_SPIN_S = 0.002
 """In lockstep the two processes take turns; spinning this long before sleeping in select cuts a
 round trip from ~90 us (the wake-up) to ~10 us on the CI machine, at the cost of busy cores."""
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` (an address or a name) is this machine's loopback."""
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        pass
+    try:
+        return all(ipaddress.ip_address(info[4][0]).is_loopback for info in socket.getaddrinfo(host, None))
+    except (OSError, ValueError):
+        return False
+
+
+def gcs_bind_address(listen: str | None, ground_stations: list[tuple[str, int]]) -> tuple[str, str | None]:
+    """The address the GCS socket binds, and what to tell the user about it (None: nothing to say).
+
+    Loopback unless the user names a remote ground station (which must be able to reach us) or
+    ``listen``: anyone who can reach an open GCS port can fly the vehicle unless signing is on."""
+    if listen is not None:
+        if is_loopback(listen):
+            return listen, None
+        return listen, f"GCS link listens on {listen}: any host that reaches it can command the vehicle"
+    remote = [f"{h}:{p}" for h, p in ground_stations if not is_loopback(h)]
+    if not remote:
+        return "127.0.0.1", None
+    return "0.0.0.0", (
+        f"GCS link listens on all interfaces (0.0.0.0) because a remote ground station is named"
+        f" ({', '.join(remote)}): any host that reaches it can command the vehicle"
+    )
 
 
 def tlog_record(raw: bytes, unix_time: float | None = None) -> bytes:

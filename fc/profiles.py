@@ -73,6 +73,12 @@ def load_profile(name_or_path: str) -> Profile:
     for key in ("physics_rate_hz", "imu_rate_hz", "baro_rate_hz"):
         if not (isinstance(data[key], (int, float)) and data[key] > 0 and math.isfinite(data[key])):
             raise ValueError(f"{path}: {key} must be a positive number")
+    steps = data["physics_rate_hz"] / data["imu_rate_hz"]
+    if steps < 1 or abs(steps - round(steps)) > 1e-9:
+        raise ValueError(
+            f"{path}: physics_rate_hz {data['physics_rate_hz']:g} must be a whole multiple of imu_rate_hz"
+            f" {data['imu_rate_hz']:g}"
+        )
     for key in optional & set(data):
         if not (isinstance(data[key], (int, float)) and data[key] >= 0 and math.isfinite(data[key])):
             raise ValueError(f"{path}: {key} must be a number, 0 or more")
