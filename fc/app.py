@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.autopilot import Autopilot, SensorInput
+from fc.inputs import fault_arguments
 from fc.link import LOCKSTEP_SPIN_S, UdpLink, gcs_bind_address, wait_readable
 from fc.modes import ALT_HOLD
 from fc.params import CONTROLLER_BY_INDEX, ParamTable
@@ -31,6 +32,8 @@ from fc.vehicle import VehicleParams
 MAX_WALL_RATE_HZ = 2500.0
 """Real time: the most ticks (fc) or frames (sitl) per wall-clock second that the Python loops
 hold; past it a loop falls behind for good and the pair cannot keep time (use --lockstep)."""
+PLANT_POLL_S = 0.1
+"""Lockstep: how long fc waits on its links before it looks at the plant process again."""
 PLANT_WAIT_S = 10.0
 """How long fc waits for the first frame from the plant before it gives up."""
 GCS_DATAGRAMS_PER_WAIT = 4
@@ -67,6 +70,7 @@ class FcOptions:
     priority: int = 0  # real time only: SCHED_FIFO priority of the loop (0: normal scheduling)
     signing_key: bytes | None = None  # MAVLink 2 signing on the GCS link
     listen: str | None = None  # the GCS socket's address; None: loopback unless a remote GCS is named
+    faults: dict[str, float] = field(default_factory=dict)  # plant-link faults for the plant (fc.inputs)
 
 
 class FlightControllerProcess:
@@ -158,6 +162,7 @@ class FlightControllerProcess:
         ]
         if o.lockstep:
             cmd.append("--lockstep")
+        cmd += fault_arguments(o.faults)
         self.child = subprocess.Popen(cmd, preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
 
     def stop_plant(self) -> None:
@@ -244,10 +249,11 @@ class FlightControllerProcess:
         next_sync = 0.0
         silent_since = time.monotonic()
         while not self._finished():
-            ready = wait_readable([self.plant.sock, self.gcs.sock], 0.5, spin=LOCKSTEP_SPIN_S)
+            ready = wait_readable([self.plant.sock, self.gcs.sock], PLANT_POLL_S, spin=LOCKSTEP_SPIN_S)
             if self.gcs.sock in ready:
                 self._service_gcs()
             if self.plant.sock not in ready:
+                self._check_plant_process()
                 if time.monotonic() - silent_since > PLANT_WAIT_S:
                     raise FcError(f"the plant went silent for {PLANT_WAIT_S:g} s")
                 continue
@@ -256,6 +262,8 @@ class FlightControllerProcess:
                 if msg.time_usec == self.last_frame_usec:  # a resent frame: our reply was lost
                     self.plant.send(self.last_reply)
                     continue
+                if self.last_frame_usec is not None and msg.time_usec < self.last_frame_usec:
+                    continue  # an old frame, duplicated or delayed on the way: already answered
                 self.last_frame_usec = msg.time_usec
                 self.vehicle_time = msg.time_usec * 1e-6
                 if gc.get_count()[0] > GC_THRESHOLD:
@@ -336,9 +344,20 @@ class FlightControllerProcess:
                 next_tick = start + period
             if time.monotonic() - silent_since > PLANT_WAIT_S:
                 raise FcError(f"the plant went silent for {PLANT_WAIT_S:g} s")
-            if self.child is not None and self.child.poll() is not None:
-                raise FcError(f"the plant process exited with status {self.child.returncode}")
+            self._check_plant_process()
         return 0
+
+    def _check_plant_process(self) -> None:
+        """A plant child that died ends the flight: the vehicle it simulated is gone. Say so to
+        the ground stations (CRITICAL) before fc stops."""
+        if self.child is None or self.child.poll() is None:
+            return
+        status = self.child.returncode
+        how = f"killed by {signal.Signals(-status).name}" if status < 0 else f"exited with status {status}"
+        text = f"plant process {how}; fc stops"
+        self.autopilot.statustext(mavlink.MAV_SEVERITY_CRITICAL, text)
+        self._flush()
+        raise FcError(text)
 
     def _service_links(self, timeout: float, t0: float) -> bool:
         """Wait up to ``timeout`` for either link; take the plant's frames and a few GCS datagrams
@@ -347,9 +366,11 @@ class FlightControllerProcess:
         frames = False
         if self.plant.sock in ready:
             for msg, truth, gps in self._plant_messages():
-                self.autopilot.on_sensor(
-                    self._sensor_input(msg, truth, gps), (time.monotonic() - t0) * self.options.speedup
-                )
+                if self.last_frame_usec is not None and msg.time_usec <= self.last_frame_usec:
+                    continue  # duplicated, or overtaken on the way: the newer sample is flying
+                self.last_frame_usec = msg.time_usec
+                t = (time.monotonic() - t0) * self.options.speedup
+                self.autopilot.on_sensor(self._sensor_input(msg, truth, gps), t)
                 frames = True
         if self.gcs.sock in ready:
             self._service_gcs(max_datagrams=GCS_DATAGRAMS_PER_WAIT)

@@ -35,7 +35,6 @@ SYSTEM_ID = 1
 COMPONENT_ID = 1
 FORCE_MAGIC = 21196
 FTP_ERR_FILE_NOT_FOUND = 10
-PLANT_TIMEOUT_S = 0.5
 ON_GROUND_ALTITUDE_M = 0.15
 TOUCHDOWN_S = 1.0
 PREARM_MAX_TILT_DEG = 15.0
@@ -105,6 +104,7 @@ class Autopilot:
         self.estimator.set_baro_period(1.0 / profile.baro_rate_hz)
         self.truth: np.ndarray | None = None
         self.last_sensor_t: float | None = None
+        self.sensors_silent_from: float | None = None  # the last frame before a silence that fired
         self.gcs_heartbeat_t: float | None = None
         self.attitude_target: AttitudeTarget | None = None
         self.altitude_target: AltitudeTarget | None = None
@@ -178,7 +178,7 @@ class Autopilot:
         self.estimator.update(frame.gyro, frame.accel, frame.mag, frame.baro_alt, frame.dt, frame.gps_velocity)
 
     def plant_alive(self, t: float) -> bool:
-        return self.last_sensor_t is not None and t - self.last_sensor_t <= PLANT_TIMEOUT_S
+        return self.last_sensor_t is not None and t - self.last_sensor_t <= self.params["FS_SENS_TIMEOUT"]
 
     # ---- events ----------------------------------------------------------------------------
     def statustext(self, severity: int, text: str) -> None:
@@ -259,6 +259,7 @@ class Autopilot:
         return self.command
 
     def _failsafes(self, t: float) -> None:
+        self._sensor_failsafe(t)
         if self.armed and self.mode in SETPOINT_MODES and self.setpoint_stream_seen:
             last = max(s.t for s in (self.attitude_target, self.altitude_target) if s is not None)
             if t - last > self.params["FS_SP_TIMEOUT"]:
@@ -270,6 +271,23 @@ class Autopilot:
             and t - self.gcs_heartbeat_t > self.params["FS_GCS_TIMEOUT"]
         ):
             self._set_mode(LAND, t, f"failsafe: no GCS heartbeat for {self.params['FS_GCS_TIMEOUT']:g} s")
+
+    def _sensor_failsafe(self, t: float) -> None:
+        """Sensor frames silent for FS_SENS_TIMEOUT: CRITICAL, and LAND if armed (on the last
+        estimate, which is all there is); said again when frames return. Vehicle time: in
+        lockstep a silent plant stops the clock, so this fires only in real time."""
+        if self.last_sensor_t is None:
+            return
+        silent = t - self.last_sensor_t > self.params["FS_SENS_TIMEOUT"]
+        if silent and self.sensors_silent_from is None:
+            self.sensors_silent_from = self.last_sensor_t
+            timeout = self.params["FS_SENS_TIMEOUT"]
+            self._event(f"no sensor data for {timeout:g} s", mavlink.MAV_SEVERITY_CRITICAL)
+            if self.armed and self.mode != LAND:
+                self._set_mode(LAND, t, f"failsafe: sensors silent for {timeout:g} s")
+        elif not silent and self.sensors_silent_from is not None:
+            self._event(f"sensor data back after {self.last_sensor_t - self.sensors_silent_from:.2f} s of silence")
+            self.sensors_silent_from = None
 
     def _build_setpoint(self, t: float, x: np.ndarray) -> np.ndarray:
         sp = np.zeros(SETPOINT_SIZE)

@@ -7,7 +7,7 @@ import sys
 
 from fc import jit
 from fc.controllers import controller_names
-from fc.inputs import endpoint, positive_number, signing_key
+from fc.inputs import FAULT_OPTIONS, add_fault_options, endpoint, positive_number, signing_key
 from fc.profiles import profile_names
 
 EPILOG = """\
@@ -118,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="real time: run the loop at SCHED_FIFO priority N (1-99; needs root or CAP_SYS_NICE); keeps"
         " the tick on time when the machine is busy",
     )
+    add_fault_options(p)
     return p
 
 
@@ -146,6 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         priority=args.priority,
         signing_key=args.signing_key,
         listen=args.listen,
+        faults={name: getattr(args, name) for name in FAULT_OPTIONS},
     )
     if not 0 <= args.priority <= 99:
         print(f"fc: error: --priority {args.priority} must be in 1-99 (0: normal scheduling)", file=sys.stderr)

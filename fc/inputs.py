@@ -72,3 +72,51 @@ def signing_key(text: str) -> bytes:
     if re.fullmatch(r"[0-9a-fA-F]{64}", text):
         return bytes.fromhex(text)
     return hashlib.sha256(text.encode()).digest()
+
+
+def probability(text: str) -> float:
+    """argparse type: a probability in [0, 1)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1), got '{text}'")
+    return value
+
+
+def milliseconds(text: str) -> float:
+    """argparse type: a delay in milliseconds, 0 to 5000."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.0 <= value <= 5000.0:
+        raise argparse.ArgumentTypeError(f"expected milliseconds in [0, 5000], got '{text}'")
+    return value
+
+
+FAULT_OPTIONS = ("drop", "duplicate", "reorder", "delay_ms", "fault_seed")
+
+
+def add_fault_options(p: argparse.ArgumentParser) -> None:
+    """The plant-link fault options of ``sitl``, which ``fc`` takes too and passes on to its plant."""
+    g = p.add_argument_group("plant-link faults (seeded, both directions; docs/reliability.md)")
+    g.add_argument("--drop", type=probability, default=0.0, metavar="P", help="lose each datagram with probability P")
+    g.add_argument("--duplicate", type=probability, default=0.0, metavar="P", help="send a datagram twice (P)")
+    g.add_argument("--reorder", type=probability, default=0.0, metavar="P", help="hold one behind the next (P)")
+    g.add_argument(
+        "--delay", dest="delay_ms", type=milliseconds, default=0.0, metavar="MS", help="deliver each MS ms late"
+    )
+    g.add_argument("--fault-seed", type=int, default=0, metavar="N", help="seed of the fault draws (default 0)")
+
+
+def fault_arguments(values: dict[str, float]) -> list[str]:
+    """The command-line words that give a plant process the same faults (only those set)."""
+    words = []
+    for name in FAULT_OPTIONS:
+        value = values.get(name, 0)
+        if value:
+            flag = "--delay" if name == "delay_ms" else "--" + name.replace("_", "-")
+            words += [flag, repr(value)]
+    return words

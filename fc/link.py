@@ -136,12 +136,17 @@ class UdpLink:
 
     def send(self, *messages) -> None:
         """Pack ``messages`` into one datagram and send it to every peer."""
-        if not messages:
-            return
+        if messages:
+            self.send_datagram(self.pack(*messages))
+
+    def pack(self, *messages) -> bytes:
+        """``messages`` packed (and signed, and logged to the tlog) as one datagram."""
         packets = [m.pack(self.mav) for m in messages]
         for p in packets:
             self._log(p)
-        data = b"".join(packets)
+        return b"".join(packets)
+
+    def send_datagram(self, data: bytes) -> None:
         for peer in self.peers:
             try:  # noqa: SIM105 - contextlib.suppress costs more on this hot path
                 self.sock.sendto(data, peer)

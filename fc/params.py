@@ -64,6 +64,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ),
     ParamSpec("FC_RATE_HZ", DEFAULT_RATE_HZ, 50, 2000, "control loop rate (Hz)", disarmed_only=True),
     ParamSpec("FS_SP_TIMEOUT", 1.0, 0.1, 60, "setpoint stream silence (s) before ALT_HOLD"),
+    ParamSpec("FS_SENS_TIMEOUT", 0.2, 0.05, 5.0, "sensor silence (s) before a CRITICAL warning and LAND, in real time"),
     ParamSpec("FS_GCS_TIMEOUT", 5.0, 0.5, 600, "ground-station heartbeat silence (s) before LAND, while armed"),
     ParamSpec("LAND_SPEED", 0.5, 0.1, 3.0, "descent speed in LAND (m/s)"),
     ParamSpec("TKOFF_SPEED", 1.0, 0.1, 5.0, "climb speed of a takeoff (m/s)"),

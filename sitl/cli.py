@@ -7,7 +7,7 @@ import signal
 import sys
 
 from fc import jit
-from fc.inputs import endpoint, positive_number
+from fc.inputs import add_fault_options, endpoint, positive_number
 from fc.profiles import profile_names
 
 
@@ -37,10 +37,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-ground", action="store_true", help="no ground plane")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--duration", type=positive_number, metavar="S")
+    add_fault_options(p)
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     jit.use("aot")  # a long-running process: compiled kernels without numba in memory (fc/jit.py)
     from fc.profiles import load_profile
+    from sitl.faults import LinkFaults
     from sitl.server import PlantServer
 
     try:
@@ -53,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
             altitude=args.altitude,
             seed=args.seed,
             log=lambda line: print(line, file=sys.stderr, flush=True),
+            faults=LinkFaults(args.drop, args.duplicate, args.reorder, args.delay_ms / 1000.0, args.fault_seed),
         )
     except (ValueError, OSError) as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)

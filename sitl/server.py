@@ -26,6 +26,7 @@ from fc.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
 from fc.profiles import Profile
 from fc.signals import hover_state
 from fc.vehicle import VehicleParams
+from sitl.faults import FaultyLink, LinkFaults
 from sitl.plant import Plant, body_derivative
 from sitl.sensors import BARO_BITS, SensorModel
 
@@ -52,6 +53,7 @@ class PlantServer:
         seed: int = 0,
         log: Callable[[str], None] = print,
         vehicle: VehicleParams | None = None,
+        faults: LinkFaults | None = None,
     ) -> None:
         self.profile = profile
         self.lockstep = lockstep
@@ -71,7 +73,8 @@ class PlantServer:
         if on_ground:
             self.plant.reset(self.plant.body.copy(), rotor_speed=0.0)
         self.sensors = SensorModel(profile, self.vehicle.g, seed)
-        self.link = UdpLink(("127.0.0.1", 0), [fc_address], system=1, component=51, learn_peers=False)
+        link = UdpLink(("127.0.0.1", 0), [fc_address], system=1, component=51, learn_peers=False)
+        self.link: UdpLink | FaultyLink = FaultyLink(link, faults) if faults is not None and faults.any else link
         self.vp = self.vehicle.as_array()
         self.command = np.zeros(4)
         self.pending: deque[np.ndarray] = deque([np.zeros(4)] * profile.actuator_latency_frames)
@@ -162,6 +165,14 @@ class PlantServer:
         self.plant.step(self.command, self.steps)
         self.frame += 1
 
+    def _pumped(self, timeout: float) -> float:
+        """Send the delayed datagrams now due (``--delay``); how long to wait for the link at most."""
+        if isinstance(self.link, FaultyLink):
+            due = self.link.pump()
+            if due is not None:
+                return min(timeout, due)
+        return timeout
+
     def time_usec(self) -> int:
         return round(self.frame * self.frame_dt * 1e6)
 
@@ -185,7 +196,7 @@ class PlantServer:
             sent = time.monotonic()
             replied = False
             while not replied and not self.stop:
-                ready = wait_readable([self.link.sock], RESEND_S, spin=LOCKSTEP_SPIN_S)
+                ready = wait_readable([self.link.sock], self._pumped(RESEND_S), spin=LOCKSTEP_SPIN_S)
                 if ready:
                     for msg, _ in self.link.receive():
                         if msg.get_type() == "HIL_ACTUATOR_CONTROLS" and msg.time_usec == stamp:
@@ -218,7 +229,7 @@ class PlantServer:
                 wait = deadline - time.monotonic()
                 if wait <= 0:
                     break
-                select.select([self.link.sock], [], [], wait)
+                select.select([self.link.sock], [], [], self._pumped(wait))
             self.step()
             if time.monotonic() - last_reply > FC_SILENT_EXIT_S:
                 self.log(f"sitl: no command from fc for {FC_SILENT_EXIT_S:g} s; stopping")
