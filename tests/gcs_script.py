@@ -132,3 +132,59 @@ class ScriptedGcs:
 
     def close(self) -> None:
         self.conn.close()
+
+
+class LiveGcs(ScriptedGcs):
+    """A ground station on the wall clock, for a real-time fc: ``run`` reads everything, sends
+    heartbeats at ``heartbeat_hz`` (wall) while ``heartbeats`` is true, and calls ``step(self, t)``
+    with the vehicle's time (its newest ATTITUDE) after every message."""
+
+    def run(
+        self,
+        until: Callable[[LiveGcs], bool],
+        step: Callable[[LiveGcs, float], None] | None = None,
+        timeout: float = 60.0,
+        heartbeat_hz: float = 5.0,
+    ) -> None:
+        end = time.monotonic() + timeout
+        next_beat = 0.0
+        while not until(self):
+            now = time.monotonic()
+            if now > end:
+                raise AssertionError(f"condition not met within {timeout} s wall (vehicle time {self.t:.2f} s)")
+            if self.heartbeats and now >= next_beat:
+                self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                self.last_heartbeat_t = self.t
+                next_beat = now + 1.0 / heartbeat_hz
+            msg = self.conn.recv_match(blocking=True, timeout=0.05)
+            if msg is None:
+                continue
+            if msg.get_type() == "ATTITUDE":
+                self.t = msg.time_boot_ms / 1000.0
+            self._record(msg)
+            if step is not None:
+                step(self, self.t)
+
+    def texts_with(self, fragment: str) -> list[tuple[float, str]]:
+        """(vehicle time, text) of every STATUSTEXT containing ``fragment``."""
+        return [(t, m.text) for t, m in self.log if m.get_type() == "STATUSTEXT" and fragment in m.text]
+
+    def altitude(self) -> float | None:
+        pos = self.last("LOCAL_POSITION_NED")
+        return None if pos is None else -pos.z
+
+    def take_off(self, altitude: float = 2.0, timeout: float = 60.0) -> None:
+        """Arm (retrying while the pre-arm checks wait for the estimator) and climb to ``altitude``."""
+        state = {"arm_t": -1.0, "armed": False, "takeoff": False}
+
+        def step(g, t):
+            if not state["armed"]:
+                state["armed"] = any(a.result == mavlink.MAV_RESULT_ACCEPTED for a in g.acks(400))
+                if not state["armed"] and time.monotonic() - state["arm_t"] > 0.3:
+                    g.command(400, 1)
+                    state["arm_t"] = time.monotonic()
+            elif not state["takeoff"]:
+                g.command(22, 0, 0, 0, 0, 0, 0, altitude)
+                state["takeoff"] = True
+
+        self.run(lambda g: bool(g.texts_with("takeoff complete")), step, timeout=timeout)
