@@ -188,10 +188,15 @@ class FlightControllerProcess:
 
     # ---- ground station ------------------------------------------------------------------
     def _service_gcs(self, max_datagrams: int = 64) -> None:
-        for msg, _ in self.gcs.receive(max_datagrams):
+        for msg in self._gcs_messages(max_datagrams):
             self.autopilot.handle(msg, self.vehicle_time)
-        self.autopilot.link_errors(self.gcs, self.vehicle_time)
         self._flush()
+
+    def _gcs_messages(self, max_datagrams: int = 64) -> list:
+        """The GCS link's waiting messages; its malformed and unsigned datagrams are counted."""
+        messages = [msg for msg, _ in self.gcs.receive(max_datagrams)]
+        self.autopilot.link_errors(self.gcs, self.vehicle_time)
+        return messages
 
     def _flush(self) -> None:
         ap = self.autopilot
@@ -295,12 +300,15 @@ class FlightControllerProcess:
                 if time.monotonic() > deadline:
                     raise FcError(f"--gcs-sync: no ground station answered TIMESYNC for {PLANT_WAIT_S:g} s")
                 continue
-            for msg, _ in self.gcs.receive():
+            echoed = False
+            for msg in self._gcs_messages():  # what came with the echo is applied now too, not lost
                 if msg.get_type() == "TIMESYNC" and msg.tc1 != 0 and msg.ts1 == token:
-                    self._flush()
-                    return
-                self.autopilot.handle(msg, self.vehicle_time)
+                    echoed = True
+                else:
+                    self.autopilot.handle(msg, self.vehicle_time)
             self._flush()
+            if echoed:
+                return
 
     def _run_realtime(self) -> int:
         ap = self.autopilot

@@ -35,6 +35,8 @@ SYSTEM_ID = 1
 COMPONENT_ID = 1
 FORCE_MAGIC = 21196
 FTP_ERR_FILE_NOT_FOUND = 10
+PARAM_LIST_HOLDOFF_S = 1.0
+"""A second PARAM_REQUEST_LIST this soon after one is ignored (single reads still answer)."""
 ON_GROUND_ALTITUDE_M = 0.15
 TOUCHDOWN_S = 1.0
 PREARM_MAX_TILT_DEG = 15.0
@@ -123,6 +125,8 @@ class Autopilot:
         self._statustext_id = 0
         self.refusals = Refusals(say=lambda text: self._event(text, mavlink.MAV_SEVERITY_WARNING))
         self._link_counts = (0, 0)  # the GCS link's bad and unsigned datagrams, as last counted
+        self.gcs_datagrams = 0  # datagrams read on the GCS link (NAMED_VALUE_INT GCS_RX)
+        self.param_list_t = -math.inf  # when the last full parameter list went out
         self.boot_wall = time.time()
         self.fc = self._flight_controller(params.values)
 
@@ -361,6 +365,7 @@ class Autopilot:
             text = f"ignoring MAVLink from {host}:{port}: not signed with our key (--signing-key)"
             self.refusals.refuse("RJ_SIGN", text, t, unsigned)
         self._link_counts = (link.bad_packets, link.unsigned_rejected)
+        self.gcs_datagrams = link.datagrams
 
     def _on_heartbeat(self, msg, t: float) -> None:
         if msg.type == mavlink.MAV_TYPE_GCS or msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
@@ -533,8 +538,15 @@ class Autopilot:
         )
 
     def _on_param_request_list(self, msg, t: float) -> None:
-        if self._for_us(msg):
-            self.outbox.extend(self._param_value(n) for n in self.params.names())
+        if not self._for_us(msg):
+            return
+        if t - self.param_list_t < PARAM_LIST_HOLDOFF_S:  # one request must not buy 30 answers at any rate
+            self.refusals.refuse(
+                "RJ_PLIST", f"PARAM_REQUEST_LIST ignored: a list went out {t - self.param_list_t:.2f} s ago", t
+            )
+            return
+        self.param_list_t = t
+        self.outbox.extend(self._param_value(n) for n in self.params.names())
 
     def _on_param_request_read(self, msg, t: float) -> None:
         if not self._for_us(msg):
@@ -622,11 +634,11 @@ class Autopilot:
                 sensors, sensors, healthy, load, 65535, -1, -1, 0, comm, refused, overruns, 0, 0, 0, 0, 0
             )
         if name == "NAMED_VALUE_INT":
-            counts = self.refusals.counters()
+            counts = {"GCS_RX": self.gcs_datagrams, **self.refusals.counters()}
             return [
-                mavlink.MAVLink_named_value_int_message(ms, reason.encode(), min(n, 2**31 - 1))
-                for reason, n in counts.items()
-            ] or None
+                mavlink.MAVLink_named_value_int_message(ms, name.encode(), min(n, 2**31 - 1))
+                for name, n in counts.items()
+            ]
         if name == "SYSTEM_TIME":
             return mavlink.MAVLink_system_time_message(int((self.boot_wall + t) * 1e6), ms)
         if name == "NAMED_VALUE_FLOAT":

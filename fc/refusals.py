@@ -29,6 +29,7 @@ REASONS: dict[str, str] = {
     "RJ_TKOFF": "NAV_TAKEOFF refused",
     "RJ_CMD": "COMMAND_LONG refused",
     "RJ_PARAM": "PARAM_SET refused",
+    "RJ_PLIST": "PARAM_REQUEST_LIST within 1 s of the last",
     "RJ_ERROR": "messages that raised an error in fc (a bug: please report it)",
 }
 """Reason -> what it counts. The reason is the NAMED_VALUE_INT name (at most 10 characters)."""

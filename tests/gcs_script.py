@@ -86,12 +86,16 @@ class ScriptedGcs:
                 return msg
         raise AssertionError(f"no {kind} within {timeout} s")
 
-    def fly(self, until: float, step: Callable[[ScriptedGcs, float], None], timeout: float = 60.0) -> None:
-        """Answer barriers until vehicle time ``until``, calling ``step(self, t)`` at each one."""
+    def fly(
+        self, until: float | Callable[[], bool], step: Callable[[ScriptedGcs, float], None], timeout: float = 60.0
+    ) -> None:
+        """Answer barriers until vehicle time ``until`` (or until ``until()`` is true), calling
+        ``step(self, t)`` at each one."""
         end = time.monotonic() + timeout
-        while self.t < until:
+        done = until if callable(until) else (lambda: self.t >= until)
+        while not done():
             if time.monotonic() > end:
-                raise AssertionError(f"flight did not reach t = {until} s within {timeout} s wall (at {self.t})")
+                raise AssertionError(f"flight did not reach {until} within {timeout} s wall (at t = {self.t})")
             msg = self.conn.recv_match(blocking=True, timeout=1.0)
             if msg is None:
                 continue
