@@ -180,7 +180,11 @@ class UdpLink:
                 self._forget_partial_frame()
             good = False
             for m in messages:
-                if m.get_type() == "BAD_DATA":
+                kind = m.get_type()
+                if kind.startswith("UNKNOWN_"):  # an id outside our dialect: no CRC to check, so no meaning
+                    self.bad_packets += 1
+                    continue
+                if kind == "BAD_DATA":
                     if "signature" in str(getattr(m, "reason", "")):
                         self.unsigned_rejected += 1
                         self.last_unsigned_from = addr

@@ -104,8 +104,8 @@ class Fuzzer:
                 values.append([self._bad() for _ in range(length)] if length else self._bad())
             else:
                 lo, hi = INT_RANGES[ftype]
-                if field == "target_system":
-                    values.append(int(self.rng.choice([0, 1, int(self.rng.integers(lo, hi))])))
+                if field in ("target_system", "target_component"):  # mostly us, so the values reach a handler
+                    values.append(int(self.rng.choice([0, 1, 1, 1, int(self.rng.integers(lo, hi))])))
                 elif field == "command" and name in ("COMMAND_LONG", "COMMAND_INT"):
                     values.append(self._command_id())
                 elif length:
@@ -210,3 +210,30 @@ class Fuzzer:
             mavlink.MAVLink_set_mode_message(other, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 9),
         )
         return self._pack(choices[self.rng.integers(len(choices))])
+
+
+def flood(address: tuple[str, int], rate_hz: float, seconds: float, seed: int = 0, pool: int = 20_000) -> int:
+    """Send bad datagrams (a pool of ``pool`` from ``Fuzzer(seed)``, cycled) to ``address`` at
+    ``rate_hz`` for ``seconds``, in 1 ms bursts; returns how many were sent. Bounded in count and
+    time, and meant for loopback: a benchmark's load, not an attack tool."""
+    import socket
+    import time
+
+    datagrams = [data for _, data in Fuzzer(seed).datagrams(pool)]
+    per_burst = max(1, round(rate_hz / 1000.0))
+    sent = 0
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        start = time.monotonic()
+        burst = 0
+        while (now := time.monotonic()) - start < seconds:
+            due = start + burst * 1e-3
+            if now < due:
+                time.sleep(due - now)
+            for _ in range(per_burst):
+                try:  # noqa: SIM105 - contextlib.suppress costs more in this loop
+                    sock.sendto(datagrams[sent % pool], address)
+                except OSError:  # the receiver's queue is full or it went away: that datagram is lost
+                    pass
+                sent += 1
+            burst += 1
+    return sent

@@ -8,14 +8,16 @@ its loop at rate and its telemetry flowing. Loopback only, bounded in count and 
 """
 
 import math
+import multiprocessing
 import socket
 from collections import Counter
 
 import pytest
-from gcs_script import SYNC_S, ScriptedGcs, fc_process, mavlink
+from gcs_script import SYNC_S, LiveGcs, ScriptedGcs, fc_process, mavlink
 
 from fc.params import SPECS
-from groundstation.fuzz import Fuzzer
+from fc.refusals import REASONS
+from groundstation.fuzz import Fuzzer, flood
 
 DATAGRAMS = 100_000
 PER_BARRIER = 125
@@ -57,6 +59,9 @@ def test_100k_bad_datagrams_while_hovering_change_nothing():
         elif phase == "before" and t - state["t"] > 1.0:
             state.update(phase="fuzz", sent=0, start=t, params=_params(g), address=next(iter(g.conn.clients)))
         elif phase == "fuzz":
+            # a ground station in GUIDED keeps streaming its setpoints (level, at 2 m) through it all
+            g.mav.set_attitude_target_send(0, 1, 1, 0b111, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.5)
+            g.mav.set_position_target_local_ned_send(0, 1, 1, 1, 0b110111111011, 0, 0, -HOVER_M, *[0] * 8)
             for _ in range(min(PER_BARRIER, DATAGRAMS - state["sent"])):
                 kind, data = fuzzer.datagram()
                 kinds[kind] += 1
@@ -84,6 +89,9 @@ def test_100k_bad_datagrams_while_hovering_change_nothing():
     assert counters["GCS_RX"] >= DATAGRAMS  # every datagram was read (and the client's own besides)
     assert "RJ_ERROR" not in counters  # no handler raised
     assert counters["RJ_FRAME"] > 0.3 * DATAGRAMS
+    assert counters["RJ_ATT_Q"] > DATAGRAMS / 12 and counters["RJ_FENCE"] > DATAGRAMS / 30  # in GUIDED throughout
+    texts = [m.text for t, m in g.log if m.get_type() == "STATUSTEXT" and state["start"] <= t <= state["end"]]
+    assert texts and not any(text.startswith("mode ") for text in texts)  # no mode change either
     flown = [m for t, m in g.log if t >= state["start"]]
     altitudes = [-m.z for m in flown if m.get_type() == "LOCAL_POSITION_NED"]
     tilts = [_tilt_deg(m) for m in flown if m.get_type() == "ATTITUDE"]
@@ -94,3 +102,30 @@ def test_100k_bad_datagrams_while_hovering_change_nothing():
     assert loop[-1] == pytest.approx(250.0, rel=0.01)
     after = [m for t, m in g.log if t > state["end"] + 1.0 and m.get_type() == "ATTITUDE"]
     assert len(after) > 50  # telemetry still flows at 50 Hz
+
+
+def test_a_flood_in_real_time_neither_moves_the_vehicle_nor_floods_the_ground_station():
+    """The short form of bench/bench_flood.py (whose figures are in docs/reliability.md)."""
+    seconds, rate = 3.0, 20_000.0
+    with fc_process("--profile", "ideal") as (_proc, port):
+        g = LiveGcs(port)
+        g.take_off(HOVER_M)
+        start, first, first_text = g.t, len(g.log), len(g.statustexts)
+        with multiprocessing.get_context("spawn").Pool(1) as pool:
+            sent = pool.apply_async(flood, (next(iter(g.conn.clients)), rate, seconds, 5))
+            g.run(lambda g: sent.ready(), timeout=60)
+            assert sent.get() >= rate * seconds
+        flooded = g.t - start
+        g.run(lambda g: g.t > start + flooded + 1.0)
+        g.close()
+    during = g.log[first:]
+    texts = g.statustexts[first_text:]
+    altitudes = [-m.z for _, m in during if m.get_type() == "LOCAL_POSITION_NED"]
+    attitudes = [m for _, m in during if m.get_type() == "ATTITUDE"]
+    assert max(abs(h - HOVER_M) for h in altitudes) < 0.3
+    assert max(_tilt_deg(m) for m in attitudes) < 5.0
+    assert len(attitudes) > 0.8 * 50 * (flooded + 1.0)  # telemetry kept flowing at its 50 Hz
+    # at most one per reason per second (and the first at once), not one per datagram
+    assert len(texts) <= len(REASONS) * (flooded + 2.0) and len(texts) < rate * seconds / 500
+    counters = {m.name: m.value for _, m in during if m.get_type() == "NAMED_VALUE_INT"}
+    assert counters["RJ_FRAME"] > 1000 and "RJ_ERROR" not in counters
