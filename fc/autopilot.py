@@ -20,7 +20,7 @@ from fc.controllers import make_controller
 from fc.envelope import BODY_RATE_MAX_RADPS, VERTICAL_ACCEL_MAX_MPS2, fence_violation
 from fc.estimator import Estimator
 from fc.flight_controller import FlightController
-from fc.frames import attitude_angle, euler_to_quat, quat_to_euler, quat_to_rotation
+from fc.frames import GPS_ORIGIN, attitude_angle, euler_to_quat, quat_to_euler, quat_to_rotation
 from fc.gains import GainError
 from fc.loop_health import LoopHealth
 from fc.modes import ALT_HOLD, GUIDED, LAND, MODE_NAMES, SETPOINT_MODES
@@ -60,6 +60,11 @@ def whole_number(value: float) -> int | None:
     if not abs(value) < 2.0**31:  # NaN and inf fail this too
         return None
     return round(value)
+
+
+def _default_interval(name: str) -> float:
+    rate = STREAM_RATES_HZ[name]
+    return 1.0 / rate if rate > 0 else math.inf
 
 
 @dataclass
@@ -119,7 +124,7 @@ class Autopilot:
         self.setpoint = np.zeros(SETPOINT_SIZE)
         self.command = np.zeros(4)
         self.health = LoopHealth(params["FC_RATE_HZ"])
-        self.intervals = {name: 1.0 / rate for name, rate in STREAM_RATES_HZ.items()}
+        self.intervals = {name: _default_interval(name) for name in STREAM_RATES_HZ}
         self.next_due = dict.fromkeys(STREAM_RATES_HZ, 0.0)
         self.outbox: list = []
         self._statustext_id = 0
@@ -476,7 +481,7 @@ class Autopilot:
         if interval_us < 0:
             self.intervals[name] = math.inf
         elif interval_us == 0:
-            self.intervals[name] = 1.0 / STREAM_RATES_HZ[name]
+            self.intervals[name] = _default_interval(name)
         else:
             self.intervals[name] = max(interval_us * 1e-6, 1.0 / self.rate_hz)
         return ACCEPTED, ""
@@ -623,6 +628,10 @@ class Autopilot:
                 | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
             )
             healthy = sensors if self.plant_alive(t) else 0
+            # the altitude fence is a sensor in MAVLink's sense: MAVProxy says "fence breach" unless healthy
+            sensors |= mavlink.MAV_SYS_STATUS_GEOFENCE
+            if self.altitude() <= self.params["FENCE_ALT_MAX"]:
+                healthy |= mavlink.MAV_SYS_STATUS_GEOFENCE
             load = min(1000, int(self.health.load() * 1000))
             comm = min(self.refusals.total("RJ_FRAME") + self.refusals.total("RJ_SIGN"), 65535)
             refused = min(self.refusals.total(), 65535)
@@ -665,6 +674,18 @@ class Autopilot:
             return mavlink.MAVLink_autopilot_version_message(
                 caps, 0x00010000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18
             )
+        if name == "HOME_POSITION":  # asked for by MAVSDK and QGC; home is the local origin
+            lat, lon, alt = GPS_ORIGIN
+            return mavlink.MAVLink_home_position_message(
+                round(lat * 1e7), round(lon * 1e7), round(alt * 1000), 0, 0, 0, [1.0, 0, 0, 0], 0, 0, 0, 0
+            )
+        if name == "EXTENDED_SYS_STATE":  # the landed state, which MAVSDK and QGC show
+            landed = (
+                mavlink.MAV_LANDED_STATE_IN_AIR
+                if self.armed and self.altitude() > ON_GROUND_ALTITUDE_M
+                else mavlink.MAV_LANDED_STATE_ON_GROUND
+            )
+            return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
         if name == "SERVO_OUTPUT_RAW":
             pwm = [int(1000 + 1000 * min(max(w / self.vehicle.rotor_max, 0.0), 1.0)) for w in self.command]
             return mavlink.MAVLink_servo_output_raw_message(int(t * 1e6) & 0xFFFFFFFF, 0, *pwm, *([0] * 12))

@@ -17,6 +17,10 @@ import numpy as np
 
 from fc.jit import njit
 
+GPS_ORIGIN = (47.397742, 8.545594, 488.0)
+"""Latitude, longitude (deg) and altitude AMSL (m) of the local NED origin, which is also home:
+PX4 SITL's default home. The plant's HIL_GPS and fc's HOME_POSITION both use it."""
+
 
 @njit
 def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -13,6 +13,8 @@ STREAM_RATES_HZ: dict[str, float] = {
     "SYSTEM_TIME": 1.0,
     "NAMED_VALUE_FLOAT": 1.0,  # loop health: LOOP_HZ, JITTER_P99, OVERRUNS; and in simulation the
     # estimator's error against the truth: EST_ATT (deg, geodesic), EST_ALT (m, estimate - truth)
+    "EXTENDED_SYS_STATE": 1.0,  # the landed state
+    "HOME_POSITION": 0.0,  # 0: only when asked for (REQUEST_MESSAGE, or SET_MESSAGE_INTERVAL)
     "NAMED_VALUE_INT": 1.0,  # GCS_RX: datagrams read on the GCS link; and refused input so far,
     # one per reason that has any (fc.refusals.REASONS)
 }

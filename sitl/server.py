@@ -22,6 +22,7 @@ from collections.abc import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from fc.frames import GPS_ORIGIN
 from fc.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
 from fc.profiles import Profile
 from fc.signals import hover_state
@@ -36,8 +37,6 @@ LOCKSTEP_FLAG = 1  # HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
-GPS_ORIGIN = (47.397742, 8.545594, 488.0)
-"""Latitude, longitude (deg) and altitude (m) of the local origin: PX4 SITL's default home."""
 EARTH_RADIUS_M = 6_371_000.0
 
 

@@ -326,6 +326,9 @@ def test_tlog_is_readable_by_pymavlink(synced_flight, tmp_path):
     while (m := log.recv_match()) is not None:
         kinds.append(m.get_type())
     assert "HEARTBEAT" in kinds and "ATTITUDE" in kinds and "TIMESYNC" in kinds
+    from test_gcs_logs import mavlogdump_attitude
+
+    assert len(mavlogdump_attitude(tlog)) == kinds.count("ATTITUDE")  # pymavlink's mavlogdump.py reads it too
 
 
 @pytest.mark.parametrize("controller", ["proposed", "nonlinear1", "nonlinear2", "nonlinear3", "nonlinear2-derived"])

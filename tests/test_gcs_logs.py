@@ -156,3 +156,28 @@ def test_gcs_record_writes_what_the_vehicle_sends(flown):
     assert stamps == sorted(stamps) and boot == sorted(boot)
     assert 1.5 < (boot[-1] - boot[0]) / 1000 < 2.5 and len(boot) > 60  # 2 s of a 50 Hz stream
     assert not [m for _, m in log.messages if m.get_srcComponent() != 1]  # it listened, it sent nothing
+
+
+def mavlogdump_attitude(path) -> list[dict[str, str]]:
+    """pymavlink's own mavlogdump.py, as a user runs it: ATTITUDE as CSV, one dict per row."""
+    out = subprocess.run(
+        [sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types", "ATTITUDE", "--format", "csv", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    header, *rows = out.stdout.strip().splitlines()
+    names = header.split(",")
+    names = [n.removeprefix("ATTITUDE.") for n in names]
+    assert names[0] == "timestamp" and "roll" in names
+    return [dict(zip(names, row.split(","), strict=True)) for row in rows]
+
+
+@pytest.mark.parametrize("name", ["fly.tlog", "rec.tlog"])
+def test_mavlogdump_reads_every_tlog_the_ground_station_writes(flown, name):
+    path = flown["dir"] / name
+    rows = mavlogdump_attitude(path)
+    ours = [m for _, m in read_tlog(path).messages if m.get_type() == "ATTITUDE"]
+    assert len(rows) == len(ours) > 50
+    assert [float(r["roll"]) for r in rows] == pytest.approx([m.roll for m in ours], abs=1e-6)

@@ -1,0 +1,83 @@
+"""A MAVProxy module that drives headless MAVProxy against fc for tests/test_clients.py.
+
+Loaded with ``mavproxy.py --non-interactive --cmd "module load mavproxy_quadsitl_probe"`` (this
+folder on PYTHONPATH). It types MAVProxy's own commands, as a user would, one step at a time, and
+prints one ``PROBE`` line per step for the test to read: the parameters listed (and how long
+after the first heartbeat), ``param show FC_CTRL``, ``mode GUIDED``, ``arm throttle``,
+``disarm``, then ``PROBE done``.
+"""
+
+from __future__ import annotations
+
+import time
+
+from MAVProxy.modules.lib import mp_module
+from pymavlink import mavutil
+
+STEP_TIMEOUT_S = 20.0
+
+
+class QuadsitlProbe(mp_module.MPModule):
+    def __init__(self, mpstate) -> None:
+        super().__init__(mpstate, "quadsitl_probe", "drives a quadsitl test")
+        self.first_heartbeat: float | None = None
+        self.param_count: int | None = None
+        self.step = "wait params"
+        self.step_t = time.monotonic()
+        self.armed = False
+        self.mode: int | None = None
+
+    def say(self, text: str) -> None:
+        print(f"PROBE {text}", flush=True)
+
+    def command(self, line: str) -> None:
+        self.mpstate.functions.process_stdin(line)
+
+    def next(self, step: str) -> None:
+        self.step = step
+        self.step_t = time.monotonic()
+
+    def mavlink_packet(self, m) -> None:
+        kind = m.get_type()
+        if kind == "HEARTBEAT" and m.get_srcSystem() == 1 and m.type != mavutil.mavlink.MAV_TYPE_GCS:
+            if self.first_heartbeat is None:
+                self.first_heartbeat = time.monotonic()
+            self.armed = bool(m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.mode = m.custom_mode
+        elif kind == "PARAM_VALUE":
+            self.param_count = m.param_count
+        elif kind == "STATUSTEXT":
+            self.say(f"statustext {m.text}")
+
+    def idle_task(self) -> None:
+        now = time.monotonic()
+        if now - self.step_t > STEP_TIMEOUT_S:
+            self.say(f"timeout in step '{self.step}'")
+            self.next("done")
+        if self.step == "wait params":
+            have = len(self.mav_param)
+            if self.first_heartbeat is not None and self.param_count and have >= self.param_count:
+                self.say(f"params {have} of {self.param_count} in {now - self.first_heartbeat:.2f} s")
+                self.command("param show FC_CTRL")
+                self.next("guided")
+        elif self.step == "guided" and now - self.step_t > 0.5:
+            self.command("mode GUIDED")
+            self.next("wait guided")
+        elif self.step == "wait guided" and self.mode == 4:
+            self.say("mode GUIDED")
+            self.command("arm throttle")
+            self.next("wait armed")
+        elif self.step == "wait armed" and self.armed:
+            self.say("armed")
+            self.command("disarm")
+            self.next("wait disarmed")
+        elif self.step == "wait disarmed" and not self.armed:
+            self.say("disarmed")
+            self.next("done")
+        elif self.step == "done":
+            self.say("done")
+            self.next("finished")
+
+
+def init(mpstate):
+    return QuadsitlProbe(mpstate)
