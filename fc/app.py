@@ -15,6 +15,7 @@ import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -99,18 +100,9 @@ class FlightControllerProcess:
             raise FcError(f"cannot open the GCS link on {bind}: {exc.strerror}") from None
         if warning:
             self.log(warning + ("" if options.signing_key else " (no --signing-key)"))
-        # Say we are here before the kernels compile (seconds on a fresh checkout), and let the
-        # plant compile its own on the other core meanwhile.
-        self.gcs.send(
-            mavlink.MAVLink_heartbeat_message(
-                mavlink.MAV_TYPE_QUADROTOR,
-                mavlink.MAV_AUTOPILOT_GENERIC,
-                mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                ALT_HOLD,
-                mavlink.MAV_STATE_BOOT,
-                3,
-            )
-        )
+        # Say we are here, at 1 Hz, while the kernels compile (20 s on a fresh checkout), and let
+        # the plant compile its own on the other core meanwhile.
+        boot = BootHeartbeats(self.gcs)
         try:
             self._check_timing(options.rate_hz or self.params["FC_RATE_HZ"])
             if options.sim:
@@ -126,8 +118,10 @@ class FlightControllerProcess:
                         raise FcError(reason)
             self.autopilot.apply_params()
         except BaseException:
+            boot.stop()
             self.close()
             raise
+        boot.stop()
 
     def _check_timing(self, rate_hz: float) -> None:
         """Refuse, before anything starts, a rate and profile pair the plant link cannot serve."""
@@ -390,6 +384,39 @@ class FlightControllerProcess:
         self.gcs.close()
         if self.tlog is not None:
             self.tlog.close()
+
+
+class BootHeartbeats:
+    """HEARTBEAT with MAV_STATE_BOOT at 1 Hz from a thread, until ``stop()``: the process is up
+    but not ready (its kernels compile), and a ground station should wait rather than give up.
+    The main thread sends nothing on the link meanwhile."""
+
+    def __init__(self, link: UdpLink) -> None:
+        self._link = link
+        self._done = threading.Event()
+        self._beat()
+        self._thread = threading.Thread(target=self._run, name="boot-heartbeats", daemon=True)
+        self._thread.start()
+
+    def _beat(self) -> None:
+        self._link.send(
+            mavlink.MAVLink_heartbeat_message(
+                mavlink.MAV_TYPE_QUADROTOR,
+                mavlink.MAV_AUTOPILOT_GENERIC,
+                mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                ALT_HOLD,
+                mavlink.MAV_STATE_BOOT,
+                3,
+            )
+        )
+
+    def _run(self) -> None:
+        while not self._done.wait(1.0):
+            self._beat()
+
+    def stop(self) -> None:
+        self._done.set()
+        self._thread.join()
 
 
 def _real_time_priority(priority: int) -> None:

@@ -616,7 +616,12 @@ class Autopilot:
         x = self.state()
         if name == "HEARTBEAT":
             base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
-            status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+            # BOOT until the plant is heard: a ground station should wait, not try to arm
+            status = (
+                mavlink.MAV_STATE_ACTIVE
+                if self.armed
+                else (mavlink.MAV_STATE_STANDBY if self.last_sensor_t is not None else mavlink.MAV_STATE_BOOT)
+            )
             return mavlink.MAVLink_heartbeat_message(
                 mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, base, self.mode, status, 3
             )

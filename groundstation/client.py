@@ -6,15 +6,21 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import time
 
 from pymavlink import mavutil
 
 from fc.frames import euler_to_quat
+from fc.jit import BUILD_TIMEOUT_S
 from fc.modes import MODE_BY_NAME, MODE_NAMES
 
 mavlink = mavutil.mavlink
 DEFAULT_CONNECT = "udpin:0.0.0.0:14550"
+BOOT_WAIT_S = BUILD_TIMEOUT_S + 60.0
+"""How long a vehicle may say MAV_STATE_BOOT: fc's ahead-of-time build gives up after BUILD_TIMEOUT_S."""
+BOOT_HEARTBEAT_GAP_S = 5.0
+"""A booting fc heartbeats at 1 Hz: this long without one and it is not booting any more."""
 RESULTS = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed", 5: "in progress"}
 
 
@@ -48,14 +54,32 @@ class Vehicle:
         return self.recording
 
     def _wait_heartbeat(self, connect: str, timeout: float):
+        """The vehicle's first heartbeat that says it is ready. One that says MAV_STATE_BOOT (fc
+        compiling its kernels, or waiting for its plant) makes us wait on, as long as it keeps
+        saying so, up to BOOT_WAIT_S, with one line on stderr saying why."""
         end = time.monotonic() + timeout
+        booting_since = None
         while time.monotonic() < end:
             self.keepalive()
             m = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
-            if m is not None and is_vehicle_heartbeat(m):
-                self.conn.target_system = m.get_srcSystem()
-                self.conn.target_component = m.get_srcComponent()
+            if m is None or not is_vehicle_heartbeat(m):
+                continue
+            self.conn.target_system = m.get_srcSystem()
+            self.conn.target_component = m.get_srcComponent()
+            if m.system_status != mavlink.MAV_STATE_BOOT:
                 return m
+            if booting_since is None:
+                booting_since = time.monotonic()
+                print(
+                    "gcs: vehicle starting: compiling its kernels (first start only) or waiting for its plant",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            if time.monotonic() - booting_since > BOOT_WAIT_S:
+                raise VehicleError(f"the vehicle on {connect} has been starting for {BOOT_WAIT_S:g} s; see its console")
+            end = max(end, time.monotonic() + BOOT_HEARTBEAT_GAP_S)  # it is alive: keep waiting
+        if booting_since is not None:
+            raise VehicleError(f"the vehicle on {connect} was starting, then went silent")
         signing = self.conn.mav.signing
         if signing.secret_key is not None and (signing.badsig_count or signing.reject_count):
             raise VehicleError(f"a vehicle on {connect} is not signing with our --signing-key (or not signing)")
