@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fc.jit import njit
+
 FENCE_ALT_MAX_M = 100.0
 """Highest altitude setpoint accepted (m above the ground), as ArduPilot's FENCE_ALT_MAX."""
 FENCE_ALT_MIN_M = 0.0
@@ -36,14 +38,25 @@ def carrot_reach(climb_rate_max: float, climb_time_constant: float) -> float:
     return climb_rate_max * climb_time_constant
 
 
+@njit(export="f8(f8, f8, f8)")
+def carrot(target: float, altitude: float, reach: float) -> float:
+    """The altitude target the law is given: ``target``, or the point ``reach`` metres from
+    ``altitude`` toward it when it is farther. When it differs from ``target``, the velocity and
+    acceleration feed-forwards are dropped too (``limit_climb``)."""
+    error = target - altitude
+    if -reach <= error <= reach:
+        return target
+    return altitude + (reach if error > 0 else -reach)
+
+
 def limit_climb(setpoint: np.ndarray, altitude: float, reach: float) -> np.ndarray:
     """``setpoint`` (fc.signals layout) with its altitude target at most ``reach`` from
     ``altitude``; the same array when it already is (the usual case, no copy)."""
-    error = setpoint[10] - altitude
-    if -reach <= error <= reach:
+    target = carrot(setpoint[10], altitude, reach)
+    if target == setpoint[10]:
         return setpoint
     limited = setpoint.copy()
-    limited[10] = altitude + (reach if error > 0 else -reach)
+    limited[10] = target
     limited[11] = 0.0
     limited[12] = 0.0
     return limited

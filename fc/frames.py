@@ -66,7 +66,7 @@ def quat_to_rotation(q: np.ndarray) -> np.ndarray:
 @njit
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``R(q) v``: a body vector expressed in the world frame."""
-    return quat_to_rotation(q) @ v
+    return mat_vec(quat_to_rotation(q), v)
 
 
 @njit(export="f8[::1](f8, f8, f8)")
@@ -166,6 +166,16 @@ def euler_rate_matrix_inverse_derivative(roll: float, pitch: float, droll: float
             [0.0, (cr * cp * droll + sr * sp * dpitch) * sec2, (-sr * cp * droll + cr * sp * dpitch) * sec2],
         ]
     )
+
+
+@njit
+def mat_vec(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``a @ v`` for a 3x3 matrix and a 3-vector, written out: numba sends ``@`` to BLAS, which
+    costs ~200 ns on arrays this small (most of a controller tick)."""
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = a[i, 0] * v[0] + a[i, 1] * v[1] + a[i, 2] * v[2]
+    return out
 
 
 @njit

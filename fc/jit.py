@@ -43,6 +43,7 @@ MODULE_NAME = "quadsitl_kernels"
 BUILD_TIMEOUT_S = 600
 KERNEL_MODULES = (
     "fc.frames",
+    "fc.envelope",
     "fc.allocation",
     "fc.mixer",
     "fc.altitude",

@@ -61,9 +61,10 @@ class VehicleParams:
                     f" ({f.metadata['doc']}, {f.metadata['unit']})"
                 )
 
-    def as_array(self) -> np.ndarray:
-        """The flat float array that kernels read, in field order (see the P_* indices)."""
-        return np.array([float(getattr(self, f.name)) for f in fields(self)])
+    def as_array(self, wind: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+        """The flat float array that kernels read, in field order (see the P_* indices), and then
+        the air's velocity (NED, m/s, ``P_WIND_N..D``): still air unless a campaign blows it."""
+        return np.array([*(float(getattr(self, f.name)) for f in fields(self)), *map(float, wind)])
 
     @property
     def hover_rotor_speed(self) -> float:
@@ -116,6 +117,7 @@ def parameter_table() -> list[dict[str, object]]:
 # Indices into VehicleParams.as_array(), read by compiled kernels as compile-time constants.
 P_M, P_G, P_JX, P_JY, P_JZ, P_JR, P_L, P_KF, P_KM = 0, 1, 2, 3, 4, 5, 6, 7, 8
 P_KRX, P_KRY, P_KRZ, P_KTX, P_KTY, P_KTZ, P_ROTOR_MAX, P_MOTOR_TAU = 9, 10, 11, 12, 13, 14, 15, 16
+P_WIND_N, P_WIND_E, P_WIND_D = 17, 18, 19  # not parameters: the air the vehicle flies in (as_array)
 
 _names = [f.name for f in fields(VehicleParams)]
 assert _names.index("m") == P_M and _names.index("krx") == P_KRX and _names.index("motor_tau") == P_MOTOR_TAU

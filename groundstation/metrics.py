@@ -20,6 +20,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,6 +32,45 @@ FIXED_BAND = {"roll": 1.0, "pitch": 1.0, "yaw": 1.0, "altitude": 0.02, "attitude
 45-60 deg attitude steps and of its 1 m altitude step."""
 STEADY_STATE_WINDOW_S = 1.0
 _MOVE_EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class Judging:
+    """How a channel is judged, fixed by its reference and where the response starts: the band
+    it must settle into, when the clock starts, and whether (and against what) overshoot counts.
+    ``groundstation.metrics`` judges a stored trace with it; ``sitl.batch`` judges a flight as it
+    runs, with the same numbers."""
+
+    band: float
+    t_move: float
+    overshoot: bool
+    direction: float  # +1 or -1: the way the reference goes from the start
+    final: float  # the reference's last value
+    step: float  # |final - start|, what overshoot is a percentage of
+
+
+def judging(t: np.ndarray, r: np.ndarray, y0: float, fixed_band: float) -> Judging:
+    """The judging of a channel whose reference is ``r`` at times ``t`` and whose response starts at ``y0``."""
+    change = max(abs(r[-1] - y0), float(r.max() - r.min()))
+    # a change smaller than the fixed band is no command to judge at 2 % of itself: telemetry
+    # noise about a held zero, or a hold that starts a few tenths of a degree off
+    moving = change > fixed_band
+    if moving:
+        band = SETTLING_FRACTION * change
+        moved = np.nonzero(np.abs(r - r[0]) > _MOVE_EPS)[0]
+        t_move = t[0] if abs(r[0] - y0) > _MOVE_EPS or len(moved) == 0 else t[moved[0]]
+    else:
+        band = fixed_band
+        t_move = t[0]
+    step = abs(r[-1] - y0)
+    return Judging(
+        band=float(band),
+        t_move=float(t_move),
+        overshoot=bool(moving and step > _MOVE_EPS),
+        direction=math.copysign(1.0, r[-1] - y0),
+        final=float(r[-1]),
+        step=float(step),
+    )
 
 
 def channel_metrics(
@@ -46,29 +86,18 @@ def channel_metrics(
     if angle:
         e = np.degrees(wrap_angle(np.radians(e)))
     abs_e = np.abs(e)
-    change = max(abs(r[-1] - y[0]), float(r.max() - r.min()))
-    # a change smaller than the fixed band is no command to judge at 2 % of itself: telemetry
-    # noise about a held zero, or a hold that starts a few tenths of a degree off
-    moving = change > fixed_band
-    if moving:
-        band = SETTLING_FRACTION * change
-        moved = np.nonzero(np.abs(r - r[0]) > _MOVE_EPS)[0]
-        t_move = t[0] if abs(r[0] - y[0]) > _MOVE_EPS or len(moved) == 0 else t[moved[0]]
-    else:
-        band = fixed_band
-        t_move = t[0]
-    outside = np.nonzero(abs_e > band)[0]
+    j = judging(t, r, float(y[0]), fixed_band)
+    outside = np.nonzero(abs_e > j.band)[0]
     if len(outside) == 0:
         settling: float | None = 0.0
     elif outside[-1] == len(t) - 1:
         settling = None
     else:
-        settling = max(0.0, float(t[outside[-1] + 1] - t_move))
+        settling = max(0.0, float(t[outside[-1] + 1] - j.t_move))
     overshoot: float | None = None
-    if moving and abs(r[-1] - y[0]) > _MOVE_EPS:
-        direction = math.copysign(1.0, r[-1] - y[0])
-        past = direction * (y - r[-1])
-        overshoot = max(0.0, float(past.max())) / abs(r[-1] - y[0]) * 100.0
+    if j.overshoot:
+        past = j.direction * (y - j.final)
+        overshoot = max(0.0, float(past.max())) / j.step * 100.0
     last = t >= t[-1] - STEADY_STATE_WINDOW_S
     iae = float(np.trapezoid(abs_e, t)) if hasattr(np, "trapezoid") else float(np.trapz(abs_e, t))
     span = float(t[-1] - t[0])

@@ -1,6 +1,6 @@
 """The paper's quadcopter (Eq. 3-5, Table 1) integrated with fixed-step RK4.
 
-    m dv = m g e3 + R(q) [0, 0, -T] - k_t v                          Eq. (4)-(5), NED
+    m dv = m g e3 + R(q) [0, 0, -T] - k_t (v - v_wind)               Eq. (4)-(5), NED
     J dOmega = M_B - Omega x J Omega - J_r Omega x [0, 0, w_r] - k_r Omega    Eq. (3)
     dq = 0.5 q * (0, Omega)                                          Eq. (2)
 
@@ -37,6 +37,9 @@ from fc.vehicle import (
     P_M,
     P_MOTOR_TAU,
     P_ROTOR_MAX,
+    P_WIND_D,
+    P_WIND_E,
+    P_WIND_N,
     VehicleParams,
 )
 
@@ -64,9 +67,10 @@ def body_derivative(x: np.ndarray, w: np.ndarray, vp: np.ndarray) -> np.ndarray:
     d[1] = x[4]
     d[2] = x[5]
     # R(q) [0, 0, -T] is minus T times the third column of R(q).
-    d[3] = (-thrust * 2.0 * (qx * qz + qw * qy) - vp[P_KTX] * x[3]) / m
-    d[4] = (-thrust * 2.0 * (qy * qz - qw * qx) - vp[P_KTY] * x[4]) / m
-    d[5] = vp[P_G] + (-thrust * (1.0 - 2.0 * (qx * qx + qy * qy)) - vp[P_KTZ] * x[5]) / m
+    # the drag acts on the velocity through the air (the wind is zero unless a campaign blows it)
+    d[3] = (-thrust * 2.0 * (qx * qz + qw * qy) - vp[P_KTX] * (x[3] - vp[P_WIND_N])) / m
+    d[4] = (-thrust * 2.0 * (qy * qz - qw * qx) - vp[P_KTY] * (x[4] - vp[P_WIND_E])) / m
+    d[5] = vp[P_G] + (-thrust * (1.0 - 2.0 * (qx * qx + qy * qy)) - vp[P_KTZ] * (x[5] - vp[P_WIND_D])) / m
     d[6] = 0.5 * (-qx * p - qy * q - qz * r)
     d[7] = 0.5 * (qw * p + qy * r - qz * q)
     d[8] = 0.5 * (qw * q - qx * r + qz * p)

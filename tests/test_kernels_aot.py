@@ -126,7 +126,11 @@ CASES = {
     "sitl__plant__advance": [
         (np.concatenate([_state(), ROTORS]), ROTORS * 1.01, VP, 0.001, 4, ground) for ground in (True, False)
     ],
-    "sitl__plant__body_derivative": [(_state(), ROTORS, VP)],
+    "sitl__plant__body_derivative": [
+        (_state(), ROTORS, VP),
+        (_state(), ROTORS, VEHICLE.as_array(wind=(3.0, -1.0, 0.5))),
+    ],
+    "fc__envelope__carrot": [(60.0, 2.0, 3.0), (-50.0, 2.0, 3.0), (2.5, 2.0, 3.0)],
 }
 
 

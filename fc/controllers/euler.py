@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from fc.frames import euler_rate_matrix_inverse, euler_rate_matrix_inverse_derivative, quat_to_euler
+from fc.frames import euler_rate_matrix_inverse, euler_rate_matrix_inverse_derivative, mat_vec, quat_to_euler
 from fc.jit import njit
 
 
@@ -26,7 +26,7 @@ def euler_state(x: np.ndarray) -> tuple:
     """``(eta, deta)``: ZYX Euler angles and their rates ``W^-1(eta) Omega`` of a state."""
     r, p, y = quat_to_euler(x[6:10])
     eta = np.array([r, p, y])
-    return eta, euler_rate_matrix_inverse(r, p) @ x[10:13]
+    return eta, mat_vec(euler_rate_matrix_inverse(r, p), x[10:13])
 
 
 @njit
@@ -35,8 +35,10 @@ def euler_reference(sp: np.ndarray) -> tuple:
     r, p, y = quat_to_euler(sp[0:4])
     eta_d = np.array([r, p, y])
     w_inv = euler_rate_matrix_inverse(r, p)
-    deta_d = w_inv @ sp[4:7]
-    ddeta_d = euler_rate_matrix_inverse_derivative(r, p, deta_d[0], deta_d[1]) @ sp[4:7] + w_inv @ sp[7:10]
+    deta_d = mat_vec(w_inv, sp[4:7])
+    ddeta_d = mat_vec(euler_rate_matrix_inverse_derivative(r, p, deta_d[0], deta_d[1]), sp[4:7]) + mat_vec(
+        w_inv, sp[7:10]
+    )
     return eta_d, deta_d, ddeta_d
 
 

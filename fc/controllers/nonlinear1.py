@@ -23,7 +23,7 @@ from scipy.linalg import solve_continuous_are
 
 from fc.altitude import R33_MIN
 from fc.controllers.euler import euler_error, euler_reference, euler_state
-from fc.frames import cross, euler_rate_matrix, euler_rate_matrix_inverse_derivative, quat_to_rotation
+from fc.frames import cross, euler_rate_matrix, euler_rate_matrix_inverse_derivative, mat_vec, quat_to_rotation
 from fc.gains import FirstOrderMode, check_positive, check_sampled_data
 from fc.jit import njit
 from fc.vehicle import P_G, P_JX, P_JY, P_JZ, P_M, VehicleParams
@@ -71,7 +71,7 @@ def nonlinear1_wrench(x: np.ndarray, sp: np.ndarray, gains: np.ndarray, vp: np.n
     w_inv_dot = euler_rate_matrix_inverse_derivative(eta[0], eta[1], deta[0], deta[1])
     W = euler_rate_matrix(eta[0], eta[1])
     # ddeta = w_inv_dot Omega + W^-1 J^-1 (M - Omega x J Omega)  =>  M = J W (V - w_inv_dot Omega) + Omega x J Omega
-    torque = J * (W @ (v_att - w_inv_dot @ omega)) + cross(omega, J * omega)
+    torque = J * mat_vec(W, v_att - mat_vec(w_inv_dot, omega)) + cross(omega, J * omega)
     h, dh = -x[2], -x[5]
     v_h = sp[12] - kp_h * (h - sp[10]) - kd_h * dh
     r33 = max(quat_to_rotation(x[6:10])[2, 2], R33_MIN)

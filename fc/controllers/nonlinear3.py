@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fc.altitude import altitude_thrust
-from fc.frames import cross, quat_conjugate, quat_multiply, quat_to_rotation
+from fc.frames import cross, mat_vec, quat_conjugate, quat_multiply, quat_to_rotation
 from fc.gains import FirstOrderMode, check_positive, check_sampled_data
 from fc.jit import njit
 from fc.vehicle import P_JX, P_JY, P_JZ, VehicleParams
@@ -71,8 +71,8 @@ def nonlinear3_wrench(
     q_tilde = quat_multiply(quat_conjugate(q_bar), q_e)
     R_e_T = quat_to_rotation(q_e).T
     J = np.array([vp[P_JX], vp[P_JY], vp[P_JZ]])
-    omega_bar_d = R_e_T @ sp[4:7]
-    torque = -a1 * q_e[1:4] - a2 * q_tilde[1:4] + J * (R_e_T @ sp[7:10]) + cross(omega_bar_d, J * omega_bar_d)
+    omega_bar_d = mat_vec(R_e_T, sp[4:7])
+    torque = -a1 * q_e[1:4] - a2 * q_tilde[1:4] + J * mat_vec(R_e_T, sp[7:10]) + cross(omega_bar_d, J * omega_bar_d)
     # dQbar = 0.5 Qbar * (0, beta), beta held over the tick: Qbar <- Qbar * exp(beta dt / 2)
     beta = gamma * q_tilde[1:4]
     angle = math.sqrt(beta[0] ** 2 + beta[1] ** 2 + beta[2] ** 2) * dt

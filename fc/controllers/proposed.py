@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fc.altitude import altitude_thrust
-from fc.frames import cross, quat_conjugate, quat_multiply, quat_to_rotation
+from fc.frames import cross, mat_vec, quat_conjugate, quat_multiply, quat_to_rotation
 from fc.gains import FirstOrderMode, attitude_modes, check_lyapunov, check_positive, check_sampled_data
 from fc.jit import njit
 from fc.vehicle import P_JR, P_JX, P_JY, P_JZ, P_KRX, P_KRY, P_KRZ, VehicleParams
@@ -57,14 +57,14 @@ def proposed_torque(x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2: fl
     if q_e[0] < 0.0:
         q_e = -q_e
     R_e_T = quat_to_rotation(q_e).T
-    omega_d_body = R_e_T @ sp[4:7]
+    omega_d_body = mat_vec(R_e_T, sp[4:7])
     omega_e = omega - omega_d_body
     q_ve = q_e[1:4]
     x_e = omega_e + k1 * q_ve
     dq_ve = 0.5 * (q_e[0] * omega_e + cross(q_ve, omega_e))
     J = np.array([vp[P_JX], vp[P_JY], vp[P_JZ]])
     k_r = np.array([vp[P_KRX], vp[P_KRY], vp[P_KRZ]])
-    feedforward = -cross(omega, omega_d_body) + R_e_T @ sp[7:10]
+    feedforward = -cross(omega, omega_d_body) + mat_vec(R_e_T, sp[7:10])
     gyro = vp[P_JR] * np.array([omega[1] * w_r, -omega[0] * w_r, 0.0])  # J_r Omega x [0, 0, w_r]
     return -k1 * J * dq_ve - k2 * x_e + J * feedforward + cross(omega, J * omega) + gyro + k_r * omega
 

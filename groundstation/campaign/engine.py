@@ -1,0 +1,114 @@
+"""One batch of flights: a scenario and a controller, many truths and airs, through ``sitl.batch``.
+
+Everything the kernel needs that is the same for the whole batch (setpoints, references, the
+judging of each channel, the controller's gains and the nominal model) comes from the same
+places ``gcs sim`` takes it from: the scenario, ``groundstation.metrics.judging`` and the
+controller object of ``fc.controllers.make_controller``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fc.controllers import make_controller
+from fc.envelope import CLIMB_RATE_MAX_MPS, carrot_reach
+from fc.mixer import SATURATION_POLICIES
+from fc.signals import hover_state
+from fc.vehicle import VehicleParams
+from groundstation.metrics import FIXED_BAND, judging, response_channels
+from groundstation.scenario import Scenario
+from sitl.batch import AIR_SIZE, CHANNELS, CONTROLLER_IDS, DIVERGED_REASONS, JUDGE_SIZE, METRICS, fly_batch
+from sitl.lockstep import substeps
+
+
+def controller_gains(controller) -> np.ndarray:
+    """The gains array the controller's wrench kernel takes (``sitl.batch._wrench``)."""
+    if controller.name == "nonlinear3":
+        g = controller.gains
+        return np.array([g.a1, g.a2, g.gamma, g.k3, g.k4])
+    return np.asarray(controller._gains, dtype=float)
+
+
+@dataclass
+class BatchResult:
+    metrics: np.ndarray  # (B, channels, metrics)
+    status: np.ndarray  # (B, 2): DIVERGED_* code, when
+    vehicle_steps: int
+
+    def diverged_reason(self, b: int) -> str | None:
+        code = int(self.status[b, 0])
+        if code == 0:
+            return None
+        return f"{DIVERGED_REASONS[code]} at t = {self.status[b, 1]:.3f} s"
+
+    def channel(self, b: int, name: str) -> dict[str, float | None]:
+        values = self.metrics[b, CHANNELS.index(name)]
+        return {m: (None if math.isnan(v) else float(v)) for m, v in zip(METRICS, values, strict=True)}
+
+
+def fly(
+    scenario: Scenario,
+    controller_name: str,
+    nominal: VehicleParams,
+    truths: list[VehicleParams],
+    rate_hz: float,
+    plant_rate_hz: float | None = None,
+    delays_s: np.ndarray | None = None,
+    air: np.ndarray | None = None,
+    noise_seeds: np.ndarray | None = None,
+    saturation: str = "prioritised",
+    climb_rate_max: float = CLIMB_RATE_MAX_MPS,
+    gains: dict[str, float] | None = None,
+) -> BatchResult:
+    """Fly ``scenario`` once per truth; the controller flies on ``nominal`` (with ``gains``)."""
+    b = len(truths)
+    plant_rate_hz = plant_rate_hz or rate_hz
+    steps = substeps(rate_hz, plant_rate_hz)
+    controller = make_controller(controller_name, nominal, rate_hz, **(gains or {}))
+    controller.check_rate(rate_hz)
+    setpoints = np.ascontiguousarray(scenario.setpoints(rate_hz))
+    n = setpoints.shape[0]
+    refs = scenario.references(rate_hz)
+    t = np.arange(n) / rate_hz
+    x0 = hover_state(scenario.initial_altitude)
+    y0 = {name: float(v[0]) for name, v in response_channels(x0[None, :]).items()}
+    q0, qd0 = x0[6:10], setpoints[0, 0:4]
+    y0["attitude"] = math.degrees(2.0 * math.acos(min(max(abs(float(np.dot(q0, qd0))), 0.0), 1.0)))
+    references = np.zeros((len(CHANNELS), n))
+    judge = np.zeros((len(CHANNELS), JUDGE_SIZE))
+    for i, name in enumerate(CHANNELS):
+        if name != "attitude":
+            references[i] = refs[name][0]
+        j = judging(t, references[i], y0[name], FIXED_BAND[name])
+        judge[i] = [j.band, j.t_move, 1.0 if j.overshoot else 0.0, j.direction, j.final, j.step]
+    truth_vp = np.ascontiguousarray(np.stack([v.as_array() for v in truths]))
+    delays = np.zeros(b) if delays_s is None else np.asarray(delays_s, dtype=float)
+    delay_ticks = np.round(delays * rate_hz).astype(np.int64)
+    air = np.zeros((b, AIR_SIZE)) if air is None else np.ascontiguousarray(air, dtype=float)
+    seeds = np.zeros(b, dtype=np.int64) if noise_seeds is None else np.asarray(noise_seeds, dtype=np.int64)
+    out = np.empty((b, len(CHANNELS), len(METRICS)))
+    status = np.empty((b, 2))
+    flown = fly_batch(
+        CONTROLLER_IDS[controller_name],
+        controller_gains(controller),
+        nominal.as_array(),
+        truth_vp,
+        delay_ticks,
+        air,
+        seeds,
+        x0,
+        setpoints,
+        references,
+        judge,
+        float(rate_hz),
+        steps,
+        SATURATION_POLICIES[saturation],
+        carrot_reach(climb_rate_max, controller.climb_time_constant),
+        nominal.hover_rotor_speed,
+        out,
+        status,
+    )
+    return BatchResult(out, status, int(flown))

@@ -1,0 +1,279 @@
+"""The batched engine: many flights of one scenario and one controller per call, each vehicle
+with its own truth (mass, inertia, rotors, drag, motor lag, actuator delay) and its own air
+(mean wind, Dryden turbulence, a 1-cos gust), the metrics computed as the flight runs.
+
+It flies the same kernels as ``gcs sim`` (``sitl.lockstep.fly`` with ``fc.flight_controller``):
+the controller's wrench kernel, ``fc.envelope.carrot``, ``fc.mixer.mix`` and
+``sitl.plant.advance``, in the same order; and it judges the flight as
+``groundstation.metrics.channel_metrics`` does, sample by sample instead of on a stored trace.
+One vehicle with the nominal truth and still air gives ``gcs sim``'s metrics (a test holds it to
+1e-9). The controllers keep the nominal vehicle: they and the mixer read ``nominal_vp``, the
+plant reads each vehicle's ``truth_vp``.
+
+Wind acts through the plant's drag on the air-relative velocity (``fc.vehicle.P_WIND_*``).
+Dryden turbulence (MIL-F-8785C, low altitude) is generated here per tick from seeded white
+noise; the caller gives its intensities and scales (``dryden_parameters``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fc.controllers.nonlinear1 import nonlinear1_wrench
+from fc.controllers.nonlinear2 import nonlinear2_wrench
+from fc.controllers.nonlinear3 import nonlinear3_wrench
+from fc.controllers.proposed import proposed_wrench
+from fc.envelope import carrot
+from fc.frames import quat_to_euler
+from fc.jit import njit
+from fc.mixer import mix
+from fc.signals import STATE_SIZE
+from fc.vehicle import P_G, P_KF, P_M, P_WIND_D, P_WIND_E, P_WIND_N
+from sitl.lockstep import CHATTER_S, RUNAWAY_ALTITUDE, TUMBLING_RATE
+from sitl.plant import EVENT_NOT_FINITE, EVENT_ROTOR_JUMP, PLANT_STATE_SIZE, advance
+
+CONTROLLER_IDS = {"proposed": 0, "nonlinear1": 1, "nonlinear2": 2, "nonlinear2-derived": 3, "nonlinear3": 4}
+
+# Divergence reasons, as sitl.lockstep.fly words them.
+DIVERGED_NONE, DIVERGED_COMMAND, DIVERGED_STATE, DIVERGED_CHATTER, DIVERGED_TUMBLING, DIVERGED_RUNAWAY = range(6)
+DIVERGED_REASONS = {
+    DIVERGED_COMMAND: "controller produced a non-finite rotor command",
+    DIVERGED_STATE: "state became non-finite (NaN or inf)",
+    DIVERGED_CHATTER: (
+        "rotor chatter: rotor commands jump across their range tick after tick"
+        " (a sampled-data limit cycle that only the rotor limits bound)"
+    ),
+    DIVERGED_TUMBLING: f"tumbling: body rate above {TUMBLING_RATE:g} rad/s",
+    DIVERGED_RUNAWAY: f"altitude ran away: more than {RUNAWAY_ALTITUDE:g} m from the setpoint",
+}
+
+CHANNELS = ("roll", "pitch", "yaw", "altitude", "attitude")
+METRICS = ("settling_time", "overshoot_pct", "iae", "max_error")
+# per-channel judging constants, from groundstation.metrics (the same rules)
+J_BAND, J_T_MOVE, J_OVERSHOOT, J_DIRECTION, J_FINAL, J_STEP = range(6)
+JUDGE_SIZE = 6
+
+# the air of one flight: mean wind (NED), the gust's direction (unit, NED) and shape, Dryden
+A_MEAN_N, A_MEAN_E, A_MEAN_D, A_GUST_N, A_GUST_E, A_GUST_AMP, A_GUST_T0, A_GUST_LEN = range(8)
+A_SIGMA_U, A_SIGMA_V, A_SIGMA_W, A_TAU_U, A_TAU_V, A_TAU_W, A_HEADING = range(8, 15)
+AIR_SIZE = 15
+
+
+@njit
+def _wrench(
+    cid: int, x: np.ndarray, sp: np.ndarray, last: np.ndarray, g: np.ndarray, memory: np.ndarray, dt: float, vp
+) -> np.ndarray:
+    """The controller's wrench kernel, chosen by ``cid`` (``CONTROLLER_IDS``); ``g`` its gains."""
+    if cid == 0:
+        return proposed_wrench(x, sp, last, g, vp)
+    if cid == 1:
+        return nonlinear1_wrench(x, sp, g, vp)
+    if cid == 2:
+        return nonlinear2_wrench(x, sp, last, g, False, vp)
+    if cid == 3:
+        return nonlinear2_wrench(x, sp, last, g, True, vp)
+    return nonlinear3_wrench(x, sp, memory, g[0], g[1], g[2], g[3], g[4], dt, vp)
+
+
+@njit
+def _dryden_step(s: np.ndarray, air: np.ndarray, noise: np.ndarray, dt: float) -> None:
+    """Advance the turbulence filters one tick (state ``s``: u, v1, v2, w1, w2), driven by white
+    noise of unit spectral density (``noise`` ~ N(0, 1), scaled by 1/sqrt(dt) here).
+
+    MIL-F-8785C forms: u is first order, sigma_u sqrt(2 tau_u) / (1 + tau_u s); v and w are
+    sigma sqrt(tau) (1 + sqrt(3) tau s) / (1 + tau s)^2, with tau = L / V."""
+    scale = 1.0 / math.sqrt(dt)
+    tu, tv, tw = air[A_TAU_U], air[A_TAU_V], air[A_TAU_W]
+    s[0] += dt * (-s[0] + air[A_SIGMA_U] * math.sqrt(2.0 * tu) * noise[0] * scale) / tu
+    for j, tau, sigma, n in ((1, tv, air[A_SIGMA_V], noise[1]), (3, tw, air[A_SIGMA_W], noise[2])):
+        # (1 + tau s) a = sigma sqrt(tau) n, then (1 + tau s) y = a + sqrt(3) tau da
+        da = (-s[j] + sigma * math.sqrt(tau) * n * scale) / tau
+        dy = (-s[j + 1] + s[j] + math.sqrt(3.0) * tau * da) / tau
+        s[j] += dt * da
+        s[j + 1] += dt * dy
+
+
+@njit
+def _wind(air: np.ndarray, turb: np.ndarray, t: float, out: np.ndarray) -> None:
+    """The air's velocity (NED) at time ``t``: mean + turbulence (along/across the mean wind,
+    and vertical) + the 1-cos gust."""
+    c, s = math.cos(air[A_HEADING]), math.sin(air[A_HEADING])
+    u, v, w = turb[0], turb[2], turb[4]
+    out[0] = air[A_MEAN_N] + c * u - s * v
+    out[1] = air[A_MEAN_E] + s * u + c * v
+    out[2] = air[A_MEAN_D] + w
+    t0, length = air[A_GUST_T0], air[A_GUST_LEN]
+    if air[A_GUST_AMP] != 0.0 and t0 <= t <= t0 + length:
+        g = 0.5 * air[A_GUST_AMP] * (1.0 - math.cos(2.0 * math.pi * (t - t0) / length))
+        out[0] += g * air[A_GUST_N]
+        out[1] += g * air[A_GUST_E]
+
+
+@njit
+def fly_batch(
+    cid: int,
+    gains: np.ndarray,
+    nominal_vp: np.ndarray,
+    truth_vp: np.ndarray,
+    delay_ticks: np.ndarray,
+    air: np.ndarray,
+    noise_seeds: np.ndarray,
+    initial_state: np.ndarray,
+    setpoints: np.ndarray,
+    references: np.ndarray,
+    judge: np.ndarray,
+    rate_hz: float,
+    steps: int,
+    policy: int,
+    reach: float,
+    hover_speed: float,
+    out: np.ndarray,
+    status: np.ndarray,
+) -> int:
+    """Fly every vehicle ``b`` of ``truth_vp`` (B, P) through ``setpoints`` (n, 13); returns the
+    vehicle-steps flown.
+
+    ``references`` (5, n): each channel's reference (deg, m; attitude 0). ``judge`` (5, JUDGE_SIZE):
+    each channel's band, time the reference first moves, whether overshoot is judged, its
+    direction, final value and the step it is judged against. ``out`` (B, 5, 4) receives per channel the settling time
+    (NaN: never settles), the overshoot % (NaN: not judged), the IAE and the maximum error;
+    ``status`` (B, 2) the DIVERGED_* code and when (s). ``hover_speed``: the nominal vehicle's,
+    the controller's idea of its last command before the first tick (as FlightController.reset)."""
+    n = setpoints.shape[0]
+    n_vehicles = truth_vp.shape[0]
+    dt = 1.0 / rate_hz
+    plant_dt = dt / steps
+    chatter_limit = max(1.0, CHATTER_S * rate_hz)
+    flown = 0
+    state = np.empty(PLANT_STATE_SIZE)
+    last = np.empty(4)
+    memory = np.zeros(9)
+    turb = np.zeros(5)
+    noise = np.zeros(3)
+    wind = np.zeros(3)
+    sp = np.empty(13)
+    abs_e = np.empty(5)
+    prev_abs = np.zeros(5)
+    for b in range(n_vehicles):
+        vp = truth_vp[b].copy()
+        a = air[b]
+        delay = delay_ticks[b]
+        queue = np.empty((delay + 1, 4))
+        for i in range(delay + 1):
+            queue[i, :] = hover_speed
+        state[:STATE_SIZE] = initial_state
+        state[STATE_SIZE:] = math.sqrt(vp[P_M] * vp[P_G] / (4.0 * vp[P_KF]))  # hovering, in its truth
+        last[:] = hover_speed
+        memory[:] = 0.0
+        turb[:] = 0.0
+        np.random.seed(noise_seeds[b])
+        # metrics, channel by channel: last sample outside the band, overshoot, IAE, max |e|
+        last_out = np.full(5, -1)
+        over = np.full(5, -np.inf)
+        iae = np.zeros(5)
+        max_e = np.zeros(5)
+        yaw_prev = 0.0
+        yaw_offset = 0.0
+        chatter = 0.0
+        code = DIVERGED_NONE
+        at = np.nan
+        m = n
+        for k in range(n):
+            t = k * dt
+            x = state[:STATE_SIZE]
+            # the response, as groundstation.metrics.response_channels reads a trace
+            roll, pitch, yaw = quat_to_euler(x[6:10])
+            if k > 0:
+                d = yaw - yaw_prev  # np.unwrap, one sample at a time
+                dd = ((d + math.pi) % (2.0 * math.pi)) - math.pi
+                if dd == -math.pi and d > 0:
+                    dd = math.pi
+                if abs(d) >= math.pi:
+                    yaw_offset += dd - d
+            yaw_prev = yaw
+            c = sp  # scratch for the setpoint of this tick
+            c[:] = setpoints[k]
+            dot = abs(x[6] * c[0] + x[7] * c[1] + x[8] * c[2] + x[9] * c[3])
+            response = (
+                math.degrees(roll),
+                math.degrees(pitch),
+                math.degrees(yaw + yaw_offset),
+                -x[2],
+                math.degrees(2.0 * math.acos(min(max(dot, 0.0), 1.0))),
+            )
+            for ch in range(5):
+                e = response[ch] - references[ch, k]
+                if ch < 3:
+                    e = math.degrees(((math.radians(e) + math.pi) % (2.0 * math.pi)) - math.pi)
+                ae = abs(e)
+                abs_e[ch] = ae
+                if ae > judge[ch, J_BAND]:
+                    last_out[ch] = k
+                if judge[ch, J_OVERSHOOT] != 0.0:
+                    past = judge[ch, J_DIRECTION] * (response[ch] - judge[ch, J_FINAL])
+                    if past > over[ch]:
+                        over[ch] = past
+                if k > 0:
+                    iae[ch] += 0.5 * (prev_abs[ch] + ae) * dt
+                if ae > max_e[ch]:
+                    max_e[ch] = ae
+                prev_abs[ch] = ae
+            # the tick: fc.flight_controller.FlightController.tick
+            target = carrot(c[10], -x[2], reach)
+            if target != c[10]:
+                c[10] = target
+                c[11] = 0.0
+                c[12] = 0.0
+            wrench = _wrench(cid, x, c, last, gains, memory, dt, nominal_vp)
+            command = mix(wrench, nominal_vp, policy)
+            last[:] = command
+            if not math.isfinite(command[0] + command[1] + command[2] + command[3]):
+                code, at, m = DIVERGED_COMMAND, t, k + 1
+                break
+            # the actuator delay: the rotors get the command of ``delay`` ticks ago
+            queue[k % (delay + 1), :] = command
+            applied = queue[(k + 1) % (delay + 1)] if delay > 0 else command
+            # the air over this tick
+            if a[A_SIGMA_U] > 0.0:
+                noise[0] = np.random.standard_normal()
+                noise[1] = np.random.standard_normal()
+                noise[2] = np.random.standard_normal()
+                _dryden_step(turb, a, noise, dt)
+            _wind(a, turb, t, wind)
+            vp[P_WIND_N] = wind[0]
+            vp[P_WIND_E] = wind[1]
+            vp[P_WIND_D] = wind[2]
+            event = advance(state, applied, vp, plant_dt, steps, False)
+            flown += steps
+            if event & EVENT_NOT_FINITE:
+                code, at, m = DIVERGED_STATE, t + dt, k + 1
+                break
+            if event & EVENT_ROTOR_JUMP:
+                chatter += 1.0
+                if chatter >= chatter_limit:
+                    code, at, m = DIVERGED_CHATTER, t + dt, k + 1
+                    break
+            elif chatter > 0.0:
+                chatter = max(0.0, chatter - 0.25)
+            if abs(state[10]) > TUMBLING_RATE or abs(state[11]) > TUMBLING_RATE or abs(state[12]) > TUMBLING_RATE:
+                code, at, m = DIVERGED_TUMBLING, t + dt, k + 1
+                break
+            if abs(-state[2] - setpoints[k, 10]) > RUNAWAY_ALTITUDE:
+                code, at, m = DIVERGED_RUNAWAY, t + dt, k + 1
+                break
+        status[b, 0] = code
+        status[b, 1] = at
+        for ch in range(5):
+            if last_out[ch] < 0:
+                settling = 0.0
+            elif last_out[ch] == m - 1:
+                settling = np.nan
+            else:
+                settling = max(0.0, (last_out[ch] + 1) * dt - judge[ch, J_T_MOVE])
+            out[b, ch, 0] = settling
+            out[b, ch, 1] = max(0.0, over[ch]) / judge[ch, J_STEP] * 100.0 if judge[ch, J_OVERSHOOT] else np.nan
+            out[b, ch, 2] = iae[ch]
+            out[b, ch, 3] = max_e[ch]
+    return flown
