@@ -121,6 +121,37 @@ def build_parser() -> argparse.ArgumentParser:
     calibrate.set_defaults(handler=_cmd_calibrate)
     _vehicle_commands(sub)
     _log_commands(sub)
+    campaign = sub.add_parser(
+        "campaign",
+        help="many flights under model error and wind, batched, on a Dask cluster (local by default)",
+        description="Fly every scenario x controller x uncertainty level x sample of a campaign file"
+        " (DESIGN.md, 'Campaign files'): each flight draws the plant's truth and its air, the"
+        " controllers keep the nominal vehicle. Writes DIR/flights.parquet (one row per flight),"
+        " DIR/summary.json and DIR/robustness.md with its figures.",
+        epilog="examples:\n"
+        "  gcs campaign campaigns/robustness.toml --out docs/robustness\n"
+        "  gcs campaign campaigns/robustness.toml --out results --workers 1 --resume\n"
+        "  gcs campaign campaigns/robustness.toml --scheduler tcp://10.0.0.5:8786 --out results\n"
+        "  gcs campaign campaigns/robustness.toml --flight 4711 --plot f.png --trace f.csv\n"
+        "docs/campaigns.md: the file format, the results, clusters.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    campaign.add_argument("file", help="campaign TOML file (see campaigns/)")
+    campaign.add_argument("--out", metavar="DIR", help="folder for the results (refused if another campaign's)")
+    campaign.add_argument(
+        "--workers", type=int, default=None, metavar="N", help="local Dask workers (default: one per core)"
+    )
+    campaign.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on an existing Dask cluster (tcp://HOST:8786) whose workers have quadsitl",
+    )
+    campaign.add_argument("--resume", action="store_true", help="skip the batches already written to DIR")
+    campaign.add_argument("--json", action="store_true", help="print the summary (or the flight) as JSON")
+    campaign.add_argument("--flight", type=int, default=None, metavar="ID", help="fly this one flight again, alone")
+    campaign.add_argument("--plot", metavar="PNG", help="with --flight: a plot of it")
+    campaign.add_argument("--trace", metavar="CSV", help="with --flight: every control tick of it")
+    campaign.set_defaults(handler=_cmd_campaign)
     return parser
 
 
@@ -513,6 +544,14 @@ def _cmd_sim(args: argparse.Namespace) -> int:
             if path:
                 print(f"{what} written to {path}")
     return EXIT_DIVERGED if result.record.diverged else EXIT_OK
+
+
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from groundstation.campaign.command import campaign_command
+
+    if (args.plot or args.trace) and args.flight is None:
+        raise ValueError("--plot and --trace go with --flight ID")
+    return campaign_command(args)
 
 
 def _check_writable(path: str) -> None:

@@ -41,6 +41,7 @@ class Judging:
     ``groundstation.metrics`` judges a stored trace with it; ``sitl.batch`` judges a flight as it
     runs, with the same numbers."""
 
+    moving: bool  # asked to change by more than its fixed band
     band: float
     t_move: float
     overshoot: bool
@@ -64,6 +65,7 @@ def judging(t: np.ndarray, r: np.ndarray, y0: float, fixed_band: float) -> Judgi
         t_move = t[0]
     step = abs(r[-1] - y0)
     return Judging(
+        moving=bool(moving),
         band=float(band),
         t_move=float(t_move),
         overshoot=bool(moving and step > _MOVE_EPS),

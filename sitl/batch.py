@@ -131,6 +131,7 @@ def fly_batch(
     hover_speed: float,
     out: np.ndarray,
     status: np.ndarray,
+    trace: np.ndarray,
 ) -> int:
     """Fly every vehicle ``b`` of ``truth_vp`` (B, P) through ``setpoints`` (n, 13); returns the
     vehicle-steps flown.
@@ -139,8 +140,10 @@ def fly_batch(
     each channel's band, time the reference first moves, whether overshoot is judged, its
     direction, final value and the step it is judged against. ``out`` (B, 5, 4) receives per channel the settling time
     (NaN: never settles), the overshoot % (NaN: not judged), the IAE and the maximum error;
-    ``status`` (B, 2) the DIVERGED_* code and when (s). ``hover_speed``: the nominal vehicle's,
-    the controller's idea of its last command before the first tick (as FlightController.reset)."""
+    ``status`` (B, 3) the DIVERGED_* code, when (s), and the plant steps flown. ``hover_speed``: the nominal vehicle's,
+    the controller's idea of its last command before the first tick (as FlightController.reset).
+    ``trace`` (n, 21) or (0, 21): when it has rows, vehicle 0's plant state (13 + 4 rotor speeds)
+    before each tick and the tick's command; no trajectory is kept otherwise."""
     n = setpoints.shape[0]
     n_vehicles = truth_vp.shape[0]
     dt = 1.0 / rate_hz
@@ -229,6 +232,9 @@ def fly_batch(
             wrench = _wrench(cid, x, c, last, gains, memory, dt, nominal_vp)
             command = mix(wrench, nominal_vp, policy)
             last[:] = command
+            if b == 0 and trace.shape[0] > k:
+                trace[k, :PLANT_STATE_SIZE] = state
+                trace[k, PLANT_STATE_SIZE:] = command
             if not math.isfinite(command[0] + command[1] + command[2] + command[3]):
                 code, at, m = DIVERGED_COMMAND, t, k + 1
                 break
@@ -265,6 +271,7 @@ def fly_batch(
                 break
         status[b, 0] = code
         status[b, 1] = at
+        status[b, 2] = m * steps
         for ch in range(5):
             if last_out[ch] < 0:
                 settling = 0.0

@@ -22,6 +22,7 @@ from groundstation.metrics import FIXED_BAND, judging, response_channels
 from groundstation.scenario import Scenario
 from sitl.batch import AIR_SIZE, CHANNELS, CONTROLLER_IDS, DIVERGED_REASONS, JUDGE_SIZE, METRICS, fly_batch
 from sitl.lockstep import substeps
+from sitl.plant import PLANT_STATE_SIZE
 
 
 def controller_gains(controller) -> np.ndarray:
@@ -35,8 +36,13 @@ def controller_gains(controller) -> np.ndarray:
 @dataclass
 class BatchResult:
     metrics: np.ndarray  # (B, channels, metrics)
-    status: np.ndarray  # (B, 2): DIVERGED_* code, when
+    status: np.ndarray  # (B, 3): DIVERGED_* code, when, plant steps flown
     vehicle_steps: int
+    trace: np.ndarray | None = None  # (n, 21) of vehicle 0 when asked: plant state, then the command
+
+    def vehicle_steps_of(self, b: int) -> int:
+        """Plant steps flown by vehicle ``b`` (fewer than planned when it diverged)."""
+        return int(self.status[b, 2])
 
     def diverged_reason(self, b: int) -> str | None:
         code = int(self.status[b, 0])
@@ -62,6 +68,7 @@ def fly(
     saturation: str = "prioritised",
     climb_rate_max: float = CLIMB_RATE_MAX_MPS,
     gains: dict[str, float] | None = None,
+    trace: bool = False,
 ) -> BatchResult:
     """Fly ``scenario`` once per truth; the controller flies on ``nominal`` (with ``gains``)."""
     b = len(truths)
@@ -90,7 +97,8 @@ def fly(
     air = np.zeros((b, AIR_SIZE)) if air is None else np.ascontiguousarray(air, dtype=float)
     seeds = np.zeros(b, dtype=np.int64) if noise_seeds is None else np.asarray(noise_seeds, dtype=np.int64)
     out = np.empty((b, len(CHANNELS), len(METRICS)))
-    status = np.empty((b, 2))
+    status = np.empty((b, 3))
+    path = np.full((n if trace else 0, PLANT_STATE_SIZE + 4), np.nan)
     flown = fly_batch(
         CONTROLLER_IDS[controller_name],
         controller_gains(controller),
@@ -110,5 +118,6 @@ def fly(
         nominal.hover_rotor_speed,
         out,
         status,
+        path,
     )
-    return BatchResult(out, status, int(flown))
+    return BatchResult(out, status, int(flown), path if trace else None)

@@ -1,0 +1,126 @@
+"""``gcs campaign FILE --out DIR``: run a campaign and write its results; or fly one of its
+flights again alone (``--flight ID``), with a plot and a trace."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from groundstation.campaign import report
+from groundstation.campaign.draws import draw
+from groundstation.campaign.engine import fly
+from groundstation.campaign.runner import batch_path, batches, read_rows, run, stderr_progress
+from groundstation.campaign.spec import CampaignError, load_campaign
+
+
+def campaign_command(args) -> int:
+    campaign = load_campaign(args.file)
+    if args.flight is not None:
+        return refly(campaign, args.flight, args.plot, args.trace, args.json)
+    if args.out is None:
+        raise CampaignError("--out DIR is needed (where the results go)")
+    if args.workers is not None and args.workers < 1:
+        raise CampaignError(f"--workers {args.workers} must be at least 1")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    where = f"on {args.scheduler}" if args.scheduler else f"{args.workers or 'one per core'} local worker(s)"
+    print(
+        f"gcs campaign: {campaign.name}: {campaign.flight_count:,} flights in {len(batches(campaign))} batches,"
+        f" {where}",
+        file=sys.stderr,
+        flush=True,
+    )
+    stats = run(campaign, out, args.workers, args.scheduler, args.resume, stderr_progress())
+    table = read_rows([batch_path(out, b) for b in batches(campaign)])
+    import pyarrow.parquet as pq
+
+    pq.write_table(table, out / "flights.parquet")
+    wall = time.perf_counter() - start
+    doc = report.summary(campaign, table, wall, stats.workers)
+    report.write_summary(out / "summary.json", doc)
+    names = report.figures(campaign, table, doc["groups"], out)
+    command = f"gcs campaign {args.file} --out {args.out}"
+    (out / "robustness.md").write_text(report.markdown(campaign, doc, names, command), encoding="utf-8")
+    steps = doc["vehicle_steps"]
+    print(
+        f"gcs campaign: {table.num_rows:,} flights, {steps:,} vehicle-steps in {wall:.1f} s"
+        f" ({steps / wall / max(stats.workers, 1) / 1e6:.2f} M vehicle-steps/s per worker);"
+        f" written {out / 'flights.parquet'}, {out / 'summary.json'}, {out / 'robustness.md'}",
+        file=sys.stderr,
+    )
+    if args.json:
+        print(json.dumps(doc))
+    return 0
+
+
+def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bool) -> int:
+    """Fly flight ``index`` again, alone, with its drawn truth and air: the same metrics as its row."""
+    from groundstation.plots import plot_flight
+    from groundstation.sim import SimConfig, SimResult, write_trace
+    from sitl.lockstep import FlightRecord
+    from sitl.plant import PLANT_STATE_SIZE
+
+    f = campaign.flight(index)
+    scenario = campaign.scenarios[f.scenario]
+    truth = draw(campaign, f)
+    result = fly(
+        scenario,
+        f.controller,
+        campaign.vehicle,
+        [truth.vehicle],
+        campaign.rate_hz,
+        campaign.plant_rate_hz,
+        delays_s=np.array([truth.delay_s]),
+        air=truth.air[None, :],
+        noise_seeds=np.array([truth.noise_seed]),
+        trace=True,
+    )
+    channels = {name: result.channel(0, name) for name in ("roll", "pitch", "yaw", "altitude", "attitude")}
+    doc = {
+        "flight": index,
+        "scenario": scenario.name,
+        "controller": f.controller,
+        "level": f.level,
+        "sample": f.sample,
+        **truth.columns,
+        "diverged_reason": result.diverged_reason(0),
+        "channels": channels,
+    }
+    if plot or trace:
+        ticks = result.vehicle_steps_of(0) // round(campaign.plant_rate_hz / campaign.rate_hz)
+        path = result.trace[:ticks]
+        refs = scenario.references(campaign.rate_hz)
+        record = FlightRecord(
+            t=np.arange(ticks) / campaign.rate_hz,
+            state=path[:, :13],
+            rotor_speeds=path[:, 13:PLANT_STATE_SIZE],
+            command=path[:, PLANT_STATE_SIZE:],
+            setpoints=scenario.setpoints(campaign.rate_hz)[:ticks],
+            control_rate_hz=campaign.rate_hz,
+            plant_rate_hz=campaign.plant_rate_hz,
+            wall_time_s=0.0,
+            diverged_reason=None if result.diverged_reason(0) is None else result.diverged_reason(0),
+            diverged_at=float(result.status[0, 1]) if result.diverged_reason(0) else None,
+        )
+        config = SimConfig(controller=f.controller, rate_hz=campaign.rate_hz, plant_rate_hz=campaign.plant_rate_hz)
+        sim = SimResult(scenario, config, record, {n: refs[n][0] for n in refs}, channels)
+        if plot:
+            plot_flight(sim, plot)
+        if trace:
+            write_trace(sim, trace)
+    if as_json:
+        print(json.dumps(doc))
+    else:
+        print(f"flight {index}: {scenario.name}, {f.controller}, level {f.level:g}, sample {f.sample}")
+        for key, value in truth.columns.items():
+            print(f"  {key:30s} {value:.6g}")
+        print(f"  diverged: {doc['diverged_reason'] or 'no'}")
+        for name, m in channels.items():
+            cells = ", ".join(f"{k} {'-' if v is None else f'{v:.4g}'}" for k, v in m.items())
+            print(f"  {name:9s} {cells}")
+    return 1 if doc["diverged_reason"] else 0

@@ -1,0 +1,263 @@
+"""A campaign's results, summarised: DIR/summary.json (DESIGN.md, "Campaign output"),
+DIR/robustness.md and its PNG figures. Generated from DIR/flights.parquet; never edited by hand."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import beta
+
+from groundstation.campaign.runner import commanded_channels
+from groundstation.campaign.spec import Campaign
+
+CONFIDENCE = 0.95
+PERCENTILES = (50, 90, 99)
+ROBUST_SUCCESS = 0.95
+"""A controller is called robust at a level when the lower end of its success interval reaches this."""
+
+
+def clopper_pearson(successes: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """The exact (Clopper-Pearson) binomial interval of a success rate."""
+    if n == 0:
+        return (math.nan, math.nan)
+    a = 1.0 - confidence
+    lo = 0.0 if successes == 0 else float(beta.ppf(a / 2, successes, n - successes + 1))
+    hi = 1.0 if successes == n else float(beta.ppf(1 - a / 2, successes + 1, n - successes))
+    return (lo, hi)
+
+
+def _percentiles(values: np.ndarray) -> dict[str, float | None]:
+    values = values[~np.isnan(values)]
+    if len(values) == 0:
+        return {f"p{p}": None for p in PERCENTILES}
+    return {f"p{p}": float(np.percentile(values, p)) for p in PERCENTILES}
+
+
+def summary(campaign: Campaign, table, wall_time_s: float, workers: int) -> dict:
+    """The summary of DESIGN.md: per scenario x controller x level, flights, successes, the
+    success rate and its 95 % interval, and p50/p90/p99 of settling time, IAE and max error of
+    each channel the scenario commands."""
+    cols = table.to_pydict()
+    scen = np.array(cols["scenario"])
+    ctrl = np.array(cols["controller"])
+    level = np.array(cols["level"], dtype=float)
+    success = np.array(cols["success"], dtype=bool)
+    groups = []
+    for scenario in campaign.scenarios:
+        channels = commanded_channels(scenario)
+        for controller in campaign.controllers:
+            for lv in campaign.levels:
+                mask = (scen == scenario.name) & (ctrl == controller) & (level == lv)
+                n = int(mask.sum())
+                k = int(success[mask].sum())
+                group = {
+                    "scenario": scenario.name,
+                    "controller": controller,
+                    "level": lv,
+                    "flights": n,
+                    "successes": k,
+                    "success_rate": k / n if n else None,
+                    "ci95": list(clopper_pearson(k, n)),
+                }
+                for metric in ("settling_time", "iae", "max_error"):
+                    group[metric] = {
+                        ch: _percentiles(np.array(cols[f"{ch}_{metric}"], dtype=float)[mask]) for ch in channels
+                    }
+                groups.append(group)
+    return {
+        "campaign": campaign.name,
+        "flights": table.num_rows,
+        "vehicle_steps": int(np.sum(cols["vehicle_steps"])),
+        "wall_time_s": round(wall_time_s, 2),
+        "workers": workers,
+        "rate_hz": campaign.rate_hz,
+        "groups": groups,
+    }
+
+
+def write_summary(path: Path, doc: dict) -> None:
+    path.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+
+
+def robust_level(groups: list[dict], scenario: str, controller: str) -> float | None:
+    """The highest level up to which every level's success interval stays at or above ROBUST_SUCCESS."""
+    best = None
+    for g in sorted(
+        (g for g in groups if g["scenario"] == scenario and g["controller"] == controller), key=lambda g: g["level"]
+    ):
+        if g["flights"] and g["ci95"][0] >= ROBUST_SUCCESS - 1e-12:
+            best = g["level"]
+        else:
+            break
+    return best
+
+
+def figures(campaign: Campaign, table, groups: list[dict], out: Path) -> list[str]:
+    """Success rate against level, box plots of settling time and IAE, an ECDF; PNG files."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cols = table.to_pydict()
+    names = []
+    fig, axes = plt.subplots(1, len(campaign.scenarios), figsize=(5.5 * len(campaign.scenarios), 4), squeeze=False)
+    for ax, scenario in zip(axes[0], campaign.scenarios, strict=True):
+        for controller in campaign.controllers:
+            gs = sorted(
+                (g for g in groups if g["scenario"] == scenario.name and g["controller"] == controller),
+                key=lambda g: g["level"],
+            )
+            x = [100 * g["level"] for g in gs]
+            y = [100 * (g["success_rate"] or 0.0) for g in gs]
+            lo = [100 * (g["success_rate"] - g["ci95"][0]) for g in gs]
+            hi = [100 * (g["ci95"][1] - g["success_rate"]) for g in gs]
+            ax.errorbar(x, y, yerr=[lo, hi], marker="o", capsize=3, label=controller)
+        ax.set_title(scenario.name)
+        ax.set_xlabel("uncertainty level (%)")
+        ax.set_ylabel("success rate (%)")
+        ax.set_ylim(-3, 103)
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    name = "success-rate.png"
+    fig.savefig(out / name, dpi=110)
+    plt.close(fig)
+    names.append(name)
+    scen = np.array(cols["scenario"])
+    ctrl = np.array(cols["controller"])
+    level = np.array(cols["level"], dtype=float)
+    for metric, label in (("settling_time", "settling time (s)"), ("iae", "IAE")):
+        fig, axes = plt.subplots(1, len(campaign.scenarios), figsize=(5.5 * len(campaign.scenarios), 4), squeeze=False)
+        for ax, scenario in zip(axes[0], campaign.scenarios, strict=True):
+            channel = (commanded_channels(scenario) or ["attitude"])[0]
+            values = np.array(cols[f"{channel}_{metric}"], dtype=float)
+            data, ticks = [], []
+            for controller in campaign.controllers:
+                for lv in campaign.levels:
+                    mask = (scen == scenario.name) & (ctrl == controller) & (level == lv)
+                    v = values[mask]
+                    data.append(v[~np.isnan(v)])
+                    ticks.append(f"{controller}\n{100 * lv:g}%")
+            ax.boxplot(data, showfliers=False)
+            ax.set_xticks(range(1, len(ticks) + 1), ticks, rotation=90, fontsize=6)
+            ax.set_title(f"{scenario.name}: {channel} {label}")
+            ax.grid(alpha=0.3)
+        fig.tight_layout()
+        name = f"{metric.replace('_', '-')}-box.png"
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        names.append(name)
+    top = max(campaign.levels)
+    fig, axes = plt.subplots(1, len(campaign.scenarios), figsize=(5.5 * len(campaign.scenarios), 4), squeeze=False)
+    for ax, scenario in zip(axes[0], campaign.scenarios, strict=True):
+        channel = (commanded_channels(scenario) or ["attitude"])[0]
+        values = np.array(cols[f"{channel}_settling_time"], dtype=float)
+        for controller in campaign.controllers:
+            mask = (scen == scenario.name) & (ctrl == controller) & (level == top)
+            v = np.sort(values[mask])
+            v = np.where(np.isnan(v), np.inf, v)
+            ax.step(v, np.arange(1, len(v) + 1) / max(len(v), 1), where="post", label=controller)
+        ax.set_title(f"{scenario.name}: {channel} settling at level {100 * top:g}%")
+        ax.set_xlabel("settling time (s); never settled: off the right edge")
+        ax.set_ylabel("fraction of flights settled")
+        ax.set_xlim(0, scenario.duration)
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    name = "settling-ecdf.png"
+    fig.savefig(out / name, dpi=110)
+    plt.close(fig)
+    names.append(name)
+    return names
+
+
+def markdown(campaign: Campaign, doc: dict, figure_names: list[str], command: str) -> str:
+    groups = doc["groups"]
+    u = campaign.uncertainty
+    relative = ", ".join(f"{k} ±{v:g}" for k, v in u.items() if k not in ("motor_time_constant_s", "delay_s"))
+    lines = [
+        f"# Robustness campaign: {campaign.name}",
+        "",
+        f"Generated by `{command}`: {doc['flights']:,} flights, {doc['vehicle_steps']:,} vehicle-steps,"
+        f" {doc['wall_time_s']:.0f} s on {doc['workers']} workers. Do not edit by hand: run the command again.",
+        "",
+        f"Each flight draws the plant's truth (controllers keep the nominal vehicle) at its uncertainty"
+        f" level: relative errors {relative} times the level; motor time constant up to level x"
+        f" {u.get('motor_time_constant_s', 0):g} s and actuator delay up to level x {u.get('delay_s', 0):g} s;"
+        " a mean wind of level x"
+        f" {campaign.wind.mean_mps:g} m/s from a random heading with {campaign.wind.turbulence} turbulence and a 1 s"
+        f" 1-cos gust of level x {campaign.wind.gust_mps:g} m/s. Control at {campaign.rate_hz:g} Hz. A flight succeeds"
+        " when it does not diverge and every channel its scenario commands settles (2 % band) before the end."
+        " All controllers fly the same drawn vehicles and air (paired).",
+        "",
+    ]
+    for scenario in campaign.scenarios:
+        channels = commanded_channels(scenario)
+        lines += [f"## {scenario.name}", "", "Success rate (95 % Clopper-Pearson interval):", ""]
+        header = ["controller", *[f"level {100 * lv:g}%" for lv in campaign.levels]]
+        lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        for controller in campaign.controllers:
+            row = [controller]
+            for lv in campaign.levels:
+                g = next(
+                    g
+                    for g in groups
+                    if g["scenario"] == scenario.name and g["controller"] == controller and g["level"] == lv
+                )
+                rate = g["success_rate"]
+                row.append(
+                    "-" if rate is None else f"{100 * rate:.1f} % [{100 * g['ci95'][0]:.1f}, {100 * g['ci95'][1]:.1f}]"
+                )
+            lines.append("| " + " | ".join(row) + " |")
+        for channel in channels:
+            lines += ["", f"{channel}: settling time p50 / p90 (s); IAE p50:", ""]
+            lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+            for controller in campaign.controllers:
+                row = [controller]
+                for lv in campaign.levels:
+                    g = next(
+                        g
+                        for g in groups
+                        if g["scenario"] == scenario.name and g["controller"] == controller and g["level"] == lv
+                    )
+                    st, iae = g["settling_time"][channel], g["iae"][channel]
+                    row.append(f"{_f(st['p50'])} / {_f(st['p90'])}; {_f(iae['p50'])}")
+                lines.append("| " + " | ".join(row) + " |")
+        lines.append("")
+    lines += ["## Verdicts", ""]
+    for controller in campaign.controllers:
+        parts = []
+        for scenario in campaign.scenarios:
+            level = robust_level(groups, scenario.name, controller)
+            parts.append(
+                f"{scenario.name}: "
+                + ("not robust at level 0" if level is None else f"robust up to level {100 * level:g} %")
+            )
+        lines.append(
+            f"- **{controller}**: "
+            + "; ".join(parts)
+            + f" (robust: success interval's lower end ≥ {100 * ROBUST_SUCCESS:g} %)."
+        )
+    lines += ["", "## Figures", ""]
+    lines += [f"![{n}]({n})" for n in figure_names]
+    return "\n".join(lines) + "\n"
+
+
+def _cells(groups: list[dict], scenario: str, controller: str) -> list[dict]:
+    return sorted((g for g in groups if g["scenario"] == scenario and g["controller"] == controller), key=_level)
+
+
+def _cell(groups: list[dict], scenario: str, controller: str, level: float) -> dict:
+    return next(g for g in _cells(groups, scenario, controller) if g["level"] == level)
+
+
+def _level(group: dict) -> float:
+    return group["level"]
+
+
+def _f(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3g}"

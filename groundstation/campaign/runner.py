@@ -1,0 +1,256 @@
+"""Run a campaign: batches of flights as Dask tasks, each batch written to DIR as it arrives.
+
+Tasks are batches of flights of one cell (scenario x controller x level), sized to a few
+million vehicle-steps (seconds of work: no task under about a second). A task is a pure function
+of the campaign and the batch (the draws come from the campaign's SeedSequence by flight), so
+Dask may run it anywhere, in any order, and again if a worker dies: the results are the same.
+Each finished batch is written to ``DIR/batches/`` at once, so ``--resume`` skips what is done.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from groundstation.campaign.draws import draw
+from groundstation.campaign.engine import fly
+from groundstation.campaign.spec import Campaign, CampaignError
+from groundstation.metrics import FIXED_BAND, judging, response_channels
+from sitl.batch import CHANNELS, METRICS
+
+TASK_VEHICLE_STEPS = 4_000_000
+"""About 4-8 s of work per task on one core: Dask's overhead per task stays small."""
+MANIFEST = "campaign.json"
+
+
+@dataclass(frozen=True)
+class Batch:
+    index: int
+    flights: tuple[int, ...]
+
+
+def batches(campaign: Campaign) -> list[Batch]:
+    """The campaign's flights, cut into tasks: each a run of one cell's samples."""
+    out: list[Batch] = []
+    for cell_start in range(0, campaign.flight_count, campaign.samples):
+        scenario = campaign.scenarios[campaign.flight(cell_start).scenario]
+        steps = scenario.duration * campaign.plant_rate_hz
+        size = max(1, min(campaign.samples, math.ceil(TASK_VEHICLE_STEPS / steps)))
+        for start in range(0, campaign.samples, size):
+            stop = min(start + size, campaign.samples)
+            out.append(Batch(len(out), tuple(range(cell_start + start, cell_start + stop))))
+    return out
+
+
+def commanded_channels(scenario) -> list[str]:
+    """The channels a scenario asks to move (more than their fixed band): they must settle."""
+    rate = 1000.0
+    refs = scenario.references(rate)
+    t = scenario.times(rate)
+    from fc.signals import hover_state
+
+    y0 = response_channels(hover_state(scenario.initial_altitude)[None, :])
+    out = []
+    for name in ("roll", "pitch", "yaw", "altitude"):
+        r = refs[name][0]
+        if judging(t, r, float(y0[name][0]), FIXED_BAND[name]).moving:
+            out.append(name)
+    return out
+
+
+def run_batch(campaign: Campaign, batch: Batch) -> list[dict]:
+    """Fly one batch; one row per flight (the columns of DIR/flights.parquet)."""
+    first = campaign.flight(batch.flights[0])
+    scenario = campaign.scenarios[first.scenario]
+    flights = [campaign.flight(i) for i in batch.flights]
+    truths = [draw(campaign, f) for f in flights]
+    result = fly(
+        scenario,
+        first.controller,
+        campaign.vehicle,
+        [t.vehicle for t in truths],
+        campaign.rate_hz,
+        campaign.plant_rate_hz,
+        delays_s=np.array([t.delay_s for t in truths]),
+        air=np.stack([t.air for t in truths]),
+        noise_seeds=np.array([t.noise_seed for t in truths]),
+    )
+    must_settle = commanded_channels(scenario)
+    rows = []
+    for b, (f, truth) in enumerate(zip(flights, truths, strict=True)):
+        reason = result.diverged_reason(b)
+        row = {
+            "flight": f.index,
+            "scenario": scenario.name,
+            "controller": f.controller,
+            "level": f.level,
+            "sample": f.sample,
+            **truth.columns,
+        }
+        settled = True
+        for name in CHANNELS:
+            metrics = result.channel(b, name)
+            for m in METRICS:
+                row[f"{name}_{m}"] = metrics[m]
+            if name in must_settle and metrics["settling_time"] is None:
+                settled = False
+        row["diverged"] = reason is not None
+        row["diverged_reason"] = reason
+        row["success"] = reason is None and settled
+        row["vehicle_steps"] = result.vehicle_steps_of(b)
+        rows.append(row)
+    return rows
+
+
+def prepare_directory(campaign: Campaign, out: Path, resume: bool) -> None:
+    """Refuse a directory that holds another campaign's results, or results without --resume."""
+    manifest = out / MANIFEST
+    fingerprint = campaign.fingerprint()
+    if manifest.exists():
+        try:
+            held = json.loads(manifest.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            held = {}
+        if held.get("fingerprint") != fingerprint:
+            raise CampaignError(
+                f"{out}: holds the results of another campaign ({held.get('name', '?')},"
+                f" {held.get('fingerprint', '?')}); choose another --out"
+            )
+        if not resume:
+            raise CampaignError(f"{out}: holds this campaign's results already; add --resume to finish it")
+    elif any(out.glob("batches/*.parquet")) or (out / "flights.parquet").exists():
+        raise CampaignError(f"{out}: holds results that are not from a campaign file; choose another --out")
+    (out / "batches").mkdir(parents=True, exist_ok=True)
+    manifest.write_text(
+        json.dumps({"name": campaign.name, "fingerprint": fingerprint, "file": str(campaign.path)}, indent=1) + "\n",
+        encoding="utf-8",
+    )
+
+
+def batch_path(out: Path, batch: Batch) -> Path:
+    return out / "batches" / f"batch-{batch.index:05d}.parquet"
+
+
+def write_rows(rows: list[dict], path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tmp = path.with_suffix(".tmp")
+    pq.write_table(pa.Table.from_pylist(rows), tmp)
+    os.replace(tmp, path)  # appears whole or not at all
+
+
+def read_rows(paths: list[Path]):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tables = [pq.read_table(p) for p in paths]
+    table = pa.concat_tables(tables, promote_options="default") if tables else pa.table({})
+    return table.sort_by("flight") if table.num_rows else table
+
+
+@dataclass
+class RunStats:
+    workers: int
+    wall_time_s: float
+    batches_flown: int
+    batches_skipped: int
+
+
+def run(
+    campaign: Campaign,
+    out: Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> RunStats:
+    """Fly every batch not yet in ``out`` on a Dask cluster (local unless ``scheduler``)."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    prepare_directory(campaign, out, resume)
+    todo = [b for b in batches(campaign) if not batch_path(out, b).exists()]
+    total = len(batches(campaign))
+    done = total - len(todo)
+    start = time.perf_counter()
+    if progress:
+        progress(done, total)
+    if not todo:
+        return RunStats(workers or 0, 0.0, 0, done)
+    warm_up(campaign)  # compile the engine here once; the workers load it from numba's cache
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        n = workers or os.cpu_count() or 1
+        cluster = LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
+        )
+        client = Client(cluster)
+    try:
+        n_workers = len(client.scheduler_info()["workers"])
+        futures = {
+            client.submit(run_batch, campaign, b, key=f"quadsitl-{campaign.fingerprint()}-{b.index}", retries=3): b
+            for b in todo
+        }
+        for future in as_completed(futures):
+            write_rows(future.result(), batch_path(out, futures[future]))
+            done += 1
+            if progress:
+                progress(done, total)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return RunStats(n_workers, time.perf_counter() - start, len(todo), total - len(todo))
+
+
+def warm_up(campaign: Campaign) -> None:
+    """One short flight of every controller, so the engine is compiled before the workers start."""
+    from dataclasses import replace
+
+    scenario = replace(campaign.scenarios[0], duration=0.01)
+    for controller in campaign.controllers:
+        fly(scenario, controller, campaign.vehicle, [campaign.vehicle], campaign.rate_hz, campaign.plant_rate_hz)
+
+
+def stderr_progress() -> Callable[[int, int], None]:
+    """A progress bar on stderr (rich) on a terminal; elsewhere a line every 10 %."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
+
+    console = Console(stderr=True)
+    if console.is_terminal:
+        bar = Progress(
+            "batches", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn(), console=console
+        )
+        task = None
+
+        def show(done: int, total: int) -> None:
+            nonlocal task
+            if task is None:
+                bar.start()
+                task = bar.add_task("campaign", total=total, completed=done)
+            bar.update(task, completed=done)
+            if done >= total:
+                bar.stop()
+
+        return show
+    last = {"decile": -1}
+
+    def line(done: int, total: int) -> None:
+        decile = int(10 * done / max(total, 1))
+        if decile != last["decile"]:
+            last["decile"] = decile
+            print(f"gcs campaign: {done}/{total} batches", file=sys.stderr, flush=True)
+
+    return line

@@ -1,0 +1,264 @@
+"""Campaign files (DESIGN.md, "Campaign files"): read, checked before any flight, and listed
+flight by flight.
+
+Every problem is a ``CampaignError`` that names the file and the key: an unknown key, a
+missing scenario or vehicle file, a controller that does not exist or cannot fly at the rate, and
+an impossible distribution (a level times a relative half-width of 1 or more would draw a
+non-positive mass, inertia or coefficient).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fc.controllers import controller_names, make_controller
+from fc.gains import GainError
+from fc.inputs import read_toml
+from fc.vehicle import VehicleParams
+from groundstation.scenario import Scenario, ScenarioError, load_scenario
+
+
+class CampaignError(ValueError):
+    """A campaign file that cannot be flown; the message names the file and the key."""
+
+
+RELATIVE = {
+    # key -> the VehicleParams fields it scales (each drawn on its own)
+    "mass": ("m",),
+    "inertia": ("Jx", "Jy", "Jz"),
+    "thrust_coefficient": ("kf",),
+    "torque_coefficient": ("kM",),
+    "arm_length": ("l",),
+    "drag": ("ktx", "kty", "ktz", "krx", "kry", "krz"),
+}
+ABSOLUTE = ("motor_time_constant_s", "delay_s")
+UNCERTAINTY_KEYS = (*RELATIVE, *ABSOLUTE)
+WIND_KEYS = ("mean_mps", "turbulence", "gust_mps")
+TURBULENCE = ("dryden", "none")
+TOP_LEVEL = {
+    "name": str,
+    "description": str,
+    "scenarios": list,
+    "controllers": list,
+    "levels": list,
+    "samples": int,
+    "seed": int,
+    "rate_hz": (int, float),
+    "plant_rate_hz": (int, float),
+    "vehicle": str,
+    "profile": str,
+    "uncertainty": dict,
+    "wind": dict,
+}
+PROFILES = ("ideal",)
+"""The batched engine flies on the truth; ``realistic`` (sensor noise and fc's estimator in the
+loop) is not in it yet, and is refused rather than silently flown as ideal."""
+
+
+@dataclass(frozen=True)
+class Wind:
+    mean_mps: float = 0.0
+    turbulence: str = "none"
+    gust_mps: float = 0.0
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One flight of a campaign: its index, and the cell and sample it belongs to."""
+
+    index: int
+    scenario: int
+    controller: str
+    level: float
+    level_index: int
+    sample: int
+
+
+@dataclass(frozen=True)
+class Campaign:
+    path: Path
+    name: str
+    scenario_paths: tuple[Path, ...]
+    scenarios: tuple[Scenario, ...]
+    controllers: tuple[str, ...]
+    levels: tuple[float, ...]
+    samples: int
+    seed: int
+    rate_hz: float
+    plant_rate_hz: float
+    vehicle: VehicleParams
+    profile: str
+    uncertainty: dict[str, float]
+    wind: Wind
+
+    @property
+    def flight_count(self) -> int:
+        return len(self.scenarios) * len(self.controllers) * len(self.levels) * self.samples
+
+    def flight(self, index: int) -> Flight:
+        """Flight ``index``: samples vary fastest, then levels, controllers, scenarios."""
+        if not 0 <= index < self.flight_count:
+            raise CampaignError(f"{self.path}: flight {index} is not in 0..{self.flight_count - 1}")
+        rest, sample = divmod(index, self.samples)
+        rest, level_index = divmod(rest, len(self.levels))
+        scenario, controller = divmod(rest, len(self.controllers))
+        return Flight(index, scenario, self.controllers[controller], self.levels[level_index], level_index, sample)
+
+    def fingerprint(self) -> str:
+        """Changes with anything that changes a flight (not with the name or the file's place)."""
+        doc = {
+            "scenarios": [p.read_text(encoding="utf-8") for p in self.scenario_paths],
+            "controllers": self.controllers,
+            "levels": self.levels,
+            "samples": self.samples,
+            "seed": self.seed,
+            "rate_hz": self.rate_hz,
+            "plant_rate_hz": self.plant_rate_hz,
+            "vehicle": self.vehicle.to_dict(),
+            "profile": self.profile,
+            "uncertainty": self.uncertainty,
+            "wind": [self.wind.mean_mps, self.wind.turbulence, self.wind.gust_mps],
+        }
+        return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    path = Path(path)
+    try:
+        data = read_toml(path, "campaign")
+    except ValueError as exc:
+        raise CampaignError(str(exc)) from None
+
+    def fail(key: str, msg: str) -> CampaignError:
+        return CampaignError(f"{path}: {key}: {msg}")
+
+    for key, value in data.items():
+        if key not in TOP_LEVEL:
+            raise fail(key, f"unknown key; expected one of {', '.join(TOP_LEVEL)}")
+        expected = TOP_LEVEL[key]
+        if not isinstance(value, expected) or isinstance(value, bool):
+            raise fail(key, f"expected {_type_name(expected)}, got {type(value).__name__}")
+    for key in ("scenarios", "controllers", "levels", "samples", "seed"):
+        if key not in data:
+            raise fail(key, "missing")
+    base = path.parent
+    scenario_paths, scenarios = [], []
+    for i, name in enumerate(data["scenarios"]):
+        if not isinstance(name, str):
+            raise fail(f"scenarios[{i}]", "expected a file name")
+        sp = (base / name).resolve()
+        try:
+            scenarios.append(load_scenario(sp))
+        except ScenarioError as exc:
+            raise fail(f"scenarios[{i}]", str(exc)) from None
+        scenario_paths.append(sp)
+    if not scenarios:
+        raise fail("scenarios", "no scenario")
+    controllers = tuple(data["controllers"])
+    if not controllers:
+        raise fail("controllers", "no controller")
+    for c in controllers:
+        if c not in controller_names():
+            raise fail("controllers", f"unknown controller {c!r}; choose from {', '.join(controller_names())}")
+    levels = tuple(data["levels"])
+    if not levels or not all(_finite(v) and v >= 0 for v in levels):
+        raise fail("levels", "expected a list of numbers, 0 or more")
+    samples = data["samples"]
+    if samples < 1:
+        raise fail("samples", f"{samples} must be at least 1")
+    rate = float(data.get("rate_hz", 4000.0))
+    plant_rate = float(data.get("plant_rate_hz", rate))
+    for key, value in (("rate_hz", rate), ("plant_rate_hz", plant_rate)):
+        if not (_finite(value) and value > 0):
+            raise fail(key, f"{value} must be a positive number")
+    ratio = plant_rate / rate
+    if ratio < 1 or abs(ratio - round(ratio)) > 1e-9:
+        raise fail("plant_rate_hz", f"{plant_rate:g} must be a whole multiple of rate_hz {rate:g}")
+    vehicle = VehicleParams()
+    if data.get("vehicle"):
+        try:
+            vehicle = VehicleParams.from_toml((base / data["vehicle"]).resolve())
+        except (ValueError, OSError) as exc:
+            raise fail("vehicle", str(exc)) from None
+    profile = data.get("profile", "ideal")
+    if profile not in PROFILES:
+        raise fail(
+            "profile",
+            f"{profile!r}: the batched engine flies only {', '.join(PROFILES)} (sensor noise and the"
+            " estimator are not in it yet)",
+        )
+    uncertainty = _table(data.get("uncertainty", {}), UNCERTAINTY_KEYS, "uncertainty", fail)
+    top = max(levels)
+    for key, width in uncertainty.items():
+        if not (_finite(width) and width >= 0):
+            raise fail(f"uncertainty.{key}", f"{width} must be a number, 0 or more")
+        if key in RELATIVE and top * width >= 1.0:
+            raise fail(
+                f"uncertainty.{key}",
+                f"impossible distribution: level {top:g} x half-width {width:g} = {top * width:g} >= 1"
+                f" would draw a non-positive {key.replace('_', ' ')}",
+            )
+    wind_table = data.get("wind", {})
+    unknown = sorted(set(wind_table) - set(WIND_KEYS))
+    if unknown:
+        raise fail(f"wind.{unknown[0]}", f"unknown key; expected one of {', '.join(WIND_KEYS)}")
+    wind = Wind(
+        mean_mps=float(wind_table.get("mean_mps", 0.0)),
+        turbulence=wind_table.get("turbulence", "dryden" if wind_table.get("mean_mps") else "none"),
+        gust_mps=float(wind_table.get("gust_mps", 0.0)),
+    )
+    for key in ("mean_mps", "gust_mps"):
+        value = getattr(wind, key)
+        if not (_finite(value) and value >= 0):
+            raise fail(f"wind.{key}", f"{value} must be a number, 0 or more")
+    if wind.turbulence not in TURBULENCE:
+        raise fail("wind.turbulence", f"{wind.turbulence!r} is not one of {', '.join(TURBULENCE)}")
+    for c in controllers:
+        try:
+            make_controller(c, vehicle, rate).check_rate(rate)
+        except (GainError, ValueError) as exc:
+            raise fail("rate_hz", f"{c}: {exc}") from None
+    return Campaign(
+        path=path,
+        name=data.get("name", path.stem),
+        scenario_paths=tuple(scenario_paths),
+        scenarios=tuple(scenarios),
+        controllers=controllers,
+        levels=tuple(float(v) for v in levels),
+        samples=samples,
+        seed=data["seed"],
+        rate_hz=rate,
+        plant_rate_hz=plant_rate,
+        vehicle=vehicle,
+        profile=profile,
+        uncertainty=uncertainty,
+        wind=wind,
+    )
+
+
+def _table(table: dict[str, Any], keys: tuple[str, ...], name: str, fail) -> dict[str, float]:
+    unknown = sorted(set(table) - set(keys))
+    if unknown:
+        raise fail(f"{name}.{unknown[0]}", f"unknown key; expected one of {', '.join(keys)}")
+    out = {}
+    for key, value in table.items():
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise fail(f"{name}.{key}", f"expected a number, got {type(value).__name__}")
+        out[key] = float(value)
+    return out
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _type_name(expected) -> str:
+    names = {str: "text", list: "a list", int: "a whole number", float: "a number", dict: "a table"}
+    if isinstance(expected, tuple):
+        return "a number"
+    return names.get(expected, expected.__name__)
