@@ -4,6 +4,7 @@ flights again alone (``--flight ID``), with a plot and a trace."""
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -13,7 +14,7 @@ import numpy as np
 from groundstation.campaign import report
 from groundstation.campaign.draws import draw
 from groundstation.campaign.engine import fly
-from groundstation.campaign.runner import batch_path, batches, read_rows, run, stderr_progress
+from groundstation.campaign.runner import batch_path, batches, prepare_directory, read_rows, run, stderr_progress
 from groundstation.campaign.spec import CampaignError, load_campaign
 
 
@@ -27,15 +28,16 @@ def campaign_command(args) -> int:
         raise CampaignError(f"--workers {args.workers} must be at least 1")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    prepare_directory(campaign, out, args.resume)  # refused before anything is said or flown
     start = time.perf_counter()
-    where = f"on {args.scheduler}" if args.scheduler else f"{args.workers or 'one per core'} local worker(s)"
+    where = f"on {args.scheduler}" if args.scheduler else f"{args.workers or os.cpu_count()} local worker(s)"
     print(
         f"gcs campaign: {campaign.name}: {campaign.flight_count:,} flights in {len(batches(campaign))} batches,"
         f" {where}",
         file=sys.stderr,
         flush=True,
     )
-    stats = run(campaign, out, args.workers, args.scheduler, args.resume, stderr_progress())
+    stats = run(campaign, out, args.workers, args.scheduler, True, stderr_progress())  # the directory is ours now
     table = read_rows([batch_path(out, b) for b in batches(campaign)])
     import pyarrow.parquet as pq
 

@@ -1,0 +1,233 @@
+"""gcs campaign end to end with a small campaign on a real local Dask cluster: the same results
+for one worker or two, and when a worker is killed mid-campaign; --resume; refusals; bad files;
+a flight flown again alone gives its row's numbers; the summary's arithmetic."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from groundstation.campaign.report import clopper_pearson
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SCENARIO = """name = "short-roll"
+duration = 2.0
+initial_altitude = 0.0
+[roll]
+shape = "step"
+final = 30.0
+"""
+
+CAMPAIGN = """name = "test"
+scenarios = ["short-roll.toml"]
+controllers = ["proposed", "nonlinear3"]
+levels = [0.0, 0.1, 0.3]
+samples = {samples}
+seed = 11
+rate_hz = 4000
+
+[uncertainty]
+mass = 1.0
+inertia = 1.0
+drag = 1.0
+motor_time_constant_s = 0.02
+delay_s = 0.002
+
+[wind]
+mean_mps = 8.0
+turbulence = "dryden"
+gust_mps = 4.0
+"""
+
+
+def _write(tmp: Path, samples: int = 60, **changes: str) -> Path:
+    (tmp / "short-roll.toml").write_text(SCENARIO)
+    text = CAMPAIGN.format(samples=samples)
+    for old, new in changes.items():
+        text = text.replace(old, new)
+    path = tmp / "campaign.toml"
+    path.write_text(text)
+    return path
+
+
+def _gcs(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "groundstation.cli", "campaign", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+    )
+
+
+def _table(out: Path) -> dict:
+    return pq.read_table(out / "flights.parquet").to_pydict()
+
+
+@pytest.fixture(scope="module")
+def one_worker(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("one")
+    path = _write(tmp)
+    run = _gcs(str(path), "--out", str(tmp / "out"), "--workers", "1", "--json")
+    assert run.returncode == 0, run.stderr
+    return {"path": path, "out": tmp / "out", "summary": json.loads(run.stdout), "stderr": run.stderr}
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid``, whichever of its threads started it (Dask's nannies start
+    their workers from the event loop's thread, so /proc/PID/task/PID/children misses them)."""
+    out = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            kids = [int(p) for p in (task / "children").read_text().split()]
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        for k in kids:
+            out += [k, *_descendants(k)]
+    return out
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            return f.read().replace(b"\0", b" ").decode()
+    except FileNotFoundError:
+        return ""
+
+
+def test_a_campaign_writes_its_table_summary_report_and_figures(one_worker):
+    out, summary = one_worker["out"], one_worker["summary"]
+    t = _table(out)
+    assert len(t["flight"]) == 2 * 3 * 60 and t["flight"] == sorted(t["flight"])
+    for column in ("truth_mass", "truth_jz", "truth_wind_mean_mps", "success", "diverged_reason", "roll_settling_time"):
+        assert column in t
+    assert {round(w, 9) for w, lv in zip(t["truth_wind_mean_mps"], t["level"], strict=True) if lv == 0.3} == {2.4}
+    assert max(t["truth_mass"]) <= 0.65 * 1.3 + 1e-12 and min(t["truth_mass"]) >= 0.65 * 0.7 - 1e-12
+    assert summary["flights"] == 360 and summary["workers"] == 1 and len(summary["groups"]) == 6
+    g = summary["groups"][0]
+    assert g["flights"] == 60 and g["successes"] == 60 and g["ci95"] == pytest.approx(list(clopper_pearson(60, 60)))
+    assert summary["vehicle_steps"] == sum(t["vehicle_steps"])
+    assert json.loads((out / "summary.json").read_text()) == summary
+    report = (out / "robustness.md").read_text()
+    assert "Success rate" in report and "## Verdicts" in report
+    for png in ("success-rate.png", "settling-time-box.png", "iae-box.png", "settling-ecdf.png"):
+        assert (out / png).stat().st_size > 10_000 and f"]({png})" in report
+    assert "batches" in one_worker["stderr"]  # progress was shown
+
+
+def test_two_workers_with_one_killed_mid_campaign_give_the_same_results(one_worker, tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "groundstation.cli",
+            "campaign",
+            str(one_worker["path"]),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    killed = None
+    end = time.monotonic() + 240
+    while proc.poll() is None and time.monotonic() < end:
+        if killed is None and any((out / "batches").glob("*.parquet")):
+            workers = [p for p in _descendants(proc.pid) if "multiprocessing" in _cmdline(p) and "spawn" in _cmdline(p)]
+            workers = [p for p in workers if "resource_tracker" not in _cmdline(p)]
+            if workers:
+                killed = workers[-1]
+                os.kill(killed, signal.SIGKILL)
+        time.sleep(0.05)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert killed is not None, "no worker was running to kill"
+    assert len(list((out / "batches").glob("*.parquet"))) == 6
+    assert _table(out) == _table(one_worker["out"])
+
+
+def test_resume_flies_only_what_is_missing_and_the_results_are_the_same(one_worker, tmp_path):
+    out = tmp_path / "out"
+    first = _gcs(str(one_worker["path"]), "--out", str(out), "--workers", "1")
+    assert first.returncode == 0, first.stderr
+    again = _gcs(str(one_worker["path"]), "--out", str(out), "--workers", "1")
+    assert again.returncode == 2 and "add --resume" in again.stderr
+    batches = sorted((out / "batches").glob("*.parquet"))
+    batches[2].unlink()
+    resumed = _gcs(str(one_worker["path"]), "--out", str(out), "--workers", "1", "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "5/6 batches" in resumed.stderr and "0/6" not in resumed.stderr
+    assert _table(out) == _table(one_worker["out"])
+
+
+def test_a_directory_with_another_campaigns_results_is_refused(one_worker, tmp_path):
+    other = _write(tmp_path, samples=3)
+    run = _gcs(str(other), "--out", str(one_worker["out"]), "--resume")
+    assert run.returncode == 2 and "holds the results of another campaign" in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("change", "expected"),
+    [
+        ({"seed = 11": "seed = 11\nsamples_per_level = 3"}, "samples_per_level: unknown key"),
+        ({"mass = 1.0": "mass = 4.0"}, "uncertainty.mass: impossible distribution: level 0.3 x half-width 4 = 1.2"),
+        ({"short-roll.toml": "no-such.toml"}, "no such scenario file"),
+        ({'"nonlinear3"': '"nonlinear9"'}, "unknown controller 'nonlinear9'"),
+        ({"rate_hz = 4000": "rate_hz = 500"}, "rate_hz: proposed: ATT_K2 = 4 at 500 Hz breaks the sampled-data bound"),
+        ({'turbulence = "dryden"': 'turbulence = "karman"'}, "wind.turbulence: 'karman' is not one of"),
+        ({"[wind]": 'profile = "realistic"\n[wind]'}, "profile"),
+    ],
+)
+def test_a_bad_campaign_file_is_a_one_line_error_naming_the_file_and_key(tmp_path, change, expected):
+    path = _write(tmp_path, **change)
+    start = time.monotonic()
+    run = _gcs(str(path), "--out", str(tmp_path / "out"))
+    assert run.returncode == 2
+    assert expected in run.stderr and str(path) in run.stderr and "Traceback" not in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out" / "batches").exists()  # before any flight
+    assert time.monotonic() - start < 60
+
+
+def test_a_flight_flown_again_alone_gives_its_rows_numbers(one_worker, tmp_path):
+    t = _table(one_worker["out"])
+    failed = [i for i, ok in enumerate(t["success"]) if not ok]
+    index = failed[0] if failed else len(t["flight"]) - 1
+    run = _gcs(
+        str(one_worker["path"]),
+        "--flight",
+        str(t["flight"][index]),
+        "--json",
+        "--plot",
+        str(tmp_path / "f.png"),
+        "--trace",
+        str(tmp_path / "f.csv"),
+    )
+    doc = json.loads(run.stdout)
+    assert doc["truth_mass"] == t["truth_mass"][index]
+    assert doc["diverged_reason"] == t["diverged_reason"][index]
+    for name in ("roll", "attitude"):
+        for metric in ("settling_time", "iae", "max_error"):
+            assert doc["channels"][name][metric] == t[f"{name}_{metric}"][index]
+    assert (tmp_path / "f.png").stat().st_size > 10_000
+    rows = (tmp_path / "f.csv").read_text().splitlines()
+    assert rows[0].startswith("t,roll_deg") and len(rows) > 100
+
+
+def test_clopper_pearson_matches_known_intervals():
+    assert clopper_pearson(0, 6) == pytest.approx((0.0, 0.45925), abs=1e-5)
+    assert clopper_pearson(6, 6) == pytest.approx((0.54074, 1.0), abs=1e-5)
+    assert clopper_pearson(197, 200) == pytest.approx((0.95675, 0.99689), abs=1e-4)
