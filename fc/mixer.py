@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from fc.allocation import split_wrench
+from fc.allocation import split_wrench_into
 from fc.jit import njit
 from fc.vehicle import P_KF, P_ROTOR_MAX
 
@@ -65,17 +65,30 @@ def _feasible_interval(base: np.ndarray, part: np.ndarray, s_max: float) -> tupl
 @njit(export="f8[::1](f8[:], f8[:], i8)")
 def mix(wrench: np.ndarray, vp: np.ndarray, policy: int) -> np.ndarray:
     """``[T, tau_x, tau_y, tau_z]`` -> rotor speed commands (rad/s, 4), within [0, rotor_max]."""
+    out = np.empty(4)
+    mix_into(wrench, vp, policy, out, np.empty((6, 4)))
+    return out
+
+
+@njit
+def mix_into(wrench: np.ndarray, vp: np.ndarray, policy: int, out: np.ndarray, work: np.ndarray) -> None:
+    """``mix`` into ``out``, with ``work`` (6, 4) as scratch: the batched engine allocates nothing."""
     s_max = vp[P_ROTOR_MAX] * vp[P_ROTOR_MAX]
     thrust = min(max(wrench[0], 0.0), 4.0 * vp[P_KF] * s_max)
-    base, roll_pitch, yaw = split_wrench(thrust, wrench[1], wrench[2], wrench[3], vp)
+    base, roll_pitch, yaw, s = work[0], work[1], work[2], work[3]
+    split_wrench_into(thrust, wrench[1], wrench[2], wrench[3], vp, base, roll_pitch, yaw)
     if policy == PER_ROTOR:
-        s = base + roll_pitch + yaw
+        for i in range(4):
+            s[i] = base[i] + roll_pitch[i] + yaw[i]
     else:
-        full_rp = base + roll_pitch
+        full_rp = work[4]
+        for i in range(4):
+            full_rp[i] = base[i] + roll_pitch[i]
         lo, hi = _feasible_interval(full_rp, yaw, s_max)
         if lo <= hi:
             # Full roll/pitch fits with some share of yaw (yaw may even be what makes it fit).
-            s = full_rp + hi * yaw
+            for i in range(4):
+                s[i] = full_rp[i] + hi * yaw[i]
         else:
             # Lower the collective (never raise it) until roll/pitch fits under the upper limit,
             # as PX4 desaturates; then scale roll/pitch into what is left, then yaw.
@@ -89,10 +102,13 @@ def mix(wrench: np.ndarray, vp: np.ndarray, policy: int) -> np.ndarray:
                     else min(b, 0.5 * (s_max - roll_pitch.max() - roll_pitch.min()))
                 )
                 b = max(b, 0.0)
-            lowered = np.full(4, b)
-            with_rp = lowered + _largest_scale(lowered, roll_pitch, s_max) * roll_pitch
-            s = with_rp + _largest_scale(with_rp, yaw, s_max) * yaw
-    out = np.empty(4)
+            lowered, with_rp = work[4], work[5]
+            lowered[:] = b
+            a = _largest_scale(lowered, roll_pitch, s_max)
+            for i in range(4):
+                with_rp[i] = lowered[i] + a * roll_pitch[i]
+            a = _largest_scale(with_rp, yaw, s_max)
+            for i in range(4):
+                s[i] = with_rp[i] + a * yaw[i]
     for i in range(4):
         out[i] = math.sqrt(min(max(s[i], 0.0), s_max))
-    return out

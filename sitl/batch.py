@@ -28,11 +28,11 @@ from fc.controllers.proposed import proposed_wrench
 from fc.envelope import carrot
 from fc.frames import quat_to_euler
 from fc.jit import njit
-from fc.mixer import mix
+from fc.mixer import mix_into
 from fc.signals import STATE_SIZE
 from fc.vehicle import P_G, P_KF, P_M, P_WIND_D, P_WIND_E, P_WIND_N
 from sitl.lockstep import CHATTER_S, RUNAWAY_ALTITUDE, TUMBLING_RATE
-from sitl.plant import EVENT_NOT_FINITE, EVENT_ROTOR_JUMP, PLANT_STATE_SIZE, advance
+from sitl.plant import EVENT_NOT_FINITE, EVENT_ROTOR_JUMP, PLANT_STATE_SIZE, advance_into
 
 CONTROLLER_IDS = {"proposed": 0, "nonlinear1": 1, "nonlinear2": 2, "nonlinear2-derived": 3, "nonlinear3": 4}
 
@@ -96,10 +96,9 @@ def _dryden_step(s: np.ndarray, air: np.ndarray, noise: np.ndarray, dt: float) -
 
 
 @njit
-def _wind(air: np.ndarray, turb: np.ndarray, t: float, out: np.ndarray) -> None:
+def _wind(air: np.ndarray, turb: np.ndarray, t: float, c: float, s: float, out: np.ndarray) -> None:
     """The air's velocity (NED) at time ``t``: mean + turbulence (along/across the mean wind,
-    and vertical) + the 1-cos gust."""
-    c, s = math.cos(air[A_HEADING]), math.sin(air[A_HEADING])
+    whose heading has cosine ``c`` and sine ``s``, and vertical) + the 1-cos gust."""
     u, v, w = turb[0], turb[2], turb[4]
     out[0] = air[A_MEAN_N] + c * u - s * v
     out[1] = air[A_MEAN_E] + s * u + c * v
@@ -157,6 +156,9 @@ def fly_batch(
     noise = np.zeros(3)
     wind = np.zeros(3)
     sp = np.empty(13)
+    scratch = np.empty((7, STATE_SIZE))
+    command = np.empty(4)
+    mix_work = np.empty((6, 4))
     abs_e = np.empty(5)
     prev_abs = np.zeros(5)
     for b in range(n_vehicles):
@@ -172,6 +174,7 @@ def fly_batch(
         memory[:] = 0.0
         turb[:] = 0.0
         np.random.seed(noise_seeds[b])
+        heading_c, heading_s = math.cos(a[A_HEADING]), math.sin(a[A_HEADING])
         # metrics, channel by channel: last sample outside the band, overshoot, IAE, max |e|
         last_out = np.full(5, -1)
         over = np.full(5, -np.inf)
@@ -190,10 +193,10 @@ def fly_batch(
             roll, pitch, yaw = quat_to_euler(x[6:10])
             if k > 0:
                 d = yaw - yaw_prev  # np.unwrap, one sample at a time
-                dd = ((d + math.pi) % (2.0 * math.pi)) - math.pi
-                if dd == -math.pi and d > 0:
-                    dd = math.pi
                 if abs(d) >= math.pi:
+                    dd = ((d + math.pi) % (2.0 * math.pi)) - math.pi
+                    if dd == -math.pi and d > 0:
+                        dd = math.pi
                     yaw_offset += dd - d
             yaw_prev = yaw
             c = sp  # scratch for the setpoint of this tick
@@ -208,7 +211,7 @@ def fly_batch(
             )
             for ch in range(5):
                 e = response[ch] - references[ch, k]
-                if ch < 3:
+                if ch < 3 and not -180.0 <= e < 180.0:  # wrapped as metrics.wrap_angle does
                     e = math.degrees(((math.radians(e) + math.pi) % (2.0 * math.pi)) - math.pi)
                 ae = abs(e)
                 abs_e[ch] = ae
@@ -230,7 +233,7 @@ def fly_batch(
                 c[11] = 0.0
                 c[12] = 0.0
             wrench = _wrench(cid, x, c, last, gains, memory, dt, nominal_vp)
-            command = mix(wrench, nominal_vp, policy)
+            mix_into(wrench, nominal_vp, policy, command, mix_work)
             last[:] = command
             if b == 0 and trace.shape[0] > k:
                 trace[k, :PLANT_STATE_SIZE] = state
@@ -247,11 +250,11 @@ def fly_batch(
                 noise[1] = np.random.standard_normal()
                 noise[2] = np.random.standard_normal()
                 _dryden_step(turb, a, noise, dt)
-            _wind(a, turb, t, wind)
+            _wind(a, turb, t, heading_c, heading_s, wind)
             vp[P_WIND_N] = wind[0]
             vp[P_WIND_E] = wind[1]
             vp[P_WIND_D] = wind[2]
-            event = advance(state, applied, vp, plant_dt, steps, False)
+            event = advance_into(state, applied, vp, plant_dt, steps, False, scratch)
             flown += steps
             if event & EVENT_NOT_FINITE:
                 code, at, m = DIVERGED_STATE, t + dt, k + 1

@@ -57,12 +57,20 @@ ROTOR_JUMP_FRACTION = 0.25
 @njit(export="f8[::1](f8[:], f8[:], f8[:])")
 def body_derivative(x: np.ndarray, w: np.ndarray, vp: np.ndarray) -> np.ndarray:
     """``dx/dt`` of the 13-element rigid-body state at rotor speeds ``w`` (Eq. 2-5)."""
+    d = np.empty(STATE_SIZE)
+    derivative_into(x, w, vp, d)
+    return d
+
+
+@njit
+def derivative_into(x: np.ndarray, w: np.ndarray, vp: np.ndarray, d: np.ndarray) -> None:
+    """``body_derivative`` written into ``d``: the physics step calls it four times a step and
+    allocates nothing."""
     thrust, tau_x, tau_y, tau_z, w_r = rotor_wrench(w, vp)
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     p, q, r = x[10], x[11], x[12]
     m = vp[P_M]
     jx, jy, jz, jr = vp[P_JX], vp[P_JY], vp[P_JZ], vp[P_JR]
-    d = np.empty(STATE_SIZE)
     d[0] = x[3]
     d[1] = x[4]
     d[2] = x[5]
@@ -79,25 +87,48 @@ def body_derivative(x: np.ndarray, w: np.ndarray, vp: np.ndarray) -> np.ndarray:
     d[10] = (tau_x - (q * jz * r - r * jy * q) - jr * q * w_r - vp[P_KRX] * p) / jx
     d[11] = (tau_y - (r * jx * p - p * jz * r) + jr * p * w_r - vp[P_KRY] * q) / jy
     d[12] = (tau_z - (p * jy * q - q * jx * p) - vp[P_KRZ] * r) / jz
-    return d
 
 
 @njit
 def rk4_step(x: np.ndarray, w: np.ndarray, vp: np.ndarray, dt: float) -> np.ndarray:
     """One classical RK4 step of ``body_derivative`` with rotor speeds held; quaternion renormalised."""
-    k1 = body_derivative(x, w, vp)
-    k2 = body_derivative(x + 0.5 * dt * k1, w, vp)
-    k3 = body_derivative(x + 0.5 * dt * k2, w, vp)
-    k4 = body_derivative(x + dt * k3, w, vp)
-    out = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    out = np.empty(STATE_SIZE)
+    rk4_into(x, w, vp, dt, out, np.empty((5, STATE_SIZE)))
+    return out
+
+
+@njit
+def rk4_into(x: np.ndarray, w: np.ndarray, vp: np.ndarray, dt: float, out: np.ndarray, work: np.ndarray) -> None:
+    """``rk4_step`` into ``out``, with ``work`` (5, 13) as scratch: no allocation."""
+    k1, k2, k3, k4, y = work[0], work[1], work[2], work[3], work[4]
+    derivative_into(x, w, vp, k1)
+    for i in range(STATE_SIZE):
+        y[i] = x[i] + 0.5 * dt * k1[i]
+    derivative_into(y, w, vp, k2)
+    for i in range(STATE_SIZE):
+        y[i] = x[i] + 0.5 * dt * k2[i]
+    derivative_into(y, w, vp, k3)
+    for i in range(STATE_SIZE):
+        y[i] = x[i] + dt * k3[i]
+    derivative_into(y, w, vp, k4)
+    for i in range(STATE_SIZE):
+        out[i] = x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     n = math.sqrt(out[6] ** 2 + out[7] ** 2 + out[8] ** 2 + out[9] ** 2)
     for i in range(6, 10):
         out[i] /= n
-    return out
 
 
 @njit(export="i8(f8[:], f8[:], f8[:], f8, i8, b1)")
 def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, steps: int, ground: bool) -> int:
+    """Advance the plant state (17, in place) by ``steps`` steps of ``dt`` under a rotor command;
+    returns EVENT_* bit flags (see ``advance_into``)."""
+    return advance_into(state, command, vp, dt, steps, ground, np.empty((7, STATE_SIZE)))
+
+
+@njit
+def advance_into(
+    state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, steps: int, ground: bool, scratch: np.ndarray
+) -> int:
     """Advance the plant state (17, in place) by ``steps`` steps of ``dt`` under a rotor command.
 
     Returns EVENT_* bit flags: EVENT_NOT_FINITE (state stopped at the last finite value),
@@ -108,7 +139,7 @@ def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, s
     tau = vp[P_MOTOR_TAU]
     blend = 1.0 if tau <= 0.0 else 1.0 - math.exp(-dt / tau)
     event = EVENT_NONE
-    cmd = np.empty(4)
+    work, x, cmd = scratch[0:5], scratch[5], scratch[6, 0:4]  # (7, 13): no allocation here
     for i in range(4):
         c = command[i]
         cmd[i] = min(max(c, 0.0), w_max) if c == c else c  # NaN passes through to be reported
@@ -117,7 +148,7 @@ def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, s
     for _ in range(steps):
         for i in range(4):
             state[STATE_SIZE + i] += (cmd[i] - state[STATE_SIZE + i]) * blend
-        x = rk4_step(state[:STATE_SIZE], state[STATE_SIZE:], vp, dt)
+        rk4_into(state[:STATE_SIZE], state[STATE_SIZE:], vp, dt, x, work)
         for i in range(STATE_SIZE):
             if not math.isfinite(x[i]):
                 return event | EVENT_NOT_FINITE

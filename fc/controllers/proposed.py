@@ -24,7 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from fc.altitude import altitude_thrust
-from fc.frames import cross, mat_vec, quat_conjugate, quat_multiply, quat_to_rotation
 from fc.gains import FirstOrderMode, attitude_modes, check_lyapunov, check_positive, check_sampled_data
 from fc.jit import njit
 from fc.vehicle import P_JR, P_JX, P_JY, P_JZ, P_KRX, P_KRY, P_KRZ, VehicleParams
@@ -50,23 +49,54 @@ class ProposedGains:
 
 @njit
 def proposed_torque(x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2: float, vp: np.ndarray) -> np.ndarray:
-    """Body torque ``M_B`` of Eq. (21), corrected, for state ``x`` and setpoint ``sp``."""
-    q = x[6:10]
-    omega = x[10:13]
-    q_e = quat_multiply(quat_conjugate(sp[0:4]), q)
-    if q_e[0] < 0.0:
-        q_e = -q_e
-    R_e_T = quat_to_rotation(q_e).T
-    omega_d_body = mat_vec(R_e_T, sp[4:7])
-    omega_e = omega - omega_d_body
-    q_ve = q_e[1:4]
-    x_e = omega_e + k1 * q_ve
-    dq_ve = 0.5 * (q_e[0] * omega_e + cross(q_ve, omega_e))
-    J = np.array([vp[P_JX], vp[P_JY], vp[P_JZ]])
-    k_r = np.array([vp[P_KRX], vp[P_KRY], vp[P_KRZ]])
-    feedforward = -cross(omega, omega_d_body) + mat_vec(R_e_T, sp[7:10])
-    gyro = vp[P_JR] * np.array([omega[1] * w_r, -omega[0] * w_r, 0.0])  # J_r Omega x [0, 0, w_r]
-    return -k1 * J * dq_ve - k2 * x_e + J * feedforward + cross(omega, J * omega) + gyro + k_r * omega
+    """Body torque ``M_B`` of Eq. (21), corrected, for state ``x`` and setpoint ``sp``.
+
+    Written out in scalars: the vector form (quaternion products, R_e^T products, crosses)
+    allocated some 35 small arrays a tick, 1 us of the ~1.4 us the tick took."""
+    # q_e = q_d^* q (Eq. 6), the shortest way
+    pw, px, py, pz = sp[0], -sp[1], -sp[2], -sp[3]
+    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    ew = pw * qw - px * qx - py * qy - pz * qz
+    ex = pw * qx + px * qw + py * qz - pz * qy
+    ey = pw * qy - px * qz + py * qw + pz * qx
+    ez = pw * qz + px * qy - py * qx + pz * qw
+    if ew < 0.0:
+        ew, ex, ey, ez = -ew, -ex, -ey, -ez
+    # R_e = R(q_e); R_e^T v has components R[0, i] v0 + R[1, i] v1 + R[2, i] v2
+    r00 = 1.0 - 2.0 * (ey * ey + ez * ez)
+    r01 = 2.0 * (ex * ey - ew * ez)
+    r02 = 2.0 * (ex * ez + ew * ey)
+    r10 = 2.0 * (ex * ey + ew * ez)
+    r11 = 1.0 - 2.0 * (ex * ex + ez * ez)
+    r12 = 2.0 * (ey * ez - ew * ex)
+    r20 = 2.0 * (ex * ez - ew * ey)
+    r21 = 2.0 * (ey * ez + ew * ex)
+    r22 = 1.0 - 2.0 * (ex * ex + ey * ey)
+    v0, v1, v2 = sp[4], sp[5], sp[6]
+    d0 = r00 * v0 + r10 * v1 + r20 * v2  # R_e^T Omega_d (Eq. 15)
+    d1 = r01 * v0 + r11 * v1 + r21 * v2
+    d2 = r02 * v0 + r12 * v1 + r22 * v2
+    a0, a1, a2 = sp[7], sp[8], sp[9]
+    f0 = r00 * a0 + r10 * a1 + r20 * a2  # R_e^T dOmega_d
+    f1 = r01 * a0 + r11 * a1 + r21 * a2
+    f2 = r02 * a0 + r12 * a1 + r22 * a2
+    w0, w1, w2 = x[10], x[11], x[12]
+    o0, o1, o2 = w0 - d0, w1 - d1, w2 - d2  # Omega_e (Eq. 15)
+    xe0, xe1, xe2 = o0 + k1 * ex, o1 + k1 * ey, o2 + k1 * ez  # x_e (Eq. 16)
+    dq0 = 0.5 * (ew * o0 + (ey * o2 - ez * o1))  # dq_ve (Eq. 11)
+    dq1 = 0.5 * (ew * o1 + (ez * o0 - ex * o2))
+    dq2 = 0.5 * (ew * o2 + (ex * o1 - ey * o0))
+    jx, jy, jz = vp[P_JX], vp[P_JY], vp[P_JZ]
+    ff0 = -(w1 * d2 - w2 * d1) + f0  # -Omega x R_e^T Omega_d + R_e^T dOmega_d
+    ff1 = -(w2 * d0 - w0 * d2) + f1
+    ff2 = -(w0 * d1 - w1 * d0) + f2
+    jr = vp[P_JR]
+    out = np.empty(3)
+    # Eq. (21): -k1 J dq_ve - k2 x_e + J ff + Omega x J Omega + J_r Omega x [0, 0, w_r] + k_r Omega
+    out[0] = -k1 * jx * dq0 - k2 * xe0 + jx * ff0 + (w1 * jz * w2 - w2 * jy * w1) + jr * w1 * w_r + vp[P_KRX] * w0
+    out[1] = -k1 * jy * dq1 - k2 * xe1 + jy * ff1 + (w2 * jx * w0 - w0 * jz * w2) - jr * w0 * w_r + vp[P_KRY] * w1
+    out[2] = -k1 * jz * dq2 - k2 * xe2 + jz * ff2 + (w0 * jy * w1 - w1 * jx * w0) + vp[P_KRZ] * w2
+    return out
 
 
 @njit(export="f8[::1](f8[:], f8[:], f8[:], f8[:], f8[:])")
@@ -76,7 +106,7 @@ def proposed_wrench(
     """``[T, M_B]`` of the proposed controller; ``gains = [k1, k2, k3, k4, feedforward]``."""
     w_r = rotor_speeds[0] - rotor_speeds[1] + rotor_speeds[2] - rotor_speeds[3]
     torque = proposed_torque(x, sp, w_r, gains[0], gains[1], vp)
-    r33 = quat_to_rotation(x[6:10])[2, 2]
+    r33 = 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8])  # R(q)[2, 2]
     thrust = altitude_thrust(x, sp, r33, gains[2], gains[3], gains[4] != 0.0, vp)
     out = np.empty(4)
     out[0] = thrust

@@ -1,0 +1,127 @@
+"""Speed of the batched engine (sitl.batch) against the gcs sim path, and of gcs campaign end to end.
+
+    python bench/bench_campaign.py [--flights 200] [--workers 2]
+
+1. The proposed law flies the 45 deg roll step with a 20 ms motor lag and a 5 m/s wind, at 1 kHz
+   (fc's real-time gains, k2 = 0.2: the paper's k2 = 4 needs 1.54 kHz on the yaw axis) and at the
+   paper's 4 kHz: batched (one call, many vehicles) and through the gcs sim path (sitl.lockstep.fly
+   with fc.flight_controller, one flight per call). Vehicle-steps per second on one core, and
+   their ratio.
+2. gcs campaign end to end (Dask workers, draws, metrics, Parquet, summary, report) on a campaign
+   of the proposed law at 4 kHz: vehicle-steps per second per worker.
+
+Targets (issue 10): 2 M vehicle-steps/s per core in the engine, 1.5 M per core end to end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fc.controllers import make_controller
+from fc.flight_controller import FlightController
+from fc.signals import hover_state
+from fc.vehicle import VehicleParams
+from groundstation.campaign.engine import fly
+from groundstation.scenario import load_scenario
+from sitl.batch import A_MEAN_N, AIR_SIZE
+from sitl.lockstep import fly as fly_lockstep
+from sitl.plant import Plant
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "roll-45-step.toml"
+WIND_MPS = 5.0
+
+
+def engine_rate(rate: float, gains: dict, flights: int) -> float:
+    s = load_scenario(SCENARIO)
+    v = VehicleParams(motor_tau=0.02)
+    air = np.zeros((flights, AIR_SIZE))
+    air[:, A_MEAN_N] = WIND_MPS
+    fly(s, "proposed", v, [v], rate, gains=gains, air=air[:1])  # compiled (or loaded) before timing
+    start = time.perf_counter()
+    result = fly(s, "proposed", v, [v] * flights, rate, gains=gains, air=air)
+    return result.vehicle_steps / (time.perf_counter() - start)
+
+
+def sim_path_rate(rate: float, gains: dict, flights: int) -> float:
+    s = load_scenario(SCENARIO)
+    v = VehicleParams(motor_tau=0.02)
+    setpoints = s.setpoints(rate)
+    steps = 0
+    start = time.perf_counter()
+    for _ in range(flights):
+        fc = FlightController(make_controller("proposed", v, rate, **gains), v, rate)
+        plant = Plant(v, rate, ground=False, state=hover_state(s.initial_altitude))
+        plant._vp = v.as_array(wind=(WIND_MPS, 0.0, 0.0))  # the same air as the batched flights
+        record = fly_lockstep(plant, fc, setpoints)
+        steps += len(record.t)
+    return steps / (time.perf_counter() - start)
+
+
+CAMPAIGN = """name = "bench"
+scenarios = ["{scenario}"]
+controllers = ["proposed"]
+levels = [0.2]
+samples = {samples}
+seed = 3
+rate_hz = 4000
+[uncertainty]
+mass = 1.0
+inertia = 1.0
+drag = 1.0
+[wind]
+mean_mps = 10.0
+turbulence = "dryden"
+gust_mps = 6.0
+"""
+
+
+def campaign_rate(samples: int, workers: int) -> tuple[float, float, int]:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.toml"
+        path.write_text(CAMPAIGN.format(scenario=SCENARIO, samples=samples))
+        start = time.perf_counter()
+        cmd = [sys.executable, "-m", "groundstation.cli", "campaign", str(path), "--out", str(Path(tmp) / "out")]
+        out = subprocess.run(
+            [*cmd, "--workers", str(workers), "--json"],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        wall = time.perf_counter() - start
+        doc = json.loads(out.stdout)
+    return doc["vehicle_steps"] / wall / workers, wall, doc["vehicle_steps"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--flights", type=int, default=200, help="batched flights per rate (default 200)")
+    parser.add_argument("--workers", type=int, default=2, help="gcs campaign workers (default 2)")
+    args = parser.parse_args()
+    print("flights of the 45 deg roll step, proposed law, 20 ms motor lag, 5 m/s wind; one core\n")
+    print("| control rate | batched engine | gcs sim path | ratio |")
+    print("| --- | --- | --- | --- |")
+    for rate, gains in ((1000.0, {"k2": 0.2}), (4000.0, {})):
+        batched = engine_rate(rate, gains, args.flights)
+        single = sim_path_rate(rate, gains, max(2, args.flights // 40))
+        print(
+            f"| {rate:g} Hz | {batched / 1e6:.2f} M vehicle-steps/s | {single / 1e6:.3f} M | {batched / single:.1f}x |"
+        )
+    per_worker, wall, steps = campaign_rate(args.flights * 4, args.workers)
+    print(
+        f"\ngcs campaign end to end ({args.flights * 4} flights at 4 kHz, {args.workers} workers, Dask, draws,"
+        f" metrics, Parquet, report): {steps:,} vehicle-steps in {wall:.1f} s wall,"
+        f" {per_worker / 1e6:.2f} M vehicle-steps/s per worker"
+    )
+
+
+if __name__ == "__main__":
+    main()
