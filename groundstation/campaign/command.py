@@ -14,7 +14,15 @@ import numpy as np
 from groundstation.campaign import report
 from groundstation.campaign.draws import draw
 from groundstation.campaign.engine import fly
-from groundstation.campaign.runner import batch_path, batches, prepare_directory, read_rows, run, stderr_progress
+from groundstation.campaign.runner import (
+    MANIFEST,
+    batch_path,
+    batches,
+    prepare_directory,
+    read_rows,
+    run,
+    stderr_progress,
+)
 from groundstation.campaign.spec import CampaignError, load_campaign
 
 
@@ -43,11 +51,13 @@ def campaign_command(args) -> int:
 
     pq.write_table(table, out / "flights.parquet")
     wall = time.perf_counter() - start
-    doc = report.summary(campaign, table, wall, stats.workers)
+    runs = record_run(out, wall, stats.workers, stats.batches_flown)
+    doc = report.summary(campaign, table, sum(r["wall_time_s"] for r in runs), max(r["workers"] for r in runs))
+    doc["runs"] = len(runs)
     report.write_summary(out / "summary.json", doc)
     names = report.figures(campaign, table, doc["groups"], out)
     command = f"gcs campaign {args.file} --out {args.out}"
-    (out / "robustness.md").write_text(report.markdown(campaign, doc, names, command), encoding="utf-8")
+    (out / "robustness.md").write_text(report.markdown(campaign, table, doc, names, command), encoding="utf-8")
     steps = doc["vehicle_steps"]
     print(
         f"gcs campaign: {table.num_rows:,} flights, {steps:,} vehicle-steps in {wall:.1f} s"
@@ -58,6 +68,18 @@ def campaign_command(args) -> int:
     if args.json:
         print(json.dumps(doc))
     return 0
+
+
+def record_run(out: Path, wall_time_s: float, workers: int, batches_flown: int) -> list[dict]:
+    """Add this run to DIR/campaign.json; every run so far (a resumed campaign has several)."""
+    manifest = out / MANIFEST
+    doc = json.loads(manifest.read_text(encoding="utf-8"))
+    if batches_flown or not doc.get("runs"):
+        doc.setdefault("runs", []).append(
+            {"wall_time_s": round(wall_time_s, 2), "workers": workers, "batches": batches_flown}
+        )
+    manifest.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    return doc["runs"]
 
 
 def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bool) -> int:

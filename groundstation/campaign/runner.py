@@ -130,10 +130,9 @@ def prepare_directory(campaign: Campaign, out: Path, resume: bool) -> None:
     elif any(out.glob("batches/*.parquet")) or (out / "flights.parquet").exists():
         raise CampaignError(f"{out}: holds results that are not from a campaign file; choose another --out")
     (out / "batches").mkdir(parents=True, exist_ok=True)
-    manifest.write_text(
-        json.dumps({"name": campaign.name, "fingerprint": fingerprint, "file": str(campaign.path)}, indent=1) + "\n",
-        encoding="utf-8",
-    )
+    if not manifest.exists():
+        doc = {"name": campaign.name, "fingerprint": fingerprint, "file": str(campaign.path), "runs": []}
+        manifest.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
 
 
 def batch_path(out: Path, batch: Batch) -> Path:
