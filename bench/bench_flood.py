@@ -21,20 +21,13 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from bench_memory import rss_mb
 from gcs_script import LiveGcs, fc_process
 
 from groundstation.fuzz import flood
 
 HOVER_M = 2.0
 NOMINAL_HZ = 250.0
-
-
-def rss_mb(pid: int) -> float:
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    return math.nan
 
 
 def window(g: LiveGcs, seconds: float, pid: int) -> dict[str, float]:

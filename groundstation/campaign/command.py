@@ -58,10 +58,10 @@ def campaign_command(args) -> int:
     names = report.figures(campaign, table, doc["groups"], out)
     command = f"gcs campaign {args.file} --out {args.out}"
     (out / "robustness.md").write_text(report.markdown(campaign, table, doc, names, command), encoding="utf-8")
-    steps = doc["vehicle_steps"]
+    steps, total = doc["vehicle_steps"], doc["wall_time_s"]  # over every run of a resumed campaign
     print(
-        f"gcs campaign: {table.num_rows:,} flights, {steps:,} vehicle-steps in {wall:.1f} s"
-        f" ({steps / wall / max(stats.workers, 1) / 1e6:.2f} M vehicle-steps/s per worker);"
+        f"gcs campaign: {table.num_rows:,} flights, {steps:,} vehicle-steps in {total:.1f} s"
+        f" ({steps / max(total, 1e-9) / max(doc['workers'], 1) / 1e6:.2f} M vehicle-steps/s per worker);"
         f" written {out / 'flights.parquet'}, {out / 'summary.json'}, {out / 'robustness.md'}",
         file=sys.stderr,
     )

@@ -200,35 +200,10 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
     for scenario in campaign.scenarios:
         channels = commanded_channels(scenario)
         lines += [f"## {scenario.name}", "", "Success rate (95 % Clopper-Pearson interval):", ""]
-        header = ["controller", *[f"level {100 * lv:g}%" for lv in campaign.levels]]
-        lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-        for controller in campaign.controllers:
-            row = [controller]
-            for lv in campaign.levels:
-                g = next(
-                    g
-                    for g in groups
-                    if g["scenario"] == scenario.name and g["controller"] == controller and g["level"] == lv
-                )
-                rate = g["success_rate"]
-                row.append(
-                    "-" if rate is None else f"{100 * rate:.1f} % [{100 * g['ci95'][0]:.1f}, {100 * g['ci95'][1]:.1f}]"
-                )
-            lines.append("| " + " | ".join(row) + " |")
+        lines += _level_table(campaign, groups, scenario.name, _success_cell)
         for channel in channels:
             lines += ["", f"{channel}: settling time p50 / p90 (s); IAE p50:", ""]
-            lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-            for controller in campaign.controllers:
-                row = [controller]
-                for lv in campaign.levels:
-                    g = next(
-                        g
-                        for g in groups
-                        if g["scenario"] == scenario.name and g["controller"] == controller and g["level"] == lv
-                    )
-                    st, iae = g["settling_time"][channel], g["iae"][channel]
-                    row.append(f"{_f(st['p50'])} / {_f(st['p90'])}; {_f(iae['p50'])}")
-                lines.append("| " + " | ".join(row) + " |")
+            lines += _level_table(campaign, groups, scenario.name, lambda g, ch=channel: _settling_cell(g, ch))
         lines.append("")
     lines += _delay_table(campaign, table)
     lines += ["## Verdicts", ""]
@@ -251,6 +226,26 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
     lines += ["", "## Figures", ""]
     lines += [f"![{n}]({n})" for n in figure_names]
     return "\n".join(lines) + "\n"
+
+
+def _level_table(campaign: Campaign, groups: list[dict], scenario: str, cell) -> list[str]:
+    """A table with a row per controller and a column per level, each cell ``cell(group)``."""
+    header = ["controller", *[f"level {100 * lv:g}%" for lv in campaign.levels]]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for controller in campaign.controllers:
+        cells = [cell(_cell(groups, scenario, controller, lv)) for lv in campaign.levels]
+        lines.append("| " + " | ".join([controller, *cells]) + " |")
+    return lines
+
+
+def _success_cell(g: dict) -> str:
+    rate, (lo, hi) = g["success_rate"], g["ci95"]
+    return "-" if rate is None else f"{100 * rate:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def _settling_cell(g: dict, channel: str) -> str:
+    st, iae = g["settling_time"][channel], g["iae"][channel]
+    return f"{_f(st['p50'])} / {_f(st['p90'])}; {_f(iae['p50'])}"
 
 
 def _delay_table(campaign: Campaign, table) -> list[str]:
