@@ -245,6 +245,9 @@ def _vehicle_commands(sub) -> None:
     )
     p.add_argument("--no-land", action="store_true", help="stay in the air (ALT_HOLD takes over) after the scenario")
     p.add_argument("--tlog", metavar="FILE", help="also write everything sent and received to this tlog")
+    p.add_argument(
+        "--plot", metavar="PNG", help="draw the flight: attitude and altitude against targets, rotors, modes"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object (the names of gcs sim --json)")
     p = add("record", "write every packet the vehicle sends to a tlog, until Ctrl-C or --duration", _cmd_record)
     p.add_argument("file", help="tlog to append to")
@@ -277,6 +280,9 @@ def _log_commands(sub) -> None:
     report.add_argument("--from", dest="start", type=float, default=None, metavar="S", help="vehicle time (s)")
     report.add_argument("--to", dest="end", type=float, default=None, metavar="S", help="vehicle time (s)")
     report.add_argument("--json", action="store_true", help="print one JSON object")
+    report.add_argument(
+        "--plot", metavar="PNG", help="draw attitude and altitude against their targets, rotors, modes and events"
+    )
     report.set_defaults(handler=_cmd_report)
 
 
@@ -407,8 +413,9 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     from groundstation.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    if args.tlog:
-        _check_writable(args.tlog)
+    for path in (args.tlog, args.plot):
+        if path:
+            _check_writable(path)
     v = _vehicle(args)
     say = (lambda line: print(line, file=sys.stderr)) if args.json else print
     try:
@@ -419,6 +426,10 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 
             with open(args.tlog, "ab") as f:
                 f.writelines(tlog_record(m.get_msgbuf(), stamp) for stamp, m in v.recording)
+    if args.plot:
+        from groundstation.plots import plot_telemetry
+
+        plot_telemetry(v.recording, args.plot, title=f"{scenario.name} over MAVLink ({data.get('controller')})")
     if args.json:
         print(json.dumps(data))
     else:
@@ -460,6 +471,11 @@ def _cmd_report(args: argparse.Namespace) -> int:
         if not window[0] < window[1]:
             raise ValueError(f"--from {args.start} must be before --to {args.end}")
     data = {"file": args.file, **flight_report(log.messages, window), "bad_records": log.bad_records}
+    if args.plot:
+        from groundstation.plots import plot_telemetry
+
+        _check_writable(args.plot)
+        plot_telemetry(log.messages, args.plot, title=f"{args.file} ({data['controller'] or 'unknown controller'})")
     if args.json:
         print(json.dumps(data))
     else:

@@ -41,3 +41,58 @@ def plot_flight(result, path: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_telemetry(messages: list, path: str, title: str = "") -> None:
+    """A recorded flight (tlog records, or ``gcs fly``'s recording): attitude and altitude
+    against the targets the vehicle reported, the rotor outputs, and the modes (shaded) and
+    events (marked) on the vehicle's time axis."""
+    from groundstation.tlog import _held, telemetry_series
+
+    s = telemetry_series(messages)
+    if len(s["t"]) < 2:
+        raise ValueError("no ATTITUDE telemetry to plot")
+    fig, axes = plt.subplots(5, 1, figsize=(10, 12), sharex=True)
+    for i, name in enumerate(("roll", "pitch", "yaw")):
+        ax = axes[i]
+        if len(s["t_target"]):
+            ax.step(
+                s["t"],
+                _held(s["t_target"], s["attitude_target"][:, i], s["t"]),
+                "k--",
+                lw=1,
+                where="post",
+                label="target",
+            )
+        ax.plot(s["t"], s["attitude"][:, i], lw=1.3, label="vehicle")
+        ax.set_ylabel(f"{name} (deg)")
+    ax = axes[3]
+    if len(s["t_position_target"]):
+        target = _held(s["t_position_target"], s["altitude_target"], s["t_position"])
+        ax.step(s["t_position"], target, "k--", lw=1, where="post", label="target")
+    ax.plot(s["t_position"], s["altitude"], lw=1.3, label="vehicle")
+    ax.set_ylabel("altitude (m)")
+    ax = axes[4]
+    for i in range(s["rotors"].shape[1]):
+        ax.plot(s["t_servo"], s["rotors"][:, i], lw=1, label=f"rotor {i + 1}")
+    ax.set_ylabel("rotor output (0-1)")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_xlabel("vehicle time (s)")
+    ax.legend(loc="best", ncol=4, fontsize=8)
+    axes[0].legend(loc="best", fontsize=8)
+    t_end = float(s["t"][-1])
+    for k, (t0, mode) in enumerate(s["modes"]):
+        t1 = s["modes"][k + 1][0] if k + 1 < len(s["modes"]) else t_end
+        for ax in axes:
+            ax.axvspan(t0, t1, color=f"C{k % 10}", alpha=0.06, lw=0)
+        axes[0].annotate(mode, (t0, 1.0), xycoords=("data", "axes fraction"), fontsize=7, rotation=90, va="top")
+    for t_event, text in s["events"]:
+        for ax in axes:
+            ax.axvline(t_event, color="grey", lw=0.5, ls=":")
+        axes[4].annotate(text[:40], (t_event, 0.02), xycoords=("data", "axes fraction"), fontsize=6, rotation=90)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle(title or "recorded flight")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

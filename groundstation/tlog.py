@@ -196,19 +196,16 @@ def _euler_deg(q: np.ndarray) -> np.ndarray:
     return np.degrees(quats_to_euler(np.ascontiguousarray(q, dtype=float)))
 
 
-def flight_report(messages: list, window: tuple[float, float] | None = None) -> dict:
-    """Modes, events and tracking metrics of a flight, from the vehicle's own telemetry.
-
-    The response is ATTITUDE and LOCAL_POSITION_NED; the reference is what the vehicle said it
-    was tracking (ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED), held between reports. Times are
-    vehicle seconds (``time_boot_ms``); ``window`` limits the metrics to ``[start, end]``; without
-    it they cover the time the vehicle was armed (the whole log if it never was)."""
+def telemetry_series(messages: list) -> dict:
+    """The vehicle's telemetry of a flight as arrays (vehicle seconds, degrees, metres): attitude
+    and its targets, altitude and its targets, the rotor outputs (SERVO_OUTPUT_RAW as 0..1), and
+    the mode changes and STATUSTEXT events, each stamped with the vehicle time of the telemetry
+    just before it. ``flight_report`` judges these; ``groundstation.plots`` draws them."""
     att = _vehicle_messages(messages, "ATTITUDE")
     att_sp = _vehicle_messages(messages, "ATTITUDE_TARGET")
     pos = _vehicle_messages(messages, "LOCAL_POSITION_NED")
     pos_sp = _vehicle_messages(messages, "POSITION_TARGET_LOCAL_NED")
-    params = {m.param_id: m.param_value for _, m in messages if m.get_type() == "PARAM_VALUE"}
-    # events and mode changes, stamped with the vehicle time of the telemetry just before them
+    servo = _vehicle_messages(messages, "SERVO_OUTPUT_RAW")
     events: list[tuple[float, str]] = []
     changes: list[tuple[float, str]] = []
     vehicle_t = 0.0
@@ -227,41 +224,66 @@ def flight_report(messages: list, window: tuple[float, float] | None = None) -> 
             if now != last:
                 changes.append((round(vehicle_t, 3), f"{now[0]}{', armed' if armed else ''}"))
                 last = now
+    empty = np.zeros((0, 3))
+    return {
+        "t": np.array([m.time_boot_ms for m in att]) * 1e-3,
+        "attitude": np.degrees(np.array([[m.roll, m.pitch, m.yaw] for m in att])) if att else empty,
+        "t_target": np.array([m.time_boot_ms for m in att_sp]) * 1e-3,
+        "attitude_target": _euler_deg(np.array([m.q for m in att_sp])) if att_sp else empty,
+        "t_position": np.array([m.time_boot_ms for m in pos]) * 1e-3,
+        "altitude": -np.array([m.z for m in pos]),
+        "t_position_target": np.array([m.time_boot_ms for m in pos_sp]) * 1e-3,
+        "altitude_target": -np.array([m.z for m in pos_sp]),
+        "t_servo": np.array([m.time_usec for m in servo]) * 1e-6,
+        "rotors": np.array([[m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw] for m in servo]) / 1000.0 - 1.0
+        if servo
+        else np.zeros((0, 4)),
+        "modes": changes,
+        "events": events,
+    }
+
+
+def flight_report(messages: list, window: tuple[float, float] | None = None) -> dict:
+    """Modes, events and tracking metrics of a flight, from the vehicle's own telemetry.
+
+    The response is ATTITUDE and LOCAL_POSITION_NED; the reference is what the vehicle said it
+    was tracking (ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED), held between reports. Times are
+    vehicle seconds (``time_boot_ms``); ``window`` limits the metrics to ``[start, end]``; without
+    it they cover the time the vehicle was armed (the whole log if it never was)."""
+    series = telemetry_series(messages)
+    params = {m.param_id: m.param_value for _, m in messages if m.get_type() == "PARAM_VALUE"}
     out: dict = {
         "messages": len(messages),
         "duration_s": round(messages[-1][0] - messages[0][0], 3) if messages else 0.0,
         "controller": _controller_name(params.get("FC_CTRL")),
         "rate_hz": params.get("FC_RATE_HZ"),
-        "modes": changes,
-        "events": events,
+        "modes": series["modes"],
+        "events": series["events"],
         "window_s": None,
         "channels": {},
     }
-    if len(att) < 2 or not att_sp:
+    t, t_sp = series["t"], series["t_target"]
+    if len(t) < 2 or not len(t_sp):
         return out
-    t = np.array([m.time_boot_ms for m in att]) * 1e-3
     if window is None:
         window = _armed_window(messages, t)
     keep = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
     if keep.sum() < 2:
         return out
     out["window_s"] = [round(float(t[keep][0]), 3), round(float(t[keep][-1]), 3)]
-    t_sp = np.array([m.time_boot_ms for m in att_sp]) * 1e-3
-    target = _euler_deg(np.array([m.q for m in att_sp]))
-    response = np.degrees(np.array([[m.roll, m.pitch, m.yaw] for m in att]))
+    target, response = series["attitude_target"], series["attitude"]
     for i, name in enumerate(("roll", "pitch", "yaw")):
         y = response[keep, i]
         r = _held(t_sp, target[:, i], t[keep])
         if name == "yaw":
             y, r = np.degrees(np.unwrap(np.radians(y))), np.degrees(np.unwrap(np.radians(r)))
         out["channels"][name] = channel_metrics(t[keep], y, r, FIXED_BAND[name], angle=True)
-    if len(pos) >= 2 and pos_sp:
-        tp = np.array([m.time_boot_ms for m in pos]) * 1e-3
+    tp, t_psp = series["t_position"], series["t_position_target"]
+    if len(tp) >= 2 and len(t_psp):
         keep_p = (tp >= window[0] - 1e-9) & (tp <= window[1] + 1e-9)
         if keep_p.sum() >= 2:
-            h = -np.array([m.z for m in pos])[keep_p]
-            t_psp = np.array([m.time_boot_ms for m in pos_sp]) * 1e-3
-            r = _held(t_psp, -np.array([m.z for m in pos_sp]), tp[keep_p])
+            h = series["altitude"][keep_p]
+            r = _held(t_psp, series["altitude_target"], tp[keep_p])
             out["channels"]["altitude"] = channel_metrics(tp[keep_p], h, r, FIXED_BAND["altitude"])
     return out
 

@@ -40,7 +40,17 @@ def flown(tmp_path_factory):
     scenario.write_text(SCENARIO)
     with fc_process("--profile", "ideal") as (_, port):
         connect = f"udpin:127.0.0.1:{port}"
-        fly = gcs("fly", str(scenario), "--connect", connect, "--json", "--tlog", str(d / "fly.tlog"))
+        fly = gcs(
+            "fly",
+            str(scenario),
+            "--connect",
+            connect,
+            "--json",
+            "--tlog",
+            str(d / "fly.tlog"),
+            "--plot",
+            str(d / "fly.png"),
+        )
         record = gcs("record", str(d / "rec.tlog"), "--connect", connect, "--duration", "2")
     assert fly.returncode == 0, fly.stderr + fly.stdout
     return {"fly": json.loads(fly.stdout), "fly_err": fly.stderr, "tlog": d / "fly.tlog", "record": record, "dir": d}
@@ -181,3 +191,28 @@ def test_mavlogdump_reads_every_tlog_the_ground_station_writes(flown, name):
     ours = [m for _, m in read_tlog(path).messages if m.get_type() == "ATTITUDE"]
     assert len(rows) == len(ours) > 50
     assert [float(r["roll"]) for r in rows] == pytest.approx([m.roll for m in ours], abs=1e-6)
+
+
+def test_gcs_fly_and_gcs_report_draw_the_flight(flown, tmp_path):
+    """The PNGs are real pictures of the flight (size, shape, colour), from both paths."""
+    import matplotlib.image
+
+    out = gcs("report", str(flown["tlog"]), "--plot", str(tmp_path / "report.png"))
+    assert out.returncode == 0, out.stderr
+    for png in (flown["dir"] / "fly.png", tmp_path / "report.png"):
+        image = matplotlib.image.imread(png)
+        assert image.shape[0] > 1000 and image.shape[1] > 800  # five panels
+        assert image[..., :3].std() > 0.05  # lines drawn, not a blank canvas
+
+
+def test_gcs_report_plot_of_a_file_without_attitude_is_a_clear_error(tmp_path):
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from fc.link import tlog_record
+
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    path = tmp_path / "hb.tlog"
+    hb = mavlink.MAVLink_heartbeat_message(2, 0, 0, 0, 0, 3)
+    path.write_bytes(b"".join(tlog_record(hb.pack(mav), 1.0 + i) for i in range(3)))
+    out = gcs("report", str(path), "--plot", str(tmp_path / "x.png"))
+    assert out.returncode == 2 and "no ATTITUDE telemetry to plot" in out.stderr and "Traceback" not in out.stderr
