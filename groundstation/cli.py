@@ -200,6 +200,11 @@ def _vehicle_commands(sub) -> None:
 
     p = add("status", "print the vehicle's mode, arming state, attitude and altitude", _cmd_status)
     p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--watch",
+        action="store_true",
+        help="a live view at 10 Hz: mode, attitude and altitude against targets, loop, link, STATUSTEXT (Ctrl-C quits)",
+    )
     p = add("arm", "arm the vehicle (pre-arm checks apply)", _cmd_arm)
     p.add_argument("--force", action="store_true", help="skip the pre-arm checks (param2 = 21196)")
     p = add("disarm", "disarm the vehicle (refused in the air unless --force)", _cmd_disarm)
@@ -293,6 +298,10 @@ def _vehicle(args: argparse.Namespace):
 
 
 def _cmd_status(args: argparse.Namespace) -> int:
+    if args.watch:
+        from groundstation.watch import watch
+
+        return watch(_vehicle(args))
     state = _vehicle(args).state()
     if args.json:
         print(json.dumps(state))

@@ -61,8 +61,11 @@ class Vehicle:
         booting_since = None
         while time.monotonic() < end:
             self.keepalive()
-            m = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
-            if m is None or not is_vehicle_heartbeat(m):
+            m = self.conn.recv_match(blocking=True, timeout=0.5)
+            if m is None:
+                continue
+            self._take(m)  # a STATUSTEXT while the vehicle starts is kept, not lost
+            if m.get_type() != "HEARTBEAT" or not is_vehicle_heartbeat(m):
                 continue
             self.conn.target_system = m.get_srcSystem()
             self.conn.target_component = m.get_srcComponent()

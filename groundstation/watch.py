@@ -1,0 +1,118 @@
+"""``gcs status --watch``: a live view of the vehicle in the terminal, refreshed at 10 Hz (rich).
+
+Mode and arming, attitude and altitude against the targets the vehicle reports, the loop's rate
+and jitter, the link's health (messages per second, the age of the last heartbeat, refused
+input) and the last STATUSTEXT lines. Ctrl-C leaves it cleanly.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+
+from groundstation.client import Vehicle, is_armed, is_vehicle_heartbeat, mode_name
+
+REFRESH_HZ = 10.0
+TEXT_LINES = 6
+
+
+class Watch:
+    """What the live view shows, updated message by message."""
+
+    def __init__(self) -> None:
+        self.values: dict[str, float] = {}
+        self.counters: dict[str, int] = {}
+        self.mode = "?"
+        self.armed = False
+        self.heartbeat_at = -math.inf
+        self.texts: deque[str] = deque(maxlen=TEXT_LINES)
+        self.arrivals: deque[float] = deque()
+
+    def take(self, m) -> None:
+        now = time.monotonic()
+        self.arrivals.append(now)
+        kind = m.get_type()
+        if kind == "HEARTBEAT" and is_vehicle_heartbeat(m):
+            self.mode, self.armed, self.heartbeat_at = mode_name(m), is_armed(m), now
+        elif kind == "ATTITUDE":
+            for name in ("roll", "pitch", "yaw"):
+                self.values[name] = math.degrees(getattr(m, name))
+        elif kind == "ATTITUDE_TARGET":
+            from fc.frames import quat_to_euler
+
+            for name, value in zip(("roll_t", "pitch_t", "yaw_t"), quat_to_euler(list(m.q)), strict=True):
+                self.values[name] = math.degrees(value)
+        elif kind == "LOCAL_POSITION_NED":
+            self.values["altitude"], self.values["climb"] = -m.z, -m.vz
+        elif kind == "POSITION_TARGET_LOCAL_NED":
+            self.values["altitude_t"] = -m.z
+        elif kind == "NAMED_VALUE_FLOAT":
+            self.values[m.name] = m.value
+        elif kind == "NAMED_VALUE_INT":
+            self.counters[m.name] = m.value
+        elif kind == "SYS_STATUS":
+            self.values["load"] = m.load / 10.0
+        elif kind == "STATUSTEXT":
+            self.texts.append(m.text)
+
+    def rate(self) -> float:
+        now = time.monotonic()
+        while self.arrivals and now - self.arrivals[0] > 1.0:
+            self.arrivals.popleft()
+        return float(len(self.arrivals))
+
+    def render(self):
+        from rich.console import Group
+        from rich.panel import Panel
+        from rich.table import Table
+
+        v = self.values
+
+        def f(key: str, spec: str = ".1f") -> str:
+            return format(v[key], spec) if key in v else "-"
+
+        state = Table.grid(padding=(0, 2))
+        state.add_row("mode", f"[bold]{self.mode}[/bold]", "armed" if self.armed else "disarmed")
+        flight = Table("", "vehicle", "target", title="flight", title_justify="left")
+        for name, unit in (("roll", "deg"), ("pitch", "deg"), ("yaw", "deg")):
+            flight.add_row(f"{name} ({unit})", f(name), f(f"{name}_t"))
+        flight.add_row("altitude (m)", f("altitude", ".2f"), f("altitude_t", ".2f"))
+        flight.add_row("climb (m/s)", f("climb", ".2f"), "")
+        age = time.monotonic() - self.heartbeat_at
+        link = Table.grid(padding=(0, 2))
+        link.add_row("loop", f"{f('LOOP_HZ')} Hz", f"jitter p99 {f('JITTER_P99', '.2f')} ms", f"load {f('load')} %")
+        link.add_row(
+            "link", f"{self.rate():.0f} msg/s", f"heartbeat {age:.1f} s ago" if math.isfinite(age) else "no heartbeat"
+        )
+        refused = ", ".join(f"{k} {n:,}" for k, n in self.counters.items() if k.startswith("RJ_")) or "none"
+        link.add_row("refused", refused)
+        texts = "\n".join(self.texts) or "(none yet)"
+        return Group(
+            Panel(state, title="vehicle"), flight, Panel(link, title="health"), Panel(texts, title="STATUSTEXT")
+        )
+
+
+def watch(v: Vehicle, seconds: float | None = None) -> int:
+    """Show the live view until Ctrl-C (or ``seconds``); exit status 0."""
+    from rich.console import Console
+    from rich.live import Live
+
+    w = Watch()
+    w.texts.extend(v.statustexts)  # what it said while we waited for it
+    w.take(v.heartbeat)
+    end = math.inf if seconds is None else time.monotonic() + seconds
+    console = Console()
+    try:
+        with Live(w.render(), console=console, refresh_per_second=REFRESH_HZ, transient=False) as live:
+            while time.monotonic() < end:
+                tick_end = time.monotonic() + 1.0 / REFRESH_HZ
+                while (left := tick_end - time.monotonic()) > 0:
+                    v.keepalive()
+                    m = v.conn.recv_match(blocking=True, timeout=left)
+                    if m is not None:
+                        w.take(m)
+                live.update(w.render())
+    except KeyboardInterrupt:
+        pass
+    return 0
