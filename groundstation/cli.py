@@ -7,6 +7,7 @@ import json
 import math
 import sys
 import time
+from pathlib import Path
 
 from fc.controllers import controller_names
 from fc.inputs import positive_number, signing_key
@@ -273,6 +274,21 @@ def _log_commands(sub) -> None:
     replay.add_argument(
         "--speed", type=float, default=1.0, metavar="X", help="pace: X times the recorded speed; 0 = at once"
     )
+    replay.add_argument(
+        "--refly",
+        action="store_true",
+        help="instead: fly the ground station's recorded setpoints again against a running fc (--connect),"
+        " and print both flights' metrics side by side",
+    )
+    replay.add_argument(
+        "--connect",
+        default=None,
+        metavar="URL",
+        help="with --refly: where the vehicle is (default udpin:0.0.0.0:14550)",
+    )
+    replay.add_argument("--timeout", type=float, default=10.0, metavar="S", help="with --refly: wait for the vehicle")
+    replay.add_argument("--signing-key", type=signing_key, default=None, metavar="KEY", help="with --refly")
+    replay.add_argument("--json", action="store_true", help="with --refly: print both reports as JSON")
     replay.set_defaults(handler=_cmd_replay)
     report = sub.add_parser(
         "report",
@@ -462,12 +478,30 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from groundstation.tlog import read_tlog, replay
 
     log = read_tlog(args.file)
+    if args.refly:
+        return _refly(args, log)
     span = log.raw[-1][0] - log.raw[0][0]
     pace = "at once" if args.speed == 0 else f"over {span / args.speed:.0f} s" if args.speed > 0 else ""
     print(f"replaying {len(log.raw)} packets ({span:.0f} s recorded) to {args.out} {pace}", file=sys.stderr)
     sent = replay(log, args.out, args.speed, say=lambda line: print(line, file=sys.stderr))
     print(f"{sent} packets sent" + (f"; {log.bad_records} damaged records skipped" if log.bad_records else ""))
     return EXIT_OK
+
+
+def _refly(args: argparse.Namespace, log) -> int:
+    from groundstation.client import DEFAULT_CONNECT, Vehicle
+    from groundstation.refly import recorded_setpoints, refly
+    from groundstation.report import side_by_side
+
+    recorded_setpoints(log.messages, args.file)  # a log with nothing to fly is an error before connecting
+    v = Vehicle(args.connect or DEFAULT_CONNECT, args.timeout, args.signing_key)
+    say = (lambda line: print(line, file=sys.stderr)) if args.json else print
+    before, after = refly(v, log.messages, Path(args.file).stem, say=say)
+    if args.json:
+        print(json.dumps({"recorded": before, "again": after}))
+    else:
+        print(side_by_side(before, after))
+    return EXIT_DIVERGED if after["diverged"] else EXIT_OK
 
 
 def _cmd_report(args: argparse.Namespace) -> int:

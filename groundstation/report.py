@@ -65,3 +65,24 @@ def flight_summary(data: dict) -> str:
     if window:
         lines.append(f"metrics over vehicle time {window[0]:g}-{window[1]:g} s, against the vehicle's reported targets")
     return "\n".join(lines + channel_table(data["channels"]))
+
+
+def side_by_side(before: dict, after: dict) -> str:
+    """``gcs replay --refly``: the recorded flight and the new one, metric by metric."""
+    names = [n for n in ("roll", "pitch", "yaw", "altitude") if before["channels"].get(n) or after["channels"].get(n)]
+    who = (
+        f"recorded: {before.get('controller') or 'controller unknown'}",
+        f"again: {after.get('controller') or 'controller unknown'}",
+    )
+    header = f"{'channel':<15}{'metric':<12}{who[0]:>26}{who[1]:>26}"
+    lines = [header, "-" * len(header)]
+    for name in names:
+        for metric, spec, unit in (("settling_time", ".3f", " s"), ("max_error", ".4g", ""), ("iae", ".4g", "")):
+            a = before["channels"].get(name, {}).get(metric)
+            b = after["channels"].get(name, {}).get(metric)
+            lines.append(
+                f"{name + ' (' + _UNITS[name] + ')':<15}{metric:<12}{_fmt(a, spec, unit):>26}{_fmt(b, spec, unit):>26}"
+            )
+    if after.get("diverged"):
+        lines.append(f"the new flight was INTERRUPTED: {after['diverged_reason']}")
+    return "\n".join(lines)

@@ -216,3 +216,20 @@ def test_gcs_report_plot_of_a_file_without_attitude_is_a_clear_error(tmp_path):
     path.write_bytes(b"".join(tlog_record(hb.pack(mav), 1.0 + i) for i in range(3)))
     out = gcs("report", str(path), "--plot", str(tmp_path / "x.png"))
     assert out.returncode == 2 and "no ATTITUDE telemetry to plot" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_replay_refly_flies_the_recorded_setpoints_again_with_another_controller(flown):
+    """The fly tlog's setpoints, flown again by Nonlinear3 against a new fc: both flights judged."""
+    with fc_process("--profile", "ideal", "--controller", "nonlinear3") as (_, port):
+        out = gcs("replay", str(flown["tlog"]), "--refly", "--connect", f"udpin:127.0.0.1:{port}", "--json")
+    assert out.returncode == 0, out.stderr + out.stdout
+    doc = json.loads(out.stdout)
+    before, after = doc["recorded"], doc["again"]
+    assert before["controller"] == "proposed" and after["controller"] == "nonlinear3"
+    # the same 20 deg roll step, flown by two laws: both reach it, at their own pace
+    for flight in (before, after):
+        roll = flight["channels"]["roll"]
+        assert roll["max_error"] == pytest.approx(20.0, abs=1.0) and roll["settling_time"] is not None
+    assert after["channels"]["roll"]["settling_time"] != pytest.approx(before["channels"]["roll"]["settling_time"])
+    text = gcs("replay", str(flown["dir"] / "rec.tlog"), "--refly", "--connect", "udpin:127.0.0.1:9")
+    assert text.returncode == 2 and "no ground-station setpoints" in text.stderr  # gcs record sends nothing
