@@ -45,6 +45,8 @@ class Vehicle:
         self.statustexts: list[str] = []
         self.recording: list | None = None  # (unix time, message) in and out, once record() is called
         self._last_heartbeat = 0.0
+        self.vehicle_time: float | None = None  # the vehicle's clock: its newest ATTITUDE
+        self._last_heartbeat_vehicle = -math.inf
         self.heartbeat = self._wait_heartbeat(connect, timeout)
 
     def record(self) -> list:
@@ -93,15 +95,20 @@ class Vehicle:
         return self.conn.mav
 
     def keepalive(self, now: bool = False) -> None:
-        """A GCS heartbeat at 2 Hz: fc lands when they stop for FS_GCS_TIMEOUT.
+        """A GCS heartbeat every 0.5 s, of wall time and of the vehicle's time, whichever comes
+        first: fc lands when they stop for FS_GCS_TIMEOUT of vehicle time, and a vehicle at
+        ``--speedup N`` or in ``--lockstep`` runs its clock N or ~25 times faster than ours.
 
         Listening (udpin), there is nobody to send to until the vehicle has been heard; a heartbeat
         sent before that is lost, so it does not count."""
         if not getattr(self.conn, "clients", True):
             return
-        if now or time.monotonic() - self._last_heartbeat >= 0.5:
+        vehicle_due = self.vehicle_time is not None and self.vehicle_time - self._last_heartbeat_vehicle >= 0.5
+        if now or vehicle_due or time.monotonic() - self._last_heartbeat >= 0.5:
             self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             self._last_heartbeat = time.monotonic()
+            if self.vehicle_time is not None:
+                self._last_heartbeat_vehicle = self.vehicle_time
 
     def pump(self, seconds: float, kind: str | None = None, condition=None):
         """Receive for up to ``seconds``; return the first ``kind`` message meeting ``condition``."""
@@ -132,7 +139,11 @@ class Vehicle:
     def _take(self, m) -> None:
         if self.recording is not None:
             self.recording.append((time.time(), m))
-        if m.get_type() == "STATUSTEXT":
+        kind = m.get_type()
+        if kind == "ATTITUDE":
+            self.vehicle_time = m.time_boot_ms * 1e-3
+            self.keepalive()
+        elif kind == "STATUSTEXT":
             if m.id and m.chunk_seq > 0 and self.statustexts:  # MAVLink 2 chunks: one text again
                 self.statustexts[-1] += m.text
             else:

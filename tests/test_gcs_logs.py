@@ -233,3 +233,21 @@ def test_replay_refly_flies_the_recorded_setpoints_again_with_another_controller
     assert after["channels"]["roll"]["settling_time"] != pytest.approx(before["channels"]["roll"]["settling_time"])
     text = gcs("replay", str(flown["dir"] / "rec.tlog"), "--refly", "--connect", "udpin:127.0.0.1:9")
     assert text.returncode == 2 and "no ground-station setpoints" in text.stderr  # gcs record sends nothing
+
+
+@pytest.mark.parametrize("clock", [("--lockstep",), ("--speedup", "5")])
+def test_gcs_fly_flies_a_lockstep_or_sped_up_vehicle_to_the_same_metrics(flown, tmp_path, clock):
+    """Paced by the vehicle's clock, heartbeats by it too: the GCS-loss failsafe, which counts
+    vehicle time, does not land a vehicle whose clock runs faster than ours."""
+    scenario = flown["dir"] / "roll-20-step.toml"
+    with fc_process("--profile", "ideal", *clock) as (_, port):
+        fly = gcs("fly", str(scenario), "--connect", f"udpin:127.0.0.1:{port}", "--json")
+    assert fly.returncode == 0, fly.stderr + fly.stdout
+    fast, real = json.loads(fly.stdout), flown["fly"]
+    assert not fast["diverged"], fast["diverged_reason"]
+    assert fast["real_time_factor"] > (5.0 if clock == ("--lockstep",) else 3.0)
+    for metric in ("settling_time", "iae", "max_error"):  # the commanded channel: within 3 %
+        a, b = fast["channels"]["roll"][metric], real["channels"]["roll"][metric]
+        assert a == pytest.approx(b, rel=0.03), metric
+    # the held altitude: millimetres either way (real time adds its own jitter to them)
+    assert fast["channels"]["altitude"]["max_error"] < 0.005 and real["channels"]["altitude"]["max_error"] < 0.005
