@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from fc.frames import euler_rate_matrix_inverse, euler_rate_matrix_inverse_derivative, mat_vec, quat_to_euler
+from fc.frames import quat_to_euler
 from fc.jit import njit
 
 
@@ -23,22 +23,50 @@ def wrap(a: float) -> float:
 
 @njit
 def euler_state(x: np.ndarray) -> tuple:
-    """``(eta, deta)``: ZYX Euler angles and their rates ``W^-1(eta) Omega`` of a state."""
+    """``(eta, deta)``: ZYX Euler angles and their rates ``W^-1(eta) Omega`` of a state.
+
+    ``W^-1`` (``fc.frames.euler_rate_matrix_inverse``) written out, its trigonometry done once."""
     r, p, y = quat_to_euler(x[6:10])
     eta = np.array([r, p, y])
-    return eta, mat_vec(euler_rate_matrix_inverse(r, p), x[10:13])
+    return eta, _w_inv_times(math.sin(r), math.cos(r), math.tan(p), math.cos(p), x[10], x[11], x[12])
+
+
+@njit
+def _w_inv_times(sr: float, cr: float, tp: float, cp: float, a: float, b: float, c: float) -> np.ndarray:
+    """``W^-1 [a, b, c]``, rows ``[1, sr tp, cr tp], [0, cr, -sr], [0, sr/cp, cr/cp]``."""
+    out = np.empty(3)
+    out[0] = 1.0 * a + sr * tp * b + cr * tp * c
+    out[1] = 0.0 * a + cr * b + -sr * c
+    out[2] = 0.0 * a + sr / cp * b + cr / cp * c
+    return out
 
 
 @njit
 def euler_reference(sp: np.ndarray) -> tuple:
-    """``(eta_d, deta_d, ddeta_d)`` of a setpoint."""
+    """``(eta_d, deta_d, ddeta_d)`` of a setpoint: ``deta_d = W^-1 Omega_d``,
+    ``ddeta_d = d(W^-1)/dt Omega_d + W^-1 dOmega_d`` (``fc.frames`` has the matrices; written out
+    here, with the trigonometry done once, because this runs every tick)."""
     r, p, y = quat_to_euler(sp[0:4])
     eta_d = np.array([r, p, y])
-    w_inv = euler_rate_matrix_inverse(r, p)
-    deta_d = mat_vec(w_inv, sp[4:7])
-    ddeta_d = mat_vec(euler_rate_matrix_inverse_derivative(r, p, deta_d[0], deta_d[1]), sp[4:7]) + mat_vec(
-        w_inv, sp[7:10]
-    )
+    sr, cr = math.sin(r), math.cos(r)
+    sp_, cp = math.sin(p), math.cos(p)
+    tp = math.tan(p)
+    deta_d = _w_inv_times(sr, cr, tp, cp, sp[4], sp[5], sp[6])
+    dr, dp = deta_d[0], deta_d[1]
+    # d(W^-1)/dt (fc.frames.euler_rate_matrix_inverse_derivative), then times Omega_d
+    t = sp_ / cp
+    sec2 = 1.0 / (cp * cp)
+    m01 = cr * t * dr + sr * sec2 * dp
+    m02 = -sr * t * dr + cr * sec2 * dp
+    m11, m12 = -sr * dr, -cr * dr
+    m21 = (cr * cp * dr + sr * sp_ * dp) * sec2
+    m22 = (-sr * cp * dr + cr * sp_ * dp) * sec2
+    w0, w1, w2 = sp[4], sp[5], sp[6]
+    rest = _w_inv_times(sr, cr, tp, cp, sp[7], sp[8], sp[9])
+    ddeta_d = np.empty(3)
+    ddeta_d[0] = (0.0 * w0 + m01 * w1 + m02 * w2) + rest[0]
+    ddeta_d[1] = (0.0 * w0 + m11 * w1 + m12 * w2) + rest[1]
+    ddeta_d[2] = (0.0 * w0 + m21 * w1 + m22 * w2) + rest[2]
     return eta_d, deta_d, ddeta_d
 
 
