@@ -128,7 +128,7 @@ def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bo
             control_rate_hz=campaign.rate_hz,
             plant_rate_hz=campaign.plant_rate_hz,
             wall_time_s=0.0,
-            diverged_reason=None if result.diverged_reason(0) is None else result.diverged_reason(0),
+            diverged_reason=result.diverged_reason(0),
             diverged_at=float(result.status[0, 1]) if result.diverged_reason(0) else None,
         )
         config = SimConfig(controller=f.controller, rate_hz=campaign.rate_hz, plant_rate_hz=campaign.plant_rate_hz)

@@ -18,11 +18,32 @@ from fc.envelope import CLIMB_RATE_MAX_MPS, carrot_reach
 from fc.mixer import SATURATION_POLICIES
 from fc.signals import hover_state
 from fc.vehicle import VehicleParams
-from groundstation.metrics import FIXED_BAND, judging, response_channels
+from groundstation.metrics import FIXED_BAND, Judging, attitude_error_deg, judging, response_channels
 from groundstation.scenario import Scenario
 from sitl.batch import AIR_SIZE, CHANNELS, CONTROLLER_IDS, DIVERGED_REASONS, JUDGE_SIZE, METRICS, fly_batch
 from sitl.lockstep import substeps
 from sitl.plant import PLANT_STATE_SIZE
+
+
+def channel_judging(
+    scenario: Scenario, rate_hz: float, setpoints: np.ndarray | None = None
+) -> tuple[np.ndarray, dict[str, Judging]]:
+    """Each channel's reference (``CHANNELS`` order, (5, n): deg, m; the geodesic attitude error's
+    is 0) and its judging, for a flight that starts hovering at the scenario's altitude."""
+    setpoints = scenario.setpoints(rate_hz) if setpoints is None else setpoints
+    n = setpoints.shape[0]
+    refs = scenario.references(rate_hz)
+    t = np.arange(n) / rate_hz
+    x0 = hover_state(scenario.initial_altitude)[None, :]
+    y0 = {name: float(v[0]) for name, v in response_channels(x0).items()}
+    y0["attitude"] = float(attitude_error_deg(x0, setpoints[:1])[0])
+    references = np.zeros((len(CHANNELS), n))
+    judgings = {}
+    for i, name in enumerate(CHANNELS):
+        if name != "attitude":
+            references[i] = refs[name][0]
+        judgings[name] = judging(t, references[i], y0[name], FIXED_BAND[name])
+    return references, judgings
 
 
 def controller_gains(controller) -> np.ndarray:
@@ -77,19 +98,10 @@ def fly(
     controller = make_controller(controller_name, nominal, rate_hz, **(gains or {}))
     controller.check_rate(rate_hz)
     setpoints = np.ascontiguousarray(scenario.setpoints(rate_hz))
-    n = setpoints.shape[0]
-    refs = scenario.references(rate_hz)
-    t = np.arange(n) / rate_hz
     x0 = hover_state(scenario.initial_altitude)
-    y0 = {name: float(v[0]) for name, v in response_channels(x0[None, :]).items()}
-    q0, qd0 = x0[6:10], setpoints[0, 0:4]
-    y0["attitude"] = math.degrees(2.0 * math.acos(min(max(abs(float(np.dot(q0, qd0))), 0.0), 1.0)))
-    references = np.zeros((len(CHANNELS), n))
+    references, judgings = channel_judging(scenario, rate_hz, setpoints)
     judge = np.zeros((len(CHANNELS), JUDGE_SIZE))
-    for i, name in enumerate(CHANNELS):
-        if name != "attitude":
-            references[i] = refs[name][0]
-        j = judging(t, references[i], y0[name], FIXED_BAND[name])
+    for i, j in enumerate(judgings.values()):
         judge[i] = [j.band, j.t_move, 1.0 if j.overshoot else 0.0, j.direction, j.final, j.step]
     truth_vp = np.ascontiguousarray(np.stack([v.as_array() for v in truths]))
     delays = np.zeros(b) if delays_s is None else np.asarray(delays_s, dtype=float)
@@ -98,7 +110,7 @@ def fly(
     seeds = np.zeros(b, dtype=np.int64) if noise_seeds is None else np.asarray(noise_seeds, dtype=np.int64)
     out = np.empty((b, len(CHANNELS), len(METRICS)))
     status = np.empty((b, 3))
-    path = np.full((n if trace else 0, PLANT_STATE_SIZE + 4), np.nan)
+    path = np.full((setpoints.shape[0] if trace else 0, PLANT_STATE_SIZE + 4), np.nan)
     flown = fly_batch(
         CONTROLLER_IDS[controller_name],
         controller_gains(controller),

@@ -22,9 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from groundstation.campaign.draws import draw
-from groundstation.campaign.engine import fly
+from groundstation.campaign.engine import channel_judging, fly
 from groundstation.campaign.spec import Campaign, CampaignError
-from groundstation.metrics import FIXED_BAND, judging, response_channels
 from sitl.batch import CHANNELS, METRICS
 
 TASK_VEHICLE_STEPS = 4_000_000
@@ -51,20 +50,10 @@ def batches(campaign: Campaign) -> list[Batch]:
     return out
 
 
-def commanded_channels(scenario) -> list[str]:
+def commanded_channels(scenario, rate_hz: float = 1000.0) -> list[str]:
     """The channels a scenario asks to move (more than their fixed band): they must settle."""
-    rate = 1000.0
-    refs = scenario.references(rate)
-    t = scenario.times(rate)
-    from fc.signals import hover_state
-
-    y0 = response_channels(hover_state(scenario.initial_altitude)[None, :])
-    out = []
-    for name in ("roll", "pitch", "yaw", "altitude"):
-        r = refs[name][0]
-        if judging(t, r, float(y0[name][0]), FIXED_BAND[name]).moving:
-            out.append(name)
-    return out
+    _, judgings = channel_judging(scenario, rate_hz)
+    return [name for name in ("roll", "pitch", "yaw", "altitude") if judgings[name].moving]
 
 
 def run_batch(campaign: Campaign, batch: Batch) -> list[dict]:
@@ -162,7 +151,6 @@ class RunStats:
     workers: int
     wall_time_s: float
     batches_flown: int
-    batches_skipped: int
 
 
 def run(
@@ -184,7 +172,7 @@ def run(
     if progress:
         progress(done, total)
     if not todo:
-        return RunStats(workers or 0, 0.0, 0, done)
+        return RunStats(workers or 0, 0.0, 0)
     warm_up(campaign)  # compile the engine here once; the workers load it from numba's cache
     cluster = None
     if scheduler:
@@ -210,7 +198,7 @@ def run(
         client.close()
         if cluster is not None:
             cluster.close()
-    return RunStats(n_workers, time.perf_counter() - start, len(todo), total - len(todo))
+    return RunStats(n_workers, time.perf_counter() - start, len(todo))
 
 
 def warm_up(campaign: Campaign) -> None:
