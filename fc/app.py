@@ -274,12 +274,16 @@ class FlightControllerProcess:
                     ap.health.record(next_tick, time.perf_counter() - start, 0.0)
                     next_tick += 1.0 / self.params["FC_RATE_HZ"]
                 self.last_reply = self._actuators(msg.time_usec)
-                self._telemetry()
-                self._flush()
                 if self.options.gcs_sync and self.vehicle_time + 1e-9 >= next_sync:
+                    self._telemetry()
+                    self._flush()
                     self._gcs_barrier()
                     next_sync += self.options.gcs_sync
-                self.plant.send(self.last_reply)
+                    self.plant.send(self.last_reply)
+                else:  # the plant steps while we pack and send the telemetry
+                    self.plant.send(self.last_reply)
+                    self._telemetry()
+                    self._flush()
         return 0
 
     def _gcs_barrier(self) -> None:

@@ -9,6 +9,7 @@ big-endian microsecond Unix timestamp, then the raw packet (mavlogdump.py reads 
 from __future__ import annotations
 
 import ipaddress
+import os
 import select
 import socket
 import struct
@@ -87,6 +88,7 @@ def wait_readable(socks: list, timeout: float, spin: float = 0.0) -> list:
             ready, _, _ = select.select(socks, [], [], 0)
             if ready:
                 return ready
+            os.sched_yield()  # a third process (a ground station) may want this core more than we do
             now = time.perf_counter()
             if now >= end:
                 timeout -= spin

@@ -12,6 +12,7 @@ from pathlib import Path
 from fc.controllers import controller_names
 from fc.inputs import positive_number, signing_key
 from fc.mixer import SATURATION_POLICIES
+from fc.profiles import profile_names
 from fc.vehicle import VehicleParams
 
 EXIT_OK, EXIT_DIVERGED, EXIT_BAD_INPUT = 0, 1, 2
@@ -24,9 +25,20 @@ examples:
   gcs sim scenarios/roll-45-step.toml --rate 500 --gain k2=0.5      # a slower loop needs a softer k2
   gcs sim scenarios/roll-45-step.toml --rate 500 --unchecked         # see the paper's gains fail
 
+  gcs sim scenarios/roll-45-step.toml --profile realistic --seed 3   # what fc flies, in process
+  gcs sim scenarios/roll-45-step.toml --params fc.params --json      # fc's parameter file
+
 The paper's gains (k1 = k2 = k3 = k4 = 4) are continuous-time: on the yaw axis they need a
 control rate above 1538 Hz (k2 dt / Jz < 2). A slower --rate with those gains is refused with the
 reason; --unchecked flies it anyway so you can watch it diverge.
+
+With --profile or --params, gcs sim flies what fc flies instead: fc's autopilot with fc's
+parameters (defaults, then --params FILE, then --controller, --rate, --gain), on its estimator
+in the realistic profiles, against sitl's plant with the profile's sensors, motor lag and
+latency, seeded by --seed. The flight is gcs fly's (arm, take off, GUIDED, settle, the
+scenario's setpoints as MAVLink messages) and is judged as gcs fly judges it, from the
+telemetry; the same flight as `gcs fly` against `fc --lockstep` with the same profile, seed and
+parameters, without the wire. --trace then holds the truth and the autopilot's setpoint.
 
 exit status: 0 flew, 1 flew and diverged (reported with time and cause), 2 bad input.
 """
@@ -61,7 +73,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("scenario", help="scenario TOML file (see scenarios/ and DESIGN.md)")
     sim.add_argument(
-        "--controller", default="proposed", choices=controller_names(), help="control law (default: proposed)"
+        "--controller",
+        default=None,
+        choices=controller_names(),
+        help="control law (default: proposed; with --params, the file's FC_CTRL)",
     )
     sim.add_argument(
         "--rate", type=positive_number, default=None, metavar="HZ", help="control loop rate in Hz (default: 4000)"
@@ -95,6 +110,18 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     sim.add_argument("--trace", metavar="CSV", help="write every control tick to a CSV file")
     sim.add_argument("--plot", metavar="PNG", help="write a plot of the flight to a PNG file")
+    fc_mode = sim.add_argument_group("fly what fc flies (see below)")
+    fc_mode.add_argument(
+        "--profile",
+        metavar="NAME|FILE",
+        help=f"sensor and actuator timing, as fc --profile: {', '.join(profile_names())}",
+    )
+    fc_mode.add_argument("--params", metavar="FILE", help="fc's parameter file (NAME VALUE lines); read, not written")
+    fc_mode.add_argument("--seed", type=int, default=None, help="sensor noise seed, as fc --seed (default 0)")
+    fc_mode.add_argument(
+        "--start-altitude", type=positive_number, default=None, metavar="M", help="as gcs fly (default 2 m)"
+    )
+    fc_mode.add_argument("--tlog", metavar="FILE", help="write the simulated MAVLink link to a tlog, as gcs fly --tlog")
     sim.set_defaults(handler=_cmd_sim)
 
     paper = sub.add_parser(
@@ -571,8 +598,17 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     vehicle = VehicleParams.from_toml(args.vehicle) if args.vehicle else VehicleParams()
+    if args.profile is not None or args.params is not None:
+        return _cmd_sim_fc(args, scenario, vehicle)
+    for flag, given in (
+        ("--seed", args.seed is not None),
+        ("--start-altitude", args.start_altitude),
+        ("--tlog", args.tlog),
+    ):
+        if given:
+            raise ValueError(f"{flag} goes with --profile or --params (flying what fc flies)")
     config = SimConfig(
-        controller=args.controller,
+        controller=args.controller or "proposed",
         rate_hz=args.rate or DEFAULT_RATE_HZ,
         plant_rate_hz=args.plant_rate,
         vehicle=vehicle,
@@ -603,6 +639,63 @@ def _cmd_sim(args: argparse.Namespace) -> int:
             if path:
                 print(f"{what} written to {path}")
     return EXIT_DIVERGED if result.record.diverged else EXIT_OK
+
+
+def _cmd_sim_fc(args: argparse.Namespace, scenario, vehicle: VehicleParams) -> int:
+    """gcs sim --profile / --params: fc's autopilot and sitl's plant, in process."""
+    from groundstation.sim import FcSimConfig, simulate_fc, write_table
+
+    for flag, given in (
+        ("--plant-rate", args.plant_rate is not None),
+        ("--saturation", args.saturation != "prioritised"),
+        ("--ground", args.ground),
+        ("--unchecked", args.unchecked),
+    ):
+        if given:
+            raise ValueError(
+                f"{flag} does not go with --profile/--params: fc flies the profile's physics rate, with its own checks"
+            )
+    from fc.profiles import load_profile
+
+    profile = load_profile(args.profile or "ideal")  # a bad name or file: one line, before anything flies
+    for path in (args.trace, args.plot, args.tlog):
+        if path:
+            _check_writable(path)
+    config = FcSimConfig(
+        profile=args.profile or "ideal",
+        seed=args.seed or 0,
+        params=args.params,
+        controller=args.controller,
+        rate_hz=args.rate,
+        gains=dict(args.gain),
+        vehicle=vehicle,
+        start_altitude=args.start_altitude,
+    )
+    say = (lambda line: print(line, file=sys.stderr)) if args.json else print
+    result = simulate_fc(scenario, config, say=say)
+    data = result.report
+    if args.trace:
+        write_table(result.trace, args.trace)
+    if args.tlog:
+        from fc.link import tlog_record
+
+        with open(args.tlog, "ab") as f:
+            f.writelines(tlog_record(m.get_msgbuf(), stamp) for stamp, m in result.recording)
+    if args.plot:
+        from groundstation.plots import plot_telemetry
+
+        title = f"{scenario.name}: gcs sim, profile {profile.name} ({data.get('controller')})"
+        plot_telemetry(result.recording, args.plot, title=title)
+    if args.json:
+        print(json.dumps(data))
+    else:
+        from groundstation.report import flight_summary
+
+        print(flight_summary(data))
+        for what, path in (("trace", args.trace), ("plot", args.plot), ("tlog", args.tlog)):
+            if path:
+                print(f"{what} written to {path}")
+    return EXIT_DIVERGED if data["diverged"] else EXIT_OK
 
 
 def _cmd_campaign(args: argparse.Namespace) -> int:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import os
+import socket
 import sys
 import time
 
@@ -21,6 +22,10 @@ BOOT_WAIT_S = BUILD_TIMEOUT_S + 60.0
 """How long a vehicle may say MAV_STATE_BOOT: fc's ahead-of-time build gives up after BUILD_TIMEOUT_S."""
 BOOT_HEARTBEAT_GAP_S = 5.0
 """A booting fc heartbeats at 1 Hz: this long without one and it is not booting any more."""
+RECEIVE_BUFFER_BYTES = 4 << 20
+COMMAND_ATTEMPTS = 3
+"""COMMAND_LONG is sent again (confirmation + 1) when its ACK does not come, as the MAVLink
+command protocol says: on UDP either may be lost."""
 RESULTS = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed", 5: "in progress"}
 
 
@@ -40,12 +45,18 @@ class Vehicle:
         except OSError as exc:
             reason = exc.strerror or exc
             raise VehicleError(f"cannot open {connect}: {reason} (is another ground station on it?)") from None
+        sock = getattr(self.conn, "port", None)  # udpin/udpout: a socket
+        if hasattr(sock, "setsockopt"):
+            # A lockstep vehicle sends telemetry ten times faster than real time: room for a
+            # second of it while we are busy (the kernel caps this at net.core.rmem_max).
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
         if signing_key is not None:  # sign what we send; take only what is signed with the same key
             self.conn.setup_signing(signing_key, sign_outgoing=True)
         self.statustexts: list[str] = []
         self.recording: list | None = None  # (unix time, message) in and out, once record() is called
         self._last_heartbeat = 0.0
         self.vehicle_time: float | None = None  # the vehicle's clock: its newest ATTITUDE
+        self.vehicle_heartbeat = None  # the vehicle's newest HEARTBEAT
         self._last_heartbeat_vehicle = -math.inf
         self.heartbeat = self._wait_heartbeat(connect, timeout)
 
@@ -123,6 +134,15 @@ class Vehicle:
                 return m
         return None
 
+    def sleep(self, seconds: float) -> None:
+        """Let ``seconds`` of the vehicle's time pass, reading all the while (ours, when its clock
+        is not known yet): a lockstep vehicle lives ours ten times over."""
+        if self.vehicle_time is None:
+            self.pump(seconds)
+            return
+        until = self.vehicle_time + seconds
+        self.pump(seconds + 5.0, "ATTITUDE", lambda m: m.time_boot_ms * 1e-3 >= until - 1e-9)
+
     def latest(self, kind: str, timeout: float = 2.0):
         """The newest ``kind`` message: the next one, then whatever is already queued behind it,
         so that a caller paced by the vehicle's clock does not fall behind it."""
@@ -143,6 +163,8 @@ class Vehicle:
         if kind == "ATTITUDE":
             self.vehicle_time = m.time_boot_ms * 1e-3
             self.keepalive()
+        elif kind == "HEARTBEAT" and is_vehicle_heartbeat(m):
+            self.vehicle_heartbeat = m
         elif kind == "STATUSTEXT":
             if m.id and m.chunk_seq > 0 and self.statustexts:  # MAVLink 2 chunks: one text again
                 self.statustexts[-1] += m.text
@@ -150,12 +172,17 @@ class Vehicle:
                 self.statustexts.append(m.text)
 
     def command(self, command: int, *params: float, timeout: float = 3.0) -> None:
-        """COMMAND_LONG and its ACK; a refusal raises with the vehicle's own reason."""
+        """COMMAND_LONG and its ACK, sent up to COMMAND_ATTEMPTS times within ``timeout``; a
+        refusal raises with the vehicle's own reason."""
         before = len(self.statustexts)
         p = [*params, 0, 0, 0, 0, 0, 0, 0][:7]
         self.keepalive(now=True)  # the link is alive before arming: a fresh heartbeat first
-        self.mav.command_long_send(self.conn.target_system, self.conn.target_component, command, 0, *p)
-        ack = self.pump(timeout, "COMMAND_ACK", lambda m: m.command == command)
+        ack = None
+        for confirmation in range(COMMAND_ATTEMPTS):
+            self.mav.command_long_send(self.conn.target_system, self.conn.target_component, command, confirmation, *p)
+            ack = self.pump(timeout / COMMAND_ATTEMPTS, "COMMAND_ACK", lambda m: m.command == command)
+            if ack is not None:
+                break
         if ack is None:
             raise VehicleError(f"no answer to command {command} within {timeout:g} s")
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
@@ -281,7 +308,7 @@ def arm_when_ready(v: Vehicle, say=print, timeout: float = 15.0) -> None:
             if time.monotonic() > end:
                 raise
             say(f"waiting: {exc}")
-            v.pump(0.5)
+            v.sleep(0.5)
     say("armed")
 
 
@@ -292,7 +319,7 @@ def take_off(v: Vehicle, altitude: float, say=print) -> float:
     top = v.pump(60.0, "LOCAL_POSITION_NED", lambda m: -m.z > altitude - 0.05)
     if top is None:
         raise VehicleError(f"did not reach {altitude:g} m within 60 s")
-    v.pump(1.0)
+    v.sleep(1.0)
     return -top.z
 
 

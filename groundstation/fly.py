@@ -3,15 +3,17 @@ in process.
 
 The ground station arms, takes off to the scenario's start altitude, switches to GUIDED and
 streams the scenario's references as SET_ATTITUDE_TARGET (quaternion and Omega_d) and
-SET_POSITION_TARGET_LOCAL_NED (z, vz, afz), one pair per ATTITUDE report, paced by the vehicle's
-own clock (``time_boot_ms``), so it works at ``fc --speedup N`` too. It then lands. The metrics
-come from the vehicle's telemetry through ``groundstation.tlog.flight_report``: what was flown
-is judged against what the vehicle said it was tracking.
+SET_POSITION_TARGET_LOCAL_NED (z, vz, afz), 50 pairs a second of the vehicle's own clock
+(``time_boot_ms``), so it works at ``fc --speedup N`` and ``--lockstep`` too. Meanwhile it asks
+for the judged streams at the loop rate. It then lands. The metrics come from the vehicle's
+telemetry through ``groundstation.tlog.flight_report``: what was flown is judged against what
+the vehicle said it was tracking.
 """
 
 from __future__ import annotations
 
 import contextlib
+import gc
 import time
 from collections.abc import Callable
 
@@ -20,7 +22,6 @@ from groundstation.client import (
     Vehicle,
     arm_when_ready,
     is_armed,
-    is_vehicle_heartbeat,
     land_and_wait,
     mavlink,
     mode_name,
@@ -30,6 +31,14 @@ from groundstation.scenario import Scenario
 from groundstation.tlog import flight_report
 
 SETPOINT_TABLE_HZ = 250.0
+SETPOINT_SEND_HZ = 50.0
+"""Setpoint pairs per second of vehicle time, as a ground station streams them."""
+JUDGED_STREAMS = ("ATTITUDE", "ATTITUDE_TARGET", "LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED")
+JUDGED_RATE_MAX_HZ = 250.0
+"""The streams the metrics judge are asked for at the loop rate, at most 125 Hz, while a scenario
+flies, then given back their default rates. At the default 50 and 10 Hz a step lands anywhere
+between two reports, and the metrics move with the link's latency by up to a report period
+(0.9 % of a roll step's IAE); faster than 125 Hz, a lockstep vehicle outruns the ground station."""
 SETPOINT_MODES = ("GUIDED", "GUIDED_NOGPS")
 DEFAULT_START_ALTITUDE_M = 2.0
 SETTLE_ALTITUDE_M, SETTLE_TILT_RAD, SETTLE_HOLD_S, SETTLE_TIMEOUT_S = 0.01, 0.01, 1.0, 15.0
@@ -50,9 +59,13 @@ def fly_scenario(
     v.mav.param_request_read_send(v.conn.target_system, v.conn.target_component, b"FC_CTRL", -1)
     v.mav.param_request_read_send(v.conn.target_system, v.conn.target_component, b"FC_RATE_HZ", -1)
     base = scenario.initial_altitude if scenario.initial_altitude > 0 else (start_altitude or DEFAULT_START_ALTITUDE_M)
+    # before arming: building the table loads compiled kernels, a second in which we would not
+    # read or heartbeat, which a lockstep vehicle lives as ten
+    table = scenario.setpoints(SETPOINT_TABLE_HZ)
     arm_when_ready(v, say)
     try:
-        return _fly_armed(v, scenario, base, land, say)
+        with no_collector_pauses():
+            return _fly_armed(v, scenario, table, base, land, say)
     except BaseException:  # Ctrl-C or a lost link included: do not leave the vehicle in the air
         with contextlib.suppress(Exception):
             v.command(mavlink.MAV_CMD_NAV_LAND, timeout=1.0)
@@ -60,12 +73,27 @@ def fly_scenario(
         raise
 
 
-def _fly_armed(v: Vehicle, scenario: Scenario, base: float, land: bool, say) -> dict:
+@contextlib.contextmanager
+def no_collector_pauses():
+    """Python's full garbage collection walks every message recorded so far: a tenth of a second
+    by the middle of a flight, in which we neither read nor send, and which a lockstep vehicle
+    lives as a second, its setpoint failsafe's timeout. Everything alive is set aside
+    (``gc.freeze``) and the collector waits until the flight is over."""
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+        gc.unfreeze()
+
+
+def _fly_armed(v: Vehicle, scenario: Scenario, table, base: float, land: bool, say) -> dict:
     take_off(v, base, say)
     v.set_mode("GUIDED")
     if not _settle(v, base):
         say(f"not settled within {SETTLE_TIMEOUT_S:g} s of GUIDED: flying the scenario anyway")
-    table = scenario.setpoints(SETPOINT_TABLE_HZ)
+    _judged_streams(v, min(_loop_rate(v) or JUDGED_RATE_MAX_HZ, JUDGED_RATE_MAX_HZ))
     first = v.latest("ATTITUDE")
     if first is None:
         raise RuntimeError("no ATTITUDE from the vehicle: is its stream off?")
@@ -75,45 +103,18 @@ def _fly_armed(v: Vehicle, scenario: Scenario, base: float, land: bool, say) -> 
     interrupted = None
     s = 0.0
     last_report = 0.0
+    next_send = 0.0
     while s < scenario.duration:
-        k = min(round(s * SETPOINT_TABLE_HZ), len(table) - 1)
-        sp = table[k]
-        h = sp[10] - scenario.initial_altitude + base
-        v.mav.set_attitude_target_send(
-            0,
-            v.conn.target_system,
-            v.conn.target_component,
-            ATT_IGNORE_THRUST,
-            [float(x) for x in sp[0:4]],
-            float(sp[4]),
-            float(sp[5]),
-            float(sp[6]),
-            0.5,
-        )
-        v.mav.set_position_target_local_ned_send(
-            0,
-            v.conn.target_system,
-            v.conn.target_component,
-            mavlink.MAV_FRAME_LOCAL_NED,
-            POS_VERTICAL_ONLY,
-            0,
-            0,
-            -float(h),
-            0,
-            0,
-            -float(sp[11]),
-            0,
-            0,
-            -float(sp[12]),
-            0,
-            0,
-        )
+        if s >= next_send - 1e-9:
+            row = table[min(round(s * SETPOINT_TABLE_HZ), len(table) - 1)]
+            send_setpoint(v, row, base - scenario.initial_altitude)
+            next_send = s + 1.0 / SETPOINT_SEND_HZ
         msg = v.latest("ATTITUDE")
         if msg is None:
             interrupted = f"the vehicle stopped reporting ATTITUDE at t = {s:.2f} s"
             break
         s = msg.time_boot_ms * 1e-3 - t0
-        hb = _last_vehicle_heartbeat(v.recording)
+        hb = v.vehicle_heartbeat
         if hb is not None and (mode_name(hb) not in SETPOINT_MODES or not is_armed(hb)):
             interrupted = f"the vehicle switched to {mode_name(hb)} at t = {s:.2f} s"
             break
@@ -122,6 +123,8 @@ def _fly_armed(v: Vehicle, scenario: Scenario, base: float, land: bool, say) -> 
             last_report = s
     wall = time.monotonic() - wall_start
     window = (t0, t0 + min(s, scenario.duration))
+    with contextlib.suppress(Exception):  # a vehicle that stopped answering keeps its rates
+        _judged_streams(v, None)
     if land:
         land_and_wait(v, say)
     report = flight_report(v.recording, window)
@@ -137,6 +140,57 @@ def _fly_armed(v: Vehicle, scenario: Scenario, base: float, land: bool, say) -> 
         }
     )
     return report
+
+
+def send_setpoint(v: Vehicle, sp, offset: float = 0.0) -> None:
+    """One row of a scenario's setpoint table (``fc.signals`` layout) as SET_ATTITUDE_TARGET
+    (quaternion and Omega_d) and SET_POSITION_TARGET_LOCAL_NED (z, vz, afz), the altitude moved
+    up by ``offset``."""
+    v.mav.set_attitude_target_send(
+        0,
+        v.conn.target_system,
+        v.conn.target_component,
+        ATT_IGNORE_THRUST,
+        [float(x) for x in sp[0:4]],
+        float(sp[4]),
+        float(sp[5]),
+        float(sp[6]),
+        0.5,
+    )
+    v.mav.set_position_target_local_ned_send(
+        0,
+        v.conn.target_system,
+        v.conn.target_component,
+        mavlink.MAV_FRAME_LOCAL_NED,
+        POS_VERTICAL_ONLY,
+        0,
+        0,
+        -float(sp[10] + offset),
+        0,
+        0,
+        -float(sp[11]),
+        0,
+        0,
+        -float(sp[12]),
+        0,
+        0,
+    )
+
+
+def _loop_rate(v: Vehicle) -> float | None:
+    """FC_RATE_HZ as the vehicle said it (fly_scenario asked for it before arming)."""
+    for _, m in reversed(v.recording or []):
+        if m.get_type() == "PARAM_VALUE" and m.param_id == "FC_RATE_HZ":
+            return float(m.param_value)
+    return None
+
+
+def _judged_streams(v: Vehicle, rate_hz: float | None) -> None:
+    """JUDGED_STREAMS at ``rate_hz`` (None: back to their defaults)."""
+    interval_us = 1e6 / rate_hz if rate_hz else 0.0
+    for name in JUDGED_STREAMS:
+        msgid = getattr(mavlink, f"MAVLINK_MSG_ID_{name}")
+        v.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msgid, interval_us)
 
 
 def _settle(v: Vehicle, altitude: float) -> bool:
@@ -161,10 +215,3 @@ def _settle(v: Vehicle, altitude: float) -> bool:
             return True
         if t - start > SETTLE_TIMEOUT_S:
             return False
-
-
-def _last_vehicle_heartbeat(recording: list):
-    for _, m in reversed(recording[-200:]):
-        if is_vehicle_heartbeat(m):
-            return m
-    return None

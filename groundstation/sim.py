@@ -148,4 +148,128 @@ def trace_table(result: SimResult) -> np.ndarray:
 
 def write_trace(result: SimResult, path: str) -> None:
     """CSV with a header row; readable by numpy, pandas and spreadsheets."""
-    np.savetxt(path, trace_table(result), delimiter=",", header=",".join(TRACE_COLUMNS), comments="", fmt="%.9g")
+    write_table(trace_table(result), path)
+
+
+# ---- gcs sim --profile / --params: what fc flies, in process ----------------------------------
+
+
+@dataclass(frozen=True)
+class FcSimConfig:
+    """``gcs sim`` flying fc's autopilot (its parameters, its gain set, its estimator) against
+    sitl's plant (its profile's sensors, motor lag and latency), in lockstep in this process."""
+
+    profile: str = "ideal"
+    seed: int = 0
+    params: str | None = None  # fc's parameter file; read, never written
+    controller: str | None = None  # sets FC_CTRL, as fc --controller does
+    rate_hz: float | None = None  # sets FC_RATE_HZ, as fc --rate does
+    gains: dict[str, float] = field(default_factory=dict)  # the controller's gain names (k2), set as parameters
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    start_altitude: float | None = None  # as gcs fly --start-altitude
+
+
+@dataclass
+class FcSimResult:
+    report: dict  # gcs fly --json's names, and the profile, seed and parameters
+    recording: list  # (unix time, message) both ways, a tlog's worth
+    trace: np.ndarray  # one row per control tick, TRACE_COLUMNS
+
+
+def fc_parameters(config: FcSimConfig):
+    """fc's parameter table for ``config``: its defaults, the file, then the command line's values."""
+    from pathlib import Path
+
+    from fc.params import CONTROLLER_BY_INDEX, ParamTable
+
+    if config.params is not None and not Path(config.params).is_file():
+        raise ValueError(f"{config.params}: no such parameter file")
+    table = ParamTable(config.params)
+    table.path = None  # gcs sim reads fc's file; only fc writes it
+    controller = config.controller or table.controller_name()
+    values: list[tuple[str, float]] = []
+    if config.controller is not None:
+        values.append(("FC_CTRL", float(CONTROLLER_BY_INDEX.index(config.controller))))
+    if config.rate_hz is not None:
+        values.append(("FC_RATE_HZ", float(config.rate_hz)))
+    values += [(_gain_parameter(controller, gain), float(value)) for gain, value in config.gains.items()]
+    for name, value in values:
+        reason = table.set(name, value, armed=False)
+        if reason:
+            raise ValueError(reason)
+    return table
+
+
+def _gain_parameter(controller: str, gain: str) -> str:
+    """fc's parameter for ``controller``'s gain ``gain`` (k2 -> ATT_K2); Nonlinear3 flies the
+    proposed altitude law, so its k3 and k4 are ALT_K3 and ALT_K4."""
+    from fc.params import SPECS
+
+    base = "nonlinear2" if controller == "nonlinear2-derived" else controller
+    owners = (base, "proposed") if base == "nonlinear3" else (base,)
+    for owner in owners:
+        for spec in SPECS:
+            if spec.controller == owner and spec.gain == gain:
+                return spec.name
+    known = sorted({s.gain for s in SPECS if s.controller in owners and s.gain})
+    raise ValueError(f"{controller} has no gain '{gain}' that fc takes as a parameter; its gains: {', '.join(known)}")
+
+
+def simulate_fc(scenario: Scenario, config: FcSimConfig, say=lambda line: None) -> FcSimResult:
+    """Fly ``scenario`` as ``gcs fly`` flies it against ``fc --lockstep --profile P --seed S
+    --params F``: the same autopilot, plant, sensors, messages and judging, with no wire."""
+    from fc.frames import quats_to_euler
+    from groundstation.fly import fly_scenario
+    from groundstation.simulated_vehicle import SimulatedVehicle
+    from sitl.inprocess import InProcessVehicle
+
+    table = fc_parameters(config)
+    core = InProcessVehicle(
+        profile=config.profile, seed=config.seed, params=table, vehicle=config.vehicle, gcs_socket=False
+    )
+    rows: list[np.ndarray] = []
+    ap, plant = core.autopilot, core.plant.plant
+
+    def record(t: float) -> None:
+        rows.append(np.concatenate(([t], plant.body, ap.setpoint, plant.rotor_speeds, ap.command)))
+
+    core.on_tick = record
+    v = SimulatedVehicle(core)
+    report = fly_scenario(v, scenario, config.start_altitude, land=False, say=say)
+    report.update(
+        {
+            "path": "fc",
+            "profile": core.profile.name,
+            "seed": config.seed,
+            "params_file": config.params,
+            "vehicle_time_s": round(core.t, 3),
+        }
+    )
+    raw = np.array(rows) if rows else np.zeros((0, 1 + 13 + 13 + 8))
+    trace = _fc_trace(raw, quats_to_euler)
+    return FcSimResult(report, v.recording or [], trace)
+
+
+def _fc_trace(raw: np.ndarray, quats_to_euler) -> np.ndarray:
+    """TRACE_COLUMNS from (t, truth 13, setpoint 13, rotor speeds 4, commands 4) rows."""
+    if not len(raw):
+        return np.zeros((0, len(TRACE_COLUMNS)))
+    t, state, sp = raw[:, 0], raw[:, 1:14], raw[:, 14:27]
+    resp = response_channels(state)
+    ref = np.degrees(quats_to_euler(np.ascontiguousarray(sp[:, 0:4])))
+    ref[:, 2] = np.degrees(np.unwrap(np.radians(ref[:, 2])))
+    return np.column_stack(
+        [
+            t,
+            *(resp[c] for c in ("roll", "pitch", "yaw", "altitude")),
+            ref,
+            sp[:, 10],
+            state,
+            raw[:, 27:35],
+        ]
+    )
+
+
+def write_table(table: np.ndarray, path: str) -> None:
+    """A TRACE_COLUMNS table as CSV with a header row."""
+    np.savetxt(path, table, delimiter=",", header=",".join(TRACE_COLUMNS), comments="", fmt="%.9g")

@@ -26,22 +26,43 @@ from sitl.server import PlantServer
 class InProcessVehicle:
     """``fc`` + ``sitl`` in lockstep in this process; ``gcs_port`` is the GCS socket to write to."""
 
-    def __init__(self, profile: str = "ideal", altitude: float = 0.0, seed: int = 0, params: str | None = None) -> None:
+    def __init__(
+        self,
+        profile: str = "ideal",
+        altitude: float = 0.0,
+        seed: int = 0,
+        params: str | ParamTable | None = None,
+        vehicle: VehicleParams | None = None,
+        gcs_socket: bool = True,
+    ) -> None:
         self.profile = load_profile(profile)
         self.lines: list[str] = []
+        self.vehicle = vehicle or VehicleParams()
         self.plant = PlantServer(
-            ("127.0.0.1", 9), self.profile, lockstep=True, altitude=altitude, seed=seed, log=self.lines.append
+            ("127.0.0.1", 9),
+            self.profile,
+            lockstep=True,
+            altitude=altitude,
+            seed=seed,
+            log=self.lines.append,
+            vehicle=self.vehicle,
         )
         self.plant.link.close()  # frames go straight to the autopilot
-        self.vehicle = VehicleParams()
-        self.autopilot = Autopilot(ParamTable(params), self.vehicle, self.profile, log=self.lines.append)
-        self.gcs = UdpLink(("127.0.0.1", 0), [])
+        table = params if isinstance(params, ParamTable) else ParamTable(params)
+        self.autopilot = Autopilot(table, self.vehicle, self.profile, log=self.lines.append)
+        self.gcs = UdpLink(("127.0.0.1", 0), []) if gcs_socket else None
         self.t = 0.0
         self._next_tick = 0.0
         self.sent: list = []  # every message the autopilot sent, in order
+        self.on_send: Callable[[list], None] = self.sent.extend
+        """Where the autopilot's messages go, a frame's worth at a time (default: ``sent``)."""
+        self.on_tick: Callable[[float], None] | None = None
+        """Called after each control tick with its time (a trace records the truth there)."""
 
     @property
     def gcs_port(self) -> int:
+        if self.gcs is None:
+            raise RuntimeError("this in-process vehicle has no GCS socket")
         return self.gcs.port
 
     @property
@@ -52,25 +73,35 @@ class InProcessVehicle:
     def run(self, seconds: float, between_frames: Callable[[InProcessVehicle], None] | None = None) -> None:
         """Fly ``seconds`` of vehicle time; ``between_frames(self)`` runs before each frame's GCS
         datagrams are read (a test sends its datagrams there)."""
-        ap = self.autopilot
         end = self.t + seconds
         while self.t < end - 1e-12:
-            stamp = self.plant.time_usec()
-            self.t = stamp * 1e-6
-            for msg, truth, gps in sensor_frames(self.plant.frame_messages(stamp)):
-                ap.on_sensor(sensor_input(msg, truth, gps, self.profile), self.t)
-            while self.t + 1e-9 >= self._next_tick:
-                ap.tick(self._next_tick)
-                ap.health.record(self._next_tick, 0.0, 0.0)
-                self._next_tick += 1.0 / ap.rate_hz
-            self.plant.latest = ap.command.copy() if ap.armed else np.zeros(4)
-            if between_frames is not None:
-                between_frames(self)
+            self.step(between_frames)
+
+    def step(self, between_frames: Callable[[InProcessVehicle], None] | None = None) -> None:
+        """One IMU frame: the sensors to the autopilot, its ticks, the ground station's datagrams,
+        its telemetry, then the plant's physics to the next frame."""
+        ap = self.autopilot
+        stamp = self.plant.time_usec()
+        self.t = stamp * 1e-6
+        for msg, truth, gps in sensor_frames(self.plant.frame_messages(stamp)):
+            ap.on_sensor(sensor_input(msg, truth, gps, self.profile), self.t)
+        while self.t + 1e-9 >= self._next_tick:
+            ap.tick(self._next_tick)
+            ap.health.record(self._next_tick, 0.0, 0.0)
+            if self.on_tick is not None:
+                self.on_tick(self._next_tick)
+            self._next_tick += 1.0 / ap.rate_hz
+        self.plant.latest = ap.command.copy() if ap.armed else np.zeros(4)
+        if between_frames is not None:
+            between_frames(self)
+        if self.gcs is not None:
             self.service_gcs()
-            self.sent.extend(ap.telemetry(self.t))
-            self.sent.extend(ap.outbox)
-            ap.outbox = []
-            self.plant.step()
+        out = ap.telemetry(self.t)
+        out.extend(ap.outbox)
+        ap.outbox = []
+        if out:
+            self.on_send(out)
+        self.plant.step()
 
     def service_gcs(self) -> None:
         """Every datagram waiting on the GCS socket, parsed and handled now."""
@@ -97,4 +128,5 @@ class InProcessVehicle:
         return texts
 
     def close(self) -> None:
-        self.gcs.close()
+        if self.gcs is not None:
+            self.gcs.close()

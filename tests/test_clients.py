@@ -67,7 +67,8 @@ def test_mavproxy_lists_the_parameters_switches_to_guided_arms_disarms_and_reads
         with _client(cmd, tmp_path, env) as mavproxy:
             lines = _lines_until(mavproxy, "PROBE done", timeout=90)
     text = "\n".join(lines)
-    probe = [line[len("PROBE ") :] for line in lines if line.startswith("PROBE ")]
+    # MAVProxy prints its prompt ("GUIDED> ") without a newline, so a probe line may follow it
+    probe = [line[line.index("PROBE ") + len("PROBE ") :] for line in lines if "PROBE " in line]
     assert probe and probe[-1] == "done", text
     assert not any(p.startswith("timeout") for p in probe), text
     (params,) = [p for p in probe if p.startswith("params ")]

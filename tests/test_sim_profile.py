@@ -1,0 +1,112 @@
+"""``gcs sim --profile/--seed/--params`` flies what ``fc`` flies: the same scenario, flown by
+``gcs fly`` against ``fc --lockstep`` and by ``gcs sim`` in process with the same profile, seed
+and parameters, gives the same metrics (1 % with the ideal profile, 5 % with the realistic one)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from gcs_script import fc_process
+
+# A roll step and an altitude step in one flight, so that both kinds of channel are judged. The
+# climb is 5 m, so that its 2 % settling band (10 cm) stands clear of the realistic profile's
+# baro noise on the estimate (a few cm): the settling time is then the law's, not a noise event's.
+SCENARIO = """\
+name = "roll-and-climb"
+duration = 8.0
+[roll]
+shape = "step"
+final = 20.0
+start = 0.5
+[altitude]
+shape = "step"
+final = 5.0
+start = 1.0
+"""
+# Not fc's defaults: a softer roll gain and a stiffer altitude law, so a path that ignored the
+# file would fly a visibly different flight.
+PARAMS = "ATT_K1 3.0\nALT_K3 5.0\n"
+COMMANDED = ("roll", "altitude")
+METRICS = ("settling_time", "iae", "max_error")
+
+
+def gcs(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "groundstation.cli", *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("simfc")
+    (d / "scenario.toml").write_text(SCENARIO)
+    (d / "fc.params").write_text(PARAMS)
+    return d
+
+
+def _fly_over_the_wire(files, profile: str, seed: int) -> dict:
+    params = files / f"wire-{profile}.params"  # fc writes its file: a copy of its own
+    params.write_text(PARAMS)
+    clock = ("--lockstep", "--profile", profile, "--seed", str(seed))
+    with fc_process(*clock, params=str(params)) as (_, port):
+        out = gcs("fly", str(files / "scenario.toml"), "--connect", f"udpin:127.0.0.1:{port}", "--json")
+    assert out.returncode == 0, out.stderr + out.stdout
+    return json.loads(out.stdout)
+
+
+def _fly_in_process(files, profile: str, seed: int) -> dict:
+    before = (files / "fc.params").read_bytes()
+    args = ("--profile", profile, "--seed", str(seed), "--params", str(files / "fc.params"), "--json")
+    out = gcs("sim", str(files / "scenario.toml"), *args)
+    assert out.returncode == 0, out.stderr + out.stdout
+    assert (files / "fc.params").read_bytes() == before  # read, never written
+    return json.loads(out.stdout)
+
+
+@pytest.mark.parametrize(("profile", "tolerance"), [("ideal", 0.01), ("realistic", 0.05)])
+def test_gcs_sim_with_a_profile_gives_the_metrics_of_gcs_fly_against_fc_lockstep(files, profile, tolerance):
+    wire = _fly_over_the_wire(files, profile, seed=3)
+    local = _fly_in_process(files, profile, seed=3)
+    for flight in (wire, local):
+        assert not flight["diverged"], flight["diverged_reason"]
+        assert flight["controller"] == "proposed" and flight["rate_hz"] == 250
+    assert local["path"] == "fc" and local["profile"] == profile and local["seed"] == 3
+    for channel in COMMANDED:
+        for metric in METRICS:
+            a, b = local["channels"][channel][metric], wire["channels"][channel][metric]
+            assert a is not None and b is not None, (channel, metric)
+            assert a == pytest.approx(b, rel=tolerance), (channel, metric, a, b)
+
+
+def test_the_parameter_file_is_what_flies(files):
+    """ATT_K1 3 is a slower roll than fc's default 4: the file changes the flight, in process."""
+    with_file = _fly_in_process(files, "ideal", seed=0)
+    without = json.loads(gcs("sim", str(files / "scenario.toml"), "--profile", "ideal", "--json").stdout)
+    slow, fast = with_file["channels"]["roll"]["settling_time"], without["channels"]["roll"]["settling_time"]
+    assert slow > fast * 1.15
+    # --gain names the controller's gain and sets the parameter, over the file's value (the
+    # file's ALT_K3 stays, and moves the roll's settling by a millisecond through the coupling)
+    again = gcs("sim", str(files / "scenario.toml"), "--params", str(files / "fc.params"), "--gain", "k1=4", "--json")
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout)["channels"]["roll"]["settling_time"] == pytest.approx(fast, rel=0.01)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (("--params", "no-such.params"), "no-such.params: no such parameter file"),
+        (("--profile", "windy"), "unknown profile 'windy'"),
+        (("--seed", "3"), "--seed goes with --profile or --params"),
+        (("--profile", "ideal", "--plant-rate", "2000"), "--plant-rate does not go with --profile"),
+        (("--profile", "ideal", "--gain", "q9=1"), "proposed has no gain 'q9'"),
+        (("--profile", "ideal", "--rate", "7000"), "FC_RATE_HZ: 7000 is outside"),
+    ],
+)
+def test_bad_fc_mode_input_is_one_line_before_anything_flies(files, extra, message):
+    out = gcs("sim", str(files / "scenario.toml"), *extra)
+    assert out.returncode == 2, out.stdout
+    assert message in out.stderr and "Traceback" not in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1 and out.stdout == ""
