@@ -24,7 +24,7 @@ import numpy as np
 from fc.controllers.nonlinear1 import nonlinear1_wrench
 from fc.controllers.nonlinear2 import nonlinear2_wrench
 from fc.controllers.nonlinear3 import nonlinear3_wrench
-from fc.controllers.proposed import proposed_wrench
+from fc.controllers.proposed import proposed_wrench_into
 from fc.envelope import carrot
 from fc.frames import quat_to_euler
 from fc.jit import njit
@@ -62,19 +62,29 @@ AIR_SIZE = 15
 
 
 @njit
-def _wrench(
-    cid: int, x: np.ndarray, sp: np.ndarray, last: np.ndarray, g: np.ndarray, memory: np.ndarray, dt: float, vp
-) -> np.ndarray:
-    """The controller's wrench kernel, chosen by ``cid`` (``CONTROLLER_IDS``); ``g`` its gains."""
+def _wrench_into(
+    cid: int,
+    x: np.ndarray,
+    sp: np.ndarray,
+    last: np.ndarray,
+    g: np.ndarray,
+    memory: np.ndarray,
+    dt: float,
+    vp: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The controller's wrench kernel, chosen by ``cid`` (``CONTROLLER_IDS``), into ``out``; ``g``
+    its gains."""
     if cid == 0:
-        return proposed_wrench(x, sp, last, g, vp)
-    if cid == 1:
-        return nonlinear1_wrench(x, sp, g, vp)
-    if cid == 2:
-        return nonlinear2_wrench(x, sp, last, g, False, vp)
-    if cid == 3:
-        return nonlinear2_wrench(x, sp, last, g, True, vp)
-    return nonlinear3_wrench(x, sp, memory, g[0], g[1], g[2], g[3], g[4], dt, vp)
+        proposed_wrench_into(x, sp, last, g, vp, out)
+    elif cid == 1:
+        out[:] = nonlinear1_wrench(x, sp, g, vp)
+    elif cid == 2:
+        out[:] = nonlinear2_wrench(x, sp, last, g, False, vp)
+    elif cid == 3:
+        out[:] = nonlinear2_wrench(x, sp, last, g, True, vp)
+    else:
+        out[:] = nonlinear3_wrench(x, sp, memory, g[0], g[1], g[2], g[3], g[4], dt, vp)
 
 
 @njit
@@ -158,6 +168,7 @@ def fly_batch(
     sp = np.empty(13)
     scratch = np.empty((7, STATE_SIZE))
     command = np.empty(4)
+    wrench = np.empty(4)
     mix_work = np.empty((6, 4))
     abs_e = np.empty(5)
     prev_abs = np.zeros(5)
@@ -232,7 +243,7 @@ def fly_batch(
                 c[10] = target
                 c[11] = 0.0
                 c[12] = 0.0
-            wrench = _wrench(cid, x, c, last, gains, memory, dt, nominal_vp)
+            _wrench_into(cid, x, c, last, gains, memory, dt, nominal_vp, wrench)
             mix_into(wrench, nominal_vp, policy, command, mix_work)
             last[:] = command
             if b == 0 and trace.shape[0] > k:

@@ -49,7 +49,20 @@ class ProposedGains:
 
 @njit
 def proposed_torque(x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2: float, vp: np.ndarray) -> np.ndarray:
-    """Body torque ``M_B`` of Eq. (21), corrected, for state ``x`` and setpoint ``sp``.
+    """Body torque ``M_B`` of Eq. (21), corrected, for state ``x`` and setpoint ``sp``."""
+    t0, t1, t2 = proposed_torque_xyz(x, sp, w_r, k1, k2, vp)
+    out = np.empty(3)
+    out[0] = t0
+    out[1] = t1
+    out[2] = t2
+    return out
+
+
+@njit
+def proposed_torque_xyz(
+    x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2: float, vp: np.ndarray
+) -> tuple[float, float, float]:
+    """``proposed_torque``'s three components, allocating nothing.
 
     Written out in scalars: the vector form (quaternion products, R_e^T products, crosses)
     allocated some 35 small arrays a tick, 1 us of the ~1.4 us the tick took."""
@@ -91,12 +104,11 @@ def proposed_torque(x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2: fl
     ff1 = -(w2 * d0 - w0 * d2) + f1
     ff2 = -(w0 * d1 - w1 * d0) + f2
     jr = vp[P_JR]
-    out = np.empty(3)
     # Eq. (21): -k1 J dq_ve - k2 x_e + J ff + Omega x J Omega + J_r Omega x [0, 0, w_r] + k_r Omega
-    out[0] = -k1 * jx * dq0 - k2 * xe0 + jx * ff0 + (w1 * jz * w2 - w2 * jy * w1) + jr * w1 * w_r + vp[P_KRX] * w0
-    out[1] = -k1 * jy * dq1 - k2 * xe1 + jy * ff1 + (w2 * jx * w0 - w0 * jz * w2) - jr * w0 * w_r + vp[P_KRY] * w1
-    out[2] = -k1 * jz * dq2 - k2 * xe2 + jz * ff2 + (w0 * jy * w1 - w1 * jx * w0) + vp[P_KRZ] * w2
-    return out
+    t0 = -k1 * jx * dq0 - k2 * xe0 + jx * ff0 + (w1 * jz * w2 - w2 * jy * w1) + jr * w1 * w_r + vp[P_KRX] * w0
+    t1 = -k1 * jy * dq1 - k2 * xe1 + jy * ff1 + (w2 * jx * w0 - w0 * jz * w2) - jr * w0 * w_r + vp[P_KRY] * w1
+    t2 = -k1 * jz * dq2 - k2 * xe2 + jz * ff2 + (w0 * jy * w1 - w1 * jx * w0) + vp[P_KRZ] * w2
+    return t0, t1, t2
 
 
 @njit(export="f8[::1](f8[:], f8[:], f8[:], f8[:], f8[:])")
@@ -104,14 +116,20 @@ def proposed_wrench(
     x: np.ndarray, sp: np.ndarray, rotor_speeds: np.ndarray, gains: np.ndarray, vp: np.ndarray
 ) -> np.ndarray:
     """``[T, M_B]`` of the proposed controller; ``gains = [k1, k2, k3, k4, feedforward]``."""
-    w_r = rotor_speeds[0] - rotor_speeds[1] + rotor_speeds[2] - rotor_speeds[3]
-    torque = proposed_torque(x, sp, w_r, gains[0], gains[1], vp)
-    r33 = 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8])  # R(q)[2, 2]
-    thrust = altitude_thrust(x, sp, r33, gains[2], gains[3], gains[4] != 0.0, vp)
     out = np.empty(4)
-    out[0] = thrust
-    out[1:4] = torque
+    proposed_wrench_into(x, sp, rotor_speeds, gains, vp, out)
     return out
+
+
+@njit
+def proposed_wrench_into(
+    x: np.ndarray, sp: np.ndarray, rotor_speeds: np.ndarray, gains: np.ndarray, vp: np.ndarray, out: np.ndarray
+) -> None:
+    """``proposed_wrench`` into ``out`` (4): the batched engine allocates nothing a tick."""
+    w_r = rotor_speeds[0] - rotor_speeds[1] + rotor_speeds[2] - rotor_speeds[3]
+    out[1], out[2], out[3] = proposed_torque_xyz(x, sp, w_r, gains[0], gains[1], vp)
+    r33 = 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8])  # R(q)[2, 2]
+    out[0] = altitude_thrust(x, sp, r33, gains[2], gains[3], gains[4] != 0.0, vp)
 
 
 class ProposedController:
