@@ -55,6 +55,7 @@ KERNEL_MODULES = (
     "fc.controllers.nonlinear2",
     "fc.controllers.nonlinear3",
     "sitl.plant",
+    "sitl.sensors",
 )
 """Every module with ``@njit`` kernels: the ahead-of-time build imports them all, and its cache key
 hashes their source."""

@@ -26,13 +26,15 @@ from fc.controllers.nonlinear2 import nonlinear2_wrench
 from fc.controllers.nonlinear3 import nonlinear3_wrench
 from fc.controllers.proposed import proposed_wrench_into
 from fc.envelope import carrot
+from fc.estimator import E_DH, E_H, E_H0, E_HAS_H0, E_Q, E_RATE, ESTIMATOR_SIZE, estimator_update
 from fc.frames import quat_to_euler
 from fc.jit import njit
 from fc.mixer import mix_into
 from fc.signals import STATE_SIZE
 from fc.vehicle import P_G, P_KF, P_M, P_WIND_D, P_WIND_E, P_WIND_N
 from sitl.lockstep import CHATTER_S, RUNAWAY_ALTITUDE, TUMBLING_RATE
-from sitl.plant import EVENT_NOT_FINITE, EVENT_ROTOR_JUMP, PLANT_STATE_SIZE, advance_into
+from sitl.plant import EVENT_NOT_FINITE, EVENT_ROTOR_JUMP, PLANT_STATE_SIZE, advance_into, derivative_into
+from sitl.sensors import FIELD_ALTITUDE_MSL_M, IMU_SIZE, imu_measure
 
 CONTROLLER_IDS = {"proposed": 0, "nonlinear1": 1, "nonlinear2": 2, "nonlinear2-derived": 3, "nonlinear3": 4}
 
@@ -59,6 +61,18 @@ JUDGE_SIZE = 6
 A_MEAN_N, A_MEAN_E, A_MEAN_D, A_GUST_N, A_GUST_E, A_GUST_AMP, A_GUST_T0, A_GUST_LEN = range(8)
 A_SIGMA_U, A_SIGMA_V, A_SIGMA_W, A_TAU_U, A_TAU_V, A_TAU_W, A_HEADING = range(8, 15)
 AIR_SIZE = 15
+
+# the sensors of a realistic profile (sitl.sensors), sampled every tick: the IMU figures
+# (sitl.sensors.imu_figures, its noise scaled to the tick), then the baro and GPS velocity
+SENSE_ON, SENSE_IMU = 0, 1
+SENSE_BARO_NOISE, SENSE_BARO_EVERY, SENSE_GPS_EVERY, SENSE_GPS_NOISE = (
+    1 + IMU_SIZE,
+    2 + IMU_SIZE,
+    3 + IMU_SIZE,
+    4 + IMU_SIZE,
+)
+SENSE_BARO_DT, SENSE_SETTLE_TICKS = 5 + IMU_SIZE, 6 + IMU_SIZE
+SENSE_SIZE = 7 + IMU_SIZE
 
 
 @njit
@@ -121,6 +135,49 @@ def _wind(air: np.ndarray, turb: np.ndarray, t: float, c: float, s: float, out: 
 
 
 @njit
+def _sense(
+    state: np.ndarray,
+    vp: np.ndarray,
+    g_nominal: float,
+    sense: np.ndarray,
+    frame: int,
+    dt: float,
+    estimate: np.ndarray,
+    sensed: np.ndarray,
+    noise: np.ndarray,
+    d_work: np.ndarray,
+) -> None:
+    """One frame of the truth's sensors (sitl.sensors: IMU every tick, the baro and the GPS
+    velocity every so many) into fc's estimator (fc.estimator.estimator_update)."""
+    x = state[:STATE_SIZE]
+    derivative_into(x, state[STATE_SIZE:], vp, d_work)
+    for i in range(3):
+        sensed[4, i] = d_work[3 + i]
+    for i in range(13):
+        noise[i] = np.random.standard_normal()
+    imu_measure(x, sensed[4], vp[P_G], sense[SENSE_IMU : SENSE_IMU + IMU_SIZE], noise, sensed[0], sensed[1], sensed[2])
+    has_baro = frame % int(sense[SENSE_BARO_EVERY]) == 0
+    baro = FIELD_ALTITUDE_MSL_M - x[2] + sense[SENSE_BARO_NOISE] * noise[9]
+    every = int(sense[SENSE_GPS_EVERY])
+    has_gps = every > 0 and frame % every == 0
+    for i in range(3):
+        sensed[3, i] = x[3 + i] + sense[SENSE_GPS_NOISE] * noise[10 + i]
+    estimator_update(
+        estimate,
+        sensed[0],
+        sensed[1],
+        sensed[2],
+        baro,
+        has_baro,
+        sensed[3],
+        has_gps,
+        dt,
+        sense[SENSE_BARO_DT],
+        g_nominal,
+    )
+
+
+@njit
 def fly_batch(
     cid: int,
     gains: np.ndarray,
@@ -138,6 +195,7 @@ def fly_batch(
     policy: int,
     reach: float,
     hover_speed: float,
+    sense: np.ndarray,
     out: np.ndarray,
     status: np.ndarray,
     trace: np.ndarray,
@@ -152,7 +210,9 @@ def fly_batch(
     ``status`` (B, 3) the DIVERGED_* code, when (s), and the plant steps flown. ``hover_speed``: the nominal vehicle's,
     the controller's idea of its last command before the first tick (as FlightController.reset).
     ``trace`` (n, 21) or (0, 21): when it has rows, vehicle 0's plant state (13 + 4 rotor speeds)
-    before each tick and the tick's command; no trajectory is kept otherwise."""
+    before each tick and the tick's command; no trajectory is kept otherwise. ``sense``
+    (SENSE_SIZE): with ``sense[SENSE_ON]``, the controller flies on fc's estimator, fed every tick
+    with the truth's sensors (``_sense``), instead of on the truth."""
     n = setpoints.shape[0]
     n_vehicles = truth_vp.shape[0]
     dt = 1.0 / rate_hz
@@ -172,6 +232,12 @@ def fly_batch(
     mix_work = np.empty((6, 4))
     abs_e = np.empty(5)
     prev_abs = np.zeros(5)
+    sensing = sense[SENSE_ON] != 0.0
+    estimate = np.zeros(ESTIMATOR_SIZE)
+    x_est = np.zeros(STATE_SIZE)
+    sensed = np.empty((5, 3))  # gyro, accel, mag, GPS velocity, the truth's acceleration
+    sensor_noise = np.empty(13)
+    d_work = np.empty(STATE_SIZE)
     for b in range(n_vehicles):
         vp = truth_vp[b].copy()
         a = air[b]
@@ -186,6 +252,16 @@ def fly_batch(
         turb[:] = 0.0
         np.random.seed(noise_seeds[b])
         heading_c, heading_s = math.cos(a[A_HEADING]), math.sin(a[A_HEADING])
+        frame = 0
+        if sensing:  # fc's estimator has had SETTLE_TICKS of the hover before the flight starts
+            estimate[:] = 0.0
+            estimate[E_Q] = 1.0
+            estimate[E_H0] = FIELD_ALTITUDE_MSL_M  # the baro at the origin: h is altitude, as fc's
+            estimate[E_HAS_H0] = 1.0
+            estimate[E_H] = -state[2]
+            for _ in range(int(sense[SENSE_SETTLE_TICKS])):
+                _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work)
+                frame += 1
         # metrics, channel by channel: last sample outside the band, overshoot, IAE, max |e|
         last_out = np.full(5, -1)
         over = np.full(5, -np.inf)
@@ -200,6 +276,15 @@ def fly_batch(
         for k in range(n):
             t = k * dt
             x = state[:STATE_SIZE]
+            xc = x  # what the controller flies on: the truth, or fc's estimate of it
+            if sensing:
+                _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work)
+                frame += 1
+                x_est[2] = -estimate[E_H]
+                x_est[5] = -estimate[E_DH]
+                x_est[6:10] = estimate[E_Q : E_Q + 4]
+                x_est[10:13] = estimate[E_RATE : E_RATE + 3]
+                xc = x_est
             # the response, as groundstation.metrics.response_channels reads a trace
             roll, pitch, yaw = quat_to_euler(x[6:10])
             if k > 0:
@@ -238,12 +323,12 @@ def fly_batch(
                     max_e[ch] = ae
                 prev_abs[ch] = ae
             # the tick: fc.flight_controller.FlightController.tick
-            target = carrot(c[10], -x[2], reach)
+            target = carrot(c[10], -xc[2], reach)
             if target != c[10]:
                 c[10] = target
                 c[11] = 0.0
                 c[12] = 0.0
-            _wrench_into(cid, x, c, last, gains, memory, dt, nominal_vp, wrench)
+            _wrench_into(cid, xc, c, last, gains, memory, dt, nominal_vp, wrench)
             mix_into(wrench, nominal_vp, policy, command, mix_work)
             last[:] = command
             if b == 0 and trace.shape[0] > k:

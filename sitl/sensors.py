@@ -13,13 +13,64 @@ from dataclasses import dataclass
 import numpy as np
 
 from fc.atmosphere import pressure_hpa
-from fc.frames import quat_to_rotation
+from fc.jit import njit
 from fc.profiles import Profile
 
 MAG_FIELD_NED = np.array([0.21, 0.0, 0.42])
 """Earth's field (gauss, NED), mid-latitude, with no declination (fc has no declination parameter)."""
 FIELD_ALTITUDE_MSL_M = 100.0
 """Height of the local origin above sea level, for the barometer."""
+
+# A profile's IMU figures as one array, for the kernel below (and the batched engine)
+I_GYRO_NOISE, I_GYRO_BIAS, I_ACCEL_NOISE, I_ACCEL_BIAS, I_MAG_NOISE = 0, 1, 4, 5, 8
+IMU_SIZE = 9
+
+
+def imu_figures(profile: Profile, noise_scale: float = 1.0) -> np.ndarray:
+    """``profile``'s noise (times ``noise_scale``) and biases in the layout of ``imu_measure``."""
+    out = np.zeros(IMU_SIZE)
+    out[I_GYRO_NOISE] = profile.gyro_noise * noise_scale
+    out[I_GYRO_BIAS : I_GYRO_BIAS + 3] = profile.gyro_bias
+    out[I_ACCEL_NOISE] = profile.accel_noise * noise_scale
+    out[I_ACCEL_BIAS : I_ACCEL_BIAS + 3] = profile.accel_bias
+    out[I_MAG_NOISE] = profile.mag_noise * noise_scale
+    return out
+
+
+@njit(export="void(f8[:], f8[:], f8, f8[:], f8[:], f8[:], f8[:], f8[:])")
+def imu_measure(
+    x: np.ndarray,
+    accel_world: np.ndarray,
+    g: float,
+    figures: np.ndarray,
+    noise: np.ndarray,
+    gyro: np.ndarray,
+    accel: np.ndarray,
+    mag: np.ndarray,
+) -> None:
+    """Gyro, accelerometer (specific force ``R^T (a - g e3)``) and magnetometer (``R^T B``) of
+    state ``x`` accelerating at ``accel_world`` (NED), with ``figures`` (``imu_figures``) and
+    standard normal ``noise[0:9]``; written into ``gyro``, ``accel``, ``mag``."""
+    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    # R^T v: row i of R^T is column i of R(q)
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r01 = 2.0 * (qx * qy - qw * qz)
+    r02 = 2.0 * (qx * qz + qw * qy)
+    r10 = 2.0 * (qx * qy + qw * qz)
+    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+    r12 = 2.0 * (qy * qz - qw * qx)
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    f0, f1, f2 = accel_world[0], accel_world[1], accel_world[2] - g
+    b0, b1, b2 = MAG_FIELD_NED[0], MAG_FIELD_NED[1], MAG_FIELD_NED[2]
+    specific = (r00 * f0 + r10 * f1 + r20 * f2, r01 * f0 + r11 * f1 + r21 * f2, r02 * f0 + r12 * f1 + r22 * f2)
+    field = (r00 * b0 + r10 * b1 + r20 * b2, r01 * b0 + r11 * b1 + r21 * b2, r02 * b0 + r12 * b1 + r22 * b2)
+    for i in range(3):
+        gyro[i] = x[10 + i] + figures[I_GYRO_BIAS + i] + figures[I_GYRO_NOISE] * noise[i]
+        accel[i] = specific[i] + figures[I_ACCEL_BIAS + i] + figures[I_ACCEL_NOISE] * noise[3 + i]
+        mag[i] = field[i] + figures[I_MAG_NOISE] * noise[6 + i]
+
 
 # HIL_SENSOR.fields_updated bits (MAVLink HIL_SENSOR_UPDATED_FLAGS)
 ACCEL_BITS = 0b111
@@ -52,16 +103,15 @@ class SensorModel:
         self.frame = 0
         self._last_pressure = pressure_hpa(FIELD_ALTITUDE_MSL_M)
         self._last_alt = FIELD_ALTITUDE_MSL_M
+        self._figures = imu_figures(profile)
 
     def measure(self, state: np.ndarray, accel_world: np.ndarray) -> SensorFrame:
         """One IMU frame (and a baro sample every ``profile.baro_every`` frames)."""
         p = self.profile
-        R = quat_to_rotation(state[6:10])
         noise = self.rng.standard_normal(13)
-        gyro = state[10:13] + np.asarray(p.gyro_bias) + p.gyro_noise * noise[0:3]
-        specific = R.T @ (accel_world - np.array([0.0, 0.0, self.g]))
-        accel = specific + np.asarray(p.accel_bias) + p.accel_noise * noise[3:6]
-        mag = R.T @ MAG_FIELD_NED + p.mag_noise * noise[6:9]
+        gyro, accel, mag = np.empty(3), np.empty(3), np.empty(3)
+        a = np.ascontiguousarray(accel_world, dtype=float)
+        imu_measure(state, a, self.g, self._figures, noise, gyro, accel, mag)
         fields = IMU_BITS
         if self.frame % p.baro_every == 0:
             alt = FIELD_ALTITUDE_MSL_M - state[2] + p.baro_noise_m * noise[9]

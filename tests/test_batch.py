@@ -14,6 +14,8 @@ from groundstation.scenario import load_scenario
 from groundstation.sim import SimConfig, simulate
 from sitl.batch import CHANNELS, METRICS
 
+ROOT = Path(__file__).resolve().parents[1]
+
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
@@ -62,3 +64,33 @@ def test_a_steady_wind_carries_a_level_hovering_vehicle_at_the_winds_speed():
     advance(state, np.full(4, v.hover_rotor_speed), vp, 1e-3, 60_000, False)  # 60 s, tau = m / k_t = 6.5 s
     assert state[3] == pytest.approx(5.0, rel=1e-3) and state[4] == pytest.approx(-2.0, rel=1e-3)
     assert abs(state[5]) < 1e-9  # the vertical balance is untouched by a horizontal wind
+
+
+def _roll_step(profile: str, seeds: list[int], trace: bool = False):
+    s = load_scenario(ROOT / "scenarios" / "roll-45-step.toml")
+    v = VehicleParams()
+    return fly(s, "proposed", v, [v] * len(seeds), 4000.0, noise_seeds=np.array(seeds), profile=profile, trace=trace)
+
+
+def test_the_realistic_profile_flies_the_controller_on_fcs_estimate_of_the_truth():
+    """Sensor noise and biases into fc's estimator, every tick: the truth is then flown a degree
+    or so off the target (the estimate's error), not exactly on it as in the ideal profile."""
+    ideal = _roll_step("ideal", [1])
+    real = _roll_step("realistic", [1, 2, 1], trace=True)
+    assert [real.diverged_reason(b) for b in range(3)] == [None] * 3
+    a, b, again = (real.channel(i, "roll") for i in range(3))
+    assert a == again and a != b  # the noise is the flight's own seed's
+    exact = ideal.channel(0, "roll")
+    assert exact["iae"] < a["iae"] < 1.3 * exact["iae"]
+    assert ideal.channel(0, "altitude")["max_error"] < 1e-3 < real.channel(0, "altitude")["max_error"] < 0.15
+    from fc.frames import quats_to_euler
+
+    roll = np.degrees(quats_to_euler(np.ascontiguousarray(real.trace[-8000:, 6:10])))[:, 0]
+    assert np.abs(roll - 45.0).max() < 2.5  # the last 2 s: held within the estimate's error
+
+
+def test_without_gps_a_sustained_bank_corrupts_the_estimate_and_the_flight_shows_it():
+    """fc.estimator without GPS velocity cannot tell the bank's sideways acceleration from gravity."""
+    aided, unaided = _roll_step("realistic", [4]), _roll_step("realistic-nogps", [4])
+    assert unaided.channel(0, "roll")["iae"] > 1.1 * aided.channel(0, "roll")["iae"]
+    assert unaided.channel(0, "roll")["overshoot_pct"] > 3.0 > aided.channel(0, "roll")["overshoot_pct"]

@@ -188,7 +188,7 @@ def test_a_directory_with_another_campaigns_results_is_refused(one_worker, tmp_p
         ({'"nonlinear3"': '"nonlinear9"'}, "unknown controller 'nonlinear9'"),
         ({"rate_hz = 4000": "rate_hz = 500"}, "rate_hz: proposed: ATT_K2 = 4 at 500 Hz breaks the sampled-data bound"),
         ({'turbulence = "dryden"': 'turbulence = "karman"'}, "wind.turbulence: 'karman' is not one of"),
-        ({"[wind]": 'profile = "realistic"\n[wind]'}, "profile"),
+        ({"rate_hz = 4000": 'rate_hz = 4000\nprofile = "windy"'}, "profile: 'windy': choose one of ideal, realistic"),
     ],
 )
 def test_a_bad_campaign_file_is_a_one_line_error_naming_the_file_and_key(tmp_path, change, expected):

@@ -103,6 +103,7 @@ def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bo
         air=truth.air[None, :],
         noise_seeds=np.array([truth.noise_seed]),
         trace=True,
+        profile=campaign.profile,
     )
     channels = {name: result.channel(0, name) for name in ("roll", "pitch", "yaw", "altitude", "attitude")}
     doc = {

@@ -15,14 +15,34 @@ import numpy as np
 
 from fc.controllers import make_controller
 from fc.envelope import CLIMB_RATE_MAX_MPS, carrot_reach
+from fc.estimator import SETTLE_S
 from fc.mixer import SATURATION_POLICIES
+from fc.profiles import load_profile
 from fc.signals import hover_state
 from fc.vehicle import VehicleParams
 from groundstation.metrics import FIXED_BAND, Judging, attitude_error_deg, judging, response_channels
 from groundstation.scenario import Scenario
-from sitl.batch import AIR_SIZE, CHANNELS, CONTROLLER_IDS, DIVERGED_REASONS, JUDGE_SIZE, METRICS, fly_batch
+from sitl.batch import (
+    AIR_SIZE,
+    CHANNELS,
+    CONTROLLER_IDS,
+    DIVERGED_REASONS,
+    JUDGE_SIZE,
+    METRICS,
+    SENSE_BARO_DT,
+    SENSE_BARO_EVERY,
+    SENSE_BARO_NOISE,
+    SENSE_GPS_EVERY,
+    SENSE_GPS_NOISE,
+    SENSE_IMU,
+    SENSE_ON,
+    SENSE_SETTLE_TICKS,
+    SENSE_SIZE,
+    fly_batch,
+)
 from sitl.lockstep import substeps
 from sitl.plant import PLANT_STATE_SIZE
+from sitl.sensors import IMU_SIZE, imu_figures
 
 
 def channel_judging(
@@ -76,6 +96,30 @@ class BatchResult:
         return {m: (None if math.isnan(v) else float(v)) for m, v in zip(METRICS, values, strict=True)}
 
 
+def sensing(profile_name: str, rate_hz: float) -> np.ndarray:
+    """The engine's sensor figures for a timing profile: none for one that flies on the truth.
+
+    The estimator runs every control tick on sensors sampled every tick, with the profile's noise
+    densities (its per-frame noise scaled by sqrt(rate / IMU rate): an IMU read at the loop rate,
+    as real ones are at 1-8 kHz), the baro and GPS velocity at the profile's own rates, and one
+    second (fc.estimator.SETTLE_S) of the start hover before the flight begins, as fc has on the
+    ground before it arms. The profile's motor lag and latency are not applied: they are the
+    campaign's own uncertainties."""
+    profile = load_profile(profile_name)
+    sense = np.zeros(SENSE_SIZE)
+    if profile.truth_to_controller:
+        return sense
+    sense[SENSE_ON] = 1.0
+    sense[SENSE_IMU : SENSE_IMU + IMU_SIZE] = imu_figures(profile, math.sqrt(rate_hz / profile.imu_rate_hz))
+    sense[SENSE_BARO_NOISE] = profile.baro_noise_m
+    sense[SENSE_BARO_EVERY] = max(1, round(rate_hz / profile.baro_rate_hz))
+    sense[SENSE_GPS_EVERY] = max(1, round(rate_hz / profile.gps_rate_hz)) if profile.gps_rate_hz > 0 else 0
+    sense[SENSE_GPS_NOISE] = profile.gps_velocity_noise
+    sense[SENSE_BARO_DT] = sense[SENSE_BARO_EVERY] / rate_hz
+    sense[SENSE_SETTLE_TICKS] = round(SETTLE_S * rate_hz)
+    return sense
+
+
 def fly(
     scenario: Scenario,
     controller_name: str,
@@ -90,8 +134,10 @@ def fly(
     climb_rate_max: float = CLIMB_RATE_MAX_MPS,
     gains: dict[str, float] | None = None,
     trace: bool = False,
+    profile: str = "ideal",
 ) -> BatchResult:
-    """Fly ``scenario`` once per truth; the controller flies on ``nominal`` (with ``gains``)."""
+    """Fly ``scenario`` once per truth; the controller flies on ``nominal`` (with ``gains``), on
+    the truth (``ideal``) or on fc's estimate from the profile's sensors (``sensing``)."""
     b = len(truths)
     plant_rate_hz = plant_rate_hz or rate_hz
     steps = substeps(rate_hz, plant_rate_hz)
@@ -128,6 +174,7 @@ def fly(
         SATURATION_POLICIES[saturation],
         carrot_reach(climb_rate_max, controller.climb_time_constant),
         nominal.hover_rotor_speed,
+        sensing(profile, rate_hz),
         out,
         status,
         path,

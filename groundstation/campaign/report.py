@@ -179,6 +179,11 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
     groups = doc["groups"]
     u = campaign.uncertainty
     relative = ", ".join(f"{k} ±{v:g}" for k, v in u.items() if k not in ("motor_time_constant_s", "delay_s"))
+    flown_on = (
+        "flying on the truth (profile ideal)"
+        if campaign.profile == "ideal"
+        else f"flying on fc's estimator fed with the {campaign.profile} profile's sensor noise and biases"
+    )
     lines = [
         f"# Robustness campaign: {campaign.name}",
         "",
@@ -192,7 +197,8 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
         f" {u.get('motor_time_constant_s', 0):g} s and actuator delay up to level x {u.get('delay_s', 0):g} s;"
         " a mean wind of level x"
         f" {campaign.wind.mean_mps:g} m/s from a random heading with {campaign.wind.turbulence} turbulence and a 1 s"
-        f" 1-cos gust of level x {campaign.wind.gust_mps:g} m/s. Control at {campaign.rate_hz:g} Hz. A flight succeeds"
+        f" 1-cos gust of level x {campaign.wind.gust_mps:g} m/s. Control at {campaign.rate_hz:g} Hz, {flown_on}."
+        " A flight succeeds"
         " when it does not diverge and every channel its scenario commands settles (2 % band) before the end."
         " All controllers fly the same drawn vehicles and air (paired).",
         "",

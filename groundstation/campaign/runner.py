@@ -72,6 +72,7 @@ def run_batch(campaign: Campaign, batch: Batch) -> list[dict]:
         delays_s=np.array([t.delay_s for t in truths]),
         air=np.stack([t.air for t in truths]),
         noise_seeds=np.array([t.noise_seed for t in truths]),
+        profile=campaign.profile,
     )
     must_settle = commanded_channels(scenario)
     rows = []
@@ -207,7 +208,15 @@ def warm_up(campaign: Campaign) -> None:
 
     scenario = replace(campaign.scenarios[0], duration=0.01)
     for controller in campaign.controllers:
-        fly(scenario, controller, campaign.vehicle, [campaign.vehicle], campaign.rate_hz, campaign.plant_rate_hz)
+        fly(
+            scenario,
+            controller,
+            campaign.vehicle,
+            [campaign.vehicle],
+            campaign.rate_hz,
+            campaign.plant_rate_hz,
+            profile=campaign.profile,
+        )
 
 
 def stderr_progress() -> Callable[[int, int], None]:

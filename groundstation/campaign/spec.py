@@ -55,9 +55,9 @@ TOP_LEVEL = {
     "uncertainty": dict,
     "wind": dict,
 }
-PROFILES = ("ideal",)
-"""The batched engine flies on the truth; ``realistic`` (sensor noise and fc's estimator in the
-loop) is not in it yet, and is refused rather than silently flown as ideal."""
+PROFILES = ("ideal", "realistic", "realistic-nogps")
+"""``ideal``: the controllers fly on the truth. The others: on fc's estimator, fed with the
+profile's sensor noise and biases (``groundstation.campaign.engine.sensing``)."""
 
 
 @dataclass(frozen=True)
@@ -189,8 +189,7 @@ def load_campaign(path: str | Path) -> Campaign:
     if profile not in PROFILES:
         raise fail(
             "profile",
-            f"{profile!r}: the batched engine flies only {', '.join(PROFILES)} (sensor noise and the"
-            " estimator are not in it yet)",
+            f"{profile!r}: choose one of {', '.join(PROFILES)}",
         )
     uncertainty = _table(data.get("uncertainty", {}), UNCERTAINTY_KEYS, "uncertainty", fail)
     top = max(levels)
