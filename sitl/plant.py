@@ -67,6 +67,15 @@ def derivative_into(x: np.ndarray, w: np.ndarray, vp: np.ndarray, d: np.ndarray)
     """``body_derivative`` written into ``d``: the physics step calls it four times a step and
     allocates nothing."""
     thrust, tau_x, tau_y, tau_z, w_r = rotor_wrench(w, vp)
+    _derivative_under(x, thrust, tau_x, tau_y, tau_z, w_r, vp, d)
+
+
+@njit
+def _derivative_under(
+    x: np.ndarray, thrust: float, tau_x: float, tau_y: float, tau_z: float, w_r: float, vp: np.ndarray, d: np.ndarray
+) -> None:
+    """``dx/dt`` under the rotors' thrust and torque (Eq. 2-5): RK4 holds the rotor speeds over
+    a step, so it computes the rotor wrench once for its four evaluations."""
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     p, q, r = x[10], x[11], x[12]
     m = vp[P_M]
@@ -101,16 +110,17 @@ def rk4_step(x: np.ndarray, w: np.ndarray, vp: np.ndarray, dt: float) -> np.ndar
 def rk4_into(x: np.ndarray, w: np.ndarray, vp: np.ndarray, dt: float, out: np.ndarray, work: np.ndarray) -> None:
     """``rk4_step`` into ``out``, with ``work`` (5, 13) as scratch: no allocation."""
     k1, k2, k3, k4, y = work[0], work[1], work[2], work[3], work[4]
-    derivative_into(x, w, vp, k1)
+    thrust, tau_x, tau_y, tau_z, w_r = rotor_wrench(w, vp)
+    _derivative_under(x, thrust, tau_x, tau_y, tau_z, w_r, vp, k1)
     for i in range(STATE_SIZE):
         y[i] = x[i] + 0.5 * dt * k1[i]
-    derivative_into(y, w, vp, k2)
+    _derivative_under(y, thrust, tau_x, tau_y, tau_z, w_r, vp, k2)
     for i in range(STATE_SIZE):
         y[i] = x[i] + 0.5 * dt * k2[i]
-    derivative_into(y, w, vp, k3)
+    _derivative_under(y, thrust, tau_x, tau_y, tau_z, w_r, vp, k3)
     for i in range(STATE_SIZE):
         y[i] = x[i] + dt * k3[i]
-    derivative_into(y, w, vp, k4)
+    _derivative_under(y, thrust, tau_x, tau_y, tau_z, w_r, vp, k4)
     for i in range(STATE_SIZE):
         out[i] = x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     n = math.sqrt(out[6] ** 2 + out[7] ** 2 + out[8] ** 2 + out[9] ** 2)
