@@ -5,7 +5,7 @@
 1. The proposed law flies the 45 deg roll step with a 20 ms motor lag and a 5 m/s wind, at 1 kHz
    (fc's real-time gains, k2 = 0.2: the paper's k2 = 4 needs 1.54 kHz on the yaw axis) and at the
    paper's 4 kHz: batched (one call, many vehicles) and through the gcs sim path (sitl.lockstep.fly
-   with fc.flight_controller, one flight per call). Vehicle-steps per second on one core, and
+   with fc.control.flight_controller, one flight per call). Vehicle-steps per second on one core, and
    their ratio.
 2. gcs campaign end to end (Dask workers, draws, metrics, Parquet, summary, report) on a campaign
    of the proposed law at 4 kHz: vehicle-steps per second per worker.
@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fc.controllers import make_controller
-from fc.flight_controller import FlightController
-from fc.signals import hover_state
-from fc.vehicle import VehicleParams
+from fc.control.controllers import make_controller
+from fc.control.flight_controller import FlightController
+from fc.model.signals import hover_state
+from fc.model.vehicle import VehicleParams
 from groundstation.campaign.engine import fly
 from groundstation.scenario import load_scenario
 from sitl.batch import A_MEAN_N, AIR_SIZE

@@ -19,7 +19,7 @@ from collections import Counter
 
 from pymavlink import mavutil
 
-from fc.refusals import REASONS
+from fc.process.refusals import REASONS
 from groundstation.fuzz import Fuzzer
 from sitl.inprocess import InProcessVehicle
 

@@ -8,7 +8,7 @@ Targets (issue 4): jitter p99 <= 0.5 ms and no overruns at the default rate, idl
 5,000 messages/s; lockstep >= 20x real time for a 20 s flight.
 
 The peer: a bare 250 Hz loop (no MAVLink, no plant, the same wait: select, then spin the last
-0.5 ms; the same statistics, fc.loop_health) runs in its own process through the same windows.
+0.5 ms; the same statistics, fc.process.loop_health) runs in its own process through the same windows.
 What it suffers is the host's doing, not fc's; the two are printed side by side.
 """
 
@@ -43,8 +43,8 @@ def reference_loop(seconds: float, rate_hz: float = 250.0) -> None:
     import gc
     import select
 
-    from fc.app import SPIN_S
-    from fc.loop_health import LoopHealth
+    from fc.process.app import SPIN_S
+    from fc.process.loop_health import LoopHealth
 
     gc.freeze()
     gc.disable()

@@ -1,7 +1,12 @@
-"""The flight controller: pure math at the bottom, the tick above it, the process on top.
+"""The flight controller, in layers, lowest first (DESIGN.md):
 
-Layers inside this package, lowest first:
-- ``frames``, ``vehicle``, ``allocation``, ``reference``: conventions, parameters, rotor geometry;
-- ``controllers``, ``mixer``: the control laws and the rotor mixer, I/O-free;
-- ``flight_controller``: the tick that turns (sensor sample, setpoint, time) into rotor commands.
+- ``fc.model``: conventions and the vehicle: frames, the state and setpoint layouts, Table 1,
+  the rotors' allocation, the atmosphere;
+- ``fc.control``: the control laws (``controllers``), the altitude law, the mixer, the envelope,
+  the estimator, and the tick that turns (state, setpoint) into rotor commands
+  (``flight_controller``); pure math, no I/O;
+- ``fc.process``: the ``fc`` process: the autopilot (modes, failsafes, parameters, telemetry),
+  the GCS and plant links, the loop and its clock;
+- ``fc.kernels``: how the kernels of the two lower layers are compiled (numba just in time,
+  ahead of time, or plain Python).
 """

@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from fc import jit
-from fc.controllers import controller_names
-from fc.inputs import FAULT_OPTIONS, add_fault_options, endpoint, positive_number, signing_key
-from fc.profiles import profile_names
+from fc.control.controllers import controller_names
+from fc.kernels import jit
+from fc.process.inputs import FAULT_OPTIONS, add_fault_options, endpoint, positive_number, signing_key
+from fc.process.profiles import profile_names
 
 EPILOG = """\
 what it does:
@@ -124,8 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    jit.use("aot")  # a long-running process: compiled kernels without numba in memory (fc/jit.py)
-    from fc.app import FcError, FcOptions, FlightControllerProcess, install_signal_handlers
+    jit.use("aot")  # a long-running process: compiled kernels without numba in memory (fc/kernels/jit.py)
+    from fc.process.app import FcError, FcOptions, FlightControllerProcess, install_signal_handlers
 
     plant_port = args.plant_port if args.plant_port is not None else (4560 if args.no_sim else 0)
     options = FcOptions(

@@ -9,11 +9,11 @@ import sys
 import time
 from pathlib import Path
 
-from fc.controllers import controller_names
-from fc.inputs import positive_number, signing_key
-from fc.mixer import SATURATION_POLICIES
-from fc.profiles import profile_names
-from fc.vehicle import VehicleParams
+from fc.control.controllers import controller_names
+from fc.control.mixer import SATURATION_POLICIES
+from fc.model.vehicle import VehicleParams
+from fc.process.inputs import positive_number, signing_key
+from fc.process.profiles import profile_names
 
 EXIT_OK, EXIT_DIVERGED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -474,7 +474,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
         data = fly_scenario(v, scenario, args.start_altitude, land=not args.no_land, say=say)
     finally:
         if args.tlog and v.recording:
-            from fc.link import tlog_record
+            from fc.process.link import tlog_record
 
             with open(args.tlog, "ab") as f:
                 f.writelines(tlog_record(m.get_msgbuf(), stamp) for stamp, m in v.recording)
@@ -655,7 +655,7 @@ def _cmd_sim_fc(args: argparse.Namespace, scenario, vehicle: VehicleParams) -> i
             raise ValueError(
                 f"{flag} does not go with --profile/--params: fc flies the profile's physics rate, with its own checks"
             )
-    from fc.profiles import load_profile
+    from fc.process.profiles import load_profile
 
     profile = load_profile(args.profile or "ideal")  # a bad name or file: one line, before anything flies
     for path in (args.trace, args.plot, args.tlog):
@@ -677,7 +677,7 @@ def _cmd_sim_fc(args: argparse.Namespace, scenario, vehicle: VehicleParams) -> i
     if args.trace:
         write_table(result.trace, args.trace)
     if args.tlog:
-        from fc.link import tlog_record
+        from fc.process.link import tlog_record
 
         with open(args.tlog, "ab") as f:
             f.writelines(tlog_record(m.get_msgbuf(), stamp) for stamp, m in result.recording)

@@ -12,9 +12,9 @@ import time
 
 from pymavlink import mavutil
 
-from fc.frames import euler_to_quat
-from fc.jit import BUILD_TIMEOUT_S
-from fc.modes import MODE_BY_NAME, MODE_NAMES
+from fc.kernels.jit import BUILD_TIMEOUT_S
+from fc.model.frames import euler_to_quat
+from fc.process.modes import MODE_BY_NAME, MODE_NAMES
 
 mavlink = mavutil.mavlink
 DEFAULT_CONNECT = "udpin:0.0.0.0:14550"

@@ -17,7 +17,7 @@ import gc
 import time
 from collections.abc import Callable
 
-from fc.autopilot import ATT_IGNORE_THRUST, POS_VERTICAL_ONLY
+from fc.process.autopilot import ATT_IGNORE_THRUST, POS_VERTICAL_ONLY
 from groundstation.client import (
     Vehicle,
     arm_when_ready,
@@ -143,7 +143,7 @@ def _fly_armed(v: Vehicle, scenario: Scenario, table, base: float, land: bool, s
 
 
 def send_setpoint(v: Vehicle, sp, offset: float = 0.0) -> None:
-    """One row of a scenario's setpoint table (``fc.signals`` layout) as SET_ATTITUDE_TARGET
+    """One row of a scenario's setpoint table (``fc.model.signals`` layout) as SET_ATTITUDE_TARGET
     (quaternion and Omega_d) and SET_POSITION_TARGET_LOCAL_NED (z, vz, afz), the altitude moved
     up by ``offset``."""
     v.mav.set_attitude_target_send(

@@ -15,7 +15,7 @@ import numpy as np
 from pymavlink.dialects.v10 import common as mavlink1
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.params import SPECS
+from fc.process.params import SPECS
 
 BAD_FLOATS = (math.nan, math.inf, -math.inf, 3.4e38, -3.4e38, 1e38, -1e38, 1e9, -1e9, 2.0**31, -(2.0**31))
 """Values no parameter, setpoint or command may take (each is NaN, infinite, or far out of range)."""

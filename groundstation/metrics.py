@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fc.frames import attitude_angle, quats_to_euler, wrap_angle
+from fc.model.frames import attitude_angle, quats_to_euler, wrap_angle
 
 SETTLING_FRACTION = 0.02
 FIXED_BAND = {"roll": 1.0, "pitch": 1.0, "yaw": 1.0, "altitude": 0.02, "attitude": 1.0}

@@ -6,7 +6,7 @@ import datetime
 import json
 from pathlib import Path
 
-from fc.calibration import CALIBRATION_FILE
+from fc.control.calibration import CALIBRATION_FILE
 from groundstation.paper import TABLES
 from groundstation.paper_figures import write_figures
 from groundstation.paper_report import (

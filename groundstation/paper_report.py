@@ -296,12 +296,12 @@ def rate_markdown(results: Results) -> str:
             lines.append(f"| {c} | " + " | ".join(cells) + " |")
     lines += [
         "",
-        "With the `realtime` gain set (`fc/gain_sets.py`) and a 20 ms motor lag:",
+        "With the `realtime` gain set (`fc/control/gain_sets.py`) and a 20 ms motor lag:",
         "",
         "| controller | gains | 250 Hz | 500 Hz |",
         "|---|---|---|---|",
     ]
-    from fc.gain_sets import gain_set
+    from fc.control.gain_sets import gain_set
 
     for c in CONTROLLERS:
         cells = []

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fc.autopilot import (
+from fc.model.signals import SETPOINT_SIZE
+from fc.process.autopilot import (
     ATT_IGNORE_ATTITUDE,
     ATT_IGNORE_PITCH_RATE,
     ATT_IGNORE_ROLL_RATE,
@@ -23,7 +24,6 @@ from fc.autopilot import (
     POS_IGNORE_VZ,
     POS_IGNORE_Z,
 )
-from fc.signals import SETPOINT_SIZE
 from groundstation.tlog import flight_report
 
 

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from fc.gain_sets import gain_set
-from fc.vehicle import VehicleParams
+from fc.control.gain_sets import gain_set
+from fc.model.vehicle import VehicleParams
 from groundstation.metrics import attitude_error_deg, response_channels
 from groundstation.paper import CASES, CONTROLLERS, CORNERS, PAPER_SCENARIOS, SCENARIO_DIR
 from groundstation.scenario import load_scenario

@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from fc.inputs import read_toml
-from fc.signals import setpoints_from_euler
+from fc.model.signals import setpoints_from_euler
+from fc.process.inputs import read_toml
 
 CHANNELS = {"roll": "deg", "pitch": "deg", "yaw": "deg", "altitude": "m"}
 ANGLE_CHANNELS = ("roll", "pitch", "yaw")
@@ -127,7 +127,7 @@ class Scenario:
         return out
 
     def setpoints(self, rate_hz: float) -> np.ndarray:
-        """The (n, 13) setpoints (``fc.signals`` layout) that the flight controller tracks."""
+        """The (n, 13) setpoints (``fc.model.signals`` layout) that the flight controller tracks."""
         refs = self.references(rate_hz)
         eta, deta, ddeta = (np.radians(np.column_stack([refs[c][k] for c in ANGLE_CHANNELS])) for k in range(3))
         h, dh, ddh = refs["altitude"]

@@ -10,10 +10,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fc.controllers import make_controller
-from fc.flight_controller import FlightController
-from fc.signals import hover_state
-from fc.vehicle import VehicleParams
+from fc.control.controllers import make_controller
+from fc.control.flight_controller import FlightController
+from fc.model.signals import hover_state
+from fc.model.vehicle import VehicleParams
 from groundstation.metrics import flight_metrics, response_channels
 from groundstation.scenario import Scenario
 from sitl.lockstep import FlightRecord, fly, substeps
@@ -21,7 +21,7 @@ from sitl.plant import Plant
 
 DEFAULT_RATE_HZ = 4000.0
 """Control rate of in-process runs: the paper's gains need > 1538 Hz on the yaw axis
-(fc.gains), and at 4 kHz halving dt no longer changes the figures (PAPER_NOTES section 3)."""
+(fc.control.gains), and at 4 kHz halving dt no longer changes the figures (PAPER_NOTES section 3)."""
 MIN_PLANT_RATE_HZ = 1000.0
 
 
@@ -180,7 +180,7 @@ def fc_parameters(config: FcSimConfig):
     """fc's parameter table for ``config``: its defaults, the file, then the command line's values."""
     from pathlib import Path
 
-    from fc.params import CONTROLLER_BY_INDEX, ParamTable
+    from fc.process.params import CONTROLLER_BY_INDEX, ParamTable
 
     if config.params is not None and not Path(config.params).is_file():
         raise ValueError(f"{config.params}: no such parameter file")
@@ -203,7 +203,7 @@ def fc_parameters(config: FcSimConfig):
 def _gain_parameter(controller: str, gain: str) -> str:
     """fc's parameter for ``controller``'s gain ``gain`` (k2 -> ATT_K2); Nonlinear3 flies the
     proposed altitude law, so its k3 and k4 are ALT_K3 and ALT_K4."""
-    from fc.params import SPECS
+    from fc.process.params import SPECS
 
     base = "nonlinear2" if controller == "nonlinear2-derived" else controller
     owners = (base, "proposed") if base == "nonlinear3" else (base,)
@@ -218,7 +218,7 @@ def _gain_parameter(controller: str, gain: str) -> str:
 def simulate_fc(scenario: Scenario, config: FcSimConfig, say=lambda line: None) -> FcSimResult:
     """Fly ``scenario`` as ``gcs fly`` flies it against ``fc --lockstep --profile P --seed S
     --params F``: the same autopilot, plant, sensors, messages and judging, with no wire."""
-    from fc.frames import quats_to_euler
+    from fc.model.frames import quats_to_euler
     from groundstation.fly import fly_scenario
     from groundstation.simulated_vehicle import SimulatedVehicle
     from sitl.inprocess import InProcessVehicle

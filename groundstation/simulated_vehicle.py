@@ -14,7 +14,7 @@ from collections import deque
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.autopilot import COMPONENT_ID, SYSTEM_ID
+from fc.process.autopilot import COMPONENT_ID, SYSTEM_ID
 from groundstation.client import Vehicle, VehicleError, is_vehicle_heartbeat
 from sitl.inprocess import InProcessVehicle
 

@@ -2,7 +2,7 @@
 replay, and report how a recorded flight tracked the targets the vehicle reported.
 
 A record is an 8-byte big-endian Unix time in microseconds, then one raw MAVLink packet
-(``fc.link.tlog_record``). The reader walks the packets by their own length fields, so a damaged
+(``fc.process.link.tlog_record``). The reader walks the packets by their own length fields, so a damaged
 record is counted and skipped rather than taking the rest of the file with it.
 """
 
@@ -19,7 +19,7 @@ import numpy as np
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mavlink  # every dialect: QGroundControl's tlogs, ArduPilot's
 
-from fc.link import tlog_record
+from fc.process.link import tlog_record
 from groundstation.client import is_armed, is_vehicle_heartbeat, mode_name
 from groundstation.metrics import FIXED_BAND, channel_metrics
 
@@ -191,7 +191,7 @@ def _held(t_target: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray
 
 
 def _euler_deg(q: np.ndarray) -> np.ndarray:
-    from fc.frames import quats_to_euler
+    from fc.model.frames import quats_to_euler
 
     return np.degrees(quats_to_euler(np.ascontiguousarray(q, dtype=float)))
 
@@ -291,7 +291,7 @@ def flight_report(messages: list, window: tuple[float, float] | None = None) -> 
 def _controller_name(index: float | None) -> str | None:
     if index is None:
         return None
-    from fc.params import CONTROLLER_BY_INDEX
+    from fc.process.params import CONTROLLER_BY_INDEX
 
     i = int(index)
     return CONTROLLER_BY_INDEX[i] if 0 <= i < len(CONTROLLER_BY_INDEX) else None

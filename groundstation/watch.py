@@ -39,7 +39,7 @@ class Watch:
             for name in ("roll", "pitch", "yaw"):
                 self.values[name] = math.degrees(getattr(m, name))
         elif kind == "ATTITUDE_TARGET":
-            from fc.frames import quat_to_euler
+            from fc.model.frames import quat_to_euler
 
             for name, value in zip(("roll_t", "pitch_t", "yaw_t"), quat_to_euler(list(m.q)), strict=True):
                 self.values[name] = math.degrees(value)

@@ -2,15 +2,15 @@
 with its own truth (mass, inertia, rotors, drag, motor lag, actuator delay) and its own air
 (mean wind, Dryden turbulence, a 1-cos gust), the metrics computed as the flight runs.
 
-It flies the same kernels as ``gcs sim`` (``sitl.lockstep.fly`` with ``fc.flight_controller``):
-the controller's wrench kernel, ``fc.envelope.carrot``, ``fc.mixer.mix`` and
+It flies the same kernels as ``gcs sim`` (``sitl.lockstep.fly`` with ``fc.control.flight_controller``):
+the controller's wrench kernel, ``fc.control.envelope.carrot``, ``fc.control.mixer.mix`` and
 ``sitl.plant.advance``, in the same order; and it judges the flight as
 ``groundstation.metrics.channel_metrics`` does, sample by sample instead of on a stored trace.
 One vehicle with the nominal truth and still air gives ``gcs sim``'s metrics (a test holds it to
 1e-9). The controllers keep the nominal vehicle: they and the mixer read ``nominal_vp``, the
 plant reads each vehicle's ``truth_vp``.
 
-Wind acts through the plant's drag on the air-relative velocity (``fc.vehicle.P_WIND_*``).
+Wind acts through the plant's drag on the air-relative velocity (``fc.model.vehicle.P_WIND_*``).
 Dryden turbulence (MIL-F-8785C, low altitude) is generated here per tick from seeded white
 noise; the caller gives its intensities and scales (``dryden_parameters``).
 """
@@ -21,17 +21,17 @@ import math
 
 import numpy as np
 
-from fc.controllers.nonlinear1 import nonlinear1_wrench
-from fc.controllers.nonlinear2 import nonlinear2_wrench
-from fc.controllers.nonlinear3 import nonlinear3_wrench
-from fc.controllers.proposed import proposed_wrench_into
-from fc.envelope import carrot
-from fc.estimator import E_DH, E_H, E_H0, E_HAS_H0, E_Q, E_RATE, ESTIMATOR_SIZE, estimator_update
-from fc.frames import quat_to_euler
-from fc.jit import njit
-from fc.mixer import mix_into
-from fc.signals import STATE_SIZE
-from fc.vehicle import P_G, P_KF, P_M, P_WIND_D, P_WIND_E, P_WIND_N
+from fc.control.controllers.nonlinear1 import nonlinear1_wrench
+from fc.control.controllers.nonlinear2 import nonlinear2_wrench
+from fc.control.controllers.nonlinear3 import nonlinear3_wrench
+from fc.control.controllers.proposed import proposed_wrench_into
+from fc.control.envelope import carrot
+from fc.control.estimator import E_DH, E_H, E_H0, E_HAS_H0, E_Q, E_RATE, ESTIMATOR_SIZE, estimator_update
+from fc.control.mixer import mix_into
+from fc.kernels.jit import njit
+from fc.model.frames import quat_to_euler
+from fc.model.signals import STATE_SIZE
+from fc.model.vehicle import P_G, P_KF, P_M, P_WIND_D, P_WIND_E, P_WIND_N
 from sitl.lockstep import CHATTER_S, RUNAWAY_ALTITUDE, TUMBLING_RATE
 from sitl.plant import EVENT_NOT_FINITE, EVENT_ROTOR_JUMP, PLANT_STATE_SIZE, advance_into, derivative_into
 from sitl.sensors import FIELD_ALTITUDE_MSL_M, IMU_SIZE, imu_measure
@@ -148,7 +148,7 @@ def _sense(
     d_work: np.ndarray,
 ) -> None:
     """One frame of the truth's sensors (sitl.sensors: IMU every tick, the baro and the GPS
-    velocity every so many) into fc's estimator (fc.estimator.estimator_update)."""
+    velocity every so many) into fc's estimator (fc.control.estimator.estimator_update)."""
     x = state[:STATE_SIZE]
     derivative_into(x, state[STATE_SIZE:], vp, d_work)
     for i in range(3):
@@ -322,7 +322,7 @@ def fly_batch(
                 if ae > max_e[ch]:
                     max_e[ch] = ae
                 prev_abs[ch] = ae
-            # the tick: fc.flight_controller.FlightController.tick
+            # the tick: fc.control.flight_controller.FlightController.tick
             target = carrot(c[10], -xc[2], reach)
             if target != c[10]:
                 c[10] = target

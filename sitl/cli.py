@@ -6,9 +6,9 @@ import argparse
 import signal
 import sys
 
-from fc import jit
-from fc.inputs import add_fault_options, endpoint, positive_number
-from fc.profiles import profile_names
+from fc.kernels import jit
+from fc.process.inputs import add_fault_options, endpoint, positive_number
+from fc.process.profiles import profile_names
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -40,8 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     add_fault_options(p)
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
-    jit.use("aot")  # a long-running process: compiled kernels without numba in memory (fc/jit.py)
-    from fc.profiles import load_profile
+    jit.use("aot")  # a long-running process: compiled kernels without numba in memory (fc/kernels/jit.py)
+    from fc.process.profiles import load_profile
     from sitl.faults import LinkFaults
     from sitl.server import PlantServer
 

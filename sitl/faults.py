@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fc.link import UdpLink
+from fc.process.link import UdpLink
 
 
 @dataclass(frozen=True)

@@ -14,12 +14,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from fc.autopilot import Autopilot
-from fc.link import UdpLink
-from fc.params import ParamTable
-from fc.plant_link import sensor_frames, sensor_input
-from fc.profiles import load_profile
-from fc.vehicle import VehicleParams
+from fc.model.vehicle import VehicleParams
+from fc.process.autopilot import Autopilot
+from fc.process.link import UdpLink
+from fc.process.params import ParamTable
+from fc.process.plant_link import sensor_frames, sensor_input
+from fc.process.profiles import load_profile
 from sitl.server import PlantServer
 
 
@@ -67,7 +67,7 @@ class InProcessVehicle:
 
     @property
     def state(self) -> np.ndarray:
-        """The plant's truth (fc.signals layout)."""
+        """The plant's truth (fc.model.signals layout)."""
         return self.plant.plant.body
 
     def run(self, seconds: float, between_frames: Callable[[InProcessVehicle], None] | None = None) -> None:

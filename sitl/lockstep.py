@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fc.flight_controller import FlightController
-from fc.signals import SETPOINT_SIZE, STATE_SIZE
+from fc.control.flight_controller import FlightController
+from fc.model.signals import SETPOINT_SIZE, STATE_SIZE
 from sitl.plant import EVENT_GROUND_CONTACT, EVENT_NOT_FINITE, EVENT_ROTOR_JUMP, Plant
 
 TUMBLING_RATE = 60.0
@@ -37,7 +37,7 @@ class FlightRecord:
     """What a run produced, sampled at every control tick (before the tick's command)."""
 
     t: np.ndarray  # (n,) s
-    state: np.ndarray  # (n, 13) truth, fc.signals layout
+    state: np.ndarray  # (n, 13) truth, fc.model.signals layout
     rotor_speeds: np.ndarray  # (n, 4) actual rotor speeds, rad/s
     command: np.ndarray  # (n, 4) commanded rotor speeds, rad/s
     setpoints: np.ndarray  # (n, 13)

@@ -4,13 +4,13 @@
     J dOmega = M_B - Omega x J Omega - J_r Omega x [0, 0, w_r] - k_r Omega    Eq. (3)
     dq = 0.5 q * (0, Omega)                                          Eq. (2)
 
-Thrust and torque come from the rotor speeds through ``fc.allocation``. Rotor speeds are limited
+Thrust and torque come from the rotor speeds through ``fc.model.allocation``. Rotor speeds are limited
 to [0, rotor_max]; with ``motor_tau > 0`` they follow the command through a first-order lag,
 advanced exactly (``w += (w_cmd - w)(1 - exp(-dt/tau))``) once per step and held through the RK4
 stages. The quaternion is renormalised after every step. An optional flat ground at z = 0 stops
 the vehicle (no bounce, no slide); the paper's runs switch it off.
 
-The plant state is the 13-element ``fc.signals`` state followed by the 4 rotor speeds.
+The plant state is the 13-element ``fc.model.signals`` state followed by the 4 rotor speeds.
 """
 
 from __future__ import annotations
@@ -19,10 +19,10 @@ import math
 
 import numpy as np
 
-from fc.allocation import rotor_wrench
-from fc.jit import njit
-from fc.signals import STATE_SIZE, hover_state
-from fc.vehicle import (
+from fc.kernels.jit import njit
+from fc.model.allocation import rotor_wrench
+from fc.model.signals import STATE_SIZE, hover_state
+from fc.model.vehicle import (
     P_G,
     P_JR,
     P_JX,

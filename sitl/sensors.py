@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fc.atmosphere import pressure_hpa
-from fc.jit import njit
-from fc.profiles import Profile
+from fc.kernels.jit import njit
+from fc.model.atmosphere import pressure_hpa
+from fc.process.profiles import Profile
 
 MAG_FIELD_NED = np.array([0.21, 0.0, 0.42])
 """Earth's field (gauss, NED), mid-latitude, with no declination (fc has no declination parameter)."""

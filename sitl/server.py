@@ -22,11 +22,11 @@ from collections.abc import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.frames import GPS_ORIGIN
-from fc.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
-from fc.profiles import Profile
-from fc.signals import hover_state
-from fc.vehicle import VehicleParams
+from fc.model.frames import GPS_ORIGIN
+from fc.model.signals import hover_state
+from fc.model.vehicle import VehicleParams
+from fc.process.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
+from fc.process.profiles import Profile
 from sitl.faults import FaultyLink, LinkFaults
 from sitl.plant import Plant, body_derivative
 from sitl.sensors import BARO_BITS, SensorModel

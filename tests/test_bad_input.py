@@ -9,8 +9,8 @@ import math
 import pytest
 from pymavlink import mavutil
 
-from fc.autopilot import FTP_ERR_FILE_NOT_FOUND
-from fc.modes import ALT_HOLD, GUIDED
+from fc.process.autopilot import FTP_ERR_FILE_NOT_FOUND
+from fc.process.modes import ALT_HOLD, GUIDED
 from sitl.inprocess import InProcessVehicle
 
 mavlink = mavutil.mavlink

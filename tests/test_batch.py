@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fc.vehicle import VehicleParams
+from fc.model.vehicle import VehicleParams
 from groundstation.campaign.engine import fly
 from groundstation.scenario import load_scenario
 from groundstation.sim import SimConfig, simulate
@@ -53,7 +53,7 @@ def test_a_heavier_truth_than_the_controller_believes_sags_and_recovers():
 def test_a_steady_wind_carries_a_level_hovering_vehicle_at_the_winds_speed():
     """Wind acts through the drag on the air-relative velocity: with no horizontal control, a
     level vehicle ends up moving with the air."""
-    from fc.signals import hover_state
+    from fc.model.signals import hover_state
     from sitl.plant import PLANT_STATE_SIZE, advance
 
     v = VehicleParams()
@@ -83,14 +83,14 @@ def test_the_realistic_profile_flies_the_controller_on_fcs_estimate_of_the_truth
     exact = ideal.channel(0, "roll")
     assert exact["iae"] < a["iae"] < 1.3 * exact["iae"]
     assert ideal.channel(0, "altitude")["max_error"] < 1e-3 < real.channel(0, "altitude")["max_error"] < 0.15
-    from fc.frames import quats_to_euler
+    from fc.model.frames import quats_to_euler
 
     roll = np.degrees(quats_to_euler(np.ascontiguousarray(real.trace[-8000:, 6:10])))[:, 0]
     assert np.abs(roll - 45.0).max() < 2.5  # the last 2 s: held within the estimate's error
 
 
 def test_without_gps_a_sustained_bank_corrupts_the_estimate_and_the_flight_shows_it():
-    """fc.estimator without GPS velocity cannot tell the bank's sideways acceleration from gravity."""
+    """fc.control.estimator without GPS velocity cannot tell the bank's sideways acceleration from gravity."""
     aided, unaided = _roll_step("realistic", [4]), _roll_step("realistic-nogps", [4])
     assert unaided.channel(0, "roll")["iae"] > 1.1 * aided.channel(0, "roll")["iae"]
     assert unaided.channel(0, "roll")["overshoot_pct"] > 3.0 > aided.channel(0, "roll")["overshoot_pct"]

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from gcs_script import fc_process, free_udp_port
 
-from fc.params import SPECS
+from fc.process.params import SPECS
 
 HERE = Path(__file__).resolve().parent
 

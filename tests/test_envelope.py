@@ -1,15 +1,15 @@
-"""The climb limit (fc/envelope.py) never touches the paper's steps, and bounds a far jump."""
+"""The climb limit (fc/control/envelope.py) never touches the paper's steps, and bounds a far jump."""
 
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from fc.controllers import make_controller
-from fc.envelope import limit_climb
-from fc.flight_controller import FlightController
-from fc.signals import hover_state, level_setpoint
-from fc.vehicle import VehicleParams
+from fc.control.controllers import make_controller
+from fc.control.envelope import limit_climb
+from fc.control.flight_controller import FlightController
+from fc.model.signals import hover_state, level_setpoint
+from fc.model.vehicle import VehicleParams
 from groundstation.scenario import load_scenario
 from sitl.lockstep import fly
 from sitl.plant import Plant

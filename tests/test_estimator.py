@@ -8,11 +8,11 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from fc.atmosphere import pressure_altitude_m
-from fc.estimator import E_GPS_AGE, GPS_TIMEOUT_S, Estimator
-from fc.frames import attitude_angle, euler_to_quat
-from fc.profiles import load_profile
-from fc.signals import hover_state
+from fc.control.estimator import E_GPS_AGE, GPS_TIMEOUT_S, Estimator
+from fc.model.atmosphere import pressure_altitude_m
+from fc.model.frames import attitude_angle, euler_to_quat
+from fc.model.signals import hover_state
+from fc.process.profiles import load_profile
 from sitl.sensors import ABS_PRESSURE_BIT, SensorModel
 
 G = 9.81

@@ -7,7 +7,7 @@ import sys
 import pytest
 from gcs_script import ScriptedGcs, fc_process, free_udp_port
 
-from fc.link import gcs_bind_address, is_loopback
+from fc.process.link import gcs_bind_address, is_loopback
 
 
 def _fc(*args: str) -> subprocess.CompletedProcess:
@@ -48,7 +48,7 @@ def test_what_the_loops_cannot_serve_is_refused_at_start_in_one_line(args, expec
 
 
 def test_a_profile_whose_physics_rate_is_not_a_multiple_of_its_imu_rate_is_refused(tmp_path):
-    from fc.profiles import PROFILE_DIR
+    from fc.process.profiles import PROFILE_DIR
 
     bad = tmp_path / "odd.toml"
     bad.write_text((PROFILE_DIR / "ideal.toml").read_text().replace("imu_rate_hz = 250.0", "imu_rate_hz = 300.0"))

@@ -12,7 +12,7 @@ import time
 import pytest
 from gcs_script import SYNC_S, ScriptedGcs, fc_process, free_udp_port, mavlink
 
-from fc.inputs import signing_key
+from fc.process.inputs import signing_key
 
 ARM, TAKEOFF, LAND = 400, 22, 21
 ALT_HOLD, GUIDED, LAND_MODE = 2, 4, 9
@@ -276,7 +276,7 @@ def _mapped_files(pid: int) -> str:
 
 
 def test_fc_and_its_plant_fly_without_numba_in_memory():
-    """The processes run the ahead-of-time kernels (fc/jit.py): numba and LLVM would cost them
+    """The processes run the ahead-of-time kernels (fc/kernels/jit.py): numba and LLVM would cost them
     about 125 MB resident each. A lazily imported numba would show up as its libraries here."""
     with fc_process("--lockstep", "--gcs-sync", "0.5") as (proc, port):
         g = ScriptedGcs(port)

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fc.frames import (
+from fc.model.frames import (
     euler_rate_matrix,
     euler_rate_matrix_derivative,
     euler_rate_matrix_inverse,
@@ -132,7 +132,7 @@ def test_W_inverse_derivative_matches_finite_difference(roll, pitch, dr, dp):
 
 
 def test_attitude_angle_is_the_rotation_between_two_attitudes_for_one_or_many():
-    from fc.frames import attitude_angle
+    from fc.model.frames import attitude_angle
 
     p = euler_to_quat(0.1, -0.2, 0.3)
     q = quat_multiply(p, euler_to_quat(0.25, 0.0, 0.0))  # p, then 0.25 rad more about body x

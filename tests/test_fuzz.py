@@ -15,8 +15,8 @@ from collections import Counter
 import pytest
 from gcs_script import SYNC_S, LiveGcs, ScriptedGcs, fc_process, mavlink
 
-from fc.params import SPECS
-from fc.refusals import REASONS
+from fc.process.params import SPECS
+from fc.process.refusals import REASONS
 from groundstation.fuzz import Fuzzer, flood
 
 DATAGRAMS = 100_000

@@ -208,7 +208,7 @@ def test_gcs_fly_and_gcs_report_draw_the_flight(flown, tmp_path):
 def test_gcs_report_plot_of_a_file_without_attitude_is_a_clear_error(tmp_path):
     from pymavlink.dialects.v20 import common as mavlink
 
-    from fc.link import tlog_record
+    from fc.process.link import tlog_record
 
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     path = tmp_path / "hb.tlog"

@@ -5,7 +5,7 @@ import hashlib
 
 import pytest
 
-from fc.inputs import signing_key
+from fc.process.inputs import signing_key
 
 
 def test_a_passphrase_is_hashed_as_mavproxy_hashes_it():

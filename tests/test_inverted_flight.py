@@ -1,5 +1,5 @@
 """Past 90 deg of tilt the thrust law keeps attitude authority without driving the vehicle into
-the ground (fc/altitude.py): a 360 deg pitch flip in 1.2 s loses at most 8 m and recovers."""
+the ground (fc/control/altitude.py): a 360 deg pitch flip in 1.2 s loses at most 8 m and recovers."""
 
 from pathlib import Path
 

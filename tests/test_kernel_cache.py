@@ -1,4 +1,4 @@
-"""Editing a kernel recompiles every kernel that uses it (fc/jit.py keys numba's cache by the
+"""Editing a kernel recompiles every kernel that uses it (fc/kernels/jit.py keys numba's cache by the
 hash of all kernel sources): no flight runs on stale compiled code."""
 
 import json
@@ -42,9 +42,9 @@ def tree(tmp_path: Path) -> Path:
 
 
 def test_editing_a_called_kernel_changes_the_flight_and_reverting_restores_it(tree: Path):
-    # altitude_thrust (fc/altitude.py) is called from proposed_wrench (fc/controllers/proposed.py):
+    # altitude_thrust (fc/control/altitude.py) is called from proposed_wrench (fc/control/controllers/proposed.py):
     # numba's own per-file cache would keep the old one compiled into the caller
-    law = tree / "fc" / "altitude.py"
+    law = tree / "fc" / "control" / "altitude.py"
     source = law.read_text()
     assert source.count(LAW) == 1
     before = _sim(tree)

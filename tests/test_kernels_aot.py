@@ -1,4 +1,4 @@
-"""The ahead-of-time kernels of the fc and sitl processes (fc/jit.py) are the JIT kernels: same
+"""The ahead-of-time kernels of the fc and sitl processes (fc/kernels/jit.py) are the JIT kernels: same
 source, same options, same numbers, NaN for NaN where a pose or a sample is degenerate."""
 
 from __future__ import annotations
@@ -8,14 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from fc import jit
-from fc.controllers import make_controller
-from fc.controllers.nonlinear3 import Nonlinear3Gains
-from fc.estimator import E_A_GPS, E_F_W, E_GPS_AGE, E_GPS_SAMPLES, E_Q, E_STARTED, ESTIMATOR_SIZE
-from fc.frames import euler_to_quat
-from fc.mixer import SATURATION_POLICIES
-from fc.signals import hover_state, level_setpoint
-from fc.vehicle import VehicleParams
+from fc.control.controllers import make_controller
+from fc.control.controllers.nonlinear3 import Nonlinear3Gains
+from fc.control.estimator import E_A_GPS, E_F_W, E_GPS_AGE, E_GPS_SAMPLES, E_Q, E_STARTED, ESTIMATOR_SIZE
+from fc.control.mixer import SATURATION_POLICIES
+from fc.kernels import jit
+from fc.model.frames import euler_to_quat
+from fc.model.signals import hover_state, level_setpoint
+from fc.model.vehicle import VehicleParams
+from fc.process.profiles import load_profile
+from sitl.sensors import imu_figures
 
 VEHICLE = VehicleParams()
 VP = VEHICLE.as_array()
@@ -53,21 +55,22 @@ def _aided_memory() -> np.ndarray:
 
 
 ROTORS = np.array([300.0, 310.0, 290.0, 305.0])
+NOISE = np.random.default_rng(3).standard_normal(13)
 N3 = Nonlinear3Gains()
 FLIP = _state(0.0, math.pi / 2, 0.0)  # Euler laws divide by cos(pitch) here
 
 CASES = {
-    "fc__controllers__proposed__proposed_wrench": [(_state(), _setpoint(), ROTORS, _gains("proposed"), VP)],
-    "fc__controllers__nonlinear1__nonlinear1_wrench": [
+    "fc__control__controllers__proposed__proposed_wrench": [(_state(), _setpoint(), ROTORS, _gains("proposed"), VP)],
+    "fc__control__controllers__nonlinear1__nonlinear1_wrench": [
         (_state(), _setpoint(), _gains("nonlinear1"), VP),
         (FLIP, _setpoint(), _gains("nonlinear1"), VP),
     ],
-    "fc__controllers__nonlinear2__nonlinear2_wrench": [
+    "fc__control__controllers__nonlinear2__nonlinear2_wrench": [
         (_state(), _setpoint(), ROTORS, _gains("nonlinear2"), False, VP),
         (_state(), _setpoint(), ROTORS, _gains("nonlinear2-derived"), True, VP),
         (FLIP, _setpoint(), ROTORS, _gains("nonlinear2-derived"), True, VP),
     ],
-    "fc__controllers__nonlinear3__nonlinear3_wrench": [
+    "fc__control__controllers__nonlinear3__nonlinear3_wrench": [
         (_state(), _setpoint(), np.zeros(9), N3.a1, N3.a2, N3.gamma, N3.k3, N3.k4, 0.004, VP),
         (
             _state(),
@@ -82,12 +85,12 @@ CASES = {
             VP,
         ),
     ],
-    "fc__mixer__mix": [
+    "fc__control__mixer__mix": [
         (np.array([w, 0.01, -0.02, 0.003]), VP, policy)
         for w in (3.0, 6.4, 30.0)
         for policy in SATURATION_POLICIES.values()
     ],
-    "fc__estimator__estimator_update": [
+    "fc__control__estimator__estimator_update": [
         (
             memory.copy(),
             np.array([0.01, -0.02, 0.03]),
@@ -120,9 +123,9 @@ CASES = {
             9.81,
         )
     ],  # 0/0
-    "fc__frames__quat_to_euler": [(_state()[6:10],), (FLIP[6:10],)],
-    "fc__frames__euler_to_quat": [(0.3, -1.2, 2.9)],
-    "fc__frames__quat_to_rotation": [(_state()[6:10],)],
+    "fc__model__frames__quat_to_euler": [(_state()[6:10],), (FLIP[6:10],)],
+    "fc__model__frames__euler_to_quat": [(0.3, -1.2, 2.9)],
+    "fc__model__frames__quat_to_rotation": [(_state()[6:10],)],
     "sitl__plant__advance": [
         (np.concatenate([_state(), ROTORS]), ROTORS * 1.01, VP, 0.001, 4, ground) for ground in (True, False)
     ],
@@ -130,7 +133,11 @@ CASES = {
         (_state(), ROTORS, VP),
         (_state(), ROTORS, VEHICLE.as_array(wind=(3.0, -1.0, 0.5))),
     ],
-    "fc__envelope__carrot": [(60.0, 2.0, 3.0), (-50.0, 2.0, 3.0), (2.5, 2.0, 3.0)],
+    "fc__control__envelope__carrot": [(60.0, 2.0, 3.0), (-50.0, 2.0, 3.0), (2.5, 2.0, 3.0)],
+    "sitl__sensors__imu_measure": [
+        (_state(), np.array([0.3, -0.2, 1.1]), 9.81, imu_figures(load_profile(name)), NOISE, *np.zeros((3, 3)))
+        for name in ("ideal", "realistic")
+    ],
 }
 
 
@@ -170,10 +177,10 @@ def test_a_failed_build_runs_the_kernels_as_plain_python(monkeypatch, capsys):
     monkeypatch.setattr(jit, "_LOADED", False)
     monkeypatch.setattr(jit, "_MODULE", None)
     monkeypatch.setattr(jit, "_load_or_build", fail)
-    _, fn = jit.EXPORTS["fc__mixer__mix"]
-    kernel = jit.AotKernel("fc__mixer__mix", fn)
+    _, fn = jit.EXPORTS["fc__control__mixer__mix"]
+    kernel = jit.AotKernel("fc__control__mixer__mix", fn)
     wrench = np.array([6.4, 0.01, -0.02, 0.003])
-    from fc.mixer import mix
+    from fc.control.mixer import mix
 
     np.testing.assert_allclose(kernel(wrench, VP, 0), mix(wrench, VP, 0), rtol=1e-12)
     assert "gcc: not found; running the kernels as plain Python" in capsys.readouterr().err

@@ -8,7 +8,7 @@ import time
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.profiles import load_profile
+from fc.process.profiles import load_profile
 from sitl.server import RESEND_S, PlantServer
 
 
@@ -48,7 +48,7 @@ def test_sitl_resends_a_frame_whose_reply_was_lost_and_carries_on():
 
 
 def test_fc_answers_a_repeated_frame_with_its_previous_reply_without_ticking_again():
-    from fc.app import FcOptions, FlightControllerProcess
+    from fc.process.app import FcOptions, FlightControllerProcess
 
     proc = FlightControllerProcess(FcOptions(lockstep=True, sim=False, udp=("127.0.0.1", 9)), log=lambda _: None)
     sitl = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -81,7 +81,7 @@ def test_fc_answers_a_repeated_frame_with_its_previous_reply_without_ticking_aga
 
 
 def test_a_ground_station_that_went_away_is_forgotten_and_does_not_drown_the_others(monkeypatch):
-    import fc.link as link
+    import fc.process.link as link
 
     monkeypatch.setattr(link, "PEER_TIMEOUT_S", 0.2)
     fc_end = link.UdpLink(("127.0.0.1", 0))

@@ -83,7 +83,7 @@ def test_metrics_need_two_samples():
 
 
 def test_attitude_error_is_the_rotation_angle_between_state_and_setpoint():
-    from fc.frames import euler_to_quat
+    from fc.model.frames import euler_to_quat
     from groundstation.metrics import attitude_error_deg
 
     state = np.zeros((3, 13))

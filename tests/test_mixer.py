@@ -4,9 +4,9 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fc.allocation import rotor_wrench
-from fc.mixer import PER_ROTOR, PRIORITISED, mix
-from fc.vehicle import VehicleParams
+from fc.control.mixer import PER_ROTOR, PRIORITISED, mix
+from fc.model.allocation import rotor_wrench
+from fc.model.vehicle import VehicleParams
 
 V = VehicleParams()
 VP = V.as_array()

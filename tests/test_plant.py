@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from fc.frames import quat_to_euler, quat_to_rotation
-from fc.signals import hover_state
-from fc.vehicle import VehicleParams
+from fc.model.frames import quat_to_euler, quat_to_rotation
+from fc.model.signals import hover_state
+from fc.model.vehicle import VehicleParams
 from sitl.plant import EVENT_GROUND_CONTACT, EVENT_ROTOR_JUMP, Plant, rk4_step
 
 

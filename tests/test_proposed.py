@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from fc.controllers import make_controller
-from fc.controllers.proposed import ProposedController, ProposedGains, proposed_torque
-from fc.frames import cross, quat_conjugate, quat_multiply, quat_to_rotation
-from fc.gains import GainError
-from fc.signals import setpoints_from_euler
-from fc.vehicle import VehicleParams
+from fc.control.controllers import make_controller
+from fc.control.controllers.proposed import ProposedController, ProposedGains, proposed_torque
+from fc.control.gains import GainError
+from fc.model.frames import cross, quat_conjugate, quat_multiply, quat_to_rotation
+from fc.model.signals import setpoints_from_euler
+from fc.model.vehicle import VehicleParams
 from groundstation.scenario import parse_scenario
 from groundstation.sim import SimConfig, simulate
 

@@ -6,13 +6,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fc.controllers import controller_names, make_controller
-from fc.controllers.euler import euler_reference
-from fc.controllers.nonlinear1 import lqr_double_integrator
-from fc.gain_sets import GAIN_SETS, gain_set
-from fc.gains import GainError
-from fc.signals import setpoints_from_euler
-from fc.vehicle import VehicleParams
+from fc.control.controllers import controller_names, make_controller
+from fc.control.controllers.euler import euler_reference
+from fc.control.controllers.nonlinear1 import lqr_double_integrator
+from fc.control.gain_sets import GAIN_SETS, gain_set
+from fc.control.gains import GainError
+from fc.model.signals import setpoints_from_euler
+from fc.model.vehicle import VehicleParams
 from groundstation.calibrate import fit_parameter
 from groundstation.paper import CONTROLLERS, PAPER_NUMBERS, SCENARIO_DIR
 from groundstation.scenario import load_scenario, parse_scenario

@@ -4,7 +4,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fc.frames import quat_conjugate, quat_multiply
+from fc.model.frames import quat_conjugate, quat_multiply
 from groundstation.scenario import Channel, ScenarioError, load_scenario, parse_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

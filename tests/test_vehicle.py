@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from fc.vehicle import VehicleParams, parameter_table
+from fc.model.vehicle import VehicleParams, parameter_table
 
 
 def test_defaults_are_table_1():

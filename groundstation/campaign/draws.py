@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from fc.vehicle import VehicleParams
+from fc.model.vehicle import VehicleParams
 from groundstation.campaign.spec import RELATIVE, Campaign, Flight
 from sitl.batch import (
     A_GUST_AMP,

@@ -3,7 +3,7 @@
 Everything the kernel needs that is the same for the whole batch (setpoints, references, the
 judging of each channel, the controller's gains and the nominal model) comes from the same
 places ``gcs sim`` takes it from: the scenario, ``groundstation.metrics.judging`` and the
-controller object of ``fc.controllers.make_controller``.
+controller object of ``fc.control.controllers.make_controller``.
 """
 
 from __future__ import annotations
@@ -13,13 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fc.controllers import make_controller
-from fc.envelope import CLIMB_RATE_MAX_MPS, carrot_reach
-from fc.estimator import SETTLE_S
-from fc.mixer import SATURATION_POLICIES
-from fc.profiles import load_profile
-from fc.signals import hover_state
-from fc.vehicle import VehicleParams
+from fc.control.controllers import make_controller
+from fc.control.envelope import CLIMB_RATE_MAX_MPS, carrot_reach
+from fc.control.estimator import SETTLE_S
+from fc.control.mixer import SATURATION_POLICIES
+from fc.model.signals import hover_state
+from fc.model.vehicle import VehicleParams
+from fc.process.profiles import load_profile
 from groundstation.metrics import FIXED_BAND, Judging, attitude_error_deg, judging, response_channels
 from groundstation.scenario import Scenario
 from sitl.batch import (
@@ -102,7 +102,7 @@ def sensing(profile_name: str, rate_hz: float) -> np.ndarray:
     The estimator runs every control tick on sensors sampled every tick, with the profile's noise
     densities (its per-frame noise scaled by sqrt(rate / IMU rate): an IMU read at the loop rate,
     as real ones are at 1-8 kHz), the baro and GPS velocity at the profile's own rates, and one
-    second (fc.estimator.SETTLE_S) of the start hover before the flight begins, as fc has on the
+    second (fc.control.estimator.SETTLE_S) of the start hover before the flight begins, as fc has on the
     ground before it arms. The profile's motor lag and latency are not applied: they are the
     campaign's own uncertainties."""
     profile = load_profile(profile_name)

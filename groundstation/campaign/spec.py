@@ -16,10 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fc.controllers import controller_names, make_controller
-from fc.gains import GainError
-from fc.inputs import read_toml
-from fc.vehicle import VehicleParams
+from fc.control.controllers import controller_names, make_controller
+from fc.control.gains import GainError
+from fc.model.vehicle import VehicleParams
+from fc.process.inputs import read_toml
 from groundstation.scenario import Scenario, ScenarioError, load_scenario
 
 

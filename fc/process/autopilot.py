@@ -16,20 +16,20 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.controllers import make_controller
-from fc.envelope import BODY_RATE_MAX_RADPS, VERTICAL_ACCEL_MAX_MPS2, fence_violation
-from fc.estimator import Estimator
-from fc.flight_controller import FlightController
-from fc.frames import GPS_ORIGIN, attitude_angle, euler_to_quat, quat_to_euler, quat_to_rotation
-from fc.gains import GainError
-from fc.loop_health import LoopHealth
-from fc.modes import ALT_HOLD, GUIDED, LAND, MODE_NAMES, SETPOINT_MODES
-from fc.params import CONTROLLER_BY_INDEX, ParamTable, gains_for
-from fc.profiles import Profile
-from fc.refusals import Refusals
-from fc.signals import SETPOINT_SIZE
-from fc.telemetry import STREAM_RATES_HZ
-from fc.vehicle import VehicleParams
+from fc.control.controllers import make_controller
+from fc.control.envelope import BODY_RATE_MAX_RADPS, VERTICAL_ACCEL_MAX_MPS2, fence_violation
+from fc.control.estimator import Estimator
+from fc.control.flight_controller import FlightController
+from fc.control.gains import GainError
+from fc.model.frames import GPS_ORIGIN, attitude_angle, euler_to_quat, quat_to_euler, quat_to_rotation
+from fc.model.signals import SETPOINT_SIZE
+from fc.model.vehicle import VehicleParams
+from fc.process.loop_health import LoopHealth
+from fc.process.modes import ALT_HOLD, GUIDED, LAND, MODE_NAMES, SETPOINT_MODES
+from fc.process.params import CONTROLLER_BY_INDEX, ParamTable, gains_for
+from fc.process.profiles import Profile
+from fc.process.refusals import Refusals
+from fc.process.telemetry import STREAM_RATES_HZ
 
 SYSTEM_ID = 1
 COMPONENT_ID = 1
@@ -359,7 +359,7 @@ class Autopilot:
         ) in (0, COMPONENT_ID)
 
     def link_errors(self, link, t: float) -> None:
-        """The GCS link's malformed and unsigned datagrams so far (``fc.link.UdpLink`` counts them),
+        """The GCS link's malformed and unsigned datagrams so far (``fc.process.link.UdpLink`` counts them),
         as refusals: counted, and said at a bounded rate."""
         bad = link.bad_packets - self._link_counts[0]
         unsigned = link.unsigned_rejected - self._link_counts[1]
@@ -380,7 +380,7 @@ class Autopilot:
 
     def _ack(self, command: int, result: int, text: str = "", t: float = 0.0) -> None:
         """Every COMMAND_LONG gets its COMMAND_ACK; a refusal's reason is counted and said at a
-        bounded rate (``fc.refusals``)."""
+        bounded rate (``fc.process.refusals``)."""
         self.outbox.append(mavlink.MAVLink_command_ack_message(command, result, 0, 0, 0, 0))
         if text and result == ACCEPTED:
             self.statustext(mavlink.MAV_SEVERITY_INFO, text)

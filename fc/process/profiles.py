@@ -11,9 +11,9 @@ import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-from fc.inputs import read_toml
+from fc.process.inputs import read_toml
 
-PROFILE_DIR = Path(__file__).resolve().parent / "data" / "profiles"
+PROFILE_DIR = Path(__file__).resolve().parents[1] / "data" / "profiles"
 
 
 @dataclass(frozen=True)

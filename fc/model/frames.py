@@ -7,7 +7,7 @@
   theta_x, theta_y, theta_z are roll, pitch, yaw.
 - Radians inside; degrees only at the user's edge.
 
-Every function is a compiled kernel (see ``fc.jit``) that also runs as plain Python, but the
+Every function is a compiled kernel (see ``fc.kernels.jit``) that also runs as plain Python, but the
 last two, which are numpy over one value or many.
 """
 
@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from fc.jit import njit
+from fc.kernels.jit import njit
 
 GPS_ORIGIN = (47.397742, 8.545594, 488.0)
 """Latitude, longitude (deg) and altitude AMSL (m) of the local NED origin, which is also home:

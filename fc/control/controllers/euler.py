@@ -1,6 +1,6 @@
 """Euler-angle views of the state and the setpoint, for the two Euler-angle reference laws.
 
-Every controller receives the same quaternion setpoint (``fc.signals``); the Euler laws convert
+Every controller receives the same quaternion setpoint (``fc.model.signals``); the Euler laws convert
 it back: ``eta_d`` from ``q_d``, ``deta_d = W^-1(eta_d) Omega_d`` and
 ``ddeta_d = d(W^-1)/dt Omega_d + W^-1 dOmega_d``. This is the exact inverse of how scenario
 references are built, away from pitch = +-90 deg, where ``W^-1`` is singular and these laws
@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from fc.frames import quat_to_euler
-from fc.jit import njit
+from fc.kernels.jit import njit
+from fc.model.frames import quat_to_euler
 
 
 @njit
@@ -25,7 +25,7 @@ def wrap(a: float) -> float:
 def euler_state(x: np.ndarray) -> tuple:
     """``(eta, deta)``: ZYX Euler angles and their rates ``W^-1(eta) Omega`` of a state.
 
-    ``W^-1`` (``fc.frames.euler_rate_matrix_inverse``) written out, its trigonometry done once."""
+    ``W^-1`` (``fc.model.frames.euler_rate_matrix_inverse``) written out, its trigonometry done once."""
     r, p, y = quat_to_euler(x[6:10])
     eta = np.array([r, p, y])
     return eta, _w_inv_times(math.sin(r), math.cos(r), math.tan(p), math.cos(p), x[10], x[11], x[12])
@@ -44,7 +44,7 @@ def _w_inv_times(sr: float, cr: float, tp: float, cp: float, a: float, b: float,
 @njit
 def euler_reference(sp: np.ndarray) -> tuple:
     """``(eta_d, deta_d, ddeta_d)`` of a setpoint: ``deta_d = W^-1 Omega_d``,
-    ``ddeta_d = d(W^-1)/dt Omega_d + W^-1 dOmega_d`` (``fc.frames`` has the matrices; written out
+    ``ddeta_d = d(W^-1)/dt Omega_d + W^-1 dOmega_d`` (``fc.model.frames`` has the matrices; written out
     here, with the trigonometry done once, because this runs every tick)."""
     r, p, y = quat_to_euler(sp[0:4])
     eta_d = np.array([r, p, y])
@@ -53,7 +53,7 @@ def euler_reference(sp: np.ndarray) -> tuple:
     tp = math.tan(p)
     deta_d = _w_inv_times(sr, cr, tp, cp, sp[4], sp[5], sp[6])
     dr, dp = deta_d[0], deta_d[1]
-    # d(W^-1)/dt (fc.frames.euler_rate_matrix_inverse_derivative), then times Omega_d
+    # d(W^-1)/dt (fc.model.frames.euler_rate_matrix_inverse_derivative), then times Omega_d
     t = sp_ / cp
     sec2 = 1.0 / (cp * cp)
     m01 = cr * t * dr + sr * sec2 * dp

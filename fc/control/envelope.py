@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fc.jit import njit
+from fc.kernels.jit import njit
 
 FENCE_ALT_MAX_M = 100.0
 """Highest altitude setpoint accepted (m above the ground), as ArduPilot's FENCE_ALT_MAX."""
@@ -50,7 +50,7 @@ def carrot(target: float, altitude: float, reach: float) -> float:
 
 
 def limit_climb(setpoint: np.ndarray, altitude: float, reach: float) -> np.ndarray:
-    """``setpoint`` (fc.signals layout) with its altitude target at most ``reach`` from
+    """``setpoint`` (fc.model.signals layout) with its altitude target at most ``reach`` from
     ``altitude``; the same array when it already is (the usual case, no copy)."""
     target = carrot(setpoint[10], altitude, reach)
     if target == setpoint[10]:

@@ -21,12 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_continuous_are
 
-from fc.altitude import R33_MIN
-from fc.controllers.euler import euler_error, euler_reference, euler_state
-from fc.frames import cross, euler_rate_matrix, euler_rate_matrix_inverse_derivative, mat_vec, quat_to_rotation
-from fc.gains import FirstOrderMode, check_positive, check_sampled_data
-from fc.jit import njit
-from fc.vehicle import P_G, P_JX, P_JY, P_JZ, P_M, VehicleParams
+from fc.control.altitude import R33_MIN
+from fc.control.controllers.euler import euler_error, euler_reference, euler_state
+from fc.control.gains import FirstOrderMode, check_positive, check_sampled_data
+from fc.kernels.jit import njit
+from fc.model.frames import cross, euler_rate_matrix, euler_rate_matrix_inverse_derivative, mat_vec, quat_to_rotation
+from fc.model.vehicle import P_G, P_JX, P_JY, P_JZ, P_M, VehicleParams
 
 
 def lqr_double_integrator(q: float, r: float = 1.0) -> tuple[float, float]:
@@ -47,7 +47,7 @@ class Nonlinear1Gains:
 
     def __post_init__(self) -> None:
         if self.q_att == 0.0 or self.q_alt == 0.0:
-            from fc.calibration import calibrated
+            from fc.control.calibration import calibrated
 
             object.__setattr__(self, "q_att", self.q_att or calibrated("nonlinear1", "q_att"))
             object.__setattr__(self, "q_alt", self.q_alt or calibrated("nonlinear1", "q_alt"))

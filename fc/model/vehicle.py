@@ -95,7 +95,7 @@ class VehicleParams:
         The file holds plain ``name = value`` pairs, or the same under a ``[vehicle]`` table.
         Errors name the file and the key.
         """
-        from fc.inputs import read_toml
+        from fc.process.inputs import read_toml
 
         data = read_toml(path, "vehicle")
         if set(data) == {"vehicle"} and isinstance(data["vehicle"], dict):

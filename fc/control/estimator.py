@@ -22,9 +22,9 @@ import math
 
 import numpy as np
 
-from fc.frames import cross, euler_to_quat, quat_multiply, quat_normalize, quat_to_rotation
-from fc.jit import njit
-from fc.signals import STATE_SIZE
+from fc.kernels.jit import njit
+from fc.model.frames import cross, euler_to_quat, quat_multiply, quat_normalize, quat_to_rotation
+from fc.model.signals import STATE_SIZE
 
 KP_ACCEL = 0.3  # rad/s per unit of direction error
 KP_MAG = 0.3
@@ -216,7 +216,7 @@ class Estimator:
         )
 
     def state(self) -> np.ndarray:
-        """The estimate as a 13-element ``fc.signals`` state (no horizontal position or velocity)."""
+        """The estimate as a 13-element ``fc.model.signals`` state (no horizontal position or velocity)."""
         x = np.zeros(STATE_SIZE)
         x[2] = -self.memory[E_H]
         x[5] = -self.memory[E_DH]

@@ -9,9 +9,9 @@ from collections.abc import Iterable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.atmosphere import pressure_altitude_m
-from fc.autopilot import SensorInput
-from fc.profiles import Profile
+from fc.model.atmosphere import pressure_altitude_m
+from fc.process.autopilot import SensorInput
+from fc.process.profiles import Profile
 
 ABS_PRESSURE_BIT = 1 << 9
 

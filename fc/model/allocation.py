@@ -15,8 +15,8 @@ the mixer inverts it: both read this module, so the two cannot disagree.
 
 import numpy as np
 
-from fc.jit import njit
-from fc.vehicle import P_KF, P_KM, P_L
+from fc.kernels.jit import njit
+from fc.model.vehicle import P_KF, P_KM, P_L
 
 
 @njit

@@ -1,6 +1,6 @@
 """The mixer: (thrust, body torque) -> rotor speeds within [0, rotor_max].
 
-The inverse of ``fc.allocation`` is exact while no rotor saturates. When the demand is outside
+The inverse of ``fc.model.allocation`` is exact while no rotor saturates. When the demand is outside
 what the rotors can give, something has to give way, and the choice changes the flight
 (PAPER_NOTES section 2):
 
@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 
-from fc.allocation import split_wrench_into
-from fc.jit import njit
-from fc.vehicle import P_KF, P_ROTOR_MAX
+from fc.kernels.jit import njit
+from fc.model.allocation import split_wrench_into
+from fc.model.vehicle import P_KF, P_ROTOR_MAX
 
 PRIORITISED = 0
 PER_ROTOR = 1

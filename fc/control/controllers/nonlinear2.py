@@ -32,11 +32,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fc.altitude import R33_MIN
-from fc.controllers.euler import euler_error, euler_reference, euler_state
-from fc.gains import FirstOrderMode, check_positive, check_sampled_data
-from fc.jit import njit
-from fc.vehicle import P_G, P_JR, P_JX, P_JY, P_JZ, P_L, P_M, VehicleParams
+from fc.control.altitude import R33_MIN
+from fc.control.controllers.euler import euler_error, euler_reference, euler_state
+from fc.control.gains import FirstOrderMode, check_positive, check_sampled_data
+from fc.kernels.jit import njit
+from fc.model.vehicle import P_G, P_JR, P_JX, P_JY, P_JZ, P_L, P_M, VehicleParams
 
 
 @dataclass(frozen=True)

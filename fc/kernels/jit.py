@@ -10,7 +10,7 @@ Python that the tests read. ``QUADSITL_KERNELS`` chooses, per process, how that 
   another file would keep flying the old callee after that file was edited.
 - ``aot``: the ``fc`` and ``sitl`` processes (their entry points select it). The kernels that
   Python calls (``@njit(export=SIGNATURE)``) come from one extension module that numba.pycc
-  compiles ahead of time from this same source (``fc/aot.py``), once, into a cache, in a
+  compiles ahead of time from this same source (``fc/kernels/aot.py``), once, into a cache, in a
   separate process. The running process never imports numba: numba and LLVM cost about
   125 MB resident in any process that runs a JIT-compiled kernel, which a flight controller
   that runs for hours should not carry. Kernels only other kernels call stay plain Python here.
@@ -42,18 +42,18 @@ BACKENDS = ("jit", "aot", "python")
 MODULE_NAME = "quadsitl_kernels"
 BUILD_TIMEOUT_S = 600
 KERNEL_MODULES = (
-    "fc.frames",
-    "fc.envelope",
-    "fc.allocation",
-    "fc.mixer",
-    "fc.altitude",
-    "fc.signals",
-    "fc.estimator",
-    "fc.controllers.euler",
-    "fc.controllers.proposed",
-    "fc.controllers.nonlinear1",
-    "fc.controllers.nonlinear2",
-    "fc.controllers.nonlinear3",
+    "fc.model.frames",
+    "fc.control.envelope",
+    "fc.model.allocation",
+    "fc.control.mixer",
+    "fc.control.altitude",
+    "fc.model.signals",
+    "fc.control.estimator",
+    "fc.control.controllers.euler",
+    "fc.control.controllers.proposed",
+    "fc.control.controllers.nonlinear1",
+    "fc.control.controllers.nonlinear2",
+    "fc.control.controllers.nonlinear3",
     "sitl.plant",
     "sitl.sensors",
 )
@@ -254,7 +254,7 @@ def _build(directory: Path) -> None:
     env = {**os.environ, ENV: "jit"}
     try:
         done = subprocess.run(
-            [sys.executable, "-m", "fc.aot", str(staging)],
+            [sys.executable, "-m", "fc.kernels.aot", str(staging)],
             env=env,
             capture_output=True,
             text=True,

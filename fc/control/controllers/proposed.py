@@ -1,5 +1,5 @@
 """The paper's proposed controller: quaternion feedback linearisation of attitude (Eq. 6-23,
-with two corrections) and the linearising altitude law (Eq. 32-34, see ``fc.altitude``).
+with two corrections) and the linearising altitude law (Eq. 32-34, see ``fc.control.altitude``).
 
 Attitude (PAPER_NOTES section 3):
 
@@ -23,10 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fc.altitude import altitude_thrust
-from fc.gains import FirstOrderMode, attitude_modes, check_lyapunov, check_positive, check_sampled_data
-from fc.jit import njit
-from fc.vehicle import P_JR, P_JX, P_JY, P_JZ, P_KRX, P_KRY, P_KRZ, VehicleParams
+from fc.control.altitude import altitude_thrust
+from fc.control.gains import FirstOrderMode, attitude_modes, check_lyapunov, check_positive, check_sampled_data
+from fc.kernels.jit import njit
+from fc.model.vehicle import P_JR, P_JX, P_JY, P_JZ, P_KRX, P_KRY, P_KRZ, VehicleParams
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ Setpoint (13), what a controller tracks at one tick:
 
 import numpy as np
 
-from fc.frames import euler_rate_matrix, euler_rate_matrix_derivative, euler_to_quat
-from fc.jit import njit
+from fc.kernels.jit import njit
+from fc.model.frames import euler_rate_matrix, euler_rate_matrix_derivative, euler_to_quat
 
 S_POS, S_VEL, S_Q, S_RATE = 0, 3, 6, 10
 STATE_SIZE = 13

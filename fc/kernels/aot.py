@@ -1,8 +1,8 @@
-"""Build the ahead-of-time kernel module of the ``aot`` backend (see ``fc.jit``).
+"""Build the ahead-of-time kernel module of the ``aot`` backend (see ``fc.kernels.jit``).
 
-    QUADSITL_KERNELS=jit python -m fc.aot OUT_DIR
+    QUADSITL_KERNELS=jit python -m fc.kernels.aot OUT_DIR
 
-``fc.jit`` runs this in a child process the first time an ``fc`` or ``sitl`` process needs the
+``fc.kernels.jit`` runs this in a child process the first time an ``fc`` or ``sitl`` process needs the
 kernels, so that numba and LLVM are loaded only here, and freed when the build ends. Every
 ``@njit(export=SIGNATURE)`` kernel becomes a function of one extension module, compiled by
 numba.pycc from the same Python source and with the same options as the JIT kernels.
@@ -13,12 +13,12 @@ from __future__ import annotations
 import sys
 import warnings
 
-from fc import jit
+from fc.kernels import jit
 
 
 def build(out_dir: str) -> None:
     if jit.backend() != "jit":
-        raise SystemExit(f"fc.aot: run with {jit.ENV}=jit (the build compiles the kernels with numba)")
+        raise SystemExit(f"fc.kernels.aot: run with {jit.ENV}=jit (the build compiles the kernels with numba)")
     kernels = jit.exports()
     warnings.simplefilter("ignore")  # numba.pycc is deprecated in favour of a successor not yet released
     from numba.pycc import CC, compiler

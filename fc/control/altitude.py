@@ -21,8 +21,8 @@ the rotors need to keep pitching the vehicle through the flip (the rotational dr
 
 import numpy as np
 
-from fc.jit import njit
-from fc.vehicle import P_G, P_KTZ, P_M
+from fc.kernels.jit import njit
+from fc.model.vehicle import P_G, P_KTZ, P_M
 
 R33_MIN = 0.1
 INVERTED_THRUST_FRACTION = 0.75
@@ -33,7 +33,7 @@ INVERTED_THRUST_FRACTION = 0.75
 def altitude_thrust(
     x: np.ndarray, sp: np.ndarray, r33: float, k3: float, k4: float, feedforward: bool, vp: np.ndarray
 ) -> float:
-    """Collective thrust (N) of Eq. (33-34) for state ``x`` and setpoint ``sp`` (fc.signals layouts),
+    """Collective thrust (N) of Eq. (33-34) for state ``x`` and setpoint ``sp`` (fc.model.signals layouts),
     faded to the inverted collective past ``R33_MIN``."""
     h = -x[2]
     dh = -x[5]

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from fc.controllers import Controller
-from fc.envelope import CLIMB_RATE_MAX_MPS, carrot_reach, limit_climb
-from fc.mixer import SATURATION_POLICIES, mix
-from fc.signals import hover_state, level_setpoint
-from fc.vehicle import VehicleParams
+from fc.control.controllers import Controller
+from fc.control.envelope import CLIMB_RATE_MAX_MPS, carrot_reach, limit_climb
+from fc.control.mixer import SATURATION_POLICIES, mix
+from fc.model.signals import hover_state, level_setpoint
+from fc.model.vehicle import VehicleParams
 
 
 class FlightController:
@@ -23,7 +23,7 @@ class FlightController:
     ``check=False`` flies a gain/rate pair that breaks the sampled-data bound: the experiments
     that show where the paper's gains fail need it; nothing else should.
 
-    ``climb_rate_max`` (m/s) bounds how fast a far altitude target is flown (``fc.envelope``);
+    ``climb_rate_max`` (m/s) bounds how fast a far altitude target is flown (``fc.control.envelope``);
     steps within a few metres fly unchanged.
     """
 

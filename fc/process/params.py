@@ -1,7 +1,7 @@
 """The flight controller's parameters: names, defaults, limits, and the file they persist to.
 
 Names follow PX4/ArduPilot habits (upper case, a prefix per subsystem). Controller gains
-default to the ``realtime`` gain set (``fc/gain_sets.py``), which flies every controller at the
+default to the ``realtime`` gain set (``fc/control/gain_sets.py``), which flies every controller at the
 default loop rate with the realistic motor lag. Whether a value is acceptable can depend on
 other values (a gain against the loop rate): ``ParamTable.set`` asks a validator, and a refused
 value leaves the old one in place with the reason.
@@ -17,8 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from fc.envelope import CLIMB_RATE_MAX_MPS, FENCE_ALT_MAX_M, FENCE_ALT_MIN_M
-from fc.gain_sets import gain_set
+from fc.control.envelope import CLIMB_RATE_MAX_MPS, FENCE_ALT_MAX_M, FENCE_ALT_MIN_M
+from fc.control.gain_sets import gain_set
 
 CONTROLLER_BY_INDEX = ("proposed", "nonlinear1", "nonlinear2", "nonlinear3", "nonlinear2-derived")
 DEFAULT_RATE_HZ = 250.0
@@ -47,7 +47,7 @@ def _gain(
 
 
 def _calibrated(controller: str, name: str) -> float:
-    from fc.calibration import calibrated
+    from fc.control.calibration import calibrated
 
     return calibrated(controller, name)
 

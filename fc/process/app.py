@@ -21,14 +21,14 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.autopilot import Autopilot, SensorInput
-from fc.inputs import fault_arguments
-from fc.link import LOCKSTEP_SPIN_S, UdpLink, gcs_bind_address, wait_readable
-from fc.modes import ALT_HOLD
-from fc.params import CONTROLLER_BY_INDEX, ParamTable
-from fc.plant_link import actuator_controls, sensor_frames, sensor_input
-from fc.profiles import load_profile
-from fc.vehicle import VehicleParams
+from fc.model.vehicle import VehicleParams
+from fc.process.autopilot import Autopilot, SensorInput
+from fc.process.inputs import fault_arguments
+from fc.process.link import LOCKSTEP_SPIN_S, UdpLink, gcs_bind_address, wait_readable
+from fc.process.modes import ALT_HOLD
+from fc.process.params import CONTROLLER_BY_INDEX, ParamTable
+from fc.process.plant_link import actuator_controls, sensor_frames, sensor_input
+from fc.process.profiles import load_profile
 
 MAX_WALL_RATE_HZ = 2500.0
 """Real time: the most ticks (fc) or frames (sitl) per wall-clock second that the Python loops
@@ -71,7 +71,7 @@ class FcOptions:
     priority: int = 0  # real time only: SCHED_FIFO priority of the loop (0: normal scheduling)
     signing_key: bytes | None = None  # MAVLink 2 signing on the GCS link
     listen: str | None = None  # the GCS socket's address; None: loopback unless a remote GCS is named
-    faults: dict[str, float] = field(default_factory=dict)  # plant-link faults for the plant (fc.inputs)
+    faults: dict[str, float] = field(default_factory=dict)  # plant-link faults for the plant (fc.process.inputs)
 
 
 class FlightControllerProcess:

@@ -16,7 +16,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-CALIBRATION_FILE = Path(__file__).resolve().parent / "data" / "calibration.toml"
+CALIBRATION_FILE = Path(__file__).resolve().parents[1] / "data" / "calibration.toml"
 
 
 @cache

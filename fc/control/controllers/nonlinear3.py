@@ -8,7 +8,7 @@ auxiliary unit quaternion ``Qbar`` filters the attitude error and supplies the d
 
 with a1 = a2 = 30 (the paper) and ``Gamma = gamma I``; [52]'s Gamma is not in the paper, so gamma
 is fitted to Table 2 case 1 (``gcs calibrate``). No gyroscopic or drag compensation and no
-altitude law: it flies with the proposed altitude law (``fc.altitude``), and its altitude
+altitude law: it flies with the proposed altitude law (``fc.control.altitude``), and its altitude
 numbers are marked as borrowed. ``Qbar`` is integrated exactly (quaternion exponential) each
 tick. ``Q_e`` is kept on the hemisphere of the previous tick, so a sign flip of the reference's
 representation (the same attitude) does not make the vehicle unwind a full turn.
@@ -21,11 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fc.altitude import altitude_thrust
-from fc.frames import cross, mat_vec, quat_conjugate, quat_multiply, quat_to_rotation
-from fc.gains import FirstOrderMode, check_positive, check_sampled_data
-from fc.jit import njit
-from fc.vehicle import P_JX, P_JY, P_JZ, VehicleParams
+from fc.control.altitude import altitude_thrust
+from fc.control.gains import FirstOrderMode, check_positive, check_sampled_data
+from fc.kernels.jit import njit
+from fc.model.frames import cross, mat_vec, quat_conjugate, quat_multiply, quat_to_rotation
+from fc.model.vehicle import P_JX, P_JY, P_JZ, VehicleParams
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class Nonlinear3Gains:
 
     def __post_init__(self) -> None:
         if self.gamma == 0.0:
-            from fc.calibration import calibrated
+            from fc.control.calibration import calibrated
 
             object.__setattr__(self, "gamma", calibrated("nonlinear3", "gamma"))
         check_positive(N3_A1=self.a1, N3_A2=self.a2, N3_GAMMA=self.gamma, ALT_K3=self.k3, ALT_K4=self.k4)

@@ -12,7 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
-from fc.vehicle import VehicleParams
+from fc.model.vehicle import VehicleParams
 
 
 class Controller(Protocol):
@@ -22,7 +22,7 @@ class Controller(Protocol):
         """Wrench ``[T, tau_x, tau_y, tau_z]`` (N, N m) for one tick."""
 
     def check_rate(self, rate_hz: float) -> None:
-        """Raise ``fc.gains.GainError`` if the gains cannot fly at this control rate."""
+        """Raise ``fc.control.gains.GainError`` if the gains cannot fly at this control rate."""
 
     def reset(self) -> None:
         """Forget any internal state (auxiliary systems, integrators)."""
@@ -30,7 +30,7 @@ class Controller(Protocol):
     @property
     def climb_time_constant(self) -> float:
         """Seconds: held ``D`` metres below (above) its altitude target, the law settles to climbing
-        (descending) at ``D / climb_time_constant`` and never faster (``fc.envelope``)."""
+        (descending) at ``D / climb_time_constant`` and never faster (``fc.control.envelope``)."""
 
 
 def controller_names() -> tuple[str, ...]:
@@ -58,20 +58,20 @@ def _gains(cls: type, controller: str, gains: dict[str, float]) -> object:
 
 
 def _proposed(vehicle: VehicleParams, rate_hz: float, **gains: float) -> Controller:
-    from fc.controllers.proposed import ProposedController, ProposedGains
+    from fc.control.controllers.proposed import ProposedController, ProposedGains
 
     return ProposedController(vehicle, _gains(ProposedGains, "proposed", gains))
 
 
 def _nonlinear1(vehicle: VehicleParams, rate_hz: float, **gains: float) -> Controller:
-    from fc.controllers.nonlinear1 import Nonlinear1Controller, Nonlinear1Gains
+    from fc.control.controllers.nonlinear1 import Nonlinear1Controller, Nonlinear1Gains
 
     return Nonlinear1Controller(vehicle, _gains(Nonlinear1Gains, "nonlinear1", gains))
 
 
 def _nonlinear2(derived: bool):
     def factory(vehicle: VehicleParams, rate_hz: float, **gains: float) -> Controller:
-        from fc.controllers.nonlinear2 import Nonlinear2Controller, Nonlinear2Gains
+        from fc.control.controllers.nonlinear2 import Nonlinear2Controller, Nonlinear2Gains
 
         name = "nonlinear2-derived" if derived else "nonlinear2"
         return Nonlinear2Controller(vehicle, _gains(Nonlinear2Gains, name, gains), derived=derived)
@@ -80,7 +80,7 @@ def _nonlinear2(derived: bool):
 
 
 def _nonlinear3(vehicle: VehicleParams, rate_hz: float, **gains: float) -> Controller:
-    from fc.controllers.nonlinear3 import Nonlinear3Controller, Nonlinear3Gains
+    from fc.control.controllers.nonlinear3 import Nonlinear3Controller, Nonlinear3Gains
 
     return Nonlinear3Controller(vehicle, _gains(Nonlinear3Gains, "nonlinear3", gains), rate_hz=rate_hz)
 

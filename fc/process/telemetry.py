@@ -16,5 +16,5 @@ STREAM_RATES_HZ: dict[str, float] = {
     "EXTENDED_SYS_STATE": 1.0,  # the landed state
     "HOME_POSITION": 0.0,  # 0: only when asked for (REQUEST_MESSAGE, or SET_MESSAGE_INTERVAL)
     "NAMED_VALUE_INT": 1.0,  # GCS_RX: datagrams read on the GCS link; and refused input so far,
-    # one per reason that has any (fc.refusals.REASONS)
+    # one per reason that has any (fc.process.refusals.REASONS)
 }
