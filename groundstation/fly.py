@@ -34,11 +34,12 @@ SETPOINT_TABLE_HZ = 250.0
 SETPOINT_SEND_HZ = 50.0
 """Setpoint pairs per second of vehicle time, as a ground station streams them."""
 JUDGED_STREAMS = ("ATTITUDE", "ATTITUDE_TARGET", "LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED")
-JUDGED_RATE_MAX_HZ = 250.0
+JUDGED_RATE_MAX_HZ = 125.0
 """The streams the metrics judge are asked for at the loop rate, at most 125 Hz, while a scenario
 flies, then given back their default rates. At the default 50 and 10 Hz a step lands anywhere
 between two reports, and the metrics move with the link's latency by up to a report period
-(0.9 % of a roll step's IAE); faster than 125 Hz, a lockstep vehicle outruns the ground station."""
+(0.9 % of a roll step's IAE; 0.1 % at 125 Hz). At 250 Hz the telemetry cost a lockstep flight
+(fc, sitl and the ground station on two cores) half its speed: 3-9x real time instead of 7-11x."""
 SETPOINT_MODES = ("GUIDED", "GUIDED_NOGPS")
 DEFAULT_START_ALTITUDE_M = 2.0
 SETTLE_ALTITUDE_M, SETTLE_TILT_RAD, SETTLE_HOLD_S, SETTLE_TIMEOUT_S = 0.01, 0.01, 1.0, 15.0

@@ -12,18 +12,20 @@ import pytest
 from gcs_script import fc_process
 
 # A roll step and an altitude step in one flight, so that both kinds of channel are judged. The
-# climb is 5 m, so that its 2 % settling band (10 cm) stands clear of the realistic profile's
-# baro noise on the estimate (a few cm): the settling time is then the law's, not a noise event's.
+# climb is 20 m (flown at ALT_VEL_MAX, 3 m/s, then the law's own tail), so that the estimate
+# crosses its 2 % settling band (40 cm) steeply: with the realistic profile's few centimetres of
+# noise on the estimated altitude a 5 m climb's 10 cm band was crossed slowly enough for the
+# noise to move its settling time by up to 8 % between two runs of the same path.
 SCENARIO = """\
 name = "roll-and-climb"
-duration = 8.0
+duration = 12.0
 [roll]
 shape = "step"
 final = 20.0
 start = 0.5
 [altitude]
 shape = "step"
-final = 5.0
+final = 20.0
 start = 1.0
 """
 # Not fc's defaults: a softer roll gain and a stiffer altitude law, so a path that ignored the
