@@ -14,6 +14,7 @@ import numpy as np
 
 from fc.kernels.jit import njit
 from fc.model.atmosphere import pressure_hpa
+from fc.model.frames import rotation_entries
 from fc.process.profiles import Profile
 
 MAG_FIELD_NED = np.array([0.21, 0.0, 0.42])
@@ -51,17 +52,8 @@ def imu_measure(
     """Gyro, accelerometer (specific force ``R^T (a - g e3)``) and magnetometer (``R^T B``) of
     state ``x`` accelerating at ``accel_world`` (NED), with ``figures`` (``imu_figures``) and
     standard normal ``noise[0:9]``; written into ``gyro``, ``accel``, ``mag``."""
-    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     # R^T v: row i of R^T is column i of R(q)
-    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
-    r01 = 2.0 * (qx * qy - qw * qz)
-    r02 = 2.0 * (qx * qz + qw * qy)
-    r10 = 2.0 * (qx * qy + qw * qz)
-    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
-    r12 = 2.0 * (qy * qz - qw * qx)
-    r20 = 2.0 * (qx * qz - qw * qy)
-    r21 = 2.0 * (qy * qz + qw * qx)
-    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(x[6], x[7], x[8], x[9])
     f0, f1, f2 = accel_world[0], accel_world[1], accel_world[2] - g
     b0, b1, b2 = MAG_FIELD_NED[0], MAG_FIELD_NED[1], MAG_FIELD_NED[2]
     specific = (r00 * f0 + r10 * f1 + r20 * f2, r01 * f0 + r11 * f1 + r21 * f2, r02 * f0 + r12 * f1 + r22 * f2)

@@ -53,13 +53,24 @@ def quat_normalize(q: np.ndarray) -> np.ndarray:
 @njit(export="f8[:, ::1](f8[:])")
 def quat_to_rotation(q: np.ndarray) -> np.ndarray:
     """``R(q)``, the body -> world rotation matrix of a unit quaternion."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    return np.array(
-        [
-            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
-            [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
-            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
-        ]
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(q[0], q[1], q[2], q[3])
+    return np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
+
+
+@njit
+def rotation_entries(w: float, x: float, y: float, z: float) -> tuple:
+    """The nine entries of ``R(q)``, row by row, as scalars: the kernels that allocate nothing
+    (the proposed law, the IMU model) build their rotations from these."""
+    return (
+        1.0 - 2.0 * (y * y + z * z),
+        2.0 * (x * y - w * z),
+        2.0 * (x * z + w * y),
+        2.0 * (x * y + w * z),
+        1.0 - 2.0 * (x * x + z * z),
+        2.0 * (y * z - w * x),
+        2.0 * (x * z - w * y),
+        2.0 * (y * z + w * x),
+        1.0 - 2.0 * (x * x + y * y),
     )
 
 

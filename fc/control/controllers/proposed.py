@@ -26,6 +26,7 @@ import numpy as np
 from fc.control.altitude import altitude_thrust
 from fc.control.gains import FirstOrderMode, attitude_modes, check_lyapunov, check_positive, check_sampled_data
 from fc.kernels.jit import njit
+from fc.model.frames import rotation_entries
 from fc.model.vehicle import P_JR, P_JX, P_JY, P_JZ, P_KRX, P_KRY, P_KRZ, VehicleParams
 
 
@@ -76,15 +77,7 @@ def proposed_torque_xyz(
     if ew < 0.0:
         ew, ex, ey, ez = -ew, -ex, -ey, -ez
     # R_e = R(q_e); R_e^T v has components R[0, i] v0 + R[1, i] v1 + R[2, i] v2
-    r00 = 1.0 - 2.0 * (ey * ey + ez * ez)
-    r01 = 2.0 * (ex * ey - ew * ez)
-    r02 = 2.0 * (ex * ez + ew * ey)
-    r10 = 2.0 * (ex * ey + ew * ez)
-    r11 = 1.0 - 2.0 * (ex * ex + ez * ez)
-    r12 = 2.0 * (ey * ez - ew * ex)
-    r20 = 2.0 * (ex * ez - ew * ey)
-    r21 = 2.0 * (ey * ez + ew * ex)
-    r22 = 1.0 - 2.0 * (ex * ex + ey * ey)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(ew, ex, ey, ez)
     v0, v1, v2 = sp[4], sp[5], sp[6]
     d0 = r00 * v0 + r10 * v1 + r20 * v2  # R_e^T Omega_d (Eq. 15)
     d1 = r01 * v0 + r11 * v1 + r21 * v2
