@@ -157,17 +157,23 @@ class LiveGcs(ScriptedGcs):
             if now > end:
                 raise AssertionError(f"condition not met within {timeout} s wall (vehicle time {self.t:.2f} s)")
             if self.heartbeats and now >= next_beat:
+                # catch up with the vehicle first: the heartbeat is stamped with the vehicle's time
+                # now, not with that of a backlog a busy machine left in the socket
+                while (queued := self.conn.recv_match(blocking=False)) is not None:
+                    self._take(queued, step)
                 self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
                 self.last_heartbeat_t = self.t
                 next_beat = now + 1.0 / heartbeat_hz
             msg = self.conn.recv_match(blocking=True, timeout=0.05)
-            if msg is None:
-                continue
-            if msg.get_type() == "ATTITUDE":
-                self.t = msg.time_boot_ms / 1000.0
-            self._record(msg)
-            if step is not None:
-                step(self, self.t)
+            if msg is not None:
+                self._take(msg, step)
+
+    def _take(self, msg, step: Callable[[LiveGcs, float], None] | None) -> None:
+        if msg.get_type() == "ATTITUDE":
+            self.t = msg.time_boot_ms / 1000.0
+        self._record(msg)
+        if step is not None:
+            step(self, self.t)
 
     def texts_with(self, fragment: str) -> list[tuple[float, str]]:
         """(vehicle time, text) of every STATUSTEXT containing ``fragment``."""
