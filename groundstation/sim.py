@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -132,17 +133,16 @@ def trace_table(result: SimResult) -> np.ndarray:
     """The run as an (n, len(TRACE_COLUMNS)) table, one row per control tick."""
     rec = result.record
     n = len(rec.t)
-    resp = response_channels(rec.state)
-    names = ("roll", "pitch", "yaw", "altitude")
+    refs = [result.references[c][:n] for c in ("roll", "pitch", "yaw", "altitude")]
+    return _trace_columns(rec.t, rec.state, refs, rec.rotor_speeds, rec.command)
+
+
+def _trace_columns(t, state, references, rotor_speeds, commands) -> np.ndarray:
+    """TRACE_COLUMNS: the response (from the truth ``state``), its four references, the state, the
+    rotor speeds and their commands."""
+    resp = response_channels(state)
     return np.column_stack(
-        [
-            rec.t,
-            *(resp[c] for c in names),
-            *(result.references[c][:n] for c in names),
-            rec.state,
-            rec.rotor_speeds,
-            rec.command,
-        ]
+        [t, *(resp[c] for c in ("roll", "pitch", "yaw", "altitude")), *references, state, rotor_speeds, commands]
     )
 
 
@@ -178,9 +178,7 @@ class FcSimResult:
 
 def fc_parameters(config: FcSimConfig):
     """fc's parameter table for ``config``: its defaults, the file, then the command line's values."""
-    from pathlib import Path
-
-    from fc.process.params import CONTROLLER_BY_INDEX, ParamTable
+    from fc.process.params import CONTROLLER_BY_INDEX, ParamTable, gain_parameters
 
     if config.params is not None and not Path(config.params).is_file():
         raise ValueError(f"{config.params}: no such parameter file")
@@ -192,27 +190,17 @@ def fc_parameters(config: FcSimConfig):
         values.append(("FC_CTRL", float(CONTROLLER_BY_INDEX.index(config.controller))))
     if config.rate_hz is not None:
         values.append(("FC_RATE_HZ", float(config.rate_hz)))
-    values += [(_gain_parameter(controller, gain), float(value)) for gain, value in config.gains.items()]
+    names = gain_parameters(controller)
+    for gain, value in config.gains.items():
+        if gain not in names:
+            known = ", ".join(sorted(names))
+            raise ValueError(f"{controller} has no gain '{gain}' that fc takes as a parameter; its gains: {known}")
+        values.append((names[gain], float(value)))
     for name, value in values:
         reason = table.set(name, value, armed=False)
         if reason:
             raise ValueError(reason)
     return table
-
-
-def _gain_parameter(controller: str, gain: str) -> str:
-    """fc's parameter for ``controller``'s gain ``gain`` (k2 -> ATT_K2); Nonlinear3 flies the
-    proposed altitude law, so its k3 and k4 are ALT_K3 and ALT_K4."""
-    from fc.process.params import SPECS
-
-    base = "nonlinear2" if controller == "nonlinear2-derived" else controller
-    owners = (base, "proposed") if base == "nonlinear3" else (base,)
-    for owner in owners:
-        for spec in SPECS:
-            if spec.controller == owner and spec.gain == gain:
-                return spec.name
-    known = sorted({s.gain for s in SPECS if s.controller in owners and s.gain})
-    raise ValueError(f"{controller} has no gain '{gain}' that fc takes as a parameter; its gains: {', '.join(known)}")
 
 
 def simulate_fc(scenario: Scenario, config: FcSimConfig, say=lambda line: None) -> FcSimResult:
@@ -245,29 +233,14 @@ def simulate_fc(scenario: Scenario, config: FcSimConfig, say=lambda line: None) 
             "vehicle_time_s": round(core.t, 3),
         }
     )
-    raw = np.array(rows) if rows else np.zeros((0, 1 + 13 + 13 + 8))
-    trace = _fc_trace(raw, quats_to_euler)
-    return FcSimResult(report, v.recording or [], trace)
-
-
-def _fc_trace(raw: np.ndarray, quats_to_euler) -> np.ndarray:
-    """TRACE_COLUMNS from (t, truth 13, setpoint 13, rotor speeds 4, commands 4) rows."""
-    if not len(raw):
-        return np.zeros((0, len(TRACE_COLUMNS)))
+    if not rows:
+        return FcSimResult(report, v.recording or [], np.zeros((0, len(TRACE_COLUMNS))))
+    raw = np.array(rows)  # t, truth 13, the autopilot's setpoint 13, rotor speeds 4, commands 4
     t, state, sp = raw[:, 0], raw[:, 1:14], raw[:, 14:27]
-    resp = response_channels(state)
     ref = np.degrees(quats_to_euler(np.ascontiguousarray(sp[:, 0:4])))
     ref[:, 2] = np.degrees(np.unwrap(np.radians(ref[:, 2])))
-    return np.column_stack(
-        [
-            t,
-            *(resp[c] for c in ("roll", "pitch", "yaw", "altitude")),
-            ref,
-            sp[:, 10],
-            state,
-            raw[:, 27:35],
-        ]
-    )
+    refs = [ref[:, 0], ref[:, 1], ref[:, 2], sp[:, 10]]
+    return FcSimResult(report, v.recording or [], _trace_columns(t, state, refs, raw[:, 27:31], raw[:, 31:35]))
 
 
 def write_table(table: np.ndarray, path: str) -> None:

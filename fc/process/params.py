@@ -89,14 +89,20 @@ BY_NAME = {s.name: s for s in SPECS}
 MAX_NAME = 16  # MAVLink param_id is 16 characters
 
 
-def gains_for(values: dict[str, float], controller: str) -> dict[str, float]:
-    """The gains-dataclass overrides of ``controller`` in a set of parameter values (Nonlinear3
-    also takes ALT_K3/K4: it flies with the proposed altitude law)."""
+def gain_parameters(controller: str) -> dict[str, str]:
+    """``controller``'s gain name -> the parameter that holds it (k2 -> ATT_K2). Nonlinear2's
+    derived variant shares Nonlinear2's; Nonlinear3 also takes ALT_K3/K4: it flies with the
+    proposed altitude law."""
     base = "nonlinear2" if controller == "nonlinear2-derived" else controller
-    out = {s.gain: values[s.name] for s in SPECS if s.controller == base and s.gain}
+    out = {s.gain: s.name for s in SPECS if s.controller == base and s.gain}
     if controller == "nonlinear3":
-        out.update(k3=values["ALT_K3"], k4=values["ALT_K4"])
+        out.update(k3="ALT_K3", k4="ALT_K4")
     return out
+
+
+def gains_for(values: dict[str, float], controller: str) -> dict[str, float]:
+    """The gains-dataclass overrides of ``controller`` in a set of parameter values."""
+    return {gain: values[name] for gain, name in gain_parameters(controller).items()}
 
 
 class ParamTable:
