@@ -33,7 +33,14 @@ from fc.model.frames import quat_to_euler
 from fc.model.signals import STATE_SIZE
 from fc.model.vehicle import P_G, P_KF, P_M, P_WIND_D, P_WIND_E, P_WIND_N
 from sitl.lockstep import CHATTER_S, RUNAWAY_ALTITUDE, TUMBLING_RATE
-from sitl.plant import EVENT_NOT_FINITE, EVENT_ROTOR_JUMP, PLANT_STATE_SIZE, advance_into, derivative_into
+from sitl.plant import (
+    EVENT_NOT_FINITE,
+    EVENT_ROTOR_JUMP,
+    PLANT_STATE_SIZE,
+    advance_blended,
+    derivative_into,
+    motor_blend,
+)
 from sitl.sensors import FIELD_ALTITUDE_MSL_M, IMU_SIZE, imu_measure
 
 CONTROLLER_IDS = {"proposed": 0, "nonlinear1": 1, "nonlinear2": 2, "nonlinear2-derived": 3, "nonlinear3": 4}
@@ -226,10 +233,8 @@ def fly_batch(
     noise = np.zeros(3)
     wind = np.zeros(3)
     sp = np.empty(13)
-    scratch = np.empty((7, STATE_SIZE))
     command = np.empty(4)
     wrench = np.empty(4)
-    mix_work = np.empty((6, 4))
     abs_e = np.empty(5)
     prev_abs = np.zeros(5)
     sensing = sense[SENSE_ON] != 0.0
@@ -242,6 +247,7 @@ def fly_batch(
         vp = truth_vp[b].copy()
         a = air[b]
         delay = delay_ticks[b]
+        blend = motor_blend(vp, plant_dt)
         queue = np.empty((delay + 1, 4))
         for i in range(delay + 1):
             queue[i, :] = hover_speed
@@ -329,7 +335,7 @@ def fly_batch(
                 c[11] = 0.0
                 c[12] = 0.0
             _wrench_into(cid, xc, c, last, gains, memory, dt, nominal_vp, wrench)
-            mix_into(wrench, nominal_vp, policy, command, mix_work)
+            mix_into(wrench, nominal_vp, policy, command)
             last[:] = command
             if b == 0 and trace.shape[0] > k:
                 trace[k, :PLANT_STATE_SIZE] = state
@@ -350,7 +356,7 @@ def fly_batch(
             vp[P_WIND_N] = wind[0]
             vp[P_WIND_E] = wind[1]
             vp[P_WIND_D] = wind[2]
-            event = advance_into(state, applied, vp, plant_dt, steps, False, scratch)
+            event = advance_blended(state, applied, vp, plant_dt, steps, False, blend)
             flown += steps
             if event & EVENT_NOT_FINITE:
                 code, at, m = DIVERGED_STATE, t + dt, k + 1

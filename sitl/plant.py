@@ -64,116 +64,174 @@ def body_derivative(x: np.ndarray, w: np.ndarray, vp: np.ndarray) -> np.ndarray:
 
 @njit
 def derivative_into(x: np.ndarray, w: np.ndarray, vp: np.ndarray, d: np.ndarray) -> None:
-    """``body_derivative`` written into ``d``: the physics step calls it four times a step and
-    allocates nothing."""
+    """``body_derivative`` written into ``d`` (no allocation)."""
     thrust, tau_x, tau_y, tau_z, w_r = rotor_wrench(w, vp)
-    _derivative_under(x, thrust, tau_x, tau_y, tau_z, w_r, vp, d)
+    k = _derivative_of(_state_tuple(x), (thrust, tau_x, tau_y, tau_z, w_r), vp)
+    for i in range(STATE_SIZE):
+        d[i] = k[i]
 
 
 @njit
-def _derivative_under(
-    x: np.ndarray, thrust: float, tau_x: float, tau_y: float, tau_z: float, w_r: float, vp: np.ndarray, d: np.ndarray
-) -> None:
-    """``dx/dt`` under the rotors' thrust and torque (Eq. 2-5): RK4 holds the rotor speeds over
-    a step, so it computes the rotor wrench once for its four evaluations."""
+def _state_tuple(x: np.ndarray) -> tuple:
+    return (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12])
+
+
+@njit
+def _derivative_of(x: tuple, wrench: tuple, vp: np.ndarray) -> tuple:
+    """``dx/dt`` (Eq. 2-5) of the state ``x`` (13 scalars) under the rotors' ``(T, tau_x, tau_y,
+    tau_z, w_r)``. RK4 holds the rotor speeds over a step, so it computes the rotor wrench once
+    for its four evaluations; the state lives in scalars (registers), not in arrays, which halves
+    the cost of a step (the same arithmetic, in the same order)."""
+    thrust, tau_x, tau_y, tau_z, w_r = wrench
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     p, q, r = x[10], x[11], x[12]
     m = vp[P_M]
     jx, jy, jz, jr = vp[P_JX], vp[P_JY], vp[P_JZ], vp[P_JR]
-    d[0] = x[3]
-    d[1] = x[4]
-    d[2] = x[5]
     # R(q) [0, 0, -T] is minus T times the third column of R(q).
     # the drag acts on the velocity through the air (the wind is zero unless a campaign blows it)
-    d[3] = (-thrust * 2.0 * (qx * qz + qw * qy) - vp[P_KTX] * (x[3] - vp[P_WIND_N])) / m
-    d[4] = (-thrust * 2.0 * (qy * qz - qw * qx) - vp[P_KTY] * (x[4] - vp[P_WIND_E])) / m
-    d[5] = vp[P_G] + (-thrust * (1.0 - 2.0 * (qx * qx + qy * qy)) - vp[P_KTZ] * (x[5] - vp[P_WIND_D])) / m
-    d[6] = 0.5 * (-qx * p - qy * q - qz * r)
-    d[7] = 0.5 * (qw * p + qy * r - qz * q)
-    d[8] = 0.5 * (qw * q - qx * r + qz * p)
-    d[9] = 0.5 * (qw * r + qx * q - qy * p)
     # J dOmega = M_B - Omega x J Omega - J_r Omega x [0, 0, w_r] - k_r Omega
-    d[10] = (tau_x - (q * jz * r - r * jy * q) - jr * q * w_r - vp[P_KRX] * p) / jx
-    d[11] = (tau_y - (r * jx * p - p * jz * r) + jr * p * w_r - vp[P_KRY] * q) / jy
-    d[12] = (tau_z - (p * jy * q - q * jx * p) - vp[P_KRZ] * r) / jz
+    return (
+        x[3],
+        x[4],
+        x[5],
+        (-thrust * 2.0 * (qx * qz + qw * qy) - vp[P_KTX] * (x[3] - vp[P_WIND_N])) / m,
+        (-thrust * 2.0 * (qy * qz - qw * qx) - vp[P_KTY] * (x[4] - vp[P_WIND_E])) / m,
+        vp[P_G] + (-thrust * (1.0 - 2.0 * (qx * qx + qy * qy)) - vp[P_KTZ] * (x[5] - vp[P_WIND_D])) / m,
+        0.5 * (-qx * p - qy * q - qz * r),
+        0.5 * (qw * p + qy * r - qz * q),
+        0.5 * (qw * q - qx * r + qz * p),
+        0.5 * (qw * r + qx * q - qy * p),
+        (tau_x - (q * jz * r - r * jy * q) - jr * q * w_r - vp[P_KRX] * p) / jx,
+        (tau_y - (r * jx * p - p * jz * r) + jr * p * w_r - vp[P_KRY] * q) / jy,
+        (tau_z - (p * jy * q - q * jx * p) - vp[P_KRZ] * r) / jz,
+    )
+
+
+@njit
+def _plus(x: tuple, h: float, k: tuple) -> tuple:
+    """``x + h k`` for 13-scalar states."""
+    return (
+        x[0] + h * k[0],
+        x[1] + h * k[1],
+        x[2] + h * k[2],
+        x[3] + h * k[3],
+        x[4] + h * k[4],
+        x[5] + h * k[5],
+        x[6] + h * k[6],
+        x[7] + h * k[7],
+        x[8] + h * k[8],
+        x[9] + h * k[9],
+        x[10] + h * k[10],
+        x[11] + h * k[11],
+        x[12] + h * k[12],
+    )
+
+
+@njit
+def _rk4_of(x: tuple, w: np.ndarray, vp: np.ndarray, dt: float) -> tuple:
+    """One classical RK4 step of the 13 scalars ``x`` with rotor speeds ``w`` held; the
+    quaternion renormalised."""
+    wrench = rotor_wrench(w, vp)
+    h = 0.5 * dt
+    k1 = _derivative_of(x, wrench, vp)
+    k2 = _derivative_of(_plus(x, h, k1), wrench, vp)
+    k3 = _derivative_of(_plus(x, h, k2), wrench, vp)
+    k4 = _derivative_of(_plus(x, dt, k3), wrench, vp)
+    s = dt / 6.0
+    o6 = x[6] + s * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6])
+    o7 = x[7] + s * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7])
+    o8 = x[8] + s * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8])
+    o9 = x[9] + s * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9])
+    n = math.sqrt(o6**2 + o7**2 + o8**2 + o9**2)
+    return (
+        x[0] + s * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+        x[1] + s * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        x[2] + s * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+        x[3] + s * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+        x[4] + s * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+        x[5] + s * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+        o6 / n,
+        o7 / n,
+        o8 / n,
+        o9 / n,
+        x[10] + s * (k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10]),
+        x[11] + s * (k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11]),
+        x[12] + s * (k1[12] + 2.0 * k2[12] + 2.0 * k3[12] + k4[12]),
+    )
 
 
 @njit
 def rk4_step(x: np.ndarray, w: np.ndarray, vp: np.ndarray, dt: float) -> np.ndarray:
     """One classical RK4 step of ``body_derivative`` with rotor speeds held; quaternion renormalised."""
     out = np.empty(STATE_SIZE)
-    rk4_into(x, w, vp, dt, out, np.empty((5, STATE_SIZE)))
+    y = _rk4_of(_state_tuple(x), w, vp, dt)
+    for i in range(STATE_SIZE):
+        out[i] = y[i]
     return out
 
 
 @njit
-def rk4_into(x: np.ndarray, w: np.ndarray, vp: np.ndarray, dt: float, out: np.ndarray, work: np.ndarray) -> None:
-    """``rk4_step`` into ``out``, with ``work`` (5, 13) as scratch: no allocation."""
-    k1, k2, k3, k4, y = work[0], work[1], work[2], work[3], work[4]
-    thrust, tau_x, tau_y, tau_z, w_r = rotor_wrench(w, vp)
-    _derivative_under(x, thrust, tau_x, tau_y, tau_z, w_r, vp, k1)
-    for i in range(STATE_SIZE):
-        y[i] = x[i] + 0.5 * dt * k1[i]
-    _derivative_under(y, thrust, tau_x, tau_y, tau_z, w_r, vp, k2)
-    for i in range(STATE_SIZE):
-        y[i] = x[i] + 0.5 * dt * k2[i]
-    _derivative_under(y, thrust, tau_x, tau_y, tau_z, w_r, vp, k3)
-    for i in range(STATE_SIZE):
-        y[i] = x[i] + dt * k3[i]
-    _derivative_under(y, thrust, tau_x, tau_y, tau_z, w_r, vp, k4)
-    for i in range(STATE_SIZE):
-        out[i] = x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    n = math.sqrt(out[6] ** 2 + out[7] ** 2 + out[8] ** 2 + out[9] ** 2)
-    for i in range(6, 10):
-        out[i] /= n
+def motor_blend(vp: np.ndarray, dt: float) -> float:
+    """The share of the way from speed to command a rotor goes in one step of ``dt`` (first-order
+    lag, advanced exactly; 1 without lag)."""
+    tau = vp[P_MOTOR_TAU]
+    return 1.0 if tau <= 0.0 else 1.0 - math.exp(-dt / tau)
 
 
 @njit(export="i8(f8[:], f8[:], f8[:], f8, i8, b1)")
 def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, steps: int, ground: bool) -> int:
     """Advance the plant state (17, in place) by ``steps`` steps of ``dt`` under a rotor command;
-    returns EVENT_* bit flags (see ``advance_into``)."""
-    return advance_into(state, command, vp, dt, steps, ground, np.empty((7, STATE_SIZE)))
+    returns EVENT_* bit flags (see ``advance_blended``)."""
+    return advance_blended(state, command, vp, dt, steps, ground, motor_blend(vp, dt))
 
 
 @njit
-def advance_into(
-    state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, steps: int, ground: bool, scratch: np.ndarray
+def advance_blended(
+    state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, steps: int, ground: bool, blend: float
 ) -> int:
-    """Advance the plant state (17, in place) by ``steps`` steps of ``dt`` under a rotor command.
+    """Advance the plant state (17, in place) by ``steps`` steps of ``dt`` under a rotor command,
+    the rotors' lag given as ``motor_blend(vp, dt)`` (the batched engine computes it once a flight).
 
     Returns EVENT_* bit flags: EVENT_NOT_FINITE (state stopped at the last finite value),
     EVENT_GROUND_CONTACT (touched the ground during these steps), EVENT_ROTOR_JUMP (a rotor
     commanded far from the speed it has: on most ticks in a row, a limit cycle), or EVENT_NONE.
     """
     w_max = vp[P_ROTOR_MAX]
-    tau = vp[P_MOTOR_TAU]
-    blend = 1.0 if tau <= 0.0 else 1.0 - math.exp(-dt / tau)
     event = EVENT_NONE
-    work, x, cmd = scratch[0:5], scratch[5], scratch[6, 0:4]  # (7, 13): no allocation here
-    for i in range(4):
-        c = command[i]
-        cmd[i] = min(max(c, 0.0), w_max) if c == c else c  # NaN passes through to be reported
-        if abs(cmd[i] - state[STATE_SIZE + i]) > ROTOR_JUMP_FRACTION * w_max:
-            event |= EVENT_ROTOR_JUMP
+    c0, c1, c2, c3 = command[0], command[1], command[2], command[3]
+    # NaN passes through to be reported
+    c0 = min(max(c0, 0.0), w_max) if c0 == c0 else c0
+    c1 = min(max(c1, 0.0), w_max) if c1 == c1 else c1
+    c2 = min(max(c2, 0.0), w_max) if c2 == c2 else c2
+    c3 = min(max(c3, 0.0), w_max) if c3 == c3 else c3
+    jump = ROTOR_JUMP_FRACTION * w_max
+    w = state[STATE_SIZE:]
+    if abs(c0 - w[0]) > jump or abs(c1 - w[1]) > jump or abs(c2 - w[2]) > jump or abs(c3 - w[3]) > jump:
+        event |= EVENT_ROTOR_JUMP
     for _ in range(steps):
-        for i in range(4):
-            state[STATE_SIZE + i] += (cmd[i] - state[STATE_SIZE + i]) * blend
-        rk4_into(state[:STATE_SIZE], state[STATE_SIZE:], vp, dt, x, work)
+        w[0] += (c0 - w[0]) * blend
+        w[1] += (c1 - w[1]) * blend
+        w[2] += (c2 - w[2]) * blend
+        w[3] += (c3 - w[3]) * blend
+        x = _rk4_of(_state_tuple(state), w, vp, dt)
+        finite = True
         for i in range(STATE_SIZE):
-            if not math.isfinite(x[i]):
-                return event | EVENT_NOT_FINITE
+            finite &= math.isfinite(x[i])
+        if not finite:
+            return event | EVENT_NOT_FINITE
+        for i in range(STATE_SIZE):
+            state[i] = x[i]
         if ground and x[2] >= 0.0:
             # Flat ground at z = 0: no penetration, no bounce, no slide, no spin.
-            x[2] = 0.0
+            state[2] = 0.0
             if x[5] > 0.0:
-                x[5] = 0.0
-            x[3] = 0.0
-            x[4] = 0.0
-            x[10] = 0.0
-            x[11] = 0.0
-            x[12] = 0.0
+                state[5] = 0.0
+            state[3] = 0.0
+            state[4] = 0.0
+            state[10] = 0.0
+            state[11] = 0.0
+            state[12] = 0.0
             event |= EVENT_GROUND_CONTACT
-        state[:STATE_SIZE] = x
     return event
 
 

@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from fc.kernels.jit import njit
-from fc.model.allocation import split_wrench_into
+from fc.model.allocation import split_wrench
 from fc.model.vehicle import P_KF, P_ROTOR_MAX
 
 PRIORITISED = 0
@@ -27,7 +27,7 @@ SATURATION_POLICIES = {"prioritised": PRIORITISED, "per-rotor": PER_ROTOR}
 
 
 @njit
-def _largest_scale(base: np.ndarray, part: np.ndarray, s_max: float) -> float:
+def _largest_scale(base: tuple, part: tuple, s_max: float) -> float:
     """Largest ``a`` in [0, 1] with ``0 <= base_i + a part_i <= s_max`` for every rotor."""
     a = 1.0
     for i in range(4):
@@ -44,7 +44,7 @@ def _largest_scale(base: np.ndarray, part: np.ndarray, s_max: float) -> float:
 
 
 @njit
-def _feasible_interval(base: np.ndarray, part: np.ndarray, s_max: float) -> tuple:
+def _feasible_interval(base: tuple, part: tuple, s_max: float) -> tuple:
     """The interval ``[lo, hi]`` of ``a`` in [0, 1] with every ``0 <= base_i + a part_i <= s_max``;
     empty when ``lo > hi``. A tolerance of 1e-9 s_max absorbs rounding."""
     eps = 1e-9 * s_max
@@ -62,53 +62,89 @@ def _feasible_interval(base: np.ndarray, part: np.ndarray, s_max: float) -> tupl
     return lo, hi
 
 
+@njit
+def _max4(v: tuple) -> float:
+    """The largest of four, NaN if any is (as ``np.max``)."""
+    m = v[0]
+    if m != m:
+        return m
+    for i in range(1, 4):
+        x = v[i]
+        if x != x:
+            return x
+        if x > m:
+            m = x
+    return m
+
+
+@njit
+def _min4(v: tuple) -> float:
+    """The smallest of four, NaN if any is (as ``np.min``)."""
+    m = v[0]
+    if m != m:
+        return m
+    for i in range(1, 4):
+        x = v[i]
+        if x != x:
+            return x
+        if x < m:
+            m = x
+    return m
+
+
 @njit(export="f8[::1](f8[:], f8[:], i8)")
 def mix(wrench: np.ndarray, vp: np.ndarray, policy: int) -> np.ndarray:
     """``[T, tau_x, tau_y, tau_z]`` -> rotor speed commands (rad/s, 4), within [0, rotor_max]."""
     out = np.empty(4)
-    mix_into(wrench, vp, policy, out, np.empty((6, 4)))
+    mix_into(wrench, vp, policy, out)
     return out
 
 
 @njit
-def mix_into(wrench: np.ndarray, vp: np.ndarray, policy: int, out: np.ndarray, work: np.ndarray) -> None:
-    """``mix`` into ``out``, with ``work`` (6, 4) as scratch: the batched engine allocates nothing."""
+def mix_into(wrench: np.ndarray, vp: np.ndarray, policy: int, out: np.ndarray) -> None:
+    """``mix`` into ``out``: the batched engine allocates nothing."""
+    w = mix_of(wrench[0], wrench[1], wrench[2], wrench[3], vp, policy)
+    for i in range(4):
+        out[i] = w[i]
+
+
+@njit
+def mix_of(thrust: float, tau_x: float, tau_y: float, tau_z: float, vp: np.ndarray, policy: int) -> tuple:
+    """``mix`` of the wrench's four scalars, returning the four rotor speeds: the work stays in
+    registers."""
     s_max = vp[P_ROTOR_MAX] * vp[P_ROTOR_MAX]
-    thrust = min(max(wrench[0], 0.0), 4.0 * vp[P_KF] * s_max)
-    base, roll_pitch, yaw, s = work[0], work[1], work[2], work[3]
-    split_wrench_into(thrust, wrench[1], wrench[2], wrench[3], vp, base, roll_pitch, yaw)
+    thrust = min(max(thrust, 0.0), 4.0 * vp[P_KF] * s_max)
+    b, rx, ry, yz = split_wrench(thrust, tau_x, tau_y, tau_z, vp)
+    roll_pitch = (ry, -rx, -ry, rx)
+    yaw = (yz, -yz, yz, -yz)
     if policy == PER_ROTOR:
-        for i in range(4):
-            s[i] = base[i] + roll_pitch[i] + yaw[i]
+        s = (b + ry + yz, b + -rx + -yz, b + -ry + yz, b + rx + -yz)
     else:
-        full_rp = work[4]
-        for i in range(4):
-            full_rp[i] = base[i] + roll_pitch[i]
+        full_rp = (b + ry, b + -rx, b + -ry, b + rx)
         lo, hi = _feasible_interval(full_rp, yaw, s_max)
         if lo <= hi:
             # Full roll/pitch fits with some share of yaw (yaw may even be what makes it fit).
-            for i in range(4):
-                s[i] = full_rp[i] + hi * yaw[i]
+            s = (full_rp[0] + hi * yz, full_rp[1] + hi * -yz, full_rp[2] + hi * yz, full_rp[3] + hi * -yz)
         else:
             # Lower the collective (never raise it) until roll/pitch fits under the upper limit,
             # as PX4 desaturates; then scale roll/pitch into what is left, then yaw.
-            ceiling = s_max - roll_pitch.max()
-            floor = -roll_pitch.min()
-            b = base[0]
+            ceiling = s_max - _max4(roll_pitch)
+            floor = -_min4(roll_pitch)
             if b > ceiling:
                 b = (
                     max(ceiling, floor)
                     if floor <= ceiling
-                    else min(b, 0.5 * (s_max - roll_pitch.max() - roll_pitch.min()))
+                    else min(b, 0.5 * (s_max - _max4(roll_pitch) - _min4(roll_pitch)))
                 )
                 b = max(b, 0.0)
-            lowered, with_rp = work[4], work[5]
-            lowered[:] = b
+            lowered = (b, b, b, b)
             a = _largest_scale(lowered, roll_pitch, s_max)
-            for i in range(4):
-                with_rp[i] = lowered[i] + a * roll_pitch[i]
+            with_rp = (b + a * ry, b + a * -rx, b + a * -ry, b + a * rx)
             a = _largest_scale(with_rp, yaw, s_max)
-            for i in range(4):
-                s[i] = with_rp[i] + a * yaw[i]
-    for i in range(4):
-        out[i] = math.sqrt(min(max(s[i], 0.0), s_max))
+            s = (with_rp[0] + a * yz, with_rp[1] + a * -yz, with_rp[2] + a * yz, with_rp[3] + a * -yz)
+    return (
+        math.sqrt(min(max(s[0], 0.0), s_max)),
+        math.sqrt(min(max(s[1], 0.0), s_max)),
+        math.sqrt(min(max(s[2], 0.0), s_max)),
+        math.sqrt(min(max(s[3], 0.0), s_max)),
+    )

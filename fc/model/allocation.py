@@ -36,24 +36,14 @@ def rotor_wrench(w: np.ndarray, vp: np.ndarray) -> tuple:
 def split_wrench(thrust: float, tau_x: float, tau_y: float, tau_z: float, vp: np.ndarray) -> tuple:
     """Inverse allocation, split in parts: ``s_i = w_i^2 = base + roll_pitch_i + yaw_i``.
 
-    Returns three 4-vectors (base, roll/pitch part, yaw part) whose sum is the exact inverse of
-    ``rotor_wrench``; the mixer scales the parts separately to respect the rotor limits.
+    Returns ``(b, rx, ry, yz)``: every rotor's base share ``b``, the roll/pitch part
+    ``(ry, -rx, -ry, rx)`` and the yaw part ``(yz, -yz, yz, -yz)`` of rotors 1-4. Their sum is the
+    exact inverse of ``rotor_wrench``; the mixer scales the parts separately to respect the rotor
+    limits.
     """
-    base, roll_pitch, yaw = np.empty(4), np.empty(4), np.empty(4)
-    split_wrench_into(thrust, tau_x, tau_y, tau_z, vp, base, roll_pitch, yaw)
-    return base, roll_pitch, yaw
-
-
-@njit
-def split_wrench_into(
-    thrust: float, tau_x: float, tau_y: float, tau_z: float, vp: np.ndarray, base, roll_pitch, yaw
-) -> None:
-    """``split_wrench`` into the three given 4-vectors (the mixer's scratch: no allocation)."""
     kf, km, arm = vp[P_KF], vp[P_KM], vp[P_L]
     b = thrust / (4.0 * kf)
     rx = tau_x / (2.0 * arm * kf)
     ry = tau_y / (2.0 * arm * kf)
     yz = tau_z / (4.0 * km)
-    base[0], base[1], base[2], base[3] = b, b, b, b
-    roll_pitch[0], roll_pitch[1], roll_pitch[2], roll_pitch[3] = ry, -rx, -ry, rx
-    yaw[0], yaw[1], yaw[2], yaw[3] = yz, -yz, yz, -yz
+    return b, rx, ry, yz
