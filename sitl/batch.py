@@ -21,9 +21,9 @@ import math
 
 import numpy as np
 
-from fc.control.controllers.nonlinear1 import nonlinear1_wrench
-from fc.control.controllers.nonlinear2 import nonlinear2_wrench
-from fc.control.controllers.nonlinear3 import nonlinear3_wrench
+from fc.control.controllers.nonlinear1 import nonlinear1_wrench_into
+from fc.control.controllers.nonlinear2 import nonlinear2_wrench_into
+from fc.control.controllers.nonlinear3 import nonlinear3_wrench_into
 from fc.control.controllers.proposed import proposed_wrench_into
 from fc.control.envelope import carrot
 from fc.control.estimator import E_DH, E_H, E_H0, E_HAS_H0, E_Q, E_RATE, ESTIMATOR_SIZE, estimator_update
@@ -99,13 +99,13 @@ def _wrench_into(
     if cid == 0:
         proposed_wrench_into(x, sp, last, g, vp, out)
     elif cid == 1:
-        out[:] = nonlinear1_wrench(x, sp, g, vp)
+        nonlinear1_wrench_into(x, sp, g, vp, out)
     elif cid == 2:
-        out[:] = nonlinear2_wrench(x, sp, last, g, False, vp)
+        nonlinear2_wrench_into(x, sp, last, g, False, vp, out)
     elif cid == 3:
-        out[:] = nonlinear2_wrench(x, sp, last, g, True, vp)
+        nonlinear2_wrench_into(x, sp, last, g, True, vp, out)
     else:
-        out[:] = nonlinear3_wrench(x, sp, memory, g[0], g[1], g[2], g[3], g[4], dt, vp)
+        nonlinear3_wrench_into(x, sp, memory, g[0], g[1], g[2], g[3], g[4], dt, vp, out)
 
 
 @njit

@@ -23,31 +23,30 @@ def wrap(a: float) -> float:
 
 @njit
 def euler_state(x: np.ndarray) -> tuple:
-    """``(eta, deta)``: ZYX Euler angles and their rates ``W^-1(eta) Omega`` of a state.
+    """``(eta, deta)``: ZYX Euler angles and their rates ``W^-1(eta) Omega`` of a state, each a
+    3-tuple (the laws run every tick and allocate nothing).
 
     ``W^-1`` (``fc.model.frames.euler_rate_matrix_inverse``) written out, its trigonometry done once."""
     r, p, y = quat_to_euler(x[6:10])
-    eta = np.array([r, p, y])
-    return eta, _w_inv_times(math.sin(r), math.cos(r), math.tan(p), math.cos(p), x[10], x[11], x[12])
+    return (r, p, y), _w_inv_times(math.sin(r), math.cos(r), math.tan(p), math.cos(p), x[10], x[11], x[12])
 
 
 @njit
-def _w_inv_times(sr: float, cr: float, tp: float, cp: float, a: float, b: float, c: float) -> np.ndarray:
+def _w_inv_times(sr: float, cr: float, tp: float, cp: float, a: float, b: float, c: float) -> tuple:
     """``W^-1 [a, b, c]``, rows ``[1, sr tp, cr tp], [0, cr, -sr], [0, sr/cp, cr/cp]``."""
-    out = np.empty(3)
-    out[0] = 1.0 * a + sr * tp * b + cr * tp * c
-    out[1] = 0.0 * a + cr * b + -sr * c
-    out[2] = 0.0 * a + sr / cp * b + cr / cp * c
-    return out
+    return (
+        1.0 * a + sr * tp * b + cr * tp * c,
+        0.0 * a + cr * b + -sr * c,
+        0.0 * a + sr / cp * b + cr / cp * c,
+    )
 
 
 @njit
 def euler_reference(sp: np.ndarray) -> tuple:
-    """``(eta_d, deta_d, ddeta_d)`` of a setpoint: ``deta_d = W^-1 Omega_d``,
+    """``(eta_d, deta_d, ddeta_d)`` of a setpoint, each a 3-tuple: ``deta_d = W^-1 Omega_d``,
     ``ddeta_d = d(W^-1)/dt Omega_d + W^-1 dOmega_d`` (``fc.model.frames`` has the matrices; written out
     here, with the trigonometry done once, because this runs every tick)."""
     r, p, y = quat_to_euler(sp[0:4])
-    eta_d = np.array([r, p, y])
     sr, cr = math.sin(r), math.cos(r)
     sp_, cp = math.sin(p), math.cos(p)
     tp = math.tan(p)
@@ -63,14 +62,15 @@ def euler_reference(sp: np.ndarray) -> tuple:
     m22 = (-sr * cp * dr + cr * sp_ * dp) * sec2
     w0, w1, w2 = sp[4], sp[5], sp[6]
     rest = _w_inv_times(sr, cr, tp, cp, sp[7], sp[8], sp[9])
-    ddeta_d = np.empty(3)
-    ddeta_d[0] = (0.0 * w0 + m01 * w1 + m02 * w2) + rest[0]
-    ddeta_d[1] = (0.0 * w0 + m11 * w1 + m12 * w2) + rest[1]
-    ddeta_d[2] = (0.0 * w0 + m21 * w1 + m22 * w2) + rest[2]
-    return eta_d, deta_d, ddeta_d
+    ddeta_d = (
+        (0.0 * w0 + m01 * w1 + m02 * w2) + rest[0],
+        (0.0 * w0 + m11 * w1 + m12 * w2) + rest[1],
+        (0.0 * w0 + m21 * w1 + m22 * w2) + rest[2],
+    )
+    return (r, p, y), deta_d, ddeta_d
 
 
 @njit
-def euler_error(eta: np.ndarray, eta_d: np.ndarray) -> np.ndarray:
+def euler_error(eta: tuple, eta_d: tuple) -> tuple:
     """``eta - eta_d`` with each angle wrapped (a yaw of 179 vs -179 deg is 2 deg apart)."""
-    return np.array([wrap(eta[0] - eta_d[0]), wrap(eta[1] - eta_d[1]), wrap(eta[2] - eta_d[2])])
+    return wrap(eta[0] - eta_d[0]), wrap(eta[1] - eta_d[1]), wrap(eta[2] - eta_d[2])

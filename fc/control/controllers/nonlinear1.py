@@ -16,6 +16,7 @@ are not available, so the two weights are fitted to the paper's Table 2 cases 1 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +26,7 @@ from fc.control.altitude import R33_MIN
 from fc.control.controllers.euler import euler_error, euler_reference, euler_state
 from fc.control.gains import FirstOrderMode, check_positive, check_sampled_data
 from fc.kernels.jit import njit
-from fc.model.frames import cross, euler_rate_matrix, euler_rate_matrix_inverse_derivative, mat_vec, quat_to_rotation
+from fc.model.frames import rotation_entries
 from fc.model.vehicle import P_G, P_JX, P_JY, P_JZ, P_M, VehicleParams
 
 
@@ -62,23 +63,51 @@ class Nonlinear1Gains:
 @njit(export="f8[::1](f8[:], f8[:], f8[:], f8[:])")
 def nonlinear1_wrench(x: np.ndarray, sp: np.ndarray, gains: np.ndarray, vp: np.ndarray) -> np.ndarray:
     """``[T, M_B]`` of Nonlinear1; ``gains = [kp_att, kd_att, kp_alt, kd_alt]``."""
+    out = np.empty(4)
+    nonlinear1_wrench_into(x, sp, gains, vp, out)
+    return out
+
+
+@njit
+def nonlinear1_wrench_into(x: np.ndarray, sp: np.ndarray, gains: np.ndarray, vp: np.ndarray, out: np.ndarray) -> None:
+    """``nonlinear1_wrench`` into ``out`` (4), allocating nothing: ``W`` and ``d(W^-1)/dt``
+    (``fc.model.frames.euler_rate_matrix``, ``euler_rate_matrix_inverse_derivative``) and their
+    products written out in scalars, entry by entry as those matrices and ``mat_vec`` have them."""
     kp, kd, kp_h, kd_h = gains[0], gains[1], gains[2], gains[3]
     eta, deta = euler_state(x)
     eta_d, deta_d, ddeta_d = euler_reference(sp)
-    v_att = ddeta_d - kp * euler_error(eta, eta_d) - kd * (deta - deta_d)
-    omega = x[10:13]
-    J = np.array([vp[P_JX], vp[P_JY], vp[P_JZ]])
-    w_inv_dot = euler_rate_matrix_inverse_derivative(eta[0], eta[1], deta[0], deta[1])
-    W = euler_rate_matrix(eta[0], eta[1])
+    e = euler_error(eta, eta_d)
+    v0 = ddeta_d[0] - kp * e[0] - kd * (deta[0] - deta_d[0])
+    v1 = ddeta_d[1] - kp * e[1] - kd * (deta[1] - deta_d[1])
+    v2 = ddeta_d[2] - kp * e[2] - kd * (deta[2] - deta_d[2])
+    w0, w1, w2 = x[10], x[11], x[12]
+    jx, jy, jz = vp[P_JX], vp[P_JY], vp[P_JZ]
+    sr, cr = math.sin(eta[0]), math.cos(eta[0])
+    sp_, cp = math.sin(eta[1]), math.cos(eta[1])
+    droll, dpitch = deta[0], deta[1]
+    # d(W^-1)/dt Omega
+    tp = sp_ / cp
+    sec2 = 1.0 / (cp * cp)
+    m0 = 0.0 * w0 + (cr * tp * droll + sr * sec2 * dpitch) * w1 + (-sr * tp * droll + cr * sec2 * dpitch) * w2
+    m1 = 0.0 * w0 + (-sr * droll) * w1 + (-cr * droll) * w2
+    m2 = (
+        0.0 * w0
+        + ((cr * cp * droll + sr * sp_ * dpitch) * sec2) * w1
+        + ((-sr * cp * droll + cr * sp_ * dpitch) * sec2) * w2
+    )
     # ddeta = w_inv_dot Omega + W^-1 J^-1 (M - Omega x J Omega)  =>  M = J W (V - w_inv_dot Omega) + Omega x J Omega
-    torque = J * mat_vec(W, v_att - mat_vec(w_inv_dot, omega)) + cross(omega, J * omega)
+    t0, t1, t2 = v0 - m0, v1 - m1, v2 - m2
+    n0 = 1.0 * t0 + 0.0 * t1 + (-sp_) * t2
+    n1 = 0.0 * t0 + cr * t1 + (sr * cp) * t2
+    n2 = 0.0 * t0 + (-sr) * t1 + (cr * cp) * t2
+    jw0, jw1, jw2 = jx * w0, jy * w1, jz * w2
+    out[1] = jx * n0 + (w1 * jw2 - w2 * jw1)
+    out[2] = jy * n1 + (w2 * jw0 - w0 * jw2)
+    out[3] = jz * n2 + (w0 * jw1 - w1 * jw0)
     h, dh = -x[2], -x[5]
     v_h = sp[12] - kp_h * (h - sp[10]) - kd_h * dh
-    r33 = max(quat_to_rotation(x[6:10])[2, 2], R33_MIN)
-    out = np.empty(4)
+    r33 = max(rotation_entries(x[6], x[7], x[8], x[9])[8], R33_MIN)
     out[0] = vp[P_M] * (v_h + vp[P_G]) / r33
-    out[1:4] = torque
-    return out
 
 
 class Nonlinear1Controller:

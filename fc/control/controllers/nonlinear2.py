@@ -64,6 +64,22 @@ def nonlinear2_wrench(
     x: np.ndarray, sp: np.ndarray, rotor_speeds: np.ndarray, c: np.ndarray, derived: bool, vp: np.ndarray
 ) -> np.ndarray:
     """``[T, M_B]`` of Nonlinear2, as printed or (``derived``) as derived."""
+    out = np.empty(4)
+    nonlinear2_wrench_into(x, sp, rotor_speeds, c, derived, vp, out)
+    return out
+
+
+@njit
+def nonlinear2_wrench_into(
+    x: np.ndarray,
+    sp: np.ndarray,
+    rotor_speeds: np.ndarray,
+    c: np.ndarray,
+    derived: bool,
+    vp: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """``nonlinear2_wrench`` into ``out`` (4), allocating nothing."""
     eta, deta = euler_state(x)
     eta_d, deta_d, ddeta_d = euler_reference(sp)
     e_att = euler_error(eta, eta_d)
@@ -82,7 +98,6 @@ def nonlinear2_wrench(
     err_y = (c[2] ** 2 - 1.0) * e3 - (c[2] + c[3]) * e4
     err_z = (c[4] ** 2 - 1.0) * e5 - (c[4] + c[5]) * e6
     err_h = (c[6] ** 2 - 1.0) * e7 - (c[6] + c[7]) * e8
-    out = np.empty(4)
     if derived:
         a3 = (jx - jy) / jz
         out[1] = jx * (ddeta_d[0] + err_x - a1 * dp * dy + (jr / jx) * dp * w_r)
@@ -96,7 +111,6 @@ def nonlinear2_wrench(
         ddh_d = 0.0
     tilt = max(math.cos(eta[0]) * math.cos(eta[1]), R33_MIN)
     out[0] = vp[P_M] * (vp[P_G] + ddh_d + err_h) / tilt
-    return out
 
 
 class Nonlinear2Controller:

@@ -24,7 +24,7 @@ import numpy as np
 from fc.control.altitude import altitude_thrust
 from fc.control.gains import FirstOrderMode, check_positive, check_sampled_data
 from fc.kernels.jit import njit
-from fc.model.frames import cross, mat_vec, quat_conjugate, quat_multiply, quat_to_rotation
+from fc.model.frames import rotation_entries
 from fc.model.vehicle import P_JX, P_JY, P_JZ, VehicleParams
 
 
@@ -58,34 +58,76 @@ def nonlinear3_wrench(
     vp: np.ndarray,
 ) -> np.ndarray:
     """``[T, M_B]`` of Nonlinear3. ``memory`` = [Qbar (4), previous Q_e (4), started flag], updated in place."""
-    q_e = quat_multiply(quat_conjugate(sp[0:4]), x[6:10])
+    out = np.empty(4)
+    nonlinear3_wrench_into(x, sp, memory, a1, a2, gamma, k3, k4, dt, vp, out)
+    return out
+
+
+@njit
+def nonlinear3_wrench_into(
+    x: np.ndarray,
+    sp: np.ndarray,
+    memory: np.ndarray,
+    a1: float,
+    a2: float,
+    gamma: float,
+    k3: float,
+    k4: float,
+    dt: float,
+    vp: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """``nonlinear3_wrench`` into ``out`` (4), allocating nothing: the quaternion products, R_e^T
+    and the cross written out in scalars, in the order ``fc.model.frames`` computes them."""
+    # Q_e = Q_d^* Q
+    pw, px, py, pz = sp[0], -sp[1], -sp[2], -sp[3]
+    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    ew = pw * qw - px * qx - py * qy - pz * qz
+    ex = pw * qx + px * qw + py * qz - pz * qy
+    ey = pw * qy - px * qz + py * qw + pz * qx
+    ez = pw * qz + px * qy - py * qx + pz * qw
     if memory[8] == 0.0:
-        if q_e[0] < 0.0:
-            q_e = -q_e
-        memory[0:4] = q_e
+        if ew < 0.0:
+            ew, ex, ey, ez = -ew, -ex, -ey, -ez
+        memory[0], memory[1], memory[2], memory[3] = ew, ex, ey, ez
         memory[8] = 1.0
-    elif q_e[0] * memory[4] + q_e[1] * memory[5] + q_e[2] * memory[6] + q_e[3] * memory[7] < 0.0:
-        q_e = -q_e
-    memory[4:8] = q_e
-    q_bar = memory[0:4].copy()
-    q_tilde = quat_multiply(quat_conjugate(q_bar), q_e)
-    R_e_T = quat_to_rotation(q_e).T
-    J = np.array([vp[P_JX], vp[P_JY], vp[P_JZ]])
-    omega_bar_d = mat_vec(R_e_T, sp[4:7])
-    torque = -a1 * q_e[1:4] - a2 * q_tilde[1:4] + J * mat_vec(R_e_T, sp[7:10]) + cross(omega_bar_d, J * omega_bar_d)
+    elif ew * memory[4] + ex * memory[5] + ey * memory[6] + ez * memory[7] < 0.0:
+        ew, ex, ey, ez = -ew, -ex, -ey, -ez
+    memory[4], memory[5], memory[6], memory[7] = ew, ex, ey, ez
+    bw, bx, by, bz = memory[0], memory[1], memory[2], memory[3]
+    # Q~ = Qbar^* Q_e
+    cw, cx, cy, cz = bw, -bx, -by, -bz
+    tx = cw * ex + cx * ew + cy * ez - cz * ey
+    ty = cw * ey - cx * ez + cy * ew + cz * ex
+    tz = cw * ez + cx * ey - cy * ex + cz * ew
+    # R_e^T v has components R[0, i] v0 + R[1, i] v1 + R[2, i] v2
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(ew, ex, ey, ez)
+    v0, v1, v2 = sp[4], sp[5], sp[6]
+    d0 = r00 * v0 + r10 * v1 + r20 * v2  # omega_bar_d
+    d1 = r01 * v0 + r11 * v1 + r21 * v2
+    d2 = r02 * v0 + r12 * v1 + r22 * v2
+    a0_, a1_, a2_ = sp[7], sp[8], sp[9]
+    f0 = r00 * a0_ + r10 * a1_ + r20 * a2_
+    f1 = r01 * a0_ + r11 * a1_ + r21 * a2_
+    f2 = r02 * a0_ + r12 * a1_ + r22 * a2_
+    jx, jy, jz = vp[P_JX], vp[P_JY], vp[P_JZ]
+    jd0, jd1, jd2 = jx * d0, jy * d1, jz * d2
+    out[1] = -a1 * ex - a2 * tx + jx * f0 + (d1 * jd2 - d2 * jd1)
+    out[2] = -a1 * ey - a2 * ty + jy * f1 + (d2 * jd0 - d0 * jd2)
+    out[3] = -a1 * ez - a2 * tz + jz * f2 + (d0 * jd1 - d1 * jd0)
     # dQbar = 0.5 Qbar * (0, beta), beta held over the tick: Qbar <- Qbar * exp(beta dt / 2)
-    beta = gamma * q_tilde[1:4]
-    angle = math.sqrt(beta[0] ** 2 + beta[1] ** 2 + beta[2] ** 2) * dt
+    b0, b1, b2 = gamma * tx, gamma * ty, gamma * tz
+    angle = math.sqrt(b0**2 + b1**2 + b2**2) * dt
     if angle > 0.0:
         s = math.sin(0.5 * angle) / (angle / dt)
-        step = np.array([math.cos(0.5 * angle), s * beta[0], s * beta[1], s * beta[2]])
-        q_bar = quat_multiply(q_bar, step)
-        n = math.sqrt(q_bar[0] ** 2 + q_bar[1] ** 2 + q_bar[2] ** 2 + q_bar[3] ** 2)
-        memory[0:4] = q_bar / n
-    out = np.empty(4)
-    out[0] = altitude_thrust(x, sp, quat_to_rotation(x[6:10])[2, 2], k3, k4, False, vp)
-    out[1:4] = torque
-    return out
+        sw, sx, sy, sz = math.cos(0.5 * angle), s * b0, s * b1, s * b2
+        nw = bw * sw - bx * sx - by * sy - bz * sz
+        nx = bw * sx + bx * sw + by * sz - bz * sy
+        ny = bw * sy - bx * sz + by * sw + bz * sx
+        nz = bw * sz + bx * sy - by * sx + bz * sw
+        n = math.sqrt(nw**2 + nx**2 + ny**2 + nz**2)
+        memory[0], memory[1], memory[2], memory[3] = nw / n, nx / n, ny / n, nz / n
+    out[0] = altitude_thrust(x, sp, rotation_entries(qw, qx, qy, qz)[8], k3, k4, False, vp)
 
 
 class Nonlinear3Controller:
