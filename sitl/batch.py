@@ -109,19 +109,36 @@ def _wrench_into(
 
 
 @njit
-def _dryden_step(s: np.ndarray, air: np.ndarray, noise: np.ndarray, dt: float) -> None:
+def _dryden_gains(air: np.ndarray, dt: float) -> tuple:
+    """The turbulence filters' constant factors of one flight (``_dryden_step``), once a flight
+    instead of every tick: sigma_u sqrt(2 tau_u), sigma_v sqrt(tau_v), sigma_w sqrt(tau_w),
+    sqrt(3) tau_v, sqrt(3) tau_w and the white noise's 1/sqrt(dt)."""
+    tu, tv, tw = air[A_TAU_U], air[A_TAU_V], air[A_TAU_W]
+    return (
+        air[A_SIGMA_U] * math.sqrt(2.0 * tu),
+        air[A_SIGMA_V] * math.sqrt(tv),
+        air[A_SIGMA_W] * math.sqrt(tw),
+        math.sqrt(3.0) * tv,
+        math.sqrt(3.0) * tw,
+        1.0 / math.sqrt(dt),
+    )
+
+
+@njit
+def _dryden_step(s: np.ndarray, air: np.ndarray, gains: tuple, noise: np.ndarray, dt: float) -> None:
     """Advance the turbulence filters one tick (state ``s``: u, v1, v2, w1, w2), driven by white
-    noise of unit spectral density (``noise`` ~ N(0, 1), scaled by 1/sqrt(dt) here).
+    noise of unit spectral density (``noise`` ~ N(0, 1), scaled by 1/sqrt(dt)); ``gains`` from
+    ``_dryden_gains``.
 
     MIL-F-8785C forms: u is first order, sigma_u sqrt(2 tau_u) / (1 + tau_u s); v and w are
     sigma sqrt(tau) (1 + sqrt(3) tau s) / (1 + tau s)^2, with tau = L / V."""
-    scale = 1.0 / math.sqrt(dt)
+    gain_u, gain_v, gain_w, lead_v, lead_w, scale = gains
     tu, tv, tw = air[A_TAU_U], air[A_TAU_V], air[A_TAU_W]
-    s[0] += dt * (-s[0] + air[A_SIGMA_U] * math.sqrt(2.0 * tu) * noise[0] * scale) / tu
-    for j, tau, sigma, n in ((1, tv, air[A_SIGMA_V], noise[1]), (3, tw, air[A_SIGMA_W], noise[2])):
+    s[0] += dt * (-s[0] + gain_u * noise[0] * scale) / tu
+    for j, tau, gain, lead, n in ((1, tv, gain_v, lead_v, noise[1]), (3, tw, gain_w, lead_w, noise[2])):
         # (1 + tau s) a = sigma sqrt(tau) n, then (1 + tau s) y = a + sqrt(3) tau da
-        da = (-s[j] + sigma * math.sqrt(tau) * n * scale) / tau
-        dy = (-s[j + 1] + s[j] + math.sqrt(3.0) * tau * da) / tau
+        da = (-s[j] + gain * n * scale) / tau
+        dy = (-s[j + 1] + s[j] + lead * da) / tau
         s[j] += dt * da
         s[j + 1] += dt * dy
 
@@ -258,6 +275,7 @@ def fly_batch(
         turb[:] = 0.0
         np.random.seed(noise_seeds[b])
         heading_c, heading_s = math.cos(a[A_HEADING]), math.sin(a[A_HEADING])
+        dryden = _dryden_gains(a, dt)
         frame = 0
         if sensing:  # fc's estimator has had SETTLE_TICKS of the hover before the flight starts
             estimate[:] = 0.0
@@ -351,7 +369,7 @@ def fly_batch(
                 noise[0] = np.random.standard_normal()
                 noise[1] = np.random.standard_normal()
                 noise[2] = np.random.standard_normal()
-                _dryden_step(turb, a, noise, dt)
+                _dryden_step(turb, a, dryden, noise, dt)
             _wind(a, turb, t, heading_c, heading_s, wind)
             vp[P_WIND_N] = wind[0]
             vp[P_WIND_E] = wind[1]
