@@ -53,6 +53,7 @@ class Vehicle:
         if signing_key is not None:  # sign what we send; take only what is signed with the same key
             self.conn.setup_signing(signing_key, sign_outgoing=True)
         self.statustexts: list[str] = []
+        self._refusals: dict[int, str] = {}  # command -> the reason the vehicle last gave for refusing it
         self.recording: list | None = None  # (unix time, message) in and out, once record() is called
         self._last_heartbeat = 0.0
         self.vehicle_time: float | None = None  # the vehicle's clock: its newest ATTITUDE
@@ -187,7 +188,15 @@ class Vehicle:
             raise VehicleError(f"no answer to command {command} within {timeout:g} s")
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
             self.pump(0.2)
-            reasons = "; ".join(self.statustexts[before:]) or "no reason given"
+            reasons = "; ".join(self.statustexts[before:])
+            if reasons:
+                self._refusals[command] = reasons
+            elif command in self._refusals:
+                # fc says a refusal's reason at most once a second (fc.process.refusals): a retry
+                # within that second is refused for the reason it gave last time
+                reasons = f"{self._refusals[command]} (the reason given last time; fc repeats it at most once a second)"
+            else:
+                reasons = "no reason given"
             raise VehicleError(f"{RESULTS.get(ack.result, ack.result)}: {reasons}")
 
     def state(self) -> dict:

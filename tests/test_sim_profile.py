@@ -112,3 +112,20 @@ def test_bad_fc_mode_input_is_one_line_before_anything_flies(files, extra, messa
     assert out.returncode == 2, out.stdout
     assert message in out.stderr and "Traceback" not in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and out.stdout == ""
+
+
+def test_a_refused_retry_still_says_why():
+    """fc says a refusal's reason at most once a second; an arming retry inside that second is
+    refused with no new STATUSTEXT, and the ground station repeats the reason it was given."""
+    from groundstation.client import arm_when_ready
+    from groundstation.simulated_vehicle import SimulatedVehicle
+    from sitl.inprocess import InProcessVehicle
+
+    v = SimulatedVehicle(InProcessVehicle(profile="realistic", seed=1, gcs_socket=False))
+    said: list[str] = []
+    arm_when_ready(v, said.append)
+    waits = [line for line in said if line.startswith("waiting:")]
+    assert len(waits) >= 2, said  # the estimator is not valid at boot: at least one retry
+    assert all("estimate not valid yet" in line for line in waits), waits
+    assert not any("no reason given" in line for line in said), said
+    assert said[-1] == "armed"
