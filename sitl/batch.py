@@ -21,15 +21,16 @@ import math
 
 import numpy as np
 
-from fc.control.controllers.nonlinear1 import nonlinear1_wrench_into
-from fc.control.controllers.nonlinear2 import nonlinear2_wrench_into
+from fc.control.controllers.euler import euler_reference
+from fc.control.controllers.nonlinear1 import nonlinear1_wrench_given
+from fc.control.controllers.nonlinear2 import nonlinear2_wrench_given
 from fc.control.controllers.nonlinear3 import nonlinear3_wrench_into
 from fc.control.controllers.proposed import proposed_wrench_into
 from fc.control.envelope import carrot
 from fc.control.estimator import E_DH, E_H, E_H0, E_HAS_H0, E_Q, E_RATE, ESTIMATOR_SIZE, estimator_update
 from fc.control.mixer import mix_into
 from fc.kernels.jit import njit
-from fc.model.frames import quat_to_euler
+from fc.model.frames import quat_to_euler_of
 from fc.model.signals import STATE_SIZE
 from fc.model.vehicle import P_G, P_KF, P_M, P_WIND_D, P_WIND_E, P_WIND_N
 from sitl.lockstep import CHATTER_S, RUNAWAY_ALTITUDE, TUMBLING_RATE
@@ -82,7 +83,7 @@ SENSE_BARO_DT, SENSE_SETTLE_TICKS = 5 + IMU_SIZE, 6 + IMU_SIZE
 SENSE_SIZE = 7 + IMU_SIZE
 
 
-@njit
+@njit(inline=True)
 def _wrench_into(
     cid: int,
     x: np.ndarray,
@@ -92,18 +93,21 @@ def _wrench_into(
     memory: np.ndarray,
     dt: float,
     vp: np.ndarray,
+    references: np.ndarray,
+    k: int,
     out: np.ndarray,
 ) -> None:
     """The controller's wrench kernel, chosen by ``cid`` (``CONTROLLER_IDS``), into ``out``; ``g``
-    its gains."""
+    its gains; ``references[k]`` (9): the setpoint's ``euler_reference``, for the Euler-angle laws."""
     if cid == 0:
         proposed_wrench_into(x, sp, last, g, vp, out)
-    elif cid == 1:
-        nonlinear1_wrench_into(x, sp, g, vp, out)
-    elif cid == 2:
-        nonlinear2_wrench_into(x, sp, last, g, False, vp, out)
-    elif cid == 3:
-        nonlinear2_wrench_into(x, sp, last, g, True, vp, out)
+    elif cid <= 3:
+        r = references
+        given = ((r[k, 0], r[k, 1], r[k, 2]), (r[k, 3], r[k, 4], r[k, 5]), (r[k, 6], r[k, 7], r[k, 8]))
+        if cid == 1:
+            nonlinear1_wrench_given(x, sp, given, g, vp, out)
+        else:
+            nonlinear2_wrench_given(x, sp, given, last, g, cid == 3, vp, out)
     else:
         nonlinear3_wrench_into(x, sp, memory, g[0], g[1], g[2], g[3], g[4], dt, vp, out)
 
@@ -124,7 +128,7 @@ def _dryden_gains(air: np.ndarray, dt: float) -> tuple:
     )
 
 
-@njit
+@njit(inline=True)
 def _dryden_step(s: np.ndarray, air: np.ndarray, gains: tuple, noise: np.ndarray, dt: float) -> None:
     """Advance the turbulence filters one tick (state ``s``: u, v1, v2, w1, w2), driven by white
     noise of unit spectral density (``noise`` ~ N(0, 1), scaled by 1/sqrt(dt)); ``gains`` from
@@ -143,7 +147,7 @@ def _dryden_step(s: np.ndarray, air: np.ndarray, gains: tuple, noise: np.ndarray
         s[j + 1] += dt * dy
 
 
-@njit
+@njit(inline=True)
 def _wind(air: np.ndarray, turb: np.ndarray, t: float, c: float, s: float, out: np.ndarray) -> None:
     """The air's velocity (NED) at time ``t``: mean + turbulence (along/across the mean wind,
     whose heading has cosine ``c`` and sine ``s``, and vertical) + the 1-cos gust."""
@@ -252,6 +256,7 @@ def fly_batch(
     sp = np.empty(13)
     command = np.empty(4)
     wrench = np.empty(4)
+    applied = np.empty(4)
     abs_e = np.empty(5)
     prev_abs = np.zeros(5)
     sensing = sense[SENSE_ON] != 0.0
@@ -260,6 +265,16 @@ def fly_batch(
     sensed = np.empty((5, 3))  # gyro, accel, mag, GPS velocity, the truth's acceleration
     sensor_noise = np.empty(13)
     d_work = np.empty(STATE_SIZE)
+    # the Euler-angle laws' view of the setpoints, the same for every vehicle: once a tick, not
+    # once a vehicle-tick (the carrot changes only the altitude part, which it does not read)
+    euler = cid in (1, 2, 3)
+    references_euler = np.zeros((n if euler else 0, 9))
+    for k in range(references_euler.shape[0]):
+        eta_d, deta_d, ddeta_d = euler_reference(setpoints[k])
+        for i in range(3):
+            references_euler[k, i] = eta_d[i]
+            references_euler[k, 3 + i] = deta_d[i]
+            references_euler[k, 6 + i] = ddeta_d[i]
     for b in range(n_vehicles):
         vp = truth_vp[b].copy()
         a = air[b]
@@ -277,6 +292,7 @@ def fly_batch(
         heading_c, heading_s = math.cos(a[A_HEADING]), math.sin(a[A_HEADING])
         dryden = _dryden_gains(a, dt)
         frame = 0
+        slot = 0
         if sensing:  # fc's estimator has had SETTLE_TICKS of the hover before the flight starts
             estimate[:] = 0.0
             estimate[E_Q] = 1.0
@@ -299,18 +315,22 @@ def fly_batch(
         m = n
         for k in range(n):
             t = k * dt
-            x = state[:STATE_SIZE]
+            # the truth: the plant state, whose first STATE_SIZE entries are the fc.model.signals
+            # state (no view of it: a view costs two reference-count calls a tick)
+            x = state
             xc = x  # what the controller flies on: the truth, or fc's estimate of it
             if sensing:
                 _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work)
                 frame += 1
                 x_est[2] = -estimate[E_H]
                 x_est[5] = -estimate[E_DH]
-                x_est[6:10] = estimate[E_Q : E_Q + 4]
-                x_est[10:13] = estimate[E_RATE : E_RATE + 3]
+                for i in range(4):
+                    x_est[6 + i] = estimate[E_Q + i]
+                for i in range(3):
+                    x_est[10 + i] = estimate[E_RATE + i]
                 xc = x_est
             # the response, as groundstation.metrics.response_channels reads a trace
-            roll, pitch, yaw = quat_to_euler(x[6:10])
+            roll, pitch, yaw = quat_to_euler_of(x[6], x[7], x[8], x[9])
             if k > 0:
                 d = yaw - yaw_prev  # np.unwrap, one sample at a time
                 if abs(d) >= math.pi:
@@ -320,7 +340,8 @@ def fly_batch(
                     yaw_offset += dd - d
             yaw_prev = yaw
             c = sp  # scratch for the setpoint of this tick
-            c[:] = setpoints[k]
+            for i in range(13):
+                c[i] = setpoints[k, i]
             dot = abs(x[6] * c[0] + x[7] * c[1] + x[8] * c[2] + x[9] * c[3])
             response = (
                 math.degrees(roll),
@@ -352,9 +373,10 @@ def fly_batch(
                 c[10] = target
                 c[11] = 0.0
                 c[12] = 0.0
-            _wrench_into(cid, xc, c, last, gains, memory, dt, nominal_vp, wrench)
+            _wrench_into(cid, xc, c, last, gains, memory, dt, nominal_vp, references_euler, k, wrench)
             mix_into(wrench, nominal_vp, policy, command)
-            last[:] = command
+            for i in range(4):
+                last[i] = command[i]
             if b == 0 and trace.shape[0] > k:
                 trace[k, :PLANT_STATE_SIZE] = state
                 trace[k, PLANT_STATE_SIZE:] = command
@@ -362,8 +384,15 @@ def fly_batch(
                 code, at, m = DIVERGED_COMMAND, t, k + 1
                 break
             # the actuator delay: the rotors get the command of ``delay`` ticks ago
-            queue[k % (delay + 1), :] = command
-            applied = queue[(k + 1) % (delay + 1)] if delay > 0 else command
+            for i in range(4):
+                queue[slot, i] = command[i]
+            slot = slot + 1 if slot < delay else 0
+            if delay > 0:
+                for i in range(4):
+                    applied[i] = queue[slot, i]
+            else:
+                for i in range(4):
+                    applied[i] = command[i]
             # the air over this tick
             if a[A_SIGMA_U] > 0.0:
                 noise[0] = np.random.standard_normal()

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from fc.kernels.jit import njit
-from fc.model.allocation import rotor_wrench
+from fc.model.allocation import rotor_wrench, rotor_wrench_of
 from fc.model.signals import STATE_SIZE, hover_state
 from fc.model.vehicle import (
     P_G,
@@ -71,12 +71,12 @@ def derivative_into(x: np.ndarray, w: np.ndarray, vp: np.ndarray, d: np.ndarray)
         d[i] = k[i]
 
 
-@njit
+@njit(inline=True)
 def _state_tuple(x: np.ndarray) -> tuple:
     return (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12])
 
 
-@njit
+@njit(inline=True)
 def _derivative_of(x: tuple, wrench: tuple, vp: np.ndarray) -> tuple:
     """``dx/dt`` (Eq. 2-5) of the state ``x`` (13 scalars) under the rotors' ``(T, tau_x, tau_y,
     tau_z, w_r)``. RK4 holds the rotor speeds over a step, so it computes the rotor wrench once
@@ -107,7 +107,7 @@ def _derivative_of(x: tuple, wrench: tuple, vp: np.ndarray) -> tuple:
     )
 
 
-@njit
+@njit(inline=True)
 def _plus(x: tuple, h: float, k: tuple) -> tuple:
     """``x + h k`` for 13-scalar states."""
     return (
@@ -127,11 +127,10 @@ def _plus(x: tuple, h: float, k: tuple) -> tuple:
     )
 
 
-@njit
-def _rk4_of(x: tuple, w: np.ndarray, vp: np.ndarray, dt: float) -> tuple:
-    """One classical RK4 step of the 13 scalars ``x`` with rotor speeds ``w`` held; the
-    quaternion renormalised."""
-    wrench = rotor_wrench(w, vp)
+@njit(inline=True)
+def _rk4_of(x: tuple, wrench: tuple, vp: np.ndarray, dt: float) -> tuple:
+    """One classical RK4 step of the 13 scalars ``x`` under the rotors' ``rotor_wrench``, held
+    over the step (the rotor speeds are); the quaternion renormalised."""
     h = 0.5 * dt
     k1 = _derivative_of(x, wrench, vp)
     k2 = _derivative_of(_plus(x, h, k1), wrench, vp)
@@ -164,13 +163,13 @@ def _rk4_of(x: tuple, w: np.ndarray, vp: np.ndarray, dt: float) -> tuple:
 def rk4_step(x: np.ndarray, w: np.ndarray, vp: np.ndarray, dt: float) -> np.ndarray:
     """One classical RK4 step of ``body_derivative`` with rotor speeds held; quaternion renormalised."""
     out = np.empty(STATE_SIZE)
-    y = _rk4_of(_state_tuple(x), w, vp, dt)
+    y = _rk4_of(_state_tuple(x), rotor_wrench(w, vp), vp, dt)
     for i in range(STATE_SIZE):
         out[i] = y[i]
     return out
 
 
-@njit
+@njit(inline=True)
 def motor_blend(vp: np.ndarray, dt: float) -> float:
     """The share of the way from speed to command a rotor goes in one step of ``dt`` (first-order
     lag, advanced exactly; 1 without lag)."""
@@ -185,7 +184,7 @@ def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, s
     return advance_blended(state, command, vp, dt, steps, ground, motor_blend(vp, dt))
 
 
-@njit
+@njit(inline=True)
 def advance_blended(
     state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, steps: int, ground: bool, blend: float
 ) -> int:
@@ -197,7 +196,7 @@ def advance_blended(
     commanded far from the speed it has: on most ticks in a row, a limit cycle), or EVENT_NONE.
     """
     w_max = vp[P_ROTOR_MAX]
-    event = EVENT_NONE
+    event = np.int64(EVENT_NONE)  # not the literal 0: inlined, numba would type it Literal[int](0)
     c0, c1, c2, c3 = command[0], command[1], command[2], command[3]
     # NaN passes through to be reported
     c0 = min(max(c0, 0.0), w_max) if c0 == c0 else c0
@@ -205,15 +204,19 @@ def advance_blended(
     c2 = min(max(c2, 0.0), w_max) if c2 == c2 else c2
     c3 = min(max(c3, 0.0), w_max) if c3 == c3 else c3
     jump = ROTOR_JUMP_FRACTION * w_max
-    w = state[STATE_SIZE:]
-    if abs(c0 - w[0]) > jump or abs(c1 - w[1]) > jump or abs(c2 - w[2]) > jump or abs(c3 - w[3]) > jump:
+    # the rotor speeds follow the body state; indexed, not viewed (a view costs two
+    # reference-count calls a step)
+    r = STATE_SIZE
+    w0, w1, w2, w3 = state[r], state[r + 1], state[r + 2], state[r + 3]
+    if abs(c0 - w0) > jump or abs(c1 - w1) > jump or abs(c2 - w2) > jump or abs(c3 - w3) > jump:
         event |= EVENT_ROTOR_JUMP
     for _ in range(steps):
-        w[0] += (c0 - w[0]) * blend
-        w[1] += (c1 - w[1]) * blend
-        w[2] += (c2 - w[2]) * blend
-        w[3] += (c3 - w[3]) * blend
-        x = _rk4_of(_state_tuple(state), w, vp, dt)
+        state[r] += (c0 - state[r]) * blend
+        state[r + 1] += (c1 - state[r + 1]) * blend
+        state[r + 2] += (c2 - state[r + 2]) * blend
+        state[r + 3] += (c3 - state[r + 3]) * blend
+        wrench = rotor_wrench_of(state[r], state[r + 1], state[r + 2], state[r + 3], vp)
+        x = _rk4_of(_state_tuple(state), wrench, vp, dt)
         finite = True
         for i in range(STATE_SIZE):
             finite &= math.isfinite(x[i])

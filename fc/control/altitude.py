@@ -29,7 +29,7 @@ INVERTED_THRUST_FRACTION = 0.75
 """Collective past 90 deg of tilt, as a fraction of the hover thrust (see above)."""
 
 
-@njit
+@njit(inline=True)
 def altitude_thrust(
     x: np.ndarray, sp: np.ndarray, r33: float, k3: float, k4: float, feedforward: bool, vp: np.ndarray
 ) -> float:

@@ -26,7 +26,7 @@ PER_ROTOR = 1
 SATURATION_POLICIES = {"prioritised": PRIORITISED, "per-rotor": PER_ROTOR}
 
 
-@njit
+@njit(inline=True)
 def _largest_scale(base: tuple, part: tuple, s_max: float) -> float:
     """Largest ``a`` in [0, 1] with ``0 <= base_i + a part_i <= s_max`` for every rotor."""
     a = 1.0
@@ -43,7 +43,7 @@ def _largest_scale(base: tuple, part: tuple, s_max: float) -> float:
     return a
 
 
-@njit
+@njit(inline=True)
 def _feasible_interval(base: tuple, part: tuple, s_max: float) -> tuple:
     """The interval ``[lo, hi]`` of ``a`` in [0, 1] with every ``0 <= base_i + a part_i <= s_max``;
     empty when ``lo > hi``. A tolerance of 1e-9 s_max absorbs rounding."""
@@ -62,7 +62,7 @@ def _feasible_interval(base: tuple, part: tuple, s_max: float) -> tuple:
     return lo, hi
 
 
-@njit
+@njit(inline=True)
 def _max4(v: tuple) -> float:
     """The largest of four, NaN if any is (as ``np.max``)."""
     m = v[0]
@@ -77,7 +77,7 @@ def _max4(v: tuple) -> float:
     return m
 
 
-@njit
+@njit(inline=True)
 def _min4(v: tuple) -> float:
     """The smallest of four, NaN if any is (as ``np.min``)."""
     m = v[0]
@@ -100,7 +100,7 @@ def mix(wrench: np.ndarray, vp: np.ndarray, policy: int) -> np.ndarray:
     return out
 
 
-@njit
+@njit(inline=True)
 def mix_into(wrench: np.ndarray, vp: np.ndarray, policy: int, out: np.ndarray) -> None:
     """``mix`` into ``out``: the batched engine allocates nothing."""
     w = mix_of(wrench[0], wrench[1], wrench[2], wrench[3], vp, policy)
@@ -108,7 +108,7 @@ def mix_into(wrench: np.ndarray, vp: np.ndarray, policy: int, out: np.ndarray) -
         out[i] = w[i]
 
 
-@njit
+@njit(inline=True)
 def mix_of(thrust: float, tau_x: float, tau_y: float, tau_z: float, vp: np.ndarray, policy: int) -> tuple:
     """``mix`` of the wrench's four scalars, returning the four rotor speeds: the work stays in
     registers."""

@@ -91,15 +91,19 @@ def use(name: str) -> None:
         os.environ.setdefault(ENV, name)
 
 
-def njit(fn: Callable | None = None, *, export: str | None = None) -> Any:
+def njit(fn: Callable | None = None, *, export: str | None = None, inline: bool = False) -> Any:
     """Decorator for hot-path kernels: compiled and cached, no fast-math (results must match the
     plain-Python reading of the same code), and numpy's error model (a division by zero, as in an
     Euler law at pitch 90 deg, gives inf or NaN, which the runner reports, instead of raising).
 
     ``export``: the numba signature of a kernel that Python code calls, for the ``aot`` backend.
+    ``inline``: numba inlines the kernel into every kernel that calls it. For the small kernels of
+    the per-tick path (the plant's RK4, the mixer, the control laws): numba otherwise calls them,
+    passing each array as a dozen words and checking a status on return, and LLVM cannot
+    optimise across the call (the batched engine spent about a third of a tick in such calls).
     """
     if fn is None:
-        return lambda f: njit(f, export=export)
+        return lambda f: njit(f, export=export, inline=inline)
     symbol = f"{fn.__module__}.{fn.__name__}".replace(".", "__")
     if export is not None:
         EXPORTS[symbol] = (export, fn)
@@ -111,7 +115,9 @@ def njit(fn: Callable | None = None, *, export: str | None = None) -> Any:
     _point_numba_cache()
     from numba import njit as numba_njit
 
-    return numba_njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(fn)
+    return numba_njit(
+        cache=True, fastmath=False, nogil=True, error_model="numpy", inline="always" if inline else "never"
+    )(fn)
 
 
 _NUMBA_CACHE: str | None = None

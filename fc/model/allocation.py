@@ -19,20 +19,26 @@ from fc.kernels.jit import njit
 from fc.model.vehicle import P_KF, P_KM, P_L
 
 
-@njit
+@njit(inline=True)
 def rotor_wrench(w: np.ndarray, vp: np.ndarray) -> tuple:
     """Rotor speeds (rad/s, 4) -> ``(T, tau_x, tau_y, tau_z, w_r)``: thrust along -z body, body torque."""
+    return rotor_wrench_of(w[0], w[1], w[2], w[3], vp)
+
+
+@njit(inline=True)
+def rotor_wrench_of(w1: float, w2: float, w3: float, w4: float, vp: np.ndarray) -> tuple:
+    """``rotor_wrench`` of the four rotor speeds as scalars."""
     kf, km, arm = vp[P_KF], vp[P_KM], vp[P_L]
-    s1, s2, s3, s4 = w[0] * w[0], w[1] * w[1], w[2] * w[2], w[3] * w[3]
+    s1, s2, s3, s4 = w1 * w1, w2 * w2, w3 * w3, w4 * w4
     thrust = kf * (s1 + s2 + s3 + s4)
     tau_x = arm * kf * (s4 - s2)
     tau_y = arm * kf * (s1 - s3)
     tau_z = km * (s1 - s2 + s3 - s4)
-    w_r = w[0] - w[1] + w[2] - w[3]
+    w_r = w1 - w2 + w3 - w4
     return thrust, tau_x, tau_y, tau_z, w_r
 
 
-@njit
+@njit(inline=True)
 def split_wrench(thrust: float, tau_x: float, tau_y: float, tau_z: float, vp: np.ndarray) -> tuple:
     """Inverse allocation, split in parts: ``s_i = w_i^2 = base + roll_pitch_i + yaw_i``.
 

@@ -57,7 +57,7 @@ def quat_to_rotation(q: np.ndarray) -> np.ndarray:
     return np.array([[r00, r01, r02], [r10, r11, r12], [r20, r21, r22]])
 
 
-@njit
+@njit(inline=True)
 def rotation_entries(w: float, x: float, y: float, z: float) -> tuple:
     """The nine entries of ``R(q)``, row by row, as scalars: the kernels that allocate nothing
     (the proposed law, the IMU model) build their rotations from these."""
@@ -108,7 +108,12 @@ def quat_to_euler(q: np.ndarray) -> tuple:
     there yaw is reported as 0 and roll carries the whole angle, so the three angles still
     describe the same rotation. That singularity is why the attitude laws use quaternions.
     """
-    w, x, y, z = q[0], q[1], q[2], q[3]
+    return quat_to_euler_of(q[0], q[1], q[2], q[3])
+
+
+@njit(inline=True)
+def quat_to_euler_of(w: float, x: float, y: float, z: float) -> tuple:
+    """``quat_to_euler`` of the quaternion's four scalars."""
     s = 2.0 * (w * y - z * x)
     if abs(s) >= 1.0 - GIMBAL_LOCK_TOLERANCE:
         # R = Ry(+-90) Rx(roll) when yaw = 0: roll from the second row of R.

@@ -12,26 +12,26 @@ import math
 import numpy as np
 
 from fc.kernels.jit import njit
-from fc.model.frames import quat_to_euler
+from fc.model.frames import quat_to_euler_of
 
 
-@njit
+@njit(inline=True)
 def wrap(a: float) -> float:
     """Angle wrapped into [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit
+@njit(inline=True)
 def euler_state(x: np.ndarray) -> tuple:
     """``(eta, deta)``: ZYX Euler angles and their rates ``W^-1(eta) Omega`` of a state, each a
     3-tuple (the laws run every tick and allocate nothing).
 
     ``W^-1`` (``fc.model.frames.euler_rate_matrix_inverse``) written out, its trigonometry done once."""
-    r, p, y = quat_to_euler(x[6:10])
+    r, p, y = quat_to_euler_of(x[6], x[7], x[8], x[9])
     return (r, p, y), _w_inv_times(math.sin(r), math.cos(r), math.tan(p), math.cos(p), x[10], x[11], x[12])
 
 
-@njit
+@njit(inline=True)
 def _w_inv_times(sr: float, cr: float, tp: float, cp: float, a: float, b: float, c: float) -> tuple:
     """``W^-1 [a, b, c]``, rows ``[1, sr tp, cr tp], [0, cr, -sr], [0, sr/cp, cr/cp]``."""
     return (
@@ -41,12 +41,12 @@ def _w_inv_times(sr: float, cr: float, tp: float, cp: float, a: float, b: float,
     )
 
 
-@njit
+@njit(inline=True)
 def euler_reference(sp: np.ndarray) -> tuple:
     """``(eta_d, deta_d, ddeta_d)`` of a setpoint, each a 3-tuple: ``deta_d = W^-1 Omega_d``,
     ``ddeta_d = d(W^-1)/dt Omega_d + W^-1 dOmega_d`` (``fc.model.frames`` has the matrices; written out
     here, with the trigonometry done once, because this runs every tick)."""
-    r, p, y = quat_to_euler(sp[0:4])
+    r, p, y = quat_to_euler_of(sp[0], sp[1], sp[2], sp[3])
     sr, cr = math.sin(r), math.cos(r)
     sp_, cp = math.sin(p), math.cos(p)
     tp = math.tan(p)
@@ -70,7 +70,7 @@ def euler_reference(sp: np.ndarray) -> tuple:
     return (r, p, y), deta_d, ddeta_d
 
 
-@njit
+@njit(inline=True)
 def euler_error(eta: tuple, eta_d: tuple) -> tuple:
     """``eta - eta_d`` with each angle wrapped (a yaw of 179 vs -179 deg is 2 deg apart)."""
     return wrap(eta[0] - eta_d[0]), wrap(eta[1] - eta_d[1]), wrap(eta[2] - eta_d[2])

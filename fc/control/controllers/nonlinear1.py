@@ -70,12 +70,23 @@ def nonlinear1_wrench(x: np.ndarray, sp: np.ndarray, gains: np.ndarray, vp: np.n
 
 @njit
 def nonlinear1_wrench_into(x: np.ndarray, sp: np.ndarray, gains: np.ndarray, vp: np.ndarray, out: np.ndarray) -> None:
-    """``nonlinear1_wrench`` into ``out`` (4), allocating nothing: ``W`` and ``d(W^-1)/dt``
-    (``fc.model.frames.euler_rate_matrix``, ``euler_rate_matrix_inverse_derivative``) and their
-    products written out in scalars, entry by entry as those matrices and ``mat_vec`` have them."""
+    """``nonlinear1_wrench`` into ``out`` (4), allocating nothing."""
+    nonlinear1_wrench_given(x, sp, euler_reference(sp), gains, vp, out)
+
+
+@njit(inline=True)
+def nonlinear1_wrench_given(
+    x: np.ndarray, sp: np.ndarray, reference: tuple, gains: np.ndarray, vp: np.ndarray, out: np.ndarray
+) -> None:
+    """``nonlinear1_wrench_into`` with the setpoint's ``euler_reference`` given: the batched
+    engine computes it once a tick for all its vehicles, which fly the same setpoints.
+
+    ``W`` and ``d(W^-1)/dt`` (``fc.model.frames.euler_rate_matrix``,
+    ``euler_rate_matrix_inverse_derivative``) and their products are written out in scalars, entry
+    by entry as those matrices and ``mat_vec`` have them."""
     kp, kd, kp_h, kd_h = gains[0], gains[1], gains[2], gains[3]
     eta, deta = euler_state(x)
-    eta_d, deta_d, ddeta_d = euler_reference(sp)
+    eta_d, deta_d, ddeta_d = reference
     e = euler_error(eta, eta_d)
     v0 = ddeta_d[0] - kp * e[0] - kd * (deta[0] - deta_d[0])
     v1 = ddeta_d[1] - kp * e[1] - kd * (deta[1] - deta_d[1])

@@ -80,8 +80,24 @@ def nonlinear2_wrench_into(
     out: np.ndarray,
 ) -> None:
     """``nonlinear2_wrench`` into ``out`` (4), allocating nothing."""
+    nonlinear2_wrench_given(x, sp, euler_reference(sp), rotor_speeds, c, derived, vp, out)
+
+
+@njit(inline=True)
+def nonlinear2_wrench_given(
+    x: np.ndarray,
+    sp: np.ndarray,
+    reference: tuple,
+    rotor_speeds: np.ndarray,
+    c: np.ndarray,
+    derived: bool,
+    vp: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """``nonlinear2_wrench_into`` with the setpoint's ``euler_reference`` given (computed once a
+    tick by the batched engine for all its vehicles)."""
     eta, deta = euler_state(x)
-    eta_d, deta_d, ddeta_d = euler_reference(sp)
+    eta_d, deta_d, ddeta_d = reference
     e_att = euler_error(eta, eta_d)
     e1, e3, e5 = e_att[0], e_att[1], e_att[2]
     e2 = deta[0] - deta_d[0] + c[0] * e1

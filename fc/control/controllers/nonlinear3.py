@@ -63,7 +63,7 @@ def nonlinear3_wrench(
     return out
 
 
-@njit
+@njit(inline=True)
 def nonlinear3_wrench_into(
     x: np.ndarray,
     sp: np.ndarray,

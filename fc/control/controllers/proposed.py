@@ -59,7 +59,7 @@ def proposed_torque(x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2: fl
     return out
 
 
-@njit
+@njit(inline=True)
 def proposed_torque_xyz(
     x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2: float, vp: np.ndarray
 ) -> tuple[float, float, float]:
@@ -114,7 +114,7 @@ def proposed_wrench(
     return out
 
 
-@njit
+@njit(inline=True)
 def proposed_wrench_into(
     x: np.ndarray, sp: np.ndarray, rotor_speeds: np.ndarray, gains: np.ndarray, vp: np.ndarray, out: np.ndarray
 ) -> None:
