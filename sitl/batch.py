@@ -82,6 +82,12 @@ SENSE_BARO_NOISE, SENSE_BARO_EVERY, SENSE_GPS_EVERY, SENSE_GPS_NOISE = (
 SENSE_BARO_DT, SENSE_SETTLE_TICKS = 5 + IMU_SIZE, 6 + IMU_SIZE
 SENSE_SIZE = 7 + IMU_SIZE
 
+TURBULENCE_RATE_HZ = 1000.0
+"""The Dryden filters advance, on fresh white noise, at most this often (every
+``round(rate / TURBULENCE_RATE_HZ)`` ticks, the air held between): their time constants are at
+least 0.3 s (``groundstation.campaign.draws.dryden``), so 1 kHz resolves them a thousand times
+over, and at 4 kHz the three normal draws a tick were a sixth of the engine's time."""
+
 
 @njit(inline=True)
 def _wrench_into(
@@ -246,6 +252,8 @@ def fly_batch(
     dt = 1.0 / rate_hz
     plant_dt = dt / steps
     chatter_limit = max(1.0, CHATTER_S * rate_hz)
+    turbulence_every = max(1, round(rate_hz / TURBULENCE_RATE_HZ))
+    turbulence_dt = turbulence_every * dt
     flown = 0
     state = np.empty(PLANT_STATE_SIZE)
     last = np.empty(4)
@@ -290,9 +298,10 @@ def fly_batch(
         turb[:] = 0.0
         np.random.seed(noise_seeds[b])
         heading_c, heading_s = math.cos(a[A_HEADING]), math.sin(a[A_HEADING])
-        dryden = _dryden_gains(a, dt)
+        dryden = _dryden_gains(a, turbulence_dt)
         frame = 0
         slot = 0
+        turbulence_tick = 0
         if sensing:  # fc's estimator has had SETTLE_TICKS of the hover before the flight starts
             estimate[:] = 0.0
             estimate[E_Q] = 1.0
@@ -394,11 +403,12 @@ def fly_batch(
                 for i in range(4):
                     applied[i] = command[i]
             # the air over this tick
-            if a[A_SIGMA_U] > 0.0:
+            if a[A_SIGMA_U] > 0.0 and turbulence_tick == 0:
                 noise[0] = np.random.standard_normal()
                 noise[1] = np.random.standard_normal()
                 noise[2] = np.random.standard_normal()
-                _dryden_step(turb, a, dryden, noise, dt)
+                _dryden_step(turb, a, dryden, noise, turbulence_dt)
+            turbulence_tick = turbulence_tick + 1 if turbulence_tick + 1 < turbulence_every else 0
             _wind(a, turb, t, heading_c, heading_s, wind)
             vp[P_WIND_N] = wind[0]
             vp[P_WIND_E] = wind[1]
