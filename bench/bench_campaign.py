@@ -1,12 +1,12 @@
 """Speed of the batched engine (sitl.batch) against the gcs sim path, and of gcs campaign end to end.
 
-    python bench/bench_campaign.py [--flights 200] [--workers 2]
+    python bench/bench_campaign.py [--flights 200] [--workers 2] [--campaign-flights 3200]
 
 1. The proposed law flies the 45 deg roll step with a 20 ms motor lag and a 5 m/s wind, at 1 kHz
    (fc's real-time gains, k2 = 0.2: the paper's k2 = 4 needs 1.54 kHz on the yaw axis) and at the
    paper's 4 kHz: batched (one call, many vehicles) and through the gcs sim path (sitl.lockstep.fly
    with fc.control.flight_controller, one flight per call). Vehicle-steps per second on one core, and
-   their ratio.
+   their ratio. The engine's figure is the median of five runs.
 2. gcs campaign end to end (Dask workers, draws, metrics, Parquet, summary, report) on a campaign
    of the proposed law at 4 kHz: vehicle-steps per second per worker.
 
@@ -38,6 +38,9 @@ from sitl.plant import Plant
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "roll-45-step.toml"
 WIND_MPS = 5.0
+REPEATS = 5
+"""The engine's figure is the median of this many runs: this VM's speed wanders by +-20 % from
+one minute to the next."""
 
 
 def engine_rate(rate: float, gains: dict, flights: int) -> float:
@@ -46,23 +49,30 @@ def engine_rate(rate: float, gains: dict, flights: int) -> float:
     air = np.zeros((flights, AIR_SIZE))
     air[:, A_MEAN_N] = WIND_MPS
     fly(s, "proposed", v, [v], rate, gains=gains, air=air[:1])  # compiled (or loaded) before timing
-    start = time.perf_counter()
-    result = fly(s, "proposed", v, [v] * flights, rate, gains=gains, air=air)
-    return result.vehicle_steps / (time.perf_counter() - start)
+    rates = []
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        result = fly(s, "proposed", v, [v] * flights, rate, gains=gains, air=air)
+        rates.append(result.vehicle_steps / (time.perf_counter() - start))
+    return float(np.median(rates))
 
 
 def sim_path_rate(rate: float, gains: dict, flights: int) -> float:
     s = load_scenario(SCENARIO)
     v = VehicleParams(motor_tau=0.02)
     setpoints = s.setpoints(rate)
-    steps = 0
-    start = time.perf_counter()
-    for _ in range(flights):
+
+    def one() -> int:
         fc = FlightController(make_controller("proposed", v, rate, **gains), v, rate)
         plant = Plant(v, rate, ground=False, state=hover_state(s.initial_altitude))
         plant._vp = v.as_array(wind=(WIND_MPS, 0.0, 0.0))  # the same air as the batched flights
-        record = fly_lockstep(plant, fc, setpoints)
-        steps += len(record.t)
+        return len(fly_lockstep(plant, fc, setpoints).t)
+
+    one()  # compiled (or loaded) before timing
+    steps = 0
+    start = time.perf_counter()
+    for _ in range(flights):
+        steps += one()
     return steps / (time.perf_counter() - start)
 
 
@@ -105,6 +115,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--flights", type=int, default=200, help="batched flights per rate (default 200)")
     parser.add_argument("--workers", type=int, default=2, help="gcs campaign workers (default 2)")
+    parser.add_argument(
+        "--campaign-flights",
+        type=int,
+        default=3200,
+        help="flights of the end-to-end campaign (default 3200: 128 M vehicle-steps, about a minute,"
+        " so that the cluster's start-up weighs as it does on a real campaign)",
+    )
     args = parser.parse_args()
     print("flights of the 45 deg roll step, proposed law, 20 ms motor lag, 5 m/s wind; one core\n")
     print("| control rate | batched engine | gcs sim path | ratio |")
@@ -115,9 +132,9 @@ def main() -> None:
         print(
             f"| {rate:g} Hz | {batched / 1e6:.2f} M vehicle-steps/s | {single / 1e6:.3f} M | {batched / single:.1f}x |"
         )
-    per_worker, wall, steps = campaign_rate(args.flights * 4, args.workers)
+    per_worker, wall, steps = campaign_rate(args.campaign_flights, args.workers)
     print(
-        f"\ngcs campaign end to end ({args.flights * 4} flights at 4 kHz, {args.workers} workers, Dask, draws,"
+        f"\ngcs campaign end to end ({args.campaign_flights} flights at 4 kHz, {args.workers} workers, Dask, draws,"
         f" metrics, Parquet, report): {steps:,} vehicle-steps in {wall:.1f} s wall,"
         f" {per_worker / 1e6:.2f} M vehicle-steps/s per worker"
     )

@@ -29,6 +29,10 @@ from sitl.batch import CHANNELS, METRICS
 TASK_VEHICLE_STEPS = 4_000_000
 """About 4-8 s of work per task on one core: Dask's overhead per task stays small."""
 MANIFEST = "campaign.json"
+LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False}
+"""The local cluster's workers do not run Dask's statistical profiler: it samples every worker
+thread's stack every 10 ms for a dashboard that gcs campaign does not start, on the cores the
+engine flies on."""
 
 
 @dataclass(frozen=True)
@@ -179,10 +183,13 @@ def run(
     if scheduler:
         client = Client(scheduler)
     else:
+        import dask
+
         n = workers or os.cpu_count() or 1
-        cluster = LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
-        )
+        with dask.config.set(LOCAL_CLUSTER_CONFIG):  # the nannies hand it to the workers they start
+            cluster = LocalCluster(
+                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
+            )
         client = Client(cluster)
     try:
         n_workers = len(client.scheduler_info()["workers"])
