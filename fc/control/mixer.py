@@ -63,33 +63,20 @@ def _feasible_interval(base: tuple, part: tuple, s_max: float) -> tuple:
 
 
 @njit(inline=True)
-def _max4(v: tuple) -> float:
-    """The largest of four, NaN if any is (as ``np.max``)."""
-    m = v[0]
-    if m != m:
-        return m
+def _min_max4(v: tuple) -> tuple[float, float]:
+    """The smallest and the largest of four; NaN both if any is (as ``np.min`` and ``np.max``)."""
+    lo = hi = v[0]
+    if lo != lo:
+        return lo, lo
     for i in range(1, 4):
         x = v[i]
         if x != x:
-            return x
-        if x > m:
-            m = x
-    return m
-
-
-@njit(inline=True)
-def _min4(v: tuple) -> float:
-    """The smallest of four, NaN if any is (as ``np.min``)."""
-    m = v[0]
-    if m != m:
-        return m
-    for i in range(1, 4):
-        x = v[i]
-        if x != x:
-            return x
-        if x < m:
-            m = x
-    return m
+            return x, x
+        if x < lo:
+            lo = x
+        if x > hi:
+            hi = x
+    return lo, hi
 
 
 @njit(export="f8[::1](f8[:], f8[:], i8)")
@@ -128,14 +115,11 @@ def mix_of(thrust: float, tau_x: float, tau_y: float, tau_z: float, vp: np.ndarr
         else:
             # Lower the collective (never raise it) until roll/pitch fits under the upper limit,
             # as PX4 desaturates; then scale roll/pitch into what is left, then yaw.
-            ceiling = s_max - _max4(roll_pitch)
-            floor = -_min4(roll_pitch)
+            rp_min, rp_max = _min_max4(roll_pitch)
+            ceiling = s_max - rp_max
+            floor = -rp_min
             if b > ceiling:
-                b = (
-                    max(ceiling, floor)
-                    if floor <= ceiling
-                    else min(b, 0.5 * (s_max - _max4(roll_pitch) - _min4(roll_pitch)))
-                )
+                b = max(ceiling, floor) if floor <= ceiling else min(b, 0.5 * (s_max - rp_max - rp_min))
                 b = max(b, 0.0)
             lowered = (b, b, b, b)
             a = _largest_scale(lowered, roll_pitch, s_max)

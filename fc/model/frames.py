@@ -25,15 +25,21 @@ PX4 SITL's default home. The plant's HIL_GPS and fc's HOME_POSITION both use it.
 @njit
 def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product ``p * q`` (the paper's otimes)."""
-    pw, px, py, pz = p[0], p[1], p[2], p[3]
-    qw, qx, qy, qz = q[0], q[1], q[2], q[3]
-    return np.array(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ]
+    w, x, y, z = quat_product(p[0], p[1], p[2], p[3], q[0], q[1], q[2], q[3])
+    return np.array([w, x, y, z])
+
+
+@njit(inline=True)
+def quat_product(
+    pw: float, px: float, py: float, pz: float, qw: float, qx: float, qy: float, qz: float
+) -> tuple[float, float, float, float]:
+    """``quat_multiply`` of two quaternions given as scalars: the kernels that allocate nothing
+    (the control laws) build their quaternion errors from it."""
+    return (
+        pw * qw - px * qx - py * qy - pz * qz,
+        pw * qx + px * qw + py * qz - pz * qy,
+        pw * qy - px * qz + py * qw + pz * qx,
+        pw * qz + px * qy - py * qx + pz * qw,
     )
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from fc.control.altitude import altitude_thrust
 from fc.control.gains import FirstOrderMode, check_positive, check_sampled_data
 from fc.kernels.jit import njit
-from fc.model.frames import rotation_entries
+from fc.model.frames import quat_product, rotation_entries
 from fc.model.vehicle import P_JX, P_JY, P_JZ, VehicleParams
 
 
@@ -80,12 +80,8 @@ def nonlinear3_wrench_into(
     """``nonlinear3_wrench`` into ``out`` (4), allocating nothing: the quaternion products, R_e^T
     and the cross written out in scalars, in the order ``fc.model.frames`` computes them."""
     # Q_e = Q_d^* Q
-    pw, px, py, pz = sp[0], -sp[1], -sp[2], -sp[3]
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-    ew = pw * qw - px * qx - py * qy - pz * qz
-    ex = pw * qx + px * qw + py * qz - pz * qy
-    ey = pw * qy - px * qz + py * qw + pz * qx
-    ez = pw * qz + px * qy - py * qx + pz * qw
+    ew, ex, ey, ez = quat_product(sp[0], -sp[1], -sp[2], -sp[3], qw, qx, qy, qz)
     if memory[8] == 0.0:
         if ew < 0.0:
             ew, ex, ey, ez = -ew, -ex, -ey, -ez
@@ -96,10 +92,7 @@ def nonlinear3_wrench_into(
     memory[4], memory[5], memory[6], memory[7] = ew, ex, ey, ez
     bw, bx, by, bz = memory[0], memory[1], memory[2], memory[3]
     # Q~ = Qbar^* Q_e
-    cw, cx, cy, cz = bw, -bx, -by, -bz
-    tx = cw * ex + cx * ew + cy * ez - cz * ey
-    ty = cw * ey - cx * ez + cy * ew + cz * ex
-    tz = cw * ez + cx * ey - cy * ex + cz * ew
+    _, tx, ty, tz = quat_product(bw, -bx, -by, -bz, ew, ex, ey, ez)
     # R_e^T v has components R[0, i] v0 + R[1, i] v1 + R[2, i] v2
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(ew, ex, ey, ez)
     v0, v1, v2 = sp[4], sp[5], sp[6]
@@ -120,11 +113,7 @@ def nonlinear3_wrench_into(
     angle = math.sqrt(b0**2 + b1**2 + b2**2) * dt
     if angle > 0.0:
         s = math.sin(0.5 * angle) / (angle / dt)
-        sw, sx, sy, sz = math.cos(0.5 * angle), s * b0, s * b1, s * b2
-        nw = bw * sw - bx * sx - by * sy - bz * sz
-        nx = bw * sx + bx * sw + by * sz - bz * sy
-        ny = bw * sy - bx * sz + by * sw + bz * sx
-        nz = bw * sz + bx * sy - by * sx + bz * sw
+        nw, nx, ny, nz = quat_product(bw, bx, by, bz, math.cos(0.5 * angle), s * b0, s * b1, s * b2)
         n = math.sqrt(nw**2 + nx**2 + ny**2 + nz**2)
         memory[0], memory[1], memory[2], memory[3] = nw / n, nx / n, ny / n, nz / n
     out[0] = altitude_thrust(x, sp, rotation_entries(qw, qx, qy, qz)[8], k3, k4, False, vp)

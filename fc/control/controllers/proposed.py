@@ -26,7 +26,7 @@ import numpy as np
 from fc.control.altitude import altitude_thrust
 from fc.control.gains import FirstOrderMode, attitude_modes, check_lyapunov, check_positive, check_sampled_data
 from fc.kernels.jit import njit
-from fc.model.frames import rotation_entries
+from fc.model.frames import quat_product, rotation_entries
 from fc.model.vehicle import P_JR, P_JX, P_JY, P_JZ, P_KRX, P_KRY, P_KRZ, VehicleParams
 
 
@@ -68,12 +68,7 @@ def proposed_torque_xyz(
     Written out in scalars: the vector form (quaternion products, R_e^T products, crosses)
     allocated some 35 small arrays a tick, 1 us of the ~1.4 us the tick took."""
     # q_e = q_d^* q (Eq. 6), the shortest way
-    pw, px, py, pz = sp[0], -sp[1], -sp[2], -sp[3]
-    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-    ew = pw * qw - px * qx - py * qy - pz * qz
-    ex = pw * qx + px * qw + py * qz - pz * qy
-    ey = pw * qy - px * qz + py * qw + pz * qx
-    ez = pw * qz + px * qy - py * qx + pz * qw
+    ew, ex, ey, ez = quat_product(sp[0], -sp[1], -sp[2], -sp[3], x[6], x[7], x[8], x[9])
     if ew < 0.0:
         ew, ex, ey, ez = -ew, -ex, -ey, -ez
     # R_e = R(q_e); R_e^T v has components R[0, i] v0 + R[1, i] v1 + R[2, i] v2
