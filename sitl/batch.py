@@ -11,8 +11,9 @@ One vehicle with the nominal truth and still air gives ``gcs sim``'s metrics (a 
 plant reads each vehicle's ``truth_vp``.
 
 Wind acts through the plant's drag on the air-relative velocity (``fc.model.vehicle.P_WIND_*``).
-Dryden turbulence (MIL-F-8785C, low altitude) is generated here per tick from seeded white
-noise; the caller gives its intensities and scales (``dryden_parameters``).
+Dryden turbulence (MIL-F-8785C, low altitude) is generated here from seeded white noise, at most
+``TURBULENCE_RATE_HZ`` (every tick up to 1 kHz); the caller gives its intensities and scales
+(``groundstation.campaign.draws.dryden``).
 """
 
 from __future__ import annotations
