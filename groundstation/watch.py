@@ -8,6 +8,8 @@ input) and the last STATUSTEXT lines. Ctrl-C leaves it cleanly.
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
 from collections import deque
 
@@ -103,16 +105,21 @@ def watch(v: Vehicle, seconds: float | None = None) -> int:
     w.take(v.heartbeat)
     end = math.inf if seconds is None else time.monotonic() + seconds
     console = Console()
+    # Ctrl-C sets a flag instead of raising: a KeyboardInterrupt raised while rich's refresh
+    # thread writes to the terminal made the write fail ("reentrant call" on stdout, a
+    # RuntimeError) and gcs exit 1 instead of 0, now and then
+    stop = threading.Event()
+    previous = signal.signal(signal.SIGINT, lambda *_: stop.set())
     try:
         with Live(w.render(), console=console, refresh_per_second=REFRESH_HZ, transient=False) as live:
-            while time.monotonic() < end:
+            while time.monotonic() < end and not stop.is_set():
                 tick_end = time.monotonic() + 1.0 / REFRESH_HZ
-                while (left := tick_end - time.monotonic()) > 0:
+                while (left := tick_end - time.monotonic()) > 0 and not stop.is_set():
                     v.keepalive()
                     m = v.conn.recv_match(blocking=True, timeout=left)
                     if m is not None:
                         w.take(m)
                 live.update(w.render())
-    except KeyboardInterrupt:
-        pass
+    finally:
+        signal.signal(signal.SIGINT, previous)
     return 0
