@@ -245,7 +245,8 @@ def test_gcs_fly_flies_a_lockstep_or_sped_up_vehicle_to_the_same_metrics(flown, 
     assert fly.returncode == 0, fly.stderr + fly.stdout
     fast, real = json.loads(fly.stdout), flown["fly"]
     assert not fast["diverged"], fast["diverged_reason"]
-    assert fast["real_time_factor"] > (5.0 if clock == ("--lockstep",) else 3.0)
+    # its clock ran ahead of ours (how far is a benchmark's business, not a test's: bench/bench_sim.py)
+    assert fast["real_time_factor"] > 1.0
     for metric in ("settling_time", "iae", "max_error"):  # the commanded channel: within 3 %
         a, b = fast["channels"]["roll"][metric], real["channels"]["roll"][metric]
         assert a == pytest.approx(b, rel=0.03), metric
