@@ -19,6 +19,7 @@ Dryden turbulence (MIL-F-8785C, low altitude) is generated here from seeded whit
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -88,6 +89,33 @@ TURBULENCE_RATE_HZ = 1000.0
 ``round(rate / TURBULENCE_RATE_HZ)`` ticks, the air held between): their time constants are at
 least 0.3 s (``groundstation.campaign.draws.dryden``), so 1 kHz resolves them a thousand times
 over, and at 4 kHz the three normal draws a tick were a sixth of the engine's time."""
+
+
+# the rows of the flight loop's scratch, which fly_batch allocates (the loop cannot: _fly_ideal)
+(
+    W_STATE,
+    W_LAST,
+    W_MEMORY,
+    W_TURB,
+    W_NOISE,
+    W_WIND,
+    W_SETPOINT,
+    W_COMMAND,
+    W_WRENCH,
+    W_APPLIED,
+    W_ABS_E,
+    W_PREV_ABS,
+    W_OVER,
+    W_IAE,
+    W_MAX_E,
+    W_ESTIMATE,
+    W_X_EST,
+    W_D,
+    W_SENSOR_NOISE,
+    W_SENSED,
+) = range(20)
+WORK_ROWS = W_SENSED + 5
+WORK_COLS = max(PLANT_STATE_SIZE, ESTIMATOR_SIZE, 13)
 
 
 @njit(inline=True)
@@ -212,7 +240,6 @@ def _sense(
     )
 
 
-@njit
 def fly_batch(
     cid: int,
     gains: np.ndarray,
@@ -247,203 +274,292 @@ def fly_batch(
     ``trace`` (n, 21) or (0, 21): when it has rows, vehicle 0's plant state (13 + 4 rotor speeds)
     before each tick and the tick's command; no trajectory is kept otherwise. ``sense``
     (SENSE_SIZE): with ``sense[SENSE_ON]``, the controller flies on fc's estimator, fed every tick
-    with the truth's sensors (``_sense``), instead of on the truth."""
+    with the truth's sensors (``_sense``), instead of on the truth.
+
+    Allocates what the flight loop needs and flies it: ``_fly_ideal``, compiled without numba's
+    reference counting (``fc.kernels.jit.njit``), or, with ``sense[SENSE_ON]``, ``_fly_sensing``
+    (fc's estimator allocates)."""
+    loop = _fly_sensing if sense[SENSE_ON] != 0.0 else _fly_ideal
+    return loop(
+        cid,
+        gains,
+        nominal_vp,
+        truth_vp,
+        delay_ticks,
+        air,
+        noise_seeds,
+        initial_state,
+        setpoints,
+        references,
+        judge,
+        rate_hz,
+        steps,
+        policy,
+        reach,
+        hover_speed,
+        sense,
+        out,
+        status,
+        trace,
+        _euler_references(cid, setpoints),
+        np.zeros((WORK_ROWS, WORK_COLS)),
+        np.empty(5, dtype=np.int64),
+        np.empty((1 + int(delay_ticks.max(initial=0)), 4)),
+        np.empty(truth_vp.shape[1]),
+    )
+
+
+@njit
+def _euler_references(cid: int, setpoints: np.ndarray) -> np.ndarray:
+    """The Euler-angle laws' view of the setpoints (``euler_reference``: 9 per tick), the same for
+    every vehicle: once a tick, not once a vehicle-tick (the carrot changes only the altitude part,
+    which it does not read). No rows for the proposed law and Nonlinear3."""
     n = setpoints.shape[0]
-    n_vehicles = truth_vp.shape[0]
-    dt = 1.0 / rate_hz
-    plant_dt = dt / steps
-    chatter_limit = max(1.0, CHATTER_S * rate_hz)
-    turbulence_every = max(1, round(rate_hz / TURBULENCE_RATE_HZ))
-    turbulence_dt = turbulence_every * dt
-    flown = 0
-    state = np.empty(PLANT_STATE_SIZE)
-    last = np.empty(4)
-    memory = np.zeros(9)
-    turb = np.zeros(5)
-    noise = np.zeros(3)
-    wind = np.zeros(3)
-    sp = np.empty(13)
-    command = np.empty(4)
-    wrench = np.empty(4)
-    applied = np.empty(4)
-    abs_e = np.empty(5)
-    prev_abs = np.zeros(5)
-    sensing = sense[SENSE_ON] != 0.0
-    estimate = np.zeros(ESTIMATOR_SIZE)
-    x_est = np.zeros(STATE_SIZE)
-    sensed = np.empty((5, 3))  # gyro, accel, mag, GPS velocity, the truth's acceleration
-    sensor_noise = np.empty(13)
-    d_work = np.empty(STATE_SIZE)
-    # the Euler-angle laws' view of the setpoints, the same for every vehicle: once a tick, not
-    # once a vehicle-tick (the carrot changes only the altitude part, which it does not read)
-    euler = cid in (1, 2, 3)
-    references_euler = np.zeros((n if euler else 0, 9))
-    for k in range(references_euler.shape[0]):
+    references = np.zeros((n if cid in (1, 2, 3) else 0, 9))
+    for k in range(references.shape[0]):
         eta_d, deta_d, ddeta_d = euler_reference(setpoints[k])
         for i in range(3):
-            references_euler[k, i] = eta_d[i]
-            references_euler[k, 3 + i] = deta_d[i]
-            references_euler[k, 6 + i] = ddeta_d[i]
-    for b in range(n_vehicles):
-        vp = truth_vp[b].copy()
-        a = air[b]
-        delay = delay_ticks[b]
-        blend = motor_blend(vp, plant_dt)
-        queue = np.empty((delay + 1, 4))
-        for i in range(delay + 1):
-            queue[i, :] = hover_speed
-        state[:STATE_SIZE] = initial_state
-        state[STATE_SIZE:] = math.sqrt(vp[P_M] * vp[P_G] / (4.0 * vp[P_KF]))  # hovering, in its truth
-        last[:] = hover_speed
-        memory[:] = 0.0
-        turb[:] = 0.0
-        np.random.seed(noise_seeds[b])
-        heading_c, heading_s = math.cos(a[A_HEADING]), math.sin(a[A_HEADING])
-        dryden = _dryden_gains(a, turbulence_dt)
-        frame = 0
-        slot = 0
-        turbulence_tick = 0
-        if sensing:  # fc's estimator has had SETTLE_TICKS of the hover before the flight starts
-            estimate[:] = 0.0
-            estimate[E_Q] = 1.0
-            estimate[E_H0] = FIELD_ALTITUDE_MSL_M  # the baro at the origin: h is altitude, as fc's
-            estimate[E_HAS_H0] = 1.0
-            estimate[E_H] = -state[2]
-            for _ in range(int(sense[SENSE_SETTLE_TICKS])):
-                _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work)
-                frame += 1
-        # metrics, channel by channel: last sample outside the band, overshoot, IAE, max |e|
-        last_out = np.full(5, -1)
-        over = np.full(5, -np.inf)
-        iae = np.zeros(5)
-        max_e = np.zeros(5)
-        yaw_prev = 0.0
-        yaw_offset = 0.0
-        chatter = 0.0
-        code = DIVERGED_NONE
-        at = np.nan
-        m = n
-        for k in range(n):
-            t = k * dt
-            # the truth: the plant state, whose first STATE_SIZE entries are the fc.model.signals
-            # state (no view of it: a view costs two reference-count calls a tick)
-            x = state
-            xc = x  # what the controller flies on: the truth, or fc's estimate of it
-            if sensing:
-                _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work)
-                frame += 1
-                x_est[2] = -estimate[E_H]
-                x_est[5] = -estimate[E_DH]
-                for i in range(4):
-                    x_est[6 + i] = estimate[E_Q + i]
-                for i in range(3):
-                    x_est[10 + i] = estimate[E_RATE + i]
-                xc = x_est
-            # the response, as groundstation.metrics.response_channels reads a trace
-            roll, pitch, yaw = quat_to_euler_of(x[6], x[7], x[8], x[9])
-            if k > 0:
-                d = yaw - yaw_prev  # np.unwrap, one sample at a time
-                if abs(d) >= math.pi:
-                    dd = ((d + math.pi) % (2.0 * math.pi)) - math.pi
-                    if dd == -math.pi and d > 0:
-                        dd = math.pi
-                    yaw_offset += dd - d
-            yaw_prev = yaw
-            c = sp  # scratch for the setpoint of this tick
-            for i in range(13):
-                c[i] = setpoints[k, i]
-            dot = abs(x[6] * c[0] + x[7] * c[1] + x[8] * c[2] + x[9] * c[3])
-            response = (
-                math.degrees(roll),
-                math.degrees(pitch),
-                math.degrees(yaw + yaw_offset),
-                -x[2],
-                math.degrees(2.0 * math.acos(min(max(dot, 0.0), 1.0))),
-            )
-            for ch in range(5):
-                e = response[ch] - references[ch, k]
-                if ch < 3 and not -180.0 <= e < 180.0:  # wrapped as metrics.wrap_angle does
-                    e = math.degrees(((math.radians(e) + math.pi) % (2.0 * math.pi)) - math.pi)
-                ae = abs(e)
-                abs_e[ch] = ae
-                if ae > judge[ch, J_BAND]:
-                    last_out[ch] = k
-                if judge[ch, J_OVERSHOOT] != 0.0:
-                    past = judge[ch, J_DIRECTION] * (response[ch] - judge[ch, J_FINAL])
-                    if past > over[ch]:
-                        over[ch] = past
+            references[k, i] = eta_d[i]
+            references[k, 3 + i] = deta_d[i]
+            references[k, 6 + i] = ddeta_d[i]
+    return references
+
+
+def _flight_loop(sensing: bool) -> Callable:
+    """fly_batch's flight loop, with (``sensing``) or without fc's estimator in it.
+
+    ``sensing`` is a constant of the compiled kernel, so numba prunes the estimator's branches
+    from the ideal loop, which can then be compiled without reference counting."""
+
+    @njit(refcounted=sensing)
+    def fly_vehicles(
+        cid: int,
+        gains: np.ndarray,
+        nominal_vp: np.ndarray,
+        truth_vp: np.ndarray,
+        delay_ticks: np.ndarray,
+        air: np.ndarray,
+        noise_seeds: np.ndarray,
+        initial_state: np.ndarray,
+        setpoints: np.ndarray,
+        references: np.ndarray,
+        judge: np.ndarray,
+        rate_hz: float,
+        steps: int,
+        policy: int,
+        reach: float,
+        hover_speed: float,
+        sense: np.ndarray,
+        out: np.ndarray,
+        status: np.ndarray,
+        trace: np.ndarray,
+        references_euler: np.ndarray,
+        work: np.ndarray,
+        last_out: np.ndarray,
+        queue: np.ndarray,
+        vp: np.ndarray,
+    ) -> int:
+        """The vehicles of ``fly_batch``, in its scratch: ``work`` (WORK_ROWS, WORK_COLS), ``last_out``
+        (5, int), ``queue`` (the longest delay + 1, 4) and ``vp`` (P,)."""
+        n = setpoints.shape[0]
+        n_vehicles = truth_vp.shape[0]
+        dt = 1.0 / rate_hz
+        plant_dt = dt / steps
+        chatter_limit = max(1.0, CHATTER_S * rate_hz)
+        turbulence_every = max(1, round(rate_hz / TURBULENCE_RATE_HZ))
+        turbulence_dt = turbulence_every * dt
+        flown = 0
+        state, last, memory, turb = (
+            work[W_STATE, :PLANT_STATE_SIZE],
+            work[W_LAST, :4],
+            work[W_MEMORY, :9],
+            work[W_TURB, :5],
+        )
+        noise, wind, sp = work[W_NOISE, :3], work[W_WIND, :3], work[W_SETPOINT, :13]
+        wrench, applied, command = work[W_WRENCH, :4], work[W_APPLIED, :4], work[W_COMMAND, :4]
+        abs_e, prev_abs = work[W_ABS_E, :5], work[W_PREV_ABS, :5]
+        over, iae, max_e = work[W_OVER, :5], work[W_IAE, :5], work[W_MAX_E, :5]
+        estimate, x_est, d_work = work[W_ESTIMATE, :ESTIMATOR_SIZE], work[W_X_EST, :STATE_SIZE], work[W_D, :STATE_SIZE]
+        sensed = work[W_SENSED : W_SENSED + 5, :3]  # gyro, accel, mag, GPS velocity, the truth's acceleration
+        sensor_noise = work[W_SENSOR_NOISE, :13]
+        for b in range(n_vehicles):
+            for i in range(vp.shape[0]):
+                vp[i] = truth_vp[b, i]
+            a = air[b]
+            delay = delay_ticks[b]
+            blend = motor_blend(vp, plant_dt)
+            for i in range(delay + 1):
+                for j in range(4):
+                    queue[i, j] = hover_speed
+            for i in range(STATE_SIZE):
+                state[i] = initial_state[i]
+            w_hover = math.sqrt(vp[P_M] * vp[P_G] / (4.0 * vp[P_KF]))  # hovering, in its truth
+            for i in range(STATE_SIZE, PLANT_STATE_SIZE):
+                state[i] = w_hover
+            for i in range(4):
+                last[i] = hover_speed
+            for i in range(9):
+                memory[i] = 0.0
+            for i in range(5):
+                turb[i] = 0.0
+                prev_abs[i] = 0.0
+            np.random.seed(noise_seeds[b])
+            heading_c, heading_s = math.cos(a[A_HEADING]), math.sin(a[A_HEADING])
+            dryden = _dryden_gains(a, turbulence_dt)
+            frame = 0
+            slot = 0
+            turbulence_tick = 0
+            if sensing:  # fc's estimator has had SETTLE_TICKS of the hover before the flight starts
+                for i in range(ESTIMATOR_SIZE):
+                    estimate[i] = 0.0
+                estimate[E_Q] = 1.0
+                estimate[E_H0] = FIELD_ALTITUDE_MSL_M  # the baro at the origin: h is altitude, as fc's
+                estimate[E_HAS_H0] = 1.0
+                estimate[E_H] = -state[2]
+                for _ in range(int(sense[SENSE_SETTLE_TICKS])):
+                    _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work)
+                    frame += 1
+            # metrics, channel by channel: last sample outside the band, overshoot, IAE, max |e|
+            for i in range(5):
+                last_out[i] = -1
+                over[i] = -np.inf
+                iae[i] = 0.0
+                max_e[i] = 0.0
+            yaw_prev = 0.0
+            yaw_offset = 0.0
+            chatter = 0.0
+            code = DIVERGED_NONE
+            at = np.nan
+            m = n
+            for k in range(n):
+                t = k * dt
+                # the truth: the plant state, whose first STATE_SIZE entries are the fc.model.signals
+                # state (no view of it: a view costs two reference-count calls a tick)
+                x = state
+                xc = x  # what the controller flies on: the truth, or fc's estimate of it
+                if sensing:
+                    _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work)
+                    frame += 1
+                    x_est[2] = -estimate[E_H]
+                    x_est[5] = -estimate[E_DH]
+                    for i in range(4):
+                        x_est[6 + i] = estimate[E_Q + i]
+                    for i in range(3):
+                        x_est[10 + i] = estimate[E_RATE + i]
+                    xc = x_est
+                # the response, as groundstation.metrics.response_channels reads a trace
+                roll, pitch, yaw = quat_to_euler_of(x[6], x[7], x[8], x[9])
                 if k > 0:
-                    iae[ch] += 0.5 * (prev_abs[ch] + ae) * dt
-                if ae > max_e[ch]:
-                    max_e[ch] = ae
-                prev_abs[ch] = ae
-            # the tick: fc.control.flight_controller.FlightController.tick
-            target = carrot(c[10], -xc[2], reach)
-            if target != c[10]:
-                c[10] = target
-                c[11] = 0.0
-                c[12] = 0.0
-            _wrench_into(cid, xc, c, last, gains, memory, dt, nominal_vp, references_euler, k, wrench)
-            mix_into(wrench, nominal_vp, policy, command)
-            for i in range(4):
-                last[i] = command[i]
-            if b == 0 and trace.shape[0] > k:
-                trace[k, :PLANT_STATE_SIZE] = state
-                trace[k, PLANT_STATE_SIZE:] = command
-            if not math.isfinite(command[0] + command[1] + command[2] + command[3]):
-                code, at, m = DIVERGED_COMMAND, t, k + 1
-                break
-            # the actuator delay: the rotors get the command of ``delay`` ticks ago
-            for i in range(4):
-                queue[slot, i] = command[i]
-            slot = slot + 1 if slot < delay else 0
-            if delay > 0:
+                    d = yaw - yaw_prev  # np.unwrap, one sample at a time
+                    if abs(d) >= math.pi:
+                        dd = ((d + math.pi) % (2.0 * math.pi)) - math.pi
+                        if dd == -math.pi and d > 0:
+                            dd = math.pi
+                        yaw_offset += dd - d
+                yaw_prev = yaw
+                c = sp  # scratch for the setpoint of this tick
+                for i in range(13):
+                    c[i] = setpoints[k, i]
+                dot = abs(x[6] * c[0] + x[7] * c[1] + x[8] * c[2] + x[9] * c[3])
+                response = (
+                    math.degrees(roll),
+                    math.degrees(pitch),
+                    math.degrees(yaw + yaw_offset),
+                    -x[2],
+                    math.degrees(2.0 * math.acos(min(max(dot, 0.0), 1.0))),
+                )
+                for ch in range(5):
+                    e = response[ch] - references[ch, k]
+                    if ch < 3 and not -180.0 <= e < 180.0:  # wrapped as metrics.wrap_angle does
+                        e = math.degrees(((math.radians(e) + math.pi) % (2.0 * math.pi)) - math.pi)
+                    ae = abs(e)
+                    abs_e[ch] = ae
+                    if ae > judge[ch, J_BAND]:
+                        last_out[ch] = k
+                    if judge[ch, J_OVERSHOOT] != 0.0:
+                        past = judge[ch, J_DIRECTION] * (response[ch] - judge[ch, J_FINAL])
+                        if past > over[ch]:
+                            over[ch] = past
+                    if k > 0:
+                        iae[ch] += 0.5 * (prev_abs[ch] + ae) * dt
+                    if ae > max_e[ch]:
+                        max_e[ch] = ae
+                    prev_abs[ch] = ae
+                # the tick: fc.control.flight_controller.FlightController.tick
+                target = carrot(c[10], -xc[2], reach)
+                if target != c[10]:
+                    c[10] = target
+                    c[11] = 0.0
+                    c[12] = 0.0
+                _wrench_into(cid, xc, c, last, gains, memory, dt, nominal_vp, references_euler, k, wrench)
+                mix_into(wrench, nominal_vp, policy, command)
                 for i in range(4):
-                    applied[i] = queue[slot, i]
-            else:
-                for i in range(4):
-                    applied[i] = command[i]
-            # the air over this tick
-            if a[A_SIGMA_U] > 0.0 and turbulence_tick == 0:
-                noise[0] = np.random.standard_normal()
-                noise[1] = np.random.standard_normal()
-                noise[2] = np.random.standard_normal()
-                _dryden_step(turb, a, dryden, noise, turbulence_dt)
-            turbulence_tick = turbulence_tick + 1 if turbulence_tick + 1 < turbulence_every else 0
-            _wind(a, turb, t, heading_c, heading_s, wind)
-            vp[P_WIND_N] = wind[0]
-            vp[P_WIND_E] = wind[1]
-            vp[P_WIND_D] = wind[2]
-            event = advance_blended(state, applied, vp, plant_dt, steps, False, blend)
-            flown += steps
-            if event & EVENT_NOT_FINITE:
-                code, at, m = DIVERGED_STATE, t + dt, k + 1
-                break
-            if event & EVENT_ROTOR_JUMP:
-                chatter += 1.0
-                if chatter >= chatter_limit:
-                    code, at, m = DIVERGED_CHATTER, t + dt, k + 1
+                    last[i] = command[i]
+                if b == 0 and trace.shape[0] > k:
+                    for i in range(PLANT_STATE_SIZE):
+                        trace[k, i] = state[i]
+                    for i in range(4):
+                        trace[k, PLANT_STATE_SIZE + i] = command[i]
+                if not math.isfinite(command[0] + command[1] + command[2] + command[3]):
+                    code, at, m = DIVERGED_COMMAND, t, k + 1
                     break
-            elif chatter > 0.0:
-                chatter = max(0.0, chatter - 0.25)
-            if abs(state[10]) > TUMBLING_RATE or abs(state[11]) > TUMBLING_RATE or abs(state[12]) > TUMBLING_RATE:
-                code, at, m = DIVERGED_TUMBLING, t + dt, k + 1
-                break
-            if abs(-state[2] - setpoints[k, 10]) > RUNAWAY_ALTITUDE:
-                code, at, m = DIVERGED_RUNAWAY, t + dt, k + 1
-                break
-        status[b, 0] = code
-        status[b, 1] = at
-        status[b, 2] = m * steps
-        for ch in range(5):
-            if last_out[ch] < 0:
-                settling = 0.0
-            elif last_out[ch] == m - 1:
-                settling = np.nan
-            else:
-                settling = max(0.0, (last_out[ch] + 1) * dt - judge[ch, J_T_MOVE])
-            out[b, ch, 0] = settling
-            out[b, ch, 1] = max(0.0, over[ch]) / judge[ch, J_STEP] * 100.0 if judge[ch, J_OVERSHOOT] else np.nan
-            out[b, ch, 2] = iae[ch]
-            out[b, ch, 3] = max_e[ch]
-    return flown
+                # the actuator delay: the rotors get the command of ``delay`` ticks ago
+                for i in range(4):
+                    queue[slot, i] = command[i]
+                slot = slot + 1 if slot < delay else 0
+                if delay > 0:
+                    for i in range(4):
+                        applied[i] = queue[slot, i]
+                else:
+                    for i in range(4):
+                        applied[i] = command[i]
+                # the air over this tick
+                if a[A_SIGMA_U] > 0.0 and turbulence_tick == 0:
+                    noise[0] = np.random.standard_normal()
+                    noise[1] = np.random.standard_normal()
+                    noise[2] = np.random.standard_normal()
+                    _dryden_step(turb, a, dryden, noise, turbulence_dt)
+                turbulence_tick = turbulence_tick + 1 if turbulence_tick + 1 < turbulence_every else 0
+                _wind(a, turb, t, heading_c, heading_s, wind)
+                vp[P_WIND_N] = wind[0]
+                vp[P_WIND_E] = wind[1]
+                vp[P_WIND_D] = wind[2]
+                event = advance_blended(state, applied, vp, plant_dt, steps, False, blend)
+                flown += steps
+                if event & EVENT_NOT_FINITE:
+                    code, at, m = DIVERGED_STATE, t + dt, k + 1
+                    break
+                if event & EVENT_ROTOR_JUMP:
+                    chatter += 1.0
+                    if chatter >= chatter_limit:
+                        code, at, m = DIVERGED_CHATTER, t + dt, k + 1
+                        break
+                elif chatter > 0.0:
+                    chatter = max(0.0, chatter - 0.25)
+                if abs(state[10]) > TUMBLING_RATE or abs(state[11]) > TUMBLING_RATE or abs(state[12]) > TUMBLING_RATE:
+                    code, at, m = DIVERGED_TUMBLING, t + dt, k + 1
+                    break
+                if abs(-state[2] - setpoints[k, 10]) > RUNAWAY_ALTITUDE:
+                    code, at, m = DIVERGED_RUNAWAY, t + dt, k + 1
+                    break
+            status[b, 0] = code
+            status[b, 1] = at
+            status[b, 2] = m * steps
+            for ch in range(5):
+                if last_out[ch] < 0:
+                    settling = 0.0
+                elif last_out[ch] == m - 1:
+                    settling = np.nan
+                else:
+                    settling = max(0.0, (last_out[ch] + 1) * dt - judge[ch, J_T_MOVE])
+                out[b, ch, 0] = settling
+                out[b, ch, 1] = max(0.0, over[ch]) / judge[ch, J_STEP] * 100.0 if judge[ch, J_OVERSHOOT] else np.nan
+                out[b, ch, 2] = iae[ch]
+                out[b, ch, 3] = max_e[ch]
+        return flown
+
+    return fly_vehicles
+
+
+_fly_ideal = _flight_loop(False)
+_fly_sensing = _flight_loop(True)

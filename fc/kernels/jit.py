@@ -91,7 +91,9 @@ def use(name: str) -> None:
         os.environ.setdefault(ENV, name)
 
 
-def njit(fn: Callable | None = None, *, export: str | None = None, inline: bool = False) -> Any:
+def njit(
+    fn: Callable | None = None, *, export: str | None = None, inline: bool = False, refcounted: bool = True
+) -> Any:
     """Decorator for hot-path kernels: compiled and cached, no fast-math (results must match the
     plain-Python reading of the same code), and numpy's error model (a division by zero, as in an
     Euler law at pitch 90 deg, gives inf or NaN, which the runner reports, instead of raising).
@@ -101,9 +103,14 @@ def njit(fn: Callable | None = None, *, export: str | None = None, inline: bool 
     the per-tick path (the plant's RK4, the mixer, the control laws): numba otherwise calls them,
     passing each array as a dozen words and checking a status on return, and LLVM cannot
     optimise across the call (the batched engine spent about a third of a tick in such calls).
+    ``refcounted=False``: compiled without numba's reference counting of arrays (its ``_nrt``
+    flag), and so are the kernels it calls. Every array a kernel passes to an inlined kernel, or
+    names twice, costs an atomic increment and decrement, and an atomic is a full barrier to the
+    CPU's out-of-order execution: half of the batched engine's time went to them. Such a kernel
+    cannot allocate (no ``np.empty``, no slice assignment, no ``copy``): its caller does.
     """
     if fn is None:
-        return lambda f: njit(f, export=export, inline=inline)
+        return lambda f: njit(f, export=export, inline=inline, refcounted=refcounted)
     symbol = f"{fn.__module__}.{fn.__name__}".replace(".", "__")
     if export is not None:
         EXPORTS[symbol] = (export, fn)
@@ -115,9 +122,10 @@ def njit(fn: Callable | None = None, *, export: str | None = None, inline: bool 
     _point_numba_cache()
     from numba import njit as numba_njit
 
-    return numba_njit(
-        cache=True, fastmath=False, nogil=True, error_model="numpy", inline="always" if inline else "never"
-    )(fn)
+    options: dict[str, Any] = {"inline": "always" if inline else "never"}
+    if not refcounted:
+        options["_nrt"] = False
+    return numba_njit(cache=True, fastmath=False, nogil=True, error_model="numpy", **options)(fn)
 
 
 _NUMBA_CACHE: str | None = None
