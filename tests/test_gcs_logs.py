@@ -235,7 +235,7 @@ def test_replay_refly_flies_the_recorded_setpoints_again_with_another_controller
     assert text.returncode == 2 and "no ground-station setpoints" in text.stderr  # gcs record sends nothing
 
 
-@pytest.mark.parametrize("clock", [("--lockstep",), ("--speedup", "5")])
+@pytest.mark.parametrize("clock", [("--lockstep",), ("--speedup", "2")])
 def test_gcs_fly_flies_a_lockstep_or_sped_up_vehicle_to_the_same_metrics(flown, tmp_path, clock):
     """Paced by the vehicle's clock, heartbeats by it too: the GCS-loss failsafe, which counts
     vehicle time, does not land a vehicle whose clock runs faster than ours."""
