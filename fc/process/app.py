@@ -193,6 +193,9 @@ class FlightControllerProcess:
         return messages
 
     def _flush(self) -> None:
+        """Send the outbox (acknowledgements, STATUSTEXT events). After a tick it goes before the
+        telemetry: a ground station that stops reading at the HEARTBEAT that shows a disarm must
+        already have the "disarmed: landed" that says why (gcs fly's report once lacked it)."""
         ap = self.autopilot
         out = ap.outbox
         ap.outbox = []
@@ -275,15 +278,15 @@ class FlightControllerProcess:
                     next_tick += 1.0 / self.params["FC_RATE_HZ"]
                 self.last_reply = self._actuators(msg.time_usec)
                 if self.options.gcs_sync and self.vehicle_time + 1e-9 >= next_sync:
-                    self._telemetry()
                     self._flush()
+                    self._telemetry()
                     self._gcs_barrier()
                     next_sync += self.options.gcs_sync
                     self.plant.send(self.last_reply)
                 else:  # the plant steps while we pack and send the telemetry
                     self.plant.send(self.last_reply)
-                    self._telemetry()
                     self._flush()
+                    self._telemetry()
         return 0
 
     def _gcs_barrier(self) -> None:
@@ -338,8 +341,8 @@ class FlightControllerProcess:
             self.vehicle_time = (start - t0) * speedup
             ap.tick(self.vehicle_time)
             self.plant.send(self._actuators(int(self.vehicle_time * 1e6)))
-            self._telemetry()
             self._flush()
+            self._telemetry()
             ap.health.record(start, time.monotonic() - start, late)
             # Right after the tick is the best time to read, and above ~1.2 kHz the only time: the
             # wait before a tick is then all spin and quiet, and reads nothing.
