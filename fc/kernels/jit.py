@@ -56,6 +56,7 @@ KERNEL_MODULES = (
     "fc.control.controllers.nonlinear3",
     "sitl.plant",
     "sitl.sensors",
+    "sitl.batch",
 )
 """Every module with ``@njit`` kernels: the ahead-of-time build imports them all, and its cache key
 hashes their source."""
