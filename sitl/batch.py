@@ -112,9 +112,8 @@ over, and at 4 kHz the three normal draws a tick were a sixth of the engine's ti
     W_X_EST,
     W_D,
     W_SENSOR_NOISE,
-    W_SENSED,
-) = range(20)
-WORK_ROWS = W_SENSED + 5
+) = range(19)
+WORK_ROWS = W_SENSOR_NOISE + 1
 WORK_COLS = max(PLANT_STATE_SIZE, ESTIMATOR_SIZE, 13)
 
 
@@ -306,6 +305,7 @@ def fly_batch(
         np.empty(5, dtype=np.int64),
         np.empty((1 + int(delay_ticks.max(initial=0)), 4)),
         np.empty(truth_vp.shape[1]),
+        np.empty((5, 3)),  # C-contiguous rows for the estimator's matrix products
     )
 
 
@@ -358,9 +358,11 @@ def _flight_loop(sensing: bool) -> Callable:
         last_out: np.ndarray,
         queue: np.ndarray,
         vp: np.ndarray,
+        sensed: np.ndarray,
     ) -> int:
         """The vehicles of ``fly_batch``, in its scratch: ``work`` (WORK_ROWS, WORK_COLS), ``last_out``
-        (5, int), ``queue`` (the longest delay + 1, 4) and ``vp`` (P,)."""
+        (5, int), ``queue`` (the longest delay + 1, 4), ``vp`` (P,) and ``sensed`` (5, 3: gyro,
+        accel, mag, GPS velocity, the truth's acceleration)."""
         n = setpoints.shape[0]
         n_vehicles = truth_vp.shape[0]
         dt = 1.0 / rate_hz
@@ -380,7 +382,6 @@ def _flight_loop(sensing: bool) -> Callable:
         abs_e, prev_abs = work[W_ABS_E, :5], work[W_PREV_ABS, :5]
         over, iae, max_e = work[W_OVER, :5], work[W_IAE, :5], work[W_MAX_E, :5]
         estimate, x_est, d_work = work[W_ESTIMATE, :ESTIMATOR_SIZE], work[W_X_EST, :STATE_SIZE], work[W_D, :STATE_SIZE]
-        sensed = work[W_SENSED : W_SENSED + 5, :3]  # gyro, accel, mag, GPS velocity, the truth's acceleration
         sensor_noise = work[W_SENSOR_NOISE, :13]
         for b in range(n_vehicles):
             for i in range(vp.shape[0]):
