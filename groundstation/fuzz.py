@@ -213,23 +213,25 @@ class Fuzzer:
 
 
 def flood(address: tuple[str, int], rate_hz: float, seconds: float, seed: int = 0, pool: int = 20_000) -> int:
-    """Send bad datagrams (a pool of ``pool`` from ``Fuzzer(seed)``, cycled) to ``address`` at
-    ``rate_hz`` for ``seconds``, in 1 ms bursts; returns how many were sent. Bounded in count and
-    time, and meant for loopback: a benchmark's load, not an attack tool."""
+    """Send ``rate_hz * seconds`` bad datagrams (a pool of ``pool`` from ``Fuzzer(seed)``, cycled) to
+    ``address`` at ``rate_hz``, in 1 ms bursts; returns how many were sent. A burst that is late
+    (a busy host) goes at once, so the count is reached, at most ``2 * seconds`` after the start.
+    Bounded in count and time, and meant for loopback: a benchmark's load, not an attack tool."""
     import socket
     import time
 
     datagrams = [data for _, data in Fuzzer(seed).datagrams(pool)]
     per_burst = max(1, round(rate_hz / 1000.0))
+    total = round(rate_hz * seconds)
     sent = 0
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         start = time.monotonic()
         burst = 0
-        while (now := time.monotonic()) - start < seconds:
+        while sent < total and (now := time.monotonic()) - start < 2.0 * seconds:
             due = start + burst * 1e-3
             if now < due:
                 time.sleep(due - now)
-            for _ in range(per_burst):
+            for _ in range(min(per_burst, total - sent)):
                 try:  # noqa: SIM105 - contextlib.suppress costs more in this loop
                     sock.sendto(datagrams[sent % pool], address)
                 except OSError:  # the receiver's queue is full or it went away: that datagram is lost
