@@ -58,7 +58,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="address of the GCS link's socket (default 127.0.0.1, or 0.0.0.0 when --udp/--out name a"
         " remote ground station); fc says so when it is not loopback",
     )
-    p.add_argument("--controller", choices=controller_names(), help="control law (sets FC_CTRL; default proposed)")
+    p.add_argument(
+        "--controller",
+        metavar="NAME|FILE",
+        help=f"control law: {', '.join(controller_names())} (sets FC_CTRL; default proposed), or a .py file of"
+        " your own or package.module[:NAME], flown under the guard of a built-in law (docs/controllers.md)",
+    )
     p.add_argument(
         "--rate", type=positive_number, metavar="HZ", help="control loop rate (sets FC_RATE_HZ; default 250)"
     )

@@ -75,8 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--controller",
         default=None,
-        choices=controller_names(),
-        help="control law (default: proposed; with --params, the file's FC_CTRL)",
+        metavar="NAME|FILE",
+        help=f"control law: {', '.join(controller_names())}, a .py file of your own, or package.module[:NAME]"
+        " (docs/controllers.md; default: proposed; with --params, the file's FC_CTRL)",
     )
     sim.add_argument(
         "--rate", type=positive_number, default=None, metavar="HZ", help="control loop rate in Hz (default: 4000)"

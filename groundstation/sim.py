@@ -54,6 +54,7 @@ class SimResult:
     record: FlightRecord
     references: dict[str, np.ndarray]
     metrics: dict[str, dict]
+    controller: str = ""  # the law's name (config.controller may be a file or module:NAME)
 
     def to_json(self) -> dict:
         rec = self.record
@@ -61,7 +62,7 @@ class SimResult:
         if reason is not None:
             reason = f"{reason} at t = {rec.diverged_at:.3f} s"
         return {
-            "controller": self.config.controller,
+            "controller": self.controller or self.config.controller,
             "scenario": self.scenario.name,
             "rate_hz": self.config.rate_hz,
             "plant_rate_hz": self.config.effective_plant_rate_hz,
@@ -92,7 +93,7 @@ def simulate(scenario: Scenario, config: SimConfig | None = None) -> SimResult:
     record = fly(plant, fc, scenario.setpoints(config.rate_hz))
     references = {name: refs[name][0] for name in refs}
     metrics = flight_metrics(record.t, record.state, references, record.setpoints)
-    return SimResult(scenario, config, record, references, metrics)
+    return SimResult(scenario, config, record, references, metrics, controller.name)
 
 
 TRACE_COLUMNS = (

@@ -3,7 +3,8 @@ with its own truth (mass, inertia, rotors, drag, motor lag, actuator delay) and 
 (mean wind, Dryden turbulence, a 1-cos gust), the metrics computed as the flight runs.
 
 It flies the same kernels as ``gcs sim`` (``sitl.lockstep.fly`` with ``fc.control.flight_controller``):
-the controller's wrench kernel, ``fc.control.envelope.carrot``, ``fc.control.mixer.mix`` and
+the control law's tick (``fc.control.contract``, any law: the paper's four or a user's file),
+``fc.control.envelope.carrot``, ``fc.control.mixer.mix`` and
 ``sitl.plant.advance``, in the same order; and it judges the flight as
 ``groundstation.metrics.channel_metrics`` does, sample by sample instead of on a stored trace.
 One vehicle with the nominal truth and still air gives ``gcs sim``'s metrics (a test holds it to
@@ -23,11 +24,6 @@ from collections.abc import Callable
 
 import numpy as np
 
-from fc.control.controllers.euler import euler_reference
-from fc.control.controllers.nonlinear1 import nonlinear1_wrench_given
-from fc.control.controllers.nonlinear2 import nonlinear2_wrench_given
-from fc.control.controllers.nonlinear3 import nonlinear3_wrench_into
-from fc.control.controllers.proposed import proposed_wrench_into
 from fc.control.envelope import carrot
 from fc.control.estimator import E_DH, E_H, E_H0, E_HAS_H0, E_Q, E_RATE, ESTIMATOR_SIZE, estimator_update
 from fc.control.mixer import mix_into
@@ -45,8 +41,6 @@ from sitl.plant import (
     motor_blend,
 )
 from sitl.sensors import FIELD_ALTITUDE_MSL_M, IMU_SIZE, imu_measure
-
-CONTROLLER_IDS = {"proposed": 0, "nonlinear1": 1, "nonlinear2": 2, "nonlinear2-derived": 3, "nonlinear3": 4}
 
 # Divergence reasons, as sitl.lockstep.fly words them.
 DIVERGED_NONE, DIVERGED_COMMAND, DIVERGED_STATE, DIVERGED_CHATTER, DIVERGED_TUMBLING, DIVERGED_RUNAWAY = range(6)
@@ -91,7 +85,7 @@ least 0.3 s (``groundstation.campaign.draws.dryden``), so 1 kHz resolves them a 
 over, and at 4 kHz the three normal draws a tick were a sixth of the engine's time."""
 
 
-# the rows of the flight loop's scratch, which fly_batch allocates (the loop cannot: _fly_ideal)
+# the rows of the flight loop's scratch, which fly_batch allocates (the ideal loop cannot: no reference counting)
 (
     W_STATE,
     W_LAST,
@@ -115,35 +109,6 @@ over, and at 4 kHz the three normal draws a tick were a sixth of the engine's ti
 ) = range(19)
 WORK_ROWS = W_SENSOR_NOISE + 1
 WORK_COLS = max(PLANT_STATE_SIZE, ESTIMATOR_SIZE, 13)
-
-
-@njit(inline=True)
-def _wrench_into(
-    cid: int,
-    x: np.ndarray,
-    sp: np.ndarray,
-    last: np.ndarray,
-    g: np.ndarray,
-    memory: np.ndarray,
-    dt: float,
-    vp: np.ndarray,
-    references: np.ndarray,
-    k: int,
-    out: np.ndarray,
-) -> None:
-    """The controller's wrench kernel, chosen by ``cid`` (``CONTROLLER_IDS``), into ``out``; ``g``
-    its gains; ``references[k]`` (9): the setpoint's ``euler_reference``, for the Euler-angle laws."""
-    if cid == 0:
-        proposed_wrench_into(x, sp, last, g, vp, out)
-    elif cid <= 3:
-        r = references
-        given = ((r[k, 0], r[k, 1], r[k, 2]), (r[k, 3], r[k, 4], r[k, 5]), (r[k, 6], r[k, 7], r[k, 8]))
-        if cid == 1:
-            nonlinear1_wrench_given(x, sp, given, g, vp, out)
-        else:
-            nonlinear2_wrench_given(x, sp, given, last, g, cid == 3, vp, out)
-    else:
-        nonlinear3_wrench_into(x, sp, memory, g[0], g[1], g[2], g[3], g[4], dt, vp, out)
 
 
 @njit
@@ -240,7 +205,8 @@ def _sense(
 
 
 def fly_batch(
-    cid: int,
+    tick: Callable,
+    memory_size: int,
     gains: np.ndarray,
     nominal_vp: np.ndarray,
     truth_vp: np.ndarray,
@@ -261,8 +227,10 @@ def fly_batch(
     status: np.ndarray,
     trace: np.ndarray,
 ) -> int:
-    """Fly every vehicle ``b`` of ``truth_vp`` (B, P) through ``setpoints`` (n, 13); returns the
-    vehicle-steps flown.
+    """Fly every vehicle ``b`` of ``truth_vp`` (B, P) through ``setpoints`` (n, 13) with the
+    control law whose tick is ``tick`` (``fc.control.contract``; a plain function numba knows,
+    ``fc.control.law_loader.engine_tick``), ``memory_size`` floats of memory and ``gains``;
+    returns the vehicle-steps flown.
 
     ``references`` (5, n): each channel's reference (deg, m; attitude 0). ``judge`` (5, JUDGE_SIZE):
     each channel's band, time the reference first moves, whether overshoot is judged, its
@@ -275,12 +243,12 @@ def fly_batch(
     (SENSE_SIZE): with ``sense[SENSE_ON]``, the controller flies on fc's estimator, fed every tick
     with the truth's sensors (``_sense``), instead of on the truth.
 
-    Allocates what the flight loop needs and flies it: ``_fly_ideal``, compiled without numba's
-    reference counting (``fc.kernels.jit.njit``), or, with ``sense[SENSE_ON]``, ``_fly_sensing``
-    (fc's estimator allocates)."""
-    loop = _fly_sensing if sense[SENSE_ON] != 0.0 else _fly_ideal
+    Allocates what the flight loop needs and flies it: the law's loop (``flight_loop``), compiled
+    without numba's reference counting (``fc.kernels.jit.njit``), or, with ``sense[SENSE_ON]``,
+    with it (fc's estimator allocates)."""
+    loop = flight_loop(tick, sense[SENSE_ON] != 0.0)
+    memory_size = max(1, memory_size)
     return loop(
-        cid,
         gains,
         nominal_vp,
         truth_vp,
@@ -300,8 +268,8 @@ def fly_batch(
         out,
         status,
         trace,
-        _euler_references(cid, setpoints),
-        np.zeros((WORK_ROWS, WORK_COLS)),
+        memory_size,
+        np.zeros((WORK_ROWS, max(WORK_COLS, memory_size))),
         np.empty(5, dtype=np.int64),
         np.empty((1 + int(delay_ticks.max(initial=0)), 4)),
         np.empty(truth_vp.shape[1]),
@@ -309,31 +277,26 @@ def fly_batch(
     )
 
 
-@njit
-def _euler_references(cid: int, setpoints: np.ndarray) -> np.ndarray:
-    """The Euler-angle laws' view of the setpoints (``euler_reference``: 9 per tick), the same for
-    every vehicle: once a tick, not once a vehicle-tick (the carrot changes only the altitude part,
-    which it does not read). No rows for the proposed law and Nonlinear3."""
-    n = setpoints.shape[0]
-    references = np.zeros((n if cid in (1, 2, 3) else 0, 9))
-    for k in range(references.shape[0]):
-        eta_d, deta_d, ddeta_d = euler_reference(setpoints[k])
-        for i in range(3):
-            references[k, i] = eta_d[i]
-            references[k, 3 + i] = deta_d[i]
-            references[k, 6 + i] = ddeta_d[i]
-    return references
+_LOOPS: dict[tuple[Callable, bool], Callable] = {}
 
 
-def _flight_loop(sensing: bool) -> Callable:
-    """fly_batch's flight loop, with (``sensing``) or without fc's estimator in it.
+def flight_loop(tick: Callable, sensing: bool) -> Callable:
+    """fly_batch's flight loop for the law of ``tick``, with (``sensing``) or without fc's
+    estimator in it; made once a process for each.
 
-    ``sensing`` is a constant of the compiled kernel, so numba prunes the estimator's branches
-    from the ideal loop, which can then be compiled without reference counting."""
+    ``tick`` and ``sensing`` are constants of the compiled kernel: numba inlines the law's tick
+    into the loop, and prunes the estimator's branches from the ideal loop, which can then be
+    compiled without reference counting. numba's on-disk cache keys the loop by both (the tick by
+    its module and name: ``fc.control.law_loader`` names a file's module by its text's hash)."""
+    key = (tick, sensing)
+    if key not in _LOOPS:
+        _LOOPS[key] = _flight_loop(tick, sensing)
+    return _LOOPS[key]
 
+
+def _flight_loop(tick: Callable, sensing: bool) -> Callable:
     @njit(refcounted=sensing)
     def fly_vehicles(
-        cid: int,
         gains: np.ndarray,
         nominal_vp: np.ndarray,
         truth_vp: np.ndarray,
@@ -353,7 +316,7 @@ def _flight_loop(sensing: bool) -> Callable:
         out: np.ndarray,
         status: np.ndarray,
         trace: np.ndarray,
-        references_euler: np.ndarray,
+        memory_size: int,
         work: np.ndarray,
         last_out: np.ndarray,
         queue: np.ndarray,
@@ -374,7 +337,7 @@ def _flight_loop(sensing: bool) -> Callable:
         state, last, memory, turb = (
             work[W_STATE, :PLANT_STATE_SIZE],
             work[W_LAST, :4],
-            work[W_MEMORY, :9],
+            work[W_MEMORY, :memory_size],
             work[W_TURB, :5],
         )
         noise, wind, sp = work[W_NOISE, :3], work[W_WIND, :3], work[W_SETPOINT, :13]
@@ -399,7 +362,7 @@ def _flight_loop(sensing: bool) -> Callable:
                 state[i] = w_hover
             for i in range(4):
                 last[i] = hover_speed
-            for i in range(9):
+            for i in range(memory_size):
                 memory[i] = 0.0
             for i in range(5):
                 turb[i] = 0.0
@@ -492,7 +455,7 @@ def _flight_loop(sensing: bool) -> Callable:
                     c[10] = target
                     c[11] = 0.0
                     c[12] = 0.0
-                _wrench_into(cid, xc, c, last, gains, memory, dt, nominal_vp, references_euler, k, wrench)
+                tick(xc, c, last, gains, memory, dt, nominal_vp, wrench)
                 mix_into(wrench, nominal_vp, policy, command)
                 for i in range(4):
                     last[i] = command[i]
@@ -560,7 +523,3 @@ def _flight_loop(sensing: bool) -> Callable:
         return flown
 
     return fly_vehicles
-
-
-_fly_ideal = _flight_loop(False)
-_fly_sensing = _flight_loop(True)

@@ -5,7 +5,7 @@ import pytest
 from scipy import signal
 
 from fc.control.controllers import make_controller
-from fc.control.controllers.proposed import ProposedController, ProposedGains, proposed_torque
+from fc.control.controllers.proposed import ProposedGains, proposed_torque
 from fc.control.gains import GainError
 from fc.model.frames import cross, quat_conjugate, quat_multiply, quat_to_rotation
 from fc.model.signals import setpoints_from_euler
@@ -102,7 +102,7 @@ def test_lyapunov_condition_is_refused_with_the_reason():
 
 
 def test_paper_gains_at_1_khz_are_refused_on_the_yaw_axis():
-    controller = ProposedController(VehicleParams())
+    controller = make_controller("proposed", VehicleParams())
     with pytest.raises(GainError) as err:
         controller.check_rate(1000.0)
     message = str(err.value)
@@ -110,13 +110,13 @@ def test_paper_gains_at_1_khz_are_refused_on_the_yaw_axis():
 
 
 def test_paper_gains_fly_at_2_khz_and_above():
-    controller = ProposedController(VehicleParams())
+    controller = make_controller("proposed", VehicleParams())
     for rate in (2000.0, 4000.0):
         controller.check_rate(rate)
 
 
 def test_corrected_jz_moves_the_bound_to_the_roll_axis():
-    controller = ProposedController(VehicleParams(Jz=1.3e-2))
+    controller = make_controller("proposed", VehicleParams(Jz=1.3e-2))
     controller.check_rate(1000.0)
     controller.check_rate(500.0)
     with pytest.raises(GainError, match="roll axis"):

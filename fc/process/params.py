@@ -19,8 +19,10 @@ from pathlib import Path
 
 from fc.control.envelope import CLIMB_RATE_MAX_MPS, FENCE_ALT_MAX_M, FENCE_ALT_MIN_M
 from fc.control.gain_sets import gain_set
+from fc.control.law_loader import builtin_names
 
-CONTROLLER_BY_INDEX = ("proposed", "nonlinear1", "nonlinear2", "nonlinear3", "nonlinear2-derived")
+CONTROLLER_BY_INDEX = builtin_names()
+"""FC_CTRL's values: the built-in laws in the registry's order (a user's law is FC_CTRL = its length)."""
 DEFAULT_RATE_HZ = 250.0
 """The real-time loop rate, one tick per IMU frame of the profiles: what a Python loop holds with
 sub-millisecond jitter, and what the ``realtime`` gain set is shown to fly at with a 20 ms motor lag."""
@@ -39,17 +41,22 @@ class ParamSpec:
     gain: str | None = None  # the gain's name in that controller's gains dataclass
 
 
-def _gain(
-    name: str, controller: str, gain: str, paper_default: float, doc: str, lo: float = 1e-6, hi: float = 1e6
-) -> ParamSpec:
-    default = gain_set("realtime", controller).get(gain, paper_default)
-    return ParamSpec(name, default, lo, hi, doc, controller=controller, gain=gain)
+def _gain_specs() -> tuple[ParamSpec, ...]:
+    """Every built-in law's gains as parameters, in the registry's order (``fc.control.law_loader``):
+    each named by its ``Gain.parameter``, its default the ``realtime`` gain set's value. A gain that
+    two laws share (Nonlinear3 flies with the proposed law's ALT_K3/K4) is the first law's."""
+    from fc.control.law_loader import builtin_names, load_law, parameter_names
 
-
-def _calibrated(controller: str, name: str) -> float:
-    from fc.control.calibration import calibrated
-
-    return calibrated(controller, name)
+    specs: dict[str, ParamSpec] = {}
+    for controller in builtin_names():
+        law = load_law(controller)
+        realtime = gain_set("realtime", controller)
+        for gain, name in parameter_names(law).items():
+            if name not in specs:
+                g = law.gains[gain]
+                default = realtime.get(gain, g.default)
+                specs[name] = ParamSpec(name, default, g.minimum, g.maximum, g.doc, controller=controller, gain=gain)
+    return tuple(specs.values())
 
 
 SPECS: tuple[ParamSpec, ...] = (
@@ -71,33 +78,18 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("FENCE_ALT_MAX", FENCE_ALT_MAX_M, 1.0, 10000.0, "highest altitude setpoint or takeoff accepted (m)"),
     ParamSpec("FENCE_ALT_MIN", FENCE_ALT_MIN_M, -100.0, 9999.0, "lowest altitude setpoint accepted (m; ground 0)"),
     ParamSpec("ALT_VEL_MAX", CLIMB_RATE_MAX_MPS, 0.1, 20.0, "fastest climb or descent toward a far target (m/s)"),
-    _gain("ATT_K1", "proposed", "k1", 4.0, "proposed attitude gain k1 (Eq. 16)"),
-    _gain("ATT_K2", "proposed", "k2", 4.0, "proposed attitude gain k2 (Eq. 21)"),
-    _gain("ALT_K3", "proposed", "k3", 4.0, "altitude gain k3 (Eq. 34), also Nonlinear3's"),
-    _gain("ALT_K4", "proposed", "k4", 4.0, "altitude gain k4 (Eq. 34), also Nonlinear3's"),
-    _gain("N1_Q_ATT", "nonlinear1", "q_att", _calibrated("nonlinear1", "q_att"), "Nonlinear1 attitude LQR weight"),
-    _gain("N1_Q_ALT", "nonlinear1", "q_alt", _calibrated("nonlinear1", "q_alt"), "Nonlinear1 altitude LQR weight"),
-    *(
-        _gain(f"N2_C{i}", "nonlinear2", f"c{i}", d, f"Nonlinear2 backstepping gain c{i}")
-        for i, d in enumerate((2.5, 2.5, 2.5, 2.5, 2.0, 2.0, 2.2, 0.5), start=1)
-    ),
-    _gain("N3_A1", "nonlinear3", "a1", 30.0, "Nonlinear3 attitude gain a1"),
-    _gain("N3_A2", "nonlinear3", "a2", 30.0, "Nonlinear3 auxiliary-error gain a2"),
-    _gain("N3_GAMMA", "nonlinear3", "gamma", _calibrated("nonlinear3", "gamma"), "Nonlinear3 auxiliary gain gamma"),
+    *_gain_specs(),
 )
 BY_NAME = {s.name: s for s in SPECS}
 MAX_NAME = 16  # MAVLink param_id is 16 characters
 
 
 def gain_parameters(controller: str) -> dict[str, str]:
-    """``controller``'s gain name -> the parameter that holds it (k2 -> ATT_K2). Nonlinear2's
-    derived variant shares Nonlinear2's; Nonlinear3 also takes ALT_K3/K4: it flies with the
-    proposed altitude law."""
-    base = "nonlinear2" if controller == "nonlinear2-derived" else controller
-    out = {s.gain: s.name for s in SPECS if s.controller == base and s.gain}
-    if controller == "nonlinear3":
-        out.update(k3="ALT_K3", k4="ALT_K4")
-    return out
+    """``controller``'s gain name -> the parameter that holds it (k2 -> ATT_K2), as its law
+    declares them (``fc.control.law_loader.parameter_names``)."""
+    from fc.control.law_loader import load_law, parameter_names
+
+    return parameter_names(load_law(controller))
 
 
 def gains_for(values: dict[str, float], controller: str) -> dict[str, float]:

@@ -3,7 +3,7 @@
 Everything the kernel needs that is the same for the whole batch (setpoints, references, the
 judging of each channel, the controller's gains and the nominal model) comes from the same
 places ``gcs sim`` takes it from: the scenario, ``groundstation.metrics.judging`` and the
-controller object of ``fc.control.controllers.make_controller``.
+controller object of ``fc.control.controllers.make_controller`` (whose law's tick the engine inlines).
 """
 
 from __future__ import annotations
@@ -13,9 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fc.control.contract import ControlLaw
 from fc.control.controllers import make_controller
 from fc.control.envelope import CLIMB_RATE_MAX_MPS, carrot_reach
 from fc.control.estimator import SETTLE_S
+from fc.control.law_loader import engine_tick
 from fc.control.mixer import SATURATION_POLICIES
 from fc.model.signals import hover_state
 from fc.model.vehicle import VehicleParams
@@ -25,7 +27,6 @@ from groundstation.scenario import Scenario
 from sitl.batch import (
     AIR_SIZE,
     CHANNELS,
-    CONTROLLER_IDS,
     DIVERGED_REASONS,
     JUDGE_SIZE,
     METRICS,
@@ -64,14 +65,6 @@ def channel_judging(
             references[i] = refs[name][0]
         judgings[name] = judging(t, references[i], y0[name], FIXED_BAND[name])
     return references, judgings
-
-
-def controller_gains(controller) -> np.ndarray:
-    """The gains array the controller's wrench kernel takes (``sitl.batch._wrench``)."""
-    if controller.name == "nonlinear3":
-        g = controller.gains
-        return np.array([g.a1, g.a2, g.gamma, g.k3, g.k4])
-    return np.asarray(controller._gains, dtype=float)
 
 
 @dataclass
@@ -122,7 +115,7 @@ def sensing(profile_name: str, rate_hz: float) -> np.ndarray:
 
 def fly(
     scenario: Scenario,
-    controller_name: str,
+    controller_name: str | ControlLaw,
     nominal: VehicleParams,
     truths: list[VehicleParams],
     rate_hz: float,
@@ -158,8 +151,9 @@ def fly(
     status = np.empty((b, 3))
     path = np.full((setpoints.shape[0] if trace else 0, PLANT_STATE_SIZE + 4), np.nan)
     flown = fly_batch(
-        CONTROLLER_IDS[controller_name],
-        controller_gains(controller),
+        engine_tick(controller.law),
+        controller.law.memory_size,
+        controller.gain_array,
         nominal.as_array(),
         truth_vp,
         delay_ticks,

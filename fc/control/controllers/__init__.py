@@ -1,17 +1,21 @@
-"""The attitude/altitude control laws, each a small I/O-free class (PX4's AttitudeControl lesson).
+"""The attitude/altitude control laws, each on the one contract of ``fc.control.contract``.
 
-Every controller has its gains at construction and one ``update(state, setpoint, rotor_speeds)``
-that returns the wrench ``[T, tau_x, tau_y, tau_z]``; ``check_rate(rate_hz)`` refuses a control
-rate it cannot fly at. Modes, timing, links and parameters live above, in the flight controller.
+A law (the paper's four here, or a user's file, ``fc.control.law_loader``) is flown through one
+small I/O-free object (PX4's AttitudeControl lesson): ``LawController`` holds the law's gains at
+construction and its memory, and ``update(state, setpoint, rotor_speeds)`` returns the wrench
+``[T, tau_x, tau_y, tau_z]``; ``check_rate(rate_hz)`` refuses a control rate the law cannot fly
+at. Modes, timing, links and parameters live above, in the flight controller.
 """
 
 from __future__ import annotations
 
-from dataclasses import fields
 from typing import Protocol
 
 import numpy as np
 
+from fc.control.contract import ControlLaw
+from fc.control.gains import GainError
+from fc.control.law_loader import compiled_tick, law_names, load_law, smoke_test
 from fc.model.vehicle import VehicleParams
 
 
@@ -33,63 +37,53 @@ class Controller(Protocol):
         (descending) at ``D / climb_time_constant`` and never faster (``fc.control.envelope``)."""
 
 
+class LawController:
+    """One law with its gains at one control rate; ``update`` is one control tick (no I/O)."""
+
+    def __init__(self, law: ControlLaw, vehicle: VehicleParams, rate_hz: float, gains: dict[str, float]) -> None:
+        self.law = law
+        self.name = law.name
+        self.vehicle = vehicle
+        self.dt = 1.0 / rate_hz
+        self.gains = law.values(gains)
+        self.gain_array = law.gain_array(self.gains, vehicle)
+        self.memory = np.zeros(max(1, law.memory_size))
+        self._vp = vehicle.as_array()
+        if not law.builtin:
+            smoke_test(law, self.gains, vehicle, rate_hz)
+        self._tick = compiled_tick(law)
+
+    def update(self, state: np.ndarray, setpoint: np.ndarray, rotor_speeds: np.ndarray) -> np.ndarray:
+        out = np.empty(4)
+        self._tick(state, setpoint, rotor_speeds, self.gain_array, self.memory, self.dt, self._vp, out)
+        return out
+
+    def check_rate(self, rate_hz: float) -> None:
+        if self.law.check_rate is None:
+            return
+        try:
+            self.law.check_rate(self.gains, self.vehicle, rate_hz)
+        except GainError:
+            raise
+        except ValueError as exc:
+            raise GainError(f"{self.name} at {rate_hz:g} Hz: {exc}") from None
+
+    @property
+    def climb_time_constant(self) -> float:
+        return self.law.climb_time_constant_s(self.gains)
+
+    def reset(self) -> None:
+        self.memory[:] = 0.0
+
+
 def controller_names() -> tuple[str, ...]:
-    return tuple(_FACTORIES)
+    """The laws a bare ``--controller NAME`` selects (a file or module:NAME selects any other)."""
+    return law_names()
 
 
-def make_controller(name: str, vehicle: VehicleParams, rate_hz: float = 4000.0, **gains: float) -> Controller:
-    """A controller by its name on the command line (``--controller``), with optional gains.
-
-    ``rate_hz`` is the control rate, for the controllers that integrate an internal state."""
-    try:
-        factory = _FACTORIES[name]
-    except KeyError:
-        raise ValueError(f"unknown controller '{name}'; choose one of {', '.join(_FACTORIES)}") from None
-    return factory(vehicle, rate_hz, **gains)
-
-
-def _gains(cls: type, controller: str, gains: dict[str, float]) -> object:
-    """``cls(**gains)``, with unknown names refused by name rather than by a TypeError."""
-    known = [f.name for f in fields(cls) if f.type in ("float", float)]
-    unknown = sorted(set(gains) - set(known))
-    if unknown:
-        raise ValueError(f"unknown gain '{unknown[0]}' for {controller}; known: {', '.join(known)}")
-    return cls(**gains)
-
-
-def _proposed(vehicle: VehicleParams, rate_hz: float, **gains: float) -> Controller:
-    from fc.control.controllers.proposed import ProposedController, ProposedGains
-
-    return ProposedController(vehicle, _gains(ProposedGains, "proposed", gains))
-
-
-def _nonlinear1(vehicle: VehicleParams, rate_hz: float, **gains: float) -> Controller:
-    from fc.control.controllers.nonlinear1 import Nonlinear1Controller, Nonlinear1Gains
-
-    return Nonlinear1Controller(vehicle, _gains(Nonlinear1Gains, "nonlinear1", gains))
-
-
-def _nonlinear2(derived: bool):
-    def factory(vehicle: VehicleParams, rate_hz: float, **gains: float) -> Controller:
-        from fc.control.controllers.nonlinear2 import Nonlinear2Controller, Nonlinear2Gains
-
-        name = "nonlinear2-derived" if derived else "nonlinear2"
-        return Nonlinear2Controller(vehicle, _gains(Nonlinear2Gains, name, gains), derived=derived)
-
-    return factory
-
-
-def _nonlinear3(vehicle: VehicleParams, rate_hz: float, **gains: float) -> Controller:
-    from fc.control.controllers.nonlinear3 import Nonlinear3Controller, Nonlinear3Gains
-
-    return Nonlinear3Controller(vehicle, _gains(Nonlinear3Gains, "nonlinear3", gains), rate_hz=rate_hz)
-
-
-_FACTORIES = {
-    "proposed": _proposed,
-    "nonlinear1": _nonlinear1,
-    "nonlinear2": _nonlinear2(derived=False),
-    "nonlinear2-derived": _nonlinear2(derived=True),
-    "nonlinear3": _nonlinear3,
-}
-"""The paper's four controllers, plus Nonlinear2 as derived (its printed law is not the derivation)."""
+def make_controller(
+    name: str | ControlLaw, vehicle: VehicleParams, rate_hz: float = 4000.0, **gains: float
+) -> LawController:
+    """A controller by its name, file or module on the command line (``--controller``), with
+    optional gains by name. ``rate_hz`` is the control rate (the tick's ``dt``)."""
+    return LawController(load_law(name), vehicle, rate_hz, gains)

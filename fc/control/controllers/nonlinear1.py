@@ -23,6 +23,7 @@ import numpy as np
 from scipy.linalg import solve_continuous_are
 
 from fc.control.altitude import R33_MIN
+from fc.control.contract import TICK_SIGNATURE, ControlLaw, Gain
 from fc.control.controllers.euler import euler_error, euler_reference, euler_state
 from fc.control.gains import FirstOrderMode, check_positive, check_sampled_data
 from fc.kernels.jit import njit
@@ -121,32 +122,61 @@ def nonlinear1_wrench_given(
     out[0] = vp[P_M] * (v_h + vp[P_G]) / r33
 
 
-class Nonlinear1Controller:
-    name = "nonlinear1"
+def _calibrated(name: str) -> float:
+    from fc.control.calibration import calibrated
 
-    def __init__(self, vehicle: VehicleParams, gains: Nonlinear1Gains | None = None) -> None:
-        self.vehicle = vehicle
-        self.gains = gains or Nonlinear1Gains()
-        self._vp = vehicle.as_array()
-        self._gains = self.gains.as_array()
+    return calibrated("nonlinear1", name)
 
-    def update(self, state: np.ndarray, setpoint: np.ndarray, rotor_speeds: np.ndarray) -> np.ndarray:
-        return nonlinear1_wrench(state, setpoint, self._gains, self._vp)
 
-    def sampled_modes(self) -> list[FirstOrderMode]:
-        """After linearisation each loop is ``dd e = -kp e - kd de``; its fast mode has rate ~ kd."""
-        return [
-            FirstOrderMode("N1_KD_ATT (from N1_Q_ATT)", self._gains[1], "attitude", "1", 1.0),
-            FirstOrderMode("N1_KD_ALT (from N1_Q_ALT)", self._gains[3], "altitude", "1", 1.0),
-        ]
+GAINS = {
+    "q_att": Gain(_calibrated("q_att"), "", 1e-6, 1e6, "Nonlinear1 attitude LQR weight", "N1_Q_ATT"),
+    "q_alt": Gain(_calibrated("q_alt"), "", 1e-6, 1e6, "Nonlinear1 altitude LQR weight", "N1_Q_ALT"),
+}
 
-    def check_rate(self, rate_hz: float) -> None:
-        check_sampled_data(self.sampled_modes(), rate_hz)
 
-    @property
-    def climb_time_constant(self) -> float:
-        """``kd / kp`` (s) of the altitude loop ``dd e = -kp e - kd de`` (drag only slows it)."""
-        return float(self._gains[3] / self._gains[2])
+@njit(export=TICK_SIGNATURE)
+def nonlinear1_tick(
+    state: np.ndarray,
+    setpoint: np.ndarray,
+    rotor_speeds: np.ndarray,
+    gains: np.ndarray,
+    memory: np.ndarray,
+    dt: float,
+    vehicle: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The contract's tick (``fc.control.contract``); ``gains`` = [kp_att, kd_att, kp_alt, kd_alt],
+    from the LQR weights (``_prepare``). Memoryless."""
+    nonlinear1_wrench_given(state, setpoint, euler_reference(setpoint), gains, vehicle, out)
 
-    def reset(self) -> None:
-        """Memoryless."""
+
+def _prepare(values: dict[str, float], vehicle: VehicleParams) -> np.ndarray:
+    return Nonlinear1Gains(values["q_att"], values["q_alt"]).as_array()
+
+
+def sampled_modes(values: dict[str, float], vehicle: VehicleParams) -> list[FirstOrderMode]:
+    """After linearisation each loop is ``dd e = -kp e - kd de``; its fast mode has rate ~ kd."""
+    g = _prepare(values, vehicle)
+    return [
+        FirstOrderMode("N1_KD_ATT (from N1_Q_ATT)", g[1], "attitude", "1", 1.0),
+        FirstOrderMode("N1_KD_ALT (from N1_Q_ALT)", g[3], "altitude", "1", 1.0),
+    ]
+
+
+def _climb_time_constant(values: dict[str, float]) -> float:
+    """``kd / kp`` (s) of the altitude loop ``dd e = -kp e - kd de`` (drag only slows it)."""
+    kp_h, kd_h = lqr_double_integrator(values["q_alt"])
+    return float(kd_h / kp_h)
+
+
+LAW = ControlLaw(
+    name="nonlinear1",
+    tick=nonlinear1_tick,
+    gains=GAINS,
+    source=__name__,
+    prepare=_prepare,
+    check_rate=lambda values, vehicle, rate_hz: check_sampled_data(sampled_modes(values, vehicle), rate_hz),
+    climb_time_constant=_climb_time_constant,
+    builtin=True,
+    doc=__doc__ or "",
+)

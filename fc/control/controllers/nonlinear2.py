@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fc.control.altitude import R33_MIN
+from fc.control.contract import TICK_SIGNATURE, ControlLaw, Gain
 from fc.control.controllers.euler import euler_error, euler_reference, euler_state
 from fc.control.gains import FirstOrderMode, check_positive, check_sampled_data
 from fc.kernels.jit import njit
@@ -129,44 +130,82 @@ def nonlinear2_wrench_given(
     out[0] = vp[P_M] * (vp[P_G] + ddh_d + err_h) / tilt
 
 
-class Nonlinear2Controller:
-    """Backstepping; ``derived=False`` is the paper's printed law, ``True`` the derivation's."""
+GAINS = {
+    f"c{i}": Gain(d, "1/s", 1e-6, 1e6, f"Nonlinear2 backstepping gain c{i}", f"N2_C{i}")
+    for i, d in enumerate((2.5, 2.5, 2.5, 2.5, 2.0, 2.0, 2.2, 0.5), start=1)
+}
 
-    def __init__(self, vehicle: VehicleParams, gains: Nonlinear2Gains | None = None, derived: bool = False) -> None:
-        self.vehicle = vehicle
-        self.gains = gains or Nonlinear2Gains()
-        self.derived = derived
-        self.name = "nonlinear2-derived" if derived else "nonlinear2"
-        self._vp = vehicle.as_array()
-        self._gains = self.gains.as_array()
 
-    def update(self, state: np.ndarray, setpoint: np.ndarray, rotor_speeds: np.ndarray) -> np.ndarray:
-        return nonlinear2_wrench(state, setpoint, rotor_speeds, self._gains, self.derived, self._vp)
+@njit(export=TICK_SIGNATURE)
+def nonlinear2_tick(
+    state: np.ndarray,
+    setpoint: np.ndarray,
+    rotor_speeds: np.ndarray,
+    gains: np.ndarray,
+    memory: np.ndarray,
+    dt: float,
+    vehicle: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The contract's tick (``fc.control.contract``) of the printed law. Memoryless."""
+    nonlinear2_wrench_given(state, setpoint, euler_reference(setpoint), rotor_speeds, gains, False, vehicle, out)
 
-    def sampled_modes(self) -> list[FirstOrderMode]:
-        """The fast mode of each loop: rate ``(c_a + c_b)`` scaled by ``1/J`` when printed (the error
-        terms are torques), unscaled when derived; altitude ``(c7 + c8)``."""
-        g = self.gains
-        v = self.vehicle
-        pairs = (
-            ("N2_C1+N2_C2", g.c1 + g.c2, "roll", "Jx", v.Jx),
-            ("N2_C3+N2_C4", g.c3 + g.c4, "pitch", "Jy", v.Jy),
-            ("N2_C5+N2_C6", g.c5 + g.c6, "yaw", "Jz", v.Jz),
-        )
-        modes = [
-            FirstOrderMode(n, k, axis, ("1" if self.derived else jn), 1.0 if self.derived else j)
-            for n, k, axis, jn, j in pairs
-        ]
-        return [*modes, FirstOrderMode("N2_C7+N2_C8", g.c7 + g.c8, "altitude", "1", 1.0)]
 
-    def check_rate(self, rate_hz: float) -> None:
-        check_sampled_data(self.sampled_modes(), rate_hz)
+@njit(export=TICK_SIGNATURE)
+def nonlinear2_derived_tick(
+    state: np.ndarray,
+    setpoint: np.ndarray,
+    rotor_speeds: np.ndarray,
+    gains: np.ndarray,
+    memory: np.ndarray,
+    dt: float,
+    vehicle: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The contract's tick of the law as derived (J scaling the error terms). Memoryless."""
+    nonlinear2_wrench_given(state, setpoint, euler_reference(setpoint), rotor_speeds, gains, True, vehicle, out)
 
-    @property
-    def climb_time_constant(self) -> float:
-        """``(c7 + c8) / (1 + c7 c8)`` (s): the altitude errors obey ``dd e7 = -(1 + c7 c8) e7 - (c7 + c8) de7``."""
-        g = self.gains
-        return (g.c7 + g.c8) / (1.0 + g.c7 * g.c8)
 
-    def reset(self) -> None:
-        """Memoryless."""
+def _prepare(values: dict[str, float], vehicle: VehicleParams) -> np.ndarray:
+    return Nonlinear2Gains(*(values[f"c{i}"] for i in range(1, 9))).as_array()
+
+
+def sampled_modes(values: dict[str, float], vehicle: VehicleParams, derived: bool) -> list[FirstOrderMode]:
+    """The fast mode of each loop: rate ``(c_a + c_b)`` scaled by ``1/J`` when printed (the error
+    terms are torques), unscaled when derived; altitude ``(c7 + c8)``."""
+    c = values
+    pairs = (
+        ("N2_C1+N2_C2", c["c1"] + c["c2"], "roll", "Jx", vehicle.Jx),
+        ("N2_C3+N2_C4", c["c3"] + c["c4"], "pitch", "Jy", vehicle.Jy),
+        ("N2_C5+N2_C6", c["c5"] + c["c6"], "yaw", "Jz", vehicle.Jz),
+    )
+    modes = [
+        FirstOrderMode(n, k, axis, ("1" if derived else jn), 1.0 if derived else j) for n, k, axis, jn, j in pairs
+    ]
+    return [*modes, FirstOrderMode("N2_C7+N2_C8", c["c7"] + c["c8"], "altitude", "1", 1.0)]
+
+
+def _climb_time_constant(values: dict[str, float]) -> float:
+    """``(c7 + c8) / (1 + c7 c8)`` (s): the altitude errors obey ``dd e7 = -(1 + c7 c8) e7 - (c7 + c8) de7``."""
+    c7, c8 = values["c7"], values["c8"]
+    return (c7 + c8) / (1.0 + c7 * c8)
+
+
+def _law(derived: bool) -> ControlLaw:
+    return ControlLaw(
+        name="nonlinear2-derived" if derived else "nonlinear2",
+        tick=nonlinear2_derived_tick if derived else nonlinear2_tick,
+        gains=GAINS,
+        source=__name__,
+        prepare=_prepare,
+        check_rate=lambda values, vehicle, rate_hz: check_sampled_data(
+            sampled_modes(values, vehicle, derived), rate_hz
+        ),
+        climb_time_constant=_climb_time_constant,
+        builtin=True,
+        doc=__doc__ or "",
+    )
+
+
+LAW = _law(derived=False)
+LAW_DERIVED = _law(derived=True)

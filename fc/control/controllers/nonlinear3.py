@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fc.control.altitude import altitude_thrust
+from fc.control.contract import TICK_SIGNATURE, ControlLaw, Gain
 from fc.control.gains import FirstOrderMode, check_positive, check_sampled_data
 from fc.kernels.jit import njit
 from fc.model.frames import quat_product, rotation_entries
@@ -119,36 +120,63 @@ def nonlinear3_wrench_into(
     out[0] = altitude_thrust(x, sp, rotation_entries(qw, qx, qy, qz)[8], k3, k4, False, vp)
 
 
-class Nonlinear3Controller:
-    name = "nonlinear3"
+def _calibrated_gamma() -> float:
+    from fc.control.calibration import calibrated
 
-    def __init__(self, vehicle: VehicleParams, gains: Nonlinear3Gains | None = None, rate_hz: float = 4000.0) -> None:
-        self.vehicle = vehicle
-        self.gains = gains or Nonlinear3Gains()
-        self.dt = 1.0 / rate_hz
-        self._vp = vehicle.as_array()
-        self._memory = np.zeros(9)
+    return calibrated("nonlinear3", "gamma")
 
-    def update(self, state: np.ndarray, setpoint: np.ndarray, rotor_speeds: np.ndarray) -> np.ndarray:
-        g = self.gains
-        return nonlinear3_wrench(state, setpoint, self._memory, g.a1, g.a2, g.gamma, g.k3, g.k4, self.dt, self._vp)
 
-    def sampled_modes(self) -> list[FirstOrderMode]:
-        """The auxiliary filter ``dq~ ~ -(gamma/2) q~`` and the borrowed altitude loop. The stiff
-        attitude loop has no first-order mode; the rate study (`gcs paper`) shows where it fails."""
-        g = self.gains
-        return [
-            FirstOrderMode("N3_GAMMA", g.gamma, "auxiliary filter", "2", 2.0),
-            FirstOrderMode("ALT_K4", g.k4, "altitude", "m", self.vehicle.m),
-        ]
+GAINS = {
+    "a1": Gain(30.0, "N m", 1e-6, 1e6, "Nonlinear3 attitude gain a1", "N3_A1"),
+    "a2": Gain(30.0, "N m", 1e-6, 1e6, "Nonlinear3 auxiliary-error gain a2", "N3_A2"),
+    "gamma": Gain(_calibrated_gamma(), "1/s", 1e-6, 1e6, "Nonlinear3 auxiliary gain gamma", "N3_GAMMA"),
+    "k3": Gain(4.0, "N/m", 1e-6, 1e6, "altitude gain k3 (Eq. 34), borrowed from the proposed law", "ALT_K3"),
+    "k4": Gain(4.0, "N s/m", 1e-6, 1e6, "altitude gain k4 (Eq. 34), borrowed from the proposed law", "ALT_K4"),
+}
+MEMORY = 9
+"""Qbar (4), the previous Q_e (4), and whether the law has started (Qbar(0) = Q_e(0))."""
 
-    def check_rate(self, rate_hz: float) -> None:
-        check_sampled_data(self.sampled_modes(), rate_hz)
 
-    @property
-    def climb_time_constant(self) -> float:
-        """``k4 / k3`` (s), of the borrowed altitude law (Eq. 34)."""
-        return self.gains.k4 / self.gains.k3
+@njit(export=TICK_SIGNATURE)
+def nonlinear3_tick(
+    state: np.ndarray,
+    setpoint: np.ndarray,
+    rotor_speeds: np.ndarray,
+    gains: np.ndarray,
+    memory: np.ndarray,
+    dt: float,
+    vehicle: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The contract's tick (``fc.control.contract``); ``gains`` = [a1, a2, gamma, k3, k4]."""
+    g = gains
+    nonlinear3_wrench_into(state, setpoint, memory, g[0], g[1], g[2], g[3], g[4], dt, vehicle, out)
 
-    def reset(self) -> None:
-        self._memory[:] = 0.0
+
+def _prepare(values: dict[str, float], vehicle: VehicleParams) -> np.ndarray:
+    g = Nonlinear3Gains(values["a1"], values["a2"], values["gamma"], values["k3"], values["k4"])
+    return np.array([g.a1, g.a2, g.gamma, g.k3, g.k4])
+
+
+def sampled_modes(values: dict[str, float], vehicle: VehicleParams) -> list[FirstOrderMode]:
+    """The auxiliary filter ``dq~ ~ -(gamma/2) q~`` and the borrowed altitude loop. The stiff
+    attitude loop has no first-order mode; the rate study (`gcs paper`) shows where it fails."""
+    return [
+        FirstOrderMode("N3_GAMMA", values["gamma"], "auxiliary filter", "2", 2.0),
+        FirstOrderMode("ALT_K4", values["k4"], "altitude", "m", vehicle.m),
+    ]
+
+
+LAW = ControlLaw(
+    name="nonlinear3",
+    tick=nonlinear3_tick,
+    gains=GAINS,
+    memory_size=MEMORY,
+    source=__name__,
+    prepare=_prepare,
+    check_rate=lambda values, vehicle, rate_hz: check_sampled_data(sampled_modes(values, vehicle), rate_hz),
+    # k4 / k3 (s), of the borrowed altitude law (Eq. 34)
+    climb_time_constant=lambda values: values["k4"] / values["k3"],
+    builtin=True,
+    doc=__doc__ or "",
+)

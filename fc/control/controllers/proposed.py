@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fc.control.altitude import altitude_thrust
+from fc.control.contract import TICK_SIGNATURE, ControlLaw, Gain
 from fc.control.gains import FirstOrderMode, attitude_modes, check_lyapunov, check_positive, check_sampled_data
 from fc.kernels.jit import njit
 from fc.model.frames import quat_product, rotation_entries
@@ -120,32 +121,51 @@ def proposed_wrench_into(
     out[0] = altitude_thrust(x, sp, r33, gains[2], gains[3], gains[4] != 0.0, vp)
 
 
-class ProposedController:
-    """The paper's controller with its gains; ``update`` is one control tick (no I/O, no timing)."""
+GAINS = {
+    "k1": Gain(4.0, "1/s", 1e-6, 1e6, "proposed attitude gain k1 (Eq. 16)", "ATT_K1"),
+    "k2": Gain(4.0, "N m s", 1e-6, 1e6, "proposed attitude gain k2 (Eq. 21)", "ATT_K2"),
+    "k3": Gain(4.0, "N/m", 1e-6, 1e6, "altitude gain k3 (Eq. 34), also Nonlinear3's", "ALT_K3"),
+    "k4": Gain(4.0, "N s/m", 1e-6, 1e6, "altitude gain k4 (Eq. 34), also Nonlinear3's", "ALT_K4"),
+    "altitude_feedforward": Gain(0.0, "", 0.0, 1.0, "1: add m ddh_d to Eq. (34) (0 in the paper)", "ALT_FF"),
+}
 
-    name = "proposed"
 
-    def __init__(self, vehicle: VehicleParams, gains: ProposedGains | None = None) -> None:
-        self.vehicle = vehicle
-        self.gains = gains or ProposedGains()
-        self._vp = vehicle.as_array()
-        self._gains = self.gains.as_array()
+@njit(export=TICK_SIGNATURE)
+def proposed_tick(
+    state: np.ndarray,
+    setpoint: np.ndarray,
+    rotor_speeds: np.ndarray,
+    gains: np.ndarray,
+    memory: np.ndarray,
+    dt: float,
+    vehicle: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The contract's tick (``fc.control.contract``): the law is memoryless."""
+    proposed_wrench_into(state, setpoint, rotor_speeds, gains, vehicle, out)
 
-    def update(self, state: np.ndarray, setpoint: np.ndarray, rotor_speeds: np.ndarray) -> np.ndarray:
-        return proposed_wrench(state, setpoint, rotor_speeds, self._gains, self._vp)
 
-    def sampled_modes(self) -> list[FirstOrderMode]:
-        """Closed-loop first-order modes: ``J dx_e = -k2 x_e`` per axis and ``m ddh = -k4 dh``."""
-        modes = attitude_modes("ATT_K2", self.gains.k2, self.vehicle.inertia)
-        return [*modes, FirstOrderMode("ALT_K4", self.gains.k4, "altitude", "m", self.vehicle.m)]
+def _gains(values: dict[str, float]) -> ProposedGains:
+    return ProposedGains(
+        values["k1"], values["k2"], values["k3"], values["k4"], bool(values["altitude_feedforward"])
+    )
 
-    def check_rate(self, rate_hz: float) -> None:
-        check_sampled_data(self.sampled_modes(), rate_hz)
 
-    @property
-    def climb_time_constant(self) -> float:
-        """``k4 / k3`` (s): held ``D`` metres off its target, Eq. (34) climbs at ``D / (k4 / k3)``."""
-        return self.gains.k4 / self.gains.k3
+def sampled_modes(values: dict[str, float], vehicle: VehicleParams) -> list[FirstOrderMode]:
+    """Closed-loop first-order modes: ``J dx_e = -k2 x_e`` per axis and ``m ddh = -k4 dh``."""
+    modes = attitude_modes("ATT_K2", values["k2"], vehicle.inertia)
+    return [*modes, FirstOrderMode("ALT_K4", values["k4"], "altitude", "m", vehicle.m)]
 
-    def reset(self) -> None:
-        """The proposed law is memoryless."""
+
+LAW = ControlLaw(
+    name="proposed",
+    tick=proposed_tick,
+    gains=GAINS,
+    source=__name__,
+    prepare=lambda values, vehicle: _gains(values).as_array(),
+    check_rate=lambda values, vehicle, rate_hz: check_sampled_data(sampled_modes(values, vehicle), rate_hz),
+    # k4 / k3 (s): held D metres off its target, Eq. (34) climbs at D / (k4 / k3)
+    climb_time_constant=lambda values: values["k4"] / values["k3"],
+    builtin=True,
+    doc=__doc__ or "",
+)

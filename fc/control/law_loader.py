@@ -1,0 +1,377 @@
+"""Finding a control law by name, by file or by module, checking it, and compiling its tick.
+
+``--controller`` (``gcs sim``, ``gcs paper``, ``fc``, a campaign's ``controllers``) takes
+
+- a built-in name (``proposed``, ``nonlinear1``, ...), or a name that an installed package adds
+  through the ``quadsitl.controllers`` entry-point group (its value ``package.module`` or
+  ``package.module:OBJECT``);
+- a path to a ``.py`` file (relative to the campaign file in a campaign);
+- ``package.module`` or ``package.module:OBJECT`` of an importable module.
+
+Each is checked before anything flies (``LawError``: one line that names the file, the line
+where known, and what was expected): the declarations of ``fc.control.contract``, then one tick
+at hover, compiled as it will fly.
+
+A file's law is imported under a module name that carries the hash of its text, so numba's
+on-disk cache of a tick (and of the batched engine's loop around it) is the cache of that text,
+and a law pickles as its text: Dask workers that cannot see the file rebuild it from that.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.metadata
+import importlib.util
+import inspect
+import math
+import os
+import re
+import sys
+import traceback
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from fc.control import contract
+from fc.control.contract import TICK_ARGUMENTS, ControlLaw, Gain
+from fc.kernels.jit import backend, cache_root
+
+ENTRY_POINT_GROUP = "quadsitl.controllers"
+BUILTIN_LAWS: dict[str, str] = {
+    "proposed": "fc.control.controllers.proposed:LAW",
+    "nonlinear1": "fc.control.controllers.nonlinear1:LAW",
+    "nonlinear2": "fc.control.controllers.nonlinear2:LAW",
+    "nonlinear3": "fc.control.controllers.nonlinear3:LAW",
+    "nonlinear2-derived": "fc.control.controllers.nonlinear2:LAW_DERIVED",
+}
+"""The paper's four, plus Nonlinear2 as derived (its printed law is not the derivation)."""
+MAX_MEMORY = 4096
+USER_PARAMETER_PREFIX = "U_"
+MAX_PARAMETER = 16  # MAVLink's param_id
+
+
+class LawError(ValueError):
+    """A law that cannot be flown: the message is one line, where and what was expected."""
+
+
+def builtin_names() -> tuple[str, ...]:
+    return tuple(BUILTIN_LAWS)
+
+
+def installed_laws() -> dict[str, importlib.metadata.EntryPoint]:
+    """The laws installed packages add (entry-point group ``quadsitl.controllers``)."""
+    return {ep.name: ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def law_names() -> tuple[str, ...]:
+    """Every law that a bare name selects: the built-ins, then the installed ones."""
+    return (*BUILTIN_LAWS, *(n for n in installed_laws() if n not in BUILTIN_LAWS))
+
+
+_LOADED: dict[tuple[str, str], ControlLaw] = {}
+
+
+def load_law(spec: str | ControlLaw, base: Path | None = None) -> ControlLaw:
+    """The law ``spec`` names (see the module docstring); a file path is relative to ``base``."""
+    if isinstance(spec, ControlLaw):
+        return spec
+    if not isinstance(spec, str) or not spec.strip():
+        raise LawError(f"controller {spec!r}: expected a name ({', '.join(law_names())}), a .py file or module:NAME")
+    spec = spec.strip()
+    if spec in BUILTIN_LAWS:
+        return _object_law(BUILTIN_LAWS[spec], spec)
+    if spec.endswith(".py") or "/" in spec or "\\" in spec:
+        path = Path(spec).expanduser()
+        if base is not None and not path.is_absolute():
+            path = base / path
+        return law_from_file(path)
+    installed = installed_laws()
+    if spec in installed:
+        return _object_law(installed[spec].value, f"{spec} (entry point {installed[spec].value})")
+    if re.fullmatch(r"[A-Za-z_][\w.]*(:[A-Za-z_]\w*)?", spec) and ("." in spec or ":" in spec):
+        return _object_law(spec, spec)
+    raise LawError(
+        f"unknown controller '{spec}': choose one of {', '.join(law_names())}, a .py file, or package.module[:NAME]"
+    )
+
+
+def law_from_file(path: Path) -> ControlLaw:
+    if not path.is_file():
+        raise LawError(f"{path}: no such controller file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LawError(f"{path}: cannot read it ({exc})") from None
+    return law_from_text(text, str(path))
+
+
+def law_from_text(text: str, filename: str) -> ControlLaw:
+    """The law of a file's ``text``; ``filename`` names it in messages (it need not exist here).
+
+    The text is imported from a copy in the user's cache named by its hash, where numba keeps
+    its compiled tick; an unchanged file is imported once per process."""
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    key = ("text", digest + filename)
+    if key in _LOADED:
+        return _LOADED[key]
+    stem = re.sub(r"\W", "_", Path(filename).stem) or "law"
+    module_name = f"quadsitl_law_{stem}_{digest}"
+    try:
+        compile(text, filename, "exec")
+    except SyntaxError as exc:
+        raise LawError(f"{filename}:{exc.lineno}: syntax error: {exc.msg}") from None
+    copy = cache_root("laws") / f"{module_name}.py"
+    if not copy.exists():
+        tmp = copy.with_suffix(f".tmp{os.getpid()}")
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(copy)
+    code = compile(text, str(copy), "exec")  # numba's cache needs a file that exists where it runs
+    module = ModuleType(module_name)
+    module.__file__ = str(copy)
+    sys.modules[module_name] = module
+    try:
+        exec(code, module.__dict__)
+    except Exception as exc:
+        del sys.modules[module_name]
+        raise LawError(f"{filename}:{_line_in(exc, str(copy))}: does not import: {_one_line(exc)}") from None
+    law = law_from_namespace(module.__dict__, filename, default_name=Path(filename).stem, file_text=text)
+    _LOADED[key] = law
+    return law
+
+
+def _object_law(target: str, label: str) -> ControlLaw:
+    key = ("object", target)
+    if key in _LOADED:
+        return _LOADED[key]
+    module_name, _, attribute = target.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as exc:
+        raise LawError(f"{label}: module {module_name} does not import: {_one_line(exc)}") from None
+    obj: Any = module
+    if attribute:
+        if not hasattr(module, attribute):
+            raise LawError(f"{label}: module {module_name} has no {attribute}")
+        obj = getattr(module, attribute)
+    if isinstance(obj, ControlLaw):
+        law = obj
+    else:
+        namespace = vars(obj) if isinstance(obj, ModuleType) else {n: getattr(obj, n) for n in dir(obj)}
+        default = attribute or module_name.rpartition(".")[2]
+        law = law_from_namespace(namespace, label, default_name=default)
+    _LOADED[key] = law
+    return law
+
+
+def law_from_namespace(
+    ns: Mapping[str, Any], where: str, default_name: str, file_text: str | None = None
+) -> ControlLaw:
+    """A ``ControlLaw`` from a module's declarations (``fc.control.contract``), checked."""
+    tick = ns.get("tick")
+    if tick is None or not callable(tick):
+        raise LawError(f"{where}: no tick function; expected def tick({', '.join(TICK_ARGUMENTS)})")
+    line = _def_line(tick)
+    py_tick = getattr(tick, "py_func", tick)
+    try:
+        params = list(inspect.signature(py_tick).parameters.values())
+    except (TypeError, ValueError):
+        params = []
+    positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    if len(positional) != len(TICK_ARGUMENTS) or len(params) != len(positional):
+        raise LawError(
+            f"{where}:{line}: tick takes {len(params)} arguments; expected the {len(TICK_ARGUMENTS)}"
+            f" of the contract: tick({', '.join(TICK_ARGUMENTS)})"
+        )
+    name = ns.get("NAME", default_name)
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z][\w.-]*", name):
+        raise LawError(f"{where}: NAME = {name!r}: expected a word (letters, digits, '-', '_')")
+    gains = ns.get("GAINS", {})
+    if not isinstance(gains, Mapping):
+        raise LawError(f"{where}: GAINS must be a dict of name -> Gain(default, unit, minimum, maximum, doc)")
+    for gain_name, gain in gains.items():
+        if not isinstance(gain_name, str) or not gain_name.isidentifier():
+            raise LawError(f"{where}: GAINS key {gain_name!r} is not a name")
+        if not isinstance(gain, Gain):
+            raise LawError(f"{where}: GAINS['{gain_name}'] is {type(gain).__name__}; expected Gain(default, ...)")
+        if gain.default is None or not isinstance(gain.default, (int, float)) or not math.isfinite(gain.default):
+            raise LawError(f"{where}: gain '{gain_name}' has no default; expected Gain(default=<a finite number>, ...)")
+        if not gain.minimum <= gain.default <= gain.maximum:
+            raise LawError(
+                f"{where}: gain '{gain_name}' default {gain.default:g} is outside its bounds"
+                f" [{gain.minimum:g}, {gain.maximum:g}]"
+            )
+    memory = ns.get("MEMORY", 0)
+    if not isinstance(memory, int) or isinstance(memory, bool) or not 0 <= memory <= MAX_MEMORY:
+        raise LawError(f"{where}: MEMORY = {memory!r}: expected a whole number of floats in 0..{MAX_MEMORY}")
+    check = ns.get("check_rate")
+    if check is not None and not callable(check):
+        raise LawError(f"{where}: check_rate must be a function check_rate(gains, vehicle, rate_hz)")
+    tau = ns.get("CLIMB_TIME_CONSTANT", contract.DEFAULT_CLIMB_TIME_CONSTANT_S)
+    if not isinstance(tau, (int, float)) or not (math.isfinite(tau) and tau > 0):
+        raise LawError(f"{where}: CLIMB_TIME_CONSTANT = {tau!r}: expected a positive number of seconds")
+    law = ControlLaw(
+        name=name,
+        tick=tick,
+        gains=dict(gains),
+        memory_size=memory,
+        source=where,
+        check_rate=check,
+        climb_time_constant=lambda values, tau=float(tau): tau,
+        doc=(ns.get("__doc__") or "").strip(),
+        file_text=file_text,
+    )
+    parameter_names(law)
+    return law
+
+
+def parameter_names(law: ControlLaw) -> dict[str, str]:
+    """Gain -> its MAVLink parameter in ``fc``: declared (``Gain(parameter=...)``) or ``U_<GAIN>``."""
+    out: dict[str, str] = {}
+    for gain_name, gain in law.gains.items():
+        param = gain.parameter or (USER_PARAMETER_PREFIX + gain_name.upper())
+        if len(param) > MAX_PARAMETER or not re.fullmatch(r"[A-Z0-9_]+", param):
+            raise LawError(
+                f"{law.source}: gain '{gain_name}' would be the fc parameter {param}, which is not"
+                f" {MAX_PARAMETER} characters of A-Z, 0-9, _ at most; name it with Gain(parameter=...)"
+            )
+        if param in out.values():
+            raise LawError(f"{law.source}: two gains share the fc parameter {param}")
+        out[gain_name] = param
+    return out
+
+
+# ---- compiling ----------------------------------------------------------------------------
+
+_JITABLE: set[int] = set()
+
+
+def _register_jitable(fn: Callable) -> None:
+    """Make plain function ``fn`` callable from numba-compiled code, inlined into its caller."""
+    if id(fn) in _JITABLE or hasattr(fn, "py_func") or not inspect.isfunction(fn):
+        return
+    from numba.extending import register_jitable
+
+    register_jitable(inline="always")(fn)
+    _JITABLE.add(id(fn))
+
+
+def _register_law(law: ControlLaw) -> None:
+    """The views, the helpers, and every plain function of the law's own module, for numba."""
+    for fn in (*contract.VIEWS, *contract.HELPERS):
+        _register_jitable(fn)
+    py_tick = getattr(law.tick, "py_func", law.tick)
+    module = sys.modules.get(py_tick.__module__)
+    if module is not None and not law.builtin:
+        for value in list(vars(module).values()):
+            if inspect.isfunction(value) and value.__module__ == module.__name__:
+                _register_jitable(value)
+    _register_jitable(py_tick)
+
+
+def engine_tick(law: ControlLaw) -> Callable:
+    """The tick as the batched engine inlines it: a plain function numba knows (a dispatcher in
+    the engine's closure would key numba's cache by a random id, so it would never be reused)."""
+    _register_law(law)
+    return getattr(law.tick, "py_func", law.tick)
+
+
+_COMPILED: dict[int, Callable] = {}
+
+
+def compiled_tick(law: ControlLaw) -> Callable:
+    """The tick as Python calls it once a control period (``fc``, ``gcs sim``): a built-in's as
+    its kernel backend built it (``fc.kernels.jit``); a user's compiled just in time by numba,
+    or plain Python with ``QUADSITL_KERNELS=python``."""
+    if law.builtin or backend() == "python":
+        return law.tick
+    key = id(law.tick)
+    if key not in _COMPILED:
+        _register_law(law)
+        from numba import njit
+
+        py_tick = getattr(law.tick, "py_func", law.tick)
+        _COMPILED[key] = njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(py_tick)
+    return _COMPILED[key]
+
+
+_SMOKE_TESTED: set = set()
+
+
+def smoke_test(law: ControlLaw, values: dict[str, float], vehicle, rate_hz: float) -> None:
+    """One tick at hover, compiled as it will fly: a tick that numba cannot compile, that raises,
+    returns a value or leaves part of the wrench unwritten is refused before anything flies."""
+    from fc.model.signals import hover_state, level_setpoint
+
+    key = (id(law), tuple(values.items()), rate_hz)
+    if key in _SMOKE_TESTED:
+        return
+    gains = law.gain_array(values, vehicle)
+    tick = compiled_tick(law)
+    out = np.full(4, np.nan)
+    memory = np.zeros(max(1, law.memory_size))
+    vp = vehicle.as_array()
+    rotors = np.full(4, vehicle.hover_rotor_speed)
+    try:
+        returned = tick(hover_state(1.0), level_setpoint(1.0), rotors, gains, memory, 1.0 / rate_hz, vp, out)
+    except Exception as exc:
+        where = law.source
+        if type(exc).__module__.startswith("numba"):
+            reason = _numba_reason(exc)
+            raise LawError(f"{where}:{_numba_line(exc, where)}: numba cannot compile tick: {reason}") from None
+        raise LawError(f"{where}:{_line_in(exc, where)}: tick raised at hover: {_one_line(exc)}") from None
+    if returned is not None:
+        raise LawError(
+            f"{law.source}:{_def_line(law.tick)}: tick returned {type(returned).__name__}; it must return"
+            " nothing and write the wrench [T, tau_x, tau_y, tau_z] into out (4)"
+        )
+    if not np.all(np.isfinite(out)):
+        missing = [i for i in range(4) if not math.isfinite(out[i])]
+        raise LawError(
+            f"{law.source}:{_def_line(law.tick)}: tick left out{missing} unwritten or not finite at hover;"
+            " it must write all four of [T, tau_x, tau_y, tau_z]"
+        )
+    _SMOKE_TESTED.add(key)
+
+
+# ---- messages -----------------------------------------------------------------------------
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _line_in(exc: BaseException, filename: str) -> str:
+    """The line of ``filename`` where ``exc`` was raised (the innermost frame in it), or '?'."""
+    line = "?"
+    copies = str(cache_root("laws"))
+    for frame in traceback.extract_tb(exc.__traceback__):
+        if frame.filename in (filename, str(Path(filename).resolve())) or frame.filename.startswith(copies):
+            line = str(frame.lineno)
+    return line
+
+
+def _def_line(fn: Any) -> str:
+    code = getattr(getattr(fn, "py_func", fn), "__code__", None)
+    return str(code.co_firstlineno) if code is not None else "?"
+
+
+def _numba_line(exc: BaseException, filename: str) -> str:
+    lines = re.findall(r'File "([^"]+)", line (\d+)', str(exc))
+    name = Path(filename).name
+    mine = [n for f, n in lines if Path(f).name == name or f.startswith(str(cache_root("laws")))]
+    return mine[-1] if mine else (lines[-1][1] if lines else "?")
+
+
+def _numba_reason(exc: BaseException) -> str:
+    text = str(exc)
+    text = re.sub(r"\x1b\[[0-9;]*m", "", text)
+    for raw in text.splitlines():
+        line = raw.strip()
+        if line and not line.startswith(("File ", "During:", "^", "- ")) and "Failed in" not in line:
+            return line[:200]
+    return _one_line(exc)
