@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from fc.control.controllers import make_controller
-from fc.control.controllers.nonlinear3 import Nonlinear3Gains
 from fc.control.estimator import E_A_GPS, E_F_W, E_GPS_AGE, E_GPS_SAMPLES, E_Q, E_STARTED, ESTIMATOR_SIZE
 from fc.control.mixer import SATURATION_POLICIES
 from fc.kernels import jit
@@ -41,7 +40,7 @@ def _setpoint() -> np.ndarray:
 
 
 def _gains(name: str) -> np.ndarray:
-    return make_controller(name, VEHICLE)._gains
+    return make_controller(name, VEHICLE).gain_array
 
 
 def _aided_memory() -> np.ndarray:
@@ -56,35 +55,24 @@ def _aided_memory() -> np.ndarray:
 
 ROTORS = np.array([300.0, 310.0, 290.0, 305.0])
 NOISE = np.random.default_rng(3).standard_normal(13)
-N3 = Nonlinear3Gains()
+N3_STARTED = np.array([1.0, 0.1, 0.0, 0.0, 0.2, 0.1, 0.0, 0.0, 1.0])  # Nonlinear3's memory mid-flight
 FLIP = _state(0.0, math.pi / 2, 0.0)  # Euler laws divide by cos(pitch) here
 
 CASES = {
-    "fc__control__controllers__proposed__proposed_wrench": [(_state(), _setpoint(), ROTORS, _gains("proposed"), VP)],
-    "fc__control__controllers__nonlinear1__nonlinear1_wrench": [
-        (_state(), _setpoint(), _gains("nonlinear1"), VP),
-        (FLIP, _setpoint(), _gains("nonlinear1"), VP),
-    ],
-    "fc__control__controllers__nonlinear2__nonlinear2_wrench": [
-        (_state(), _setpoint(), ROTORS, _gains("nonlinear2"), False, VP),
-        (_state(), _setpoint(), ROTORS, _gains("nonlinear2-derived"), True, VP),
-        (FLIP, _setpoint(), ROTORS, _gains("nonlinear2-derived"), True, VP),
-    ],
-    "fc__control__controllers__nonlinear3__nonlinear3_wrench": [
-        (_state(), _setpoint(), np.zeros(9), N3.a1, N3.a2, N3.gamma, N3.k3, N3.k4, 0.004, VP),
-        (
-            _state(),
-            _setpoint(),
-            np.array([1.0, 0.1, 0.0, 0.0, 0.2, 0.1, 0.0, 0.0, 1.0]),
-            2.0,
-            1.0,
-            5.0,
-            4.0,
-            3.0,
-            0.004,
-            VP,
-        ),
-    ],
+    **{
+        f"fc__control__controllers__{module}__{module}{variant}_tick": [
+            (x, _setpoint(), ROTORS, _gains(name), memory.copy(), 0.004, VP, np.zeros(4))
+            for x in (_state(), FLIP)
+            for memory in (np.zeros(9), N3_STARTED)
+        ]
+        for module, variant, name in (
+            ("proposed", "", "proposed"),
+            ("nonlinear1", "", "nonlinear1"),
+            ("nonlinear2", "", "nonlinear2"),
+            ("nonlinear2", "_derived", "nonlinear2-derived"),
+            ("nonlinear3", "", "nonlinear3"),
+        )
+    },
     "fc__control__mixer__mix": [
         (np.array([w, 0.01, -0.02, 0.003]), VP, policy)
         for w in (3.0, 6.4, 30.0)

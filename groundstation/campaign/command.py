@@ -94,7 +94,7 @@ def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bo
     truth = draw(campaign, f)
     result = fly(
         scenario,
-        f.controller,
+        campaign.law(f.controller),
         campaign.vehicle,
         [truth.vehicle],
         campaign.rate_hz,
@@ -132,8 +132,10 @@ def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bo
             diverged_reason=result.diverged_reason(0),
             diverged_at=float(result.status[0, 1]) if result.diverged_reason(0) else None,
         )
-        config = SimConfig(controller=f.controller, rate_hz=campaign.rate_hz, plant_rate_hz=campaign.plant_rate_hz)
-        sim = SimResult(scenario, config, record, {n: refs[n][0] for n in refs}, channels)
+        config = SimConfig(
+            controller=campaign.law(f.controller).spec, rate_hz=campaign.rate_hz, plant_rate_hz=campaign.plant_rate_hz
+        )
+        sim = SimResult(scenario, config, record, {n: refs[n][0] for n in refs}, channels, f.controller)
         if plot:
             plot_flight(sim, plot)
         if trace:

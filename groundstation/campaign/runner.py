@@ -68,7 +68,7 @@ def run_batch(campaign: Campaign, batch: Batch) -> list[dict]:
     truths = [draw(campaign, f) for f in flights]
     result = fly(
         scenario,
-        first.controller,
+        campaign.law(first.controller),
         campaign.vehicle,
         [t.vehicle for t in truths],
         campaign.rate_hz,
@@ -214,10 +214,10 @@ def warm_up(campaign: Campaign) -> None:
     from dataclasses import replace
 
     scenario = replace(campaign.scenarios[0], duration=0.01)
-    for controller in campaign.controllers:
+    for law in campaign.laws:
         fly(
             scenario,
-            controller,
+            law,
             campaign.vehicle,
             [campaign.vehicle],
             campaign.rate_hz,

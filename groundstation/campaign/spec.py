@@ -16,8 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from fc.control.contract import ControlLaw
 from fc.control.controllers import controller_names, make_controller
 from fc.control.gains import GainError
+from fc.control.law_loader import LawError, load_law
 from fc.model.vehicle import VehicleParams
 from fc.process.inputs import read_toml
 from groundstation.scenario import Scenario, ScenarioError, load_scenario
@@ -85,7 +87,7 @@ class Campaign:
     name: str
     scenario_paths: tuple[Path, ...]
     scenarios: tuple[Scenario, ...]
-    controllers: tuple[str, ...]
+    controllers: tuple[str, ...]  # the laws' names, as flights.parquet's controller column has them
     levels: tuple[float, ...]
     samples: int
     seed: int
@@ -95,6 +97,10 @@ class Campaign:
     profile: str
     uncertainty: dict[str, float]
     wind: Wind
+    laws: tuple[ControlLaw, ...] = ()  # in the order of controllers (a file's law pickles as its text)
+
+    def law(self, controller: str) -> ControlLaw:
+        return self.laws[self.controllers.index(controller)]
 
     @property
     def flight_count(self) -> int:
@@ -113,7 +119,10 @@ class Campaign:
         """Changes with anything that changes a flight (not with the name or the file's place)."""
         doc = {
             "scenarios": [p.read_text(encoding="utf-8") for p in self.scenario_paths],
-            "controllers": self.controllers,
+            "controllers": [
+                law.name if law.file_text is None else hashlib.sha256(law.file_text.encode()).hexdigest()
+                for law in self.laws
+            ],
             "levels": self.levels,
             "samples": self.samples,
             "seed": self.seed,
@@ -159,12 +168,20 @@ def load_campaign(path: str | Path) -> Campaign:
         scenario_paths.append(sp)
     if not scenarios:
         raise fail("scenarios", "no scenario")
-    controllers = tuple(data["controllers"])
-    if not controllers:
+    if not data["controllers"]:
         raise fail("controllers", "no controller")
-    for c in controllers:
-        if c not in controller_names():
-            raise fail("controllers", f"unknown controller {c!r}; choose from {', '.join(controller_names())}")
+    laws = []
+    for i, c in enumerate(data["controllers"]):
+        if not isinstance(c, str):
+            raise fail(f"controllers[{i}]", f"{c!r}: expected a name ({', '.join(controller_names())}) or a .py file")
+        try:
+            laws.append(load_law(c, base))
+        except LawError as exc:
+            raise fail(f"controllers[{i}]", str(exc)) from None
+    controllers = tuple(law.name for law in laws)
+    if len(set(controllers)) != len(controllers):
+        twice = next(c for c in controllers if controllers.count(c) > 1)
+        raise fail("controllers", f"two controllers are named {twice!r}; give one a NAME of its own")
     levels = tuple(data["levels"])
     if not levels or not all(_finite(v) and v >= 0 for v in levels):
         raise fail("levels", "expected a list of numbers, 0 or more")
@@ -217,11 +234,13 @@ def load_campaign(path: str | Path) -> Campaign:
             raise fail(f"wind.{key}", f"{value} must be a number, 0 or more")
     if wind.turbulence not in TURBULENCE:
         raise fail("wind.turbulence", f"{wind.turbulence!r} is not one of {', '.join(TURBULENCE)}")
-    for c in controllers:
+    for law in laws:
         try:
-            make_controller(c, vehicle, rate).check_rate(rate)
+            make_controller(law, vehicle, rate).check_rate(rate)
+        except LawError as exc:
+            raise fail("controllers", str(exc)) from None
         except (GainError, ValueError) as exc:
-            raise fail("rate_hz", f"{c}: {exc}") from None
+            raise fail("rate_hz", f"{law.name}: {exc}") from None
     return Campaign(
         path=path,
         name=data.get("name", path.stem),
@@ -237,6 +256,7 @@ def load_campaign(path: str | Path) -> Campaign:
         profile=profile,
         uncertainty=uncertainty,
         wind=wind,
+        laws=tuple(laws),
     )
 
 

@@ -61,26 +61,12 @@ class Nonlinear1Gains:
         return np.array([kp, kd, kp_h, kd_h])
 
 
-@njit(export="f8[::1](f8[:], f8[:], f8[:], f8[:])")
-def nonlinear1_wrench(x: np.ndarray, sp: np.ndarray, gains: np.ndarray, vp: np.ndarray) -> np.ndarray:
-    """``[T, M_B]`` of Nonlinear1; ``gains = [kp_att, kd_att, kp_alt, kd_alt]``."""
-    out = np.empty(4)
-    nonlinear1_wrench_into(x, sp, gains, vp, out)
-    return out
-
-
-@njit
-def nonlinear1_wrench_into(x: np.ndarray, sp: np.ndarray, gains: np.ndarray, vp: np.ndarray, out: np.ndarray) -> None:
-    """``nonlinear1_wrench`` into ``out`` (4), allocating nothing."""
-    nonlinear1_wrench_given(x, sp, euler_reference(sp), gains, vp, out)
-
-
 @njit(inline=True)
 def nonlinear1_wrench_given(
     x: np.ndarray, sp: np.ndarray, reference: tuple, gains: np.ndarray, vp: np.ndarray, out: np.ndarray
 ) -> None:
-    """``nonlinear1_wrench_into`` with the setpoint's ``euler_reference`` given: the batched
-    engine computes it once a tick for all its vehicles, which fly the same setpoints.
+    """``[T, M_B]`` of Nonlinear1 into ``out`` (4), allocating nothing, for the setpoint's
+    ``euler_reference``; ``gains = [kp_att, kd_att, kp_alt, kd_alt]``.
 
     ``W`` and ``d(W^-1)/dt`` (``fc.model.frames.euler_rate_matrix``,
     ``euler_rate_matrix_inverse_derivative``) and their products are written out in scalars, entry

@@ -60,30 +60,6 @@ class Nonlinear2Gains:
         return np.array([self.c1, self.c2, self.c3, self.c4, self.c5, self.c6, self.c7, self.c8])
 
 
-@njit(export="f8[::1](f8[:], f8[:], f8[:], f8[:], b1, f8[:])")
-def nonlinear2_wrench(
-    x: np.ndarray, sp: np.ndarray, rotor_speeds: np.ndarray, c: np.ndarray, derived: bool, vp: np.ndarray
-) -> np.ndarray:
-    """``[T, M_B]`` of Nonlinear2, as printed or (``derived``) as derived."""
-    out = np.empty(4)
-    nonlinear2_wrench_into(x, sp, rotor_speeds, c, derived, vp, out)
-    return out
-
-
-@njit
-def nonlinear2_wrench_into(
-    x: np.ndarray,
-    sp: np.ndarray,
-    rotor_speeds: np.ndarray,
-    c: np.ndarray,
-    derived: bool,
-    vp: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """``nonlinear2_wrench`` into ``out`` (4), allocating nothing."""
-    nonlinear2_wrench_given(x, sp, euler_reference(sp), rotor_speeds, c, derived, vp, out)
-
-
 @njit(inline=True)
 def nonlinear2_wrench_given(
     x: np.ndarray,
@@ -95,8 +71,8 @@ def nonlinear2_wrench_given(
     vp: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """``nonlinear2_wrench_into`` with the setpoint's ``euler_reference`` given (computed once a
-    tick by the batched engine for all its vehicles)."""
+    """``[T, M_B]`` of Nonlinear2 into ``out`` (4), as printed or (``derived``) as derived, for the
+    setpoint's ``euler_reference``, allocating nothing."""
     eta, deta = euler_state(x)
     eta_d, deta_d, ddeta_d = reference
     e_att = euler_error(eta, eta_d)

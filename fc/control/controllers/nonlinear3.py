@@ -45,25 +45,6 @@ class Nonlinear3Gains:
         check_positive(N3_A1=self.a1, N3_A2=self.a2, N3_GAMMA=self.gamma, ALT_K3=self.k3, ALT_K4=self.k4)
 
 
-@njit(export="f8[::1](f8[:], f8[:], f8[:], f8, f8, f8, f8, f8, f8, f8[:])")
-def nonlinear3_wrench(
-    x: np.ndarray,
-    sp: np.ndarray,
-    memory: np.ndarray,
-    a1: float,
-    a2: float,
-    gamma: float,
-    k3: float,
-    k4: float,
-    dt: float,
-    vp: np.ndarray,
-) -> np.ndarray:
-    """``[T, M_B]`` of Nonlinear3. ``memory`` = [Qbar (4), previous Q_e (4), started flag], updated in place."""
-    out = np.empty(4)
-    nonlinear3_wrench_into(x, sp, memory, a1, a2, gamma, k3, k4, dt, vp, out)
-    return out
-
-
 @njit(inline=True)
 def nonlinear3_wrench_into(
     x: np.ndarray,
@@ -78,8 +59,9 @@ def nonlinear3_wrench_into(
     vp: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """``nonlinear3_wrench`` into ``out`` (4), allocating nothing: the quaternion products, R_e^T
-    and the cross written out in scalars, in the order ``fc.model.frames`` computes them."""
+    """``[T, M_B]`` of Nonlinear3 into ``out`` (4), allocating nothing. ``memory`` = [Qbar (4),
+    previous Q_e (4), started flag], updated in place. The quaternion products, R_e^T and the cross
+    are written out in scalars, in the order ``fc.model.frames`` computes them."""
     # Q_e = Q_d^* Q
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     ew, ex, ey, ez = quat_product(sp[0], -sp[1], -sp[2], -sp[3], qw, qx, qy, qz)

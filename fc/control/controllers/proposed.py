@@ -100,21 +100,12 @@ def proposed_torque_xyz(
     return t0, t1, t2
 
 
-@njit(export="f8[::1](f8[:], f8[:], f8[:], f8[:], f8[:])")
-def proposed_wrench(
-    x: np.ndarray, sp: np.ndarray, rotor_speeds: np.ndarray, gains: np.ndarray, vp: np.ndarray
-) -> np.ndarray:
-    """``[T, M_B]`` of the proposed controller; ``gains = [k1, k2, k3, k4, feedforward]``."""
-    out = np.empty(4)
-    proposed_wrench_into(x, sp, rotor_speeds, gains, vp, out)
-    return out
-
-
 @njit(inline=True)
 def proposed_wrench_into(
     x: np.ndarray, sp: np.ndarray, rotor_speeds: np.ndarray, gains: np.ndarray, vp: np.ndarray, out: np.ndarray
 ) -> None:
-    """``proposed_wrench`` into ``out`` (4): the batched engine allocates nothing a tick."""
+    """``[T, M_B]`` of the proposed controller into ``out`` (4), allocating nothing;
+    ``gains = [k1, k2, k3, k4, feedforward]``."""
     w_r = rotor_speeds[0] - rotor_speeds[1] + rotor_speeds[2] - rotor_speeds[3]
     out[1], out[2], out[3] = proposed_torque_xyz(x, sp, w_r, gains[0], gains[1], vp)
     r33 = 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8])  # R(q)[2, 2]
