@@ -291,7 +291,21 @@ VIEWS: tuple[Callable, ...] = (
 )
 """Every view a tick may call; ``fc.control.law_loader`` makes them known to numba."""
 
-# Quaternion helpers of fc.model.frames a tick may call too (allocation-free, scalars in and out).
-from fc.model.frames import quat_product, quat_to_euler_of, rotation_entries  # noqa: E402
+# Quaternion helpers of fc.model.frames that a tick may call too (allocation-free, scalars in and
+# out). Imported on first use: fc.model.frames is a kernel module, and importing it before the
+# ``fc`` process has chosen its kernel backend (fc.kernels.jit.use) would choose it.
+HELPER_NAMES = ("quat_product", "rotation_entries", "quat_to_euler_of")
 
-HELPERS: tuple[Callable, ...] = (quat_product, rotation_entries, quat_to_euler_of)
+
+def helpers() -> tuple[Callable, ...]:
+    from fc.model import frames
+
+    return tuple(getattr(frames, name) for name in HELPER_NAMES)
+
+
+def __getattr__(name: str) -> Any:
+    if name in HELPER_NAMES:
+        from fc.model import frames
+
+        return getattr(frames, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -261,7 +261,7 @@ def _register_jitable(fn: Callable) -> None:
 
 def _register_law(law: ControlLaw) -> None:
     """The views, the helpers, and every plain function of the law's own module, for numba."""
-    for fn in (*contract.VIEWS, *contract.HELPERS):
+    for fn in (*contract.VIEWS, *contract.helpers()):
         _register_jitable(fn)
     py_tick = getattr(law.tick, "py_func", law.tick)
     module = sys.modules.get(py_tick.__module__)
@@ -292,6 +292,10 @@ def compiled_tick(law: ControlLaw) -> Callable:
     if key not in _COMPILED:
         _register_law(law)
         from numba import njit
+
+        from fc.kernels.jit import point_numba_cache
+
+        point_numba_cache()  # the cache of this version of fc's source: the views it inlines
 
         py_tick = getattr(law.tick, "py_func", law.tick)
         _COMPILED[key] = njit(cache=True, fastmath=False, nogil=True, error_model="numpy")(py_tick)

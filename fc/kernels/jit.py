@@ -120,7 +120,7 @@ def njit(
         return fn
     if chosen == "aot":
         return AotKernel(symbol, fn)
-    _point_numba_cache()
+    point_numba_cache()
     from numba import njit as numba_njit
 
     options: dict[str, Any] = {"inline": "always" if inline else "never"}
@@ -132,7 +132,7 @@ def njit(
 _NUMBA_CACHE: str | None = None
 
 
-def _point_numba_cache() -> None:
+def point_numba_cache() -> None:
     """numba's on-disk cache, in a directory of its own for this version of the kernels' source.
 
     Set in the environment too: numba re-reads its configuration from ``NUMBA_*`` variables

@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from fc.control.controllers import make_controller
+from fc.control.law_loader import load_law
 from fc.model.vehicle import VehicleParams
 from fc.process.autopilot import Autopilot, SensorInput
 from fc.process.inputs import fault_arguments
@@ -80,7 +82,11 @@ class FlightControllerProcess:
         self.log = log or (lambda line: print(f"fc: {line}", flush=True))
         self.profile = load_profile(options.profile)
         self.vehicle = VehicleParams()
-        self.params = ParamTable(options.params)
+        # a user's law (a file, module:NAME, an installed name) is checked before anything opens:
+        # fc refuses to start with a law it cannot fly rather than fly another
+        builtin = options.controller is None or options.controller in CONTROLLER_BY_INDEX
+        self.user_law = None if builtin else load_law(options.controller)
+        self.params = ParamTable(options.params, self.user_law)
         self.child: subprocess.Popen | None = None
         self.stop = False
         self.vehicle_time = 0.0
@@ -104,12 +110,14 @@ class FlightControllerProcess:
         # the plant compile its own on the other core meanwhile.
         boot = BootHeartbeats(self.gcs)
         try:
+            if self.user_law is not None:  # its tick compiled and tried at hover, while we heartbeat
+                make_controller(self.user_law, self.vehicle, options.rate_hz or self.params["FC_RATE_HZ"])
             self._check_timing(options.rate_hz or self.params["FC_RATE_HZ"])
             if options.sim:
                 self.start_plant()
             self.autopilot = Autopilot(self.params, self.vehicle, self.profile, log=self.log)
             for name, value in (
-                ("FC_CTRL", CONTROLLER_BY_INDEX.index(options.controller) if options.controller else None),
+                ("FC_CTRL", self._controller_index()),
                 ("FC_RATE_HZ", options.rate_hz),
             ):
                 if value is not None:
@@ -122,6 +130,12 @@ class FlightControllerProcess:
             self.close()
             raise
         boot.stop()
+
+    def _controller_index(self) -> int | None:
+        """FC_CTRL for --controller: a built-in's index, or the user's law (the last value)."""
+        if self.user_law is not None:
+            return len(CONTROLLER_BY_INDEX)
+        return CONTROLLER_BY_INDEX.index(self.options.controller) if self.options.controller else None
 
     def _check_timing(self, rate_hz: float) -> None:
         """Refuse, before anything starts, a rate and profile pair the plant link cannot serve."""

@@ -21,12 +21,13 @@ from fc.control.envelope import BODY_RATE_MAX_RADPS, VERTICAL_ACCEL_MAX_MPS2, fe
 from fc.control.estimator import Estimator
 from fc.control.flight_controller import FlightController
 from fc.control.gains import GainError
+from fc.control.guard import Envelope, GuardedController, GuardState
 from fc.model.frames import GPS_ORIGIN, attitude_angle, euler_to_quat, quat_to_euler, quat_to_rotation
 from fc.model.signals import SETPOINT_SIZE
 from fc.model.vehicle import VehicleParams
 from fc.process.loop_health import LoopHealth
 from fc.process.modes import ALT_HOLD, GUIDED, LAND, MODE_NAMES, SETPOINT_MODES
-from fc.process.params import CONTROLLER_BY_INDEX, ParamTable, gains_for
+from fc.process.params import CONTROLLER_BY_INDEX, REARM_PARAMETER, ParamTable, gains_for
 from fc.process.profiles import Profile
 from fc.process.refusals import Refusals
 from fc.process.telemetry import STREAM_RATES_HZ
@@ -60,6 +61,17 @@ def whole_number(value: float) -> int | None:
     if not abs(value) < 2.0**31:  # NaN and inf fail this too
         return None
     return round(value)
+
+
+def guard_envelope(values: dict[str, float]) -> Envelope:
+    """The guard's envelope of a parameter set (its defaults where fc flies no user law)."""
+    d = Envelope()
+    return Envelope(
+        values.get("GRD_TILT_MAX", d.tilt_max_deg),
+        values.get("GRD_RATE_MAX", d.rate_max_dps),
+        values.get("GRD_ALT_ERR", d.altitude_error_max_m),
+        values.get("GRD_ENV_TIME", d.hold_s),
+    )
 
 
 def _default_interval(name: str) -> float:
@@ -129,6 +141,7 @@ class Autopilot:
         self.outbox: list = []
         self._statustext_id = 0
         self.refusals = Refusals(say=lambda text: self._event(text, mavlink.MAV_SEVERITY_WARNING))
+        self.guard = GuardState()  # a user's law's trips (fc.control.guard), across parameter changes
         self._link_counts = (0, 0)  # the GCS link's bad and unsigned datagrams, as last counted
         self.gcs_datagrams = 0  # datagrams read on the GCS link (NAMED_VALUE_INT GCS_RX)
         self.param_list_t = -math.inf  # when the last full parameter list went out
@@ -137,10 +150,30 @@ class Autopilot:
 
     # ---- the controller --------------------------------------------------------------------
     def _flight_controller(self, values: dict[str, float]) -> FlightController:
-        name = CONTROLLER_BY_INDEX[int(values["FC_CTRL"])]
+        """FC_CTRL's law at FC_RATE_HZ; a user's law (``fc --controller FILE``) under the guard of
+        GRD_FALLBACK's built-in (``fc.control.guard``), whose trips outlive this object."""
         rate = values["FC_RATE_HZ"]
-        controller = make_controller(name, self.vehicle, rate, **gains_for(values, name))
+        index = int(values["FC_CTRL"])
+        if index < len(CONTROLLER_BY_INDEX):
+            name = CONTROLLER_BY_INDEX[index]
+            controller = make_controller(name, self.vehicle, rate, **gains_for(values, name))
+        else:
+            law = self.params.law
+            fallback = CONTROLLER_BY_INDEX[int(values["GRD_FALLBACK"])]
+            controller = GuardedController(
+                make_controller(law, self.vehicle, rate, **gains_for(values, law)),
+                make_controller(fallback, self.vehicle, rate, **gains_for(values, fallback)),
+                guard_envelope(values),
+                values["GRD_BUDGET_MS"] / 1000.0,
+                rate,
+                self.guard,
+            )
         return FlightController(controller, self.vehicle, rate, climb_rate_max=values["ALT_VEL_MAX"])
+
+    @property
+    def guarded(self) -> GuardedController | None:
+        c = self.fc.controller
+        return c if isinstance(c, GuardedController) else None
 
     def apply_params(self) -> None:
         """Fly with the current parameter values: a new controller at the current rate."""
@@ -152,6 +185,12 @@ class Autopilot:
         if values["FENCE_ALT_MIN"] >= values["FENCE_ALT_MAX"]:
             lo, hi = values["FENCE_ALT_MIN"], values["FENCE_ALT_MAX"]
             return f"FENCE_ALT_MIN ({lo:g} m) must be below FENCE_ALT_MAX ({hi:g} m)"
+        switching = values["FC_CTRL"] != self.params["FC_CTRL"] or values.get(REARM_PARAMETER, 0.0) == 1.0
+        if self.armed and switching:
+            x = self.state()
+            outside = None if x is None else guard_envelope(values).violation(x, self.setpoint)
+            if x is None or outside:
+                return f"the controller changes in flight only inside the guard's envelope ({outside or 'no state'})"
         try:
             self._flight_controller(values)
         except (GainError, ValueError) as exc:
@@ -263,6 +302,10 @@ class Autopilot:
             return self.command
         self.setpoint = self._build_setpoint(t, x)
         self.command = self.fc.tick(x, self.setpoint, t)
+        while self.guard.pending:
+            text = self.guard.pending.pop(0)
+            self.log(text)
+            self.statustext(mavlink.MAV_SEVERITY_CRITICAL, text)
         if self.mode == LAND:
             self._touchdown(t)
         return self.command
@@ -576,6 +619,11 @@ class Autopilot:
         if reason:
             self.refusals.refuse("RJ_PARAM", f"{name} refused: {reason}", t)
         else:
+            if name == REARM_PARAMETER and self.params[name] == 1.0:
+                self.params.values[name] = 0.0  # a command, not a setting: it reads 0 again
+                if self.guard.tripped:
+                    self.guard.tripped, self.guard.reason = False, None
+                    self._event(f"guard: {self.params.law.name} re-armed, its memory restarted")
             self.apply_params()
             self.log(f"parameter {name} = {self.params[name]:g}")
         self.outbox.append(self._param_value(name))
@@ -649,6 +697,8 @@ class Autopilot:
             )
         if name == "NAMED_VALUE_INT":
             counts = {"GCS_RX": self.gcs_datagrams, **self.refusals.counters()}
+            if self.params.law is not None:
+                counts["GRD_TRIPS"] = self.guard.trips
             return [
                 mavlink.MAVLink_named_value_int_message(ms, name.encode(), min(n, 2**31 - 1))
                 for name, n in counts.items()

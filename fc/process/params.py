@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from fc.control.contract import ControlLaw
 from fc.control.envelope import CLIMB_RATE_MAX_MPS, FENCE_ALT_MAX_M, FENCE_ALT_MIN_M
 from fc.control.gain_sets import gain_set
 from fc.control.law_loader import builtin_names
@@ -65,8 +66,8 @@ SPECS: tuple[ParamSpec, ...] = (
         0,
         0,
         len(CONTROLLER_BY_INDEX) - 1,
-        "controller: 0 proposed, 1 nonlinear1, 2 nonlinear2, 3 nonlinear3, 4 nonlinear2-derived",
-        disarmed_only=True,
+        "controller: 0 proposed, 1 nonlinear1, 2 nonlinear2, 3 nonlinear3, 4 nonlinear2-derived"
+        " (in flight only while the guard's envelope holds)",
         integer=True,
     ),
     ParamSpec("FC_RATE_HZ", DEFAULT_RATE_HZ, 50, 2000, "control loop rate (Hz)", disarmed_only=True),
@@ -82,9 +83,50 @@ SPECS: tuple[ParamSpec, ...] = (
 )
 BY_NAME = {s.name: s for s in SPECS}
 MAX_NAME = 16  # MAVLink param_id is 16 characters
+REARM_PARAMETER = "GRD_REARM"
 
 
-def gain_parameters(controller: str) -> dict[str, str]:
+def user_law_specs(law: ControlLaw) -> tuple[ParamSpec, ...]:
+    """The parameters a user's law adds to fc (``fc --controller FILE``): FC_CTRL's one more value,
+    the law's gains (``U_<GAIN>`` unless it names them), and the guard's (``fc.control.guard``)."""
+    from fc.control.law_loader import parameter_names
+
+    n = len(CONTROLLER_BY_INDEX)
+    fallbacks = ", ".join(f"{i} {name}" for i, name in enumerate(CONTROLLER_BY_INDEX))
+    ctrl = BY_NAME["FC_CTRL"]
+    specs = [
+        ParamSpec(
+            "FC_CTRL",
+            n,
+            0,
+            n,
+            f"{ctrl.doc}, {n} {law.name} (yours, guarded); in flight only while the guard's envelope holds",
+            integer=True,
+        ),
+        ParamSpec("GRD_FALLBACK", 0, 0, n - 1, f"the trusted law under yours: {fallbacks}", integer=True),
+        ParamSpec("GRD_TILT_MAX", 70.0, 5.0, 180.0, "guard envelope: largest tilt (deg)"),
+        ParamSpec("GRD_RATE_MAX", 360.0, 10.0, 5000.0, "guard envelope: largest body rate (deg/s)"),
+        ParamSpec("GRD_ALT_ERR", 5.0, 0.1, 1000.0, "guard envelope: largest altitude error (m)"),
+        ParamSpec("GRD_ENV_TIME", 0.3, 0.0, 10.0, "guard: time outside the envelope before it trips (s)"),
+        ParamSpec("GRD_BUDGET_MS", 1.0, 0.01, 1000.0, "guard: the longest your law's tick may take (ms)"),
+        ParamSpec(REARM_PARAMETER, 0, 0, 1, "write 1: your law flies again after a trip (memory restarted)",
+                  integer=True),
+    ]
+    for gain, name in parameter_names(law).items():
+        g = law.gains[gain]
+        if name in BY_NAME:
+            from fc.control.law_loader import LawError
+
+            raise LawError(f"{law.source}: gain '{gain}' would be fc's parameter {name}, which fc has already")
+        doc = f"{law.name}: {g.doc or gain}" + (f" ({g.unit})" if g.unit else "")
+        specs.append(ParamSpec(name, g.default, g.minimum, g.maximum, doc, controller=law.name, gain=gain))
+    return tuple(specs)
+
+
+USER_PREFIXES = ("U_", "GRD_")
+
+
+def gain_parameters(controller: str | ControlLaw) -> dict[str, str]:
     """``controller``'s gain name -> the parameter that holds it (k2 -> ATT_K2), as its law
     declares them (``fc.control.law_loader.parameter_names``)."""
     from fc.control.law_loader import load_law, parameter_names
@@ -92,23 +134,31 @@ def gain_parameters(controller: str) -> dict[str, str]:
     return parameter_names(load_law(controller))
 
 
-def gains_for(values: dict[str, float], controller: str) -> dict[str, float]:
+def gains_for(values: dict[str, float], controller: str | ControlLaw) -> dict[str, float]:
     """The gains-dataclass overrides of ``controller`` in a set of parameter values."""
     return {gain: values[name] for gain, name in gain_parameters(controller).items()}
 
 
 class ParamTable:
-    """Current values; ``set`` validates (range, armed state, the caller's checks) and persists."""
+    """Current values; ``set`` validates (range, armed state, the caller's checks) and persists.
 
-    def __init__(self, path: str | Path | None = None) -> None:
-        self.values = {s.name: float(s.default) for s in SPECS}
+    With ``law`` (a user's, ``fc --controller FILE``), its parameters too (``user_law_specs``)."""
+
+    def __init__(self, path: str | Path | None = None, law: ControlLaw | None = None) -> None:
+        self.law = law
+        extra = user_law_specs(law) if law is not None else ()
+        by_name = {s.name: s for s in SPECS}
+        by_name.update({s.name: s for s in extra})
+        self.specs = tuple(by_name.values())
+        self.by_name = by_name
+        self.values = {s.name: float(s.default) for s in self.specs}
         self.path = None  # set after loading, so that loading does not rewrite the file line by line
         if path and Path(path).exists():
             self.load(Path(path))
         self.path = Path(path) if path else None
 
     def names(self) -> list[str]:
-        return [s.name for s in SPECS]
+        return [s.name for s in self.specs]
 
     def __getitem__(self, name: str) -> float:
         return self.values[name]
@@ -116,17 +166,23 @@ class ParamTable:
     def index(self, name: str) -> int:
         return self.names().index(name)
 
-    def controller_name(self) -> str:
-        return CONTROLLER_BY_INDEX[int(self.values["FC_CTRL"])]
+    def controller(self) -> str | ControlLaw:
+        """The law FC_CTRL selects: a built-in's name, or the user's law."""
+        index = int(self.values["FC_CTRL"])
+        return CONTROLLER_BY_INDEX[index] if index < len(CONTROLLER_BY_INDEX) else self.law
 
-    def gains_for(self, controller: str) -> dict[str, float]:
+    def controller_name(self) -> str:
+        c = self.controller()
+        return c if isinstance(c, str) else c.name
+
+    def gains_for(self, controller: str | ControlLaw) -> dict[str, float]:
         return gains_for(self.values, controller)
 
     def set(
         self, name: str, value: float, armed: bool, validate: Callable[[dict[str, float]], str | None] | None = None
     ) -> str | None:
         """Set ``name`` to ``value``; returns None, or the reason it was refused (old value kept)."""
-        spec = BY_NAME.get(name)
+        spec = self.by_name.get(name)
         if spec is None:
             return f"unknown parameter {name}"
         if not math.isfinite(value):
@@ -169,6 +225,8 @@ class ParamTable:
                 value = float(text)
             except ValueError:
                 raise ValueError(f"{path}:{number}: {name} value '{text}' is not a number") from None
-            reason = self.set(name, value, armed=False) if name in BY_NAME else f"unknown parameter {name}"
+            if name not in self.by_name and name.startswith(USER_PREFIXES):
+                continue  # a user's law's (or its guard's), saved by an fc that flew one: not this one's
+            reason = self.set(name, value, armed=False) if name in self.by_name else f"unknown parameter {name}"
             if reason:
                 raise ValueError(f"{path}:{number}: {reason}")
