@@ -32,7 +32,7 @@ class Envelope:
     tilt_max_deg: float = 70.0
     rate_max_dps: float = 360.0
     altitude_error_max_m: float = 5.0
-    hold_s: float = 0.3
+    hold_s: float = 0.05  # a few ticks: a spike of one sample does not trip, a tumble does at once
 
     def violation(self, state: np.ndarray, setpoint: np.ndarray) -> str | None:
         """What is outside the envelope now, or None."""
@@ -57,6 +57,7 @@ class GuardState:
     reason: str | None = None
     at_s: float | None = None  # flight time (s since arming) of the trip
     trips: int = 0
+    clock_s: float = 0.0  # flight time: seconds of ticks since arming
     pending: list[str] = field(default_factory=list)  # trips not yet announced
 
 
@@ -79,7 +80,6 @@ class GuardedController:
         self.dt = 1.0 / rate_hz
         self.state = state or GuardState()
         self.name = f"{user.name} (guarded by {trusted.name})"
-        self.flight_time = 0.0
         self._outside_s = 0.0
         self._warming = True  # FlightController's warm-up tick (then reset) must not trip
 
@@ -88,7 +88,8 @@ class GuardedController:
         return self.trusted if self.state.tripped else self.user
 
     def update(self, state: np.ndarray, setpoint: np.ndarray, rotor_speeds: np.ndarray) -> np.ndarray:
-        self.flight_time += self.dt
+        if not self._warming:
+            self.state.clock_s += self.dt
         fallback = self.trusted.update(state, setpoint, rotor_speeds)
         if self.state.tripped:
             return fallback
@@ -113,9 +114,9 @@ class GuardedController:
         if self._warming:
             return fallback
         s = self.state
-        s.tripped, s.reason, s.at_s = True, why, self.flight_time
+        s.tripped, s.reason, s.at_s = True, why, s.clock_s
         s.trips += 1
-        s.pending.append(f"guard: {self.user.name} {why} at t = {self.flight_time:.2f} s; {self.trusted.name} flies")
+        s.pending.append(f"guard: {self.user.name} {why}, {s.clock_s:.3f} s after arming; {self.trusted.name} flies")
         return fallback
 
     def envelope_holds(self, state: np.ndarray, setpoint: np.ndarray) -> bool:
@@ -137,9 +138,9 @@ class GuardedController:
         return max(self.user.climb_time_constant, self.trusted.climb_time_constant)
 
     def reset(self) -> None:
-        """At arming: both laws' memory and the clock restart; a trip stays latched."""
+        """Both laws' memory restarts (at arming, and when a parameter change rebuilds the laws);
+        a trip stays latched, and the flight clock is the autopilot's to restart at arming."""
         self.user.reset()
         self.trusted.reset()
-        self.flight_time = 0.0
         self._outside_s = 0.0
         self._warming = False

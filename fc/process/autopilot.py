@@ -276,6 +276,7 @@ class Autopilot:
                     f"pre-arm: not on the ground or hovering (tilt {tilt:.0f} deg, climb {-x[5]:.1f} m/s)"
                 )
         self.fc.reset()
+        self.guard.clock_s = 0.0
         self.armed = True
         self._set_mode(self.mode, t)
         self._event("armed" + (" (forced)" if force else ""))
