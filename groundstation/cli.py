@@ -125,6 +125,27 @@ def build_parser() -> argparse.ArgumentParser:
     fc_mode.add_argument("--tlog", metavar="FILE", help="write the simulated MAVLink link to a tlog, as gcs fly --tlog")
     sim.set_defaults(handler=_cmd_sim)
 
+    check = sub.add_parser(
+        "check-controller",
+        help="fly a control law through every path (in process, batched, fc over MAVLink) and compare",
+        description="Fly one scenario with a control law (a name, a .py file, package.module[:NAME]) in"
+        " process (gcs sim), in the batched engine of campaigns, in fc's autopilot in process (gcs sim"
+        " --profile ideal) and in `fc --lockstep --controller LAW` over MAVLink (gcs fly), and print"
+        " the four sets of metrics side by side. In process and batched must agree to 1e-9; fc over"
+        " MAVLink and in process to 1 % on the commanded channels. Exit 0 when both agree, 1 when"
+        " one does not, 2 for a law that cannot fly (docs/controllers.md).",
+    )
+    check.add_argument("controller", metavar="LAW", help="a law: a name, a .py file, or package.module[:NAME]")
+    check.add_argument(
+        "--scenario", metavar="FILE", help="scenario TOML file (default: a 20 deg roll step and a 2 m climb, 8 s)"
+    )
+    check.add_argument(
+        "--rate", type=positive_number, default=4000.0, metavar="HZ",
+        help="control rate of the in-process and batched flights (default 4000; fc flies its FC_RATE_HZ)",
+    )
+    check.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    check.set_defaults(handler=_cmd_check_controller)
+
     paper = sub.add_parser(
         "paper",
         help="reproduce the paper's Tables 2-4 and Figures 3-8, and go beyond them",
@@ -591,6 +612,17 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 
     calibrate()
     return EXIT_OK
+
+
+def _cmd_check_controller(args: argparse.Namespace) -> int:
+    from groundstation.check_controller import check_controller, format_table
+
+    def say(line: str) -> None:
+        print(f"gcs check-controller: {line}", file=sys.stderr, flush=True)
+
+    result = check_controller(args.controller, args.scenario, args.rate, say=say)
+    print(json.dumps(result.to_json()) if args.json else format_table(result))
+    return EXIT_OK if result.ok else EXIT_DIVERGED
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:

@@ -178,24 +178,30 @@ class FcSimResult:
 
 
 def fc_parameters(config: FcSimConfig):
-    """fc's parameter table for ``config``: its defaults, the file, then the command line's values."""
+    """fc's parameter table for ``config``: its defaults, the file, then the command line's values,
+    as ``fc --controller`` makes it (a user's law adds its parameters and flies under the guard)."""
+    from fc.control.law_loader import load_law
     from fc.process.params import CONTROLLER_BY_INDEX, ParamTable, gain_parameters
 
     if config.params is not None and not Path(config.params).is_file():
         raise ValueError(f"{config.params}: no such parameter file")
-    table = ParamTable(config.params)
+    builtin = config.controller is None or config.controller in CONTROLLER_BY_INDEX
+    law = None if builtin else load_law(config.controller)
+    table = ParamTable(config.params, law)
     table.path = None  # gcs sim reads fc's file; only fc writes it
-    controller = config.controller or table.controller_name()
+    controller = table.controller() if config.controller is None else (law or config.controller)
     values: list[tuple[str, float]] = []
     if config.controller is not None:
-        values.append(("FC_CTRL", float(CONTROLLER_BY_INDEX.index(config.controller))))
+        index = len(CONTROLLER_BY_INDEX) if law is not None else CONTROLLER_BY_INDEX.index(config.controller)
+        values.append(("FC_CTRL", float(index)))
     if config.rate_hz is not None:
         values.append(("FC_RATE_HZ", float(config.rate_hz)))
     names = gain_parameters(controller)
     for gain, value in config.gains.items():
         if gain not in names:
             known = ", ".join(sorted(names))
-            raise ValueError(f"{controller} has no gain '{gain}' that fc takes as a parameter; its gains: {known}")
+            name = controller if isinstance(controller, str) else controller.name
+            raise ValueError(f"{name} has no gain '{gain}' that fc takes as a parameter; its gains: {known}")
         values.append((names[gain], float(value)))
     for name, value in values:
         reason = table.set(name, value, armed=False)
