@@ -66,7 +66,7 @@ DEFAULT_CLIMB_TIME_CONSTANT_S = 1.0
 class Gain:
     """One gain of a law: its default, unit, bounds (inclusive) and what it does."""
 
-    default: float
+    default: float | None = None  # required: a law whose gain has none is refused (fc.control.law_loader)
     unit: str = ""
     minimum: float = -math.inf
     maximum: float = math.inf

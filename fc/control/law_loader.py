@@ -155,7 +155,12 @@ def _object_law(target: str, label: str) -> ControlLaw:
     obj: Any = module
     if attribute:
         if not hasattr(module, attribute):
-            raise LawError(f"{label}: module {module_name} has no {attribute}")
+            try:  # package:submodule
+                importlib.import_module(f"{module_name}.{attribute}")
+            except ModuleNotFoundError:
+                raise LawError(f"{label}: module {module_name} has no {attribute}") from None
+            except Exception as exc:
+                raise LawError(f"{label}: module {module_name}.{attribute} does not import: {_one_line(exc)}") from None
         obj = getattr(module, attribute)
     if isinstance(obj, ControlLaw):
         law = obj
@@ -306,39 +311,54 @@ _SMOKE_TESTED: set = set()
 
 
 def smoke_test(law: ControlLaw, values: dict[str, float], vehicle, rate_hz: float) -> None:
-    """One tick at hover, compiled as it will fly: a tick that numba cannot compile, that raises,
-    returns a value or leaves part of the wrench unwritten is refused before anything flies."""
-    from fc.model.signals import hover_state, level_setpoint
-
+    """One tick at hover as plain Python (where an index past ``out`` raises), then compiled as
+    it will fly: a tick that raises, returns a value, leaves part of the wrench unwritten, or that
+    numba cannot compile is refused before anything flies."""
     key = (id(law), tuple(values.items()), rate_hz)
     if key in _SMOKE_TESTED:
         return
     gains = law.gain_array(values, vehicle)
-    tick = compiled_tick(law)
+    py_tick = getattr(law.tick, "py_func", law.tick)
+    _try_tick(law, py_tick, gains, vehicle, rate_hz)
+    compiled = compiled_tick(law)
+    if compiled is not py_tick:
+        _try_tick(law, compiled, gains, vehicle, rate_hz)
+    _SMOKE_TESTED.add(key)
+
+
+def _try_tick(law: ControlLaw, tick: Callable, gains: np.ndarray, vehicle, rate_hz: float) -> None:
+    from fc.model.signals import hover_state, level_setpoint
+
     out = np.full(4, np.nan)
     memory = np.zeros(max(1, law.memory_size))
-    vp = vehicle.as_array()
     rotors = np.full(4, vehicle.hover_rotor_speed)
+    where = law.source
     try:
-        returned = tick(hover_state(1.0), level_setpoint(1.0), rotors, gains, memory, 1.0 / rate_hz, vp, out)
+        with np.errstate(all="ignore"):
+            returned = tick(
+                hover_state(1.0), level_setpoint(1.0), rotors, gains, memory, 1.0 / rate_hz, vehicle.as_array(), out
+            )
     except Exception as exc:
-        where = law.source
         if type(exc).__module__.startswith("numba"):
             reason = _numba_reason(exc)
             raise LawError(f"{where}:{_numba_line(exc, where)}: numba cannot compile tick: {reason}") from None
+        if isinstance(exc, IndexError):
+            raise LawError(
+                f"{where}:{_line_in(exc, where)}: tick indexes past an array ({_one_line(exc)}): out has 4"
+                f" entries [T, tau_x, tau_y, tau_z], memory MEMORY = {law.memory_size}, gains {len(gains)}"
+            ) from None
         raise LawError(f"{where}:{_line_in(exc, where)}: tick raised at hover: {_one_line(exc)}") from None
     if returned is not None:
         raise LawError(
-            f"{law.source}:{_def_line(law.tick)}: tick returned {type(returned).__name__}; it must return"
+            f"{where}:{_def_line(law.tick)}: tick returned {type(returned).__name__}; it must return"
             " nothing and write the wrench [T, tau_x, tau_y, tau_z] into out (4)"
         )
     if not np.all(np.isfinite(out)):
         missing = [i for i in range(4) if not math.isfinite(out[i])]
         raise LawError(
-            f"{law.source}:{_def_line(law.tick)}: tick left out{missing} unwritten or not finite at hover;"
+            f"{where}:{_def_line(law.tick)}: tick left out{missing} unwritten or not finite at hover;"
             " it must write all four of [T, tau_x, tau_y, tau_z]"
         )
-    _SMOKE_TESTED.add(key)
 
 
 # ---- messages -----------------------------------------------------------------------------
