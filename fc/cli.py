@@ -7,7 +7,14 @@ import sys
 
 from fc.control.controllers import controller_names
 from fc.kernels import jit
-from fc.process.inputs import FAULT_OPTIONS, add_fault_options, endpoint, positive_number, signing_key
+from fc.process.inputs import (
+    FAULT_OPTIONS,
+    add_fault_options,
+    controller_argument,
+    endpoint,
+    positive_number,
+    signing_key,
+)
 from fc.process.profiles import profile_names
 
 EPILOG = """\
@@ -60,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--controller",
+        type=controller_argument,
         metavar="NAME|FILE",
         help=f"control law: {', '.join(controller_names())} (sets FC_CTRL; default proposed), or a .py file of"
         " your own or package.module[:NAME], flown under the guard of a built-in law (docs/controllers.md)",

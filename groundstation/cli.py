@@ -12,7 +12,7 @@ from pathlib import Path
 from fc.control.controllers import controller_names
 from fc.control.mixer import SATURATION_POLICIES
 from fc.model.vehicle import VehicleParams
-from fc.process.inputs import positive_number, signing_key
+from fc.process.inputs import controller_argument, positive_number, signing_key
 from fc.process.profiles import profile_names
 
 EXIT_OK, EXIT_DIVERGED, EXIT_BAD_INPUT = 0, 1, 2
@@ -75,6 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--controller",
         default=None,
+        type=controller_argument,
         metavar="NAME|FILE",
         help=f"control law: {', '.join(controller_names())}, a .py file of your own, or package.module[:NAME]"
         " (docs/controllers.md; default: proposed; with --params, the file's FC_CTRL)",

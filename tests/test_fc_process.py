@@ -387,7 +387,7 @@ def test_a_missing_plant_is_a_one_line_error():
     assert "no plant: nothing received" in out.stderr and "sitl --fc" in out.stderr and "Traceback" not in out.stderr
 
 
-def test_altitude_setpoints_ftp_nak_and_controller_change_while_armed(synced_flight):
+def test_altitude_setpoints_ftp_nak_and_a_controller_change_while_armed_inside_the_envelope(synced_flight):
     state = {}
 
     def step(g, t):
@@ -412,8 +412,10 @@ def test_altitude_setpoints_ftp_nak_and_controller_change_while_armed(synced_fli
     g, _ = synced_flight(12.0, step)
     nak = g.last("FILE_TRANSFER_PROTOCOL")
     assert nak is not None and nak.payload[3] == 129  # NAK: fall back to the parameter protocol
-    assert any("FC_CTRL refused" in s and "disarmed" in s for s in g.statustexts)
-    assert g.last("PARAM_VALUE").param_value == 0  # still the proposed controller
+    # armed on the ground, level and still: inside the guard's envelope, so the switch is taken
+    assert not any("FC_CTRL refused" in s for s in g.statustexts), g.statustexts
+    ctrl = [m.param_value for _, m in g.log if m.get_type() == "PARAM_VALUE" and m.param_id == "FC_CTRL"]
+    assert ctrl == [1.0]  # Nonlinear1 flies the climb
     alt = g.series("LOCAL_POSITION_NED", "z")
     assert -alt[-1][1] == pytest.approx(1.5, abs=0.1)
     target = g.last("POSITION_TARGET_LOCAL_NED")

@@ -134,3 +134,25 @@ def test_a_tripped_law_stays_off_until_rearmed_and_rearming_restarts_its_memory(
     trips = _trips(g)
     assert len(trips) == 2, trips
     assert _after_arming(trips[1]) == pytest.approx(9.0 + BREAK_S, abs=0.1)
+
+
+def test_a_controller_change_in_flight_is_refused_outside_the_envelope():
+    """FC_CTRL (or GRD_REARM) changes in flight only while the vehicle is inside the guard's envelope."""
+    from fc.model.frames import euler_to_quat
+    from fc.model.signals import hover_state
+    from fc.model.vehicle import VehicleParams
+    from fc.process.autopilot import Autopilot
+    from fc.process.params import ParamTable
+    from fc.process.profiles import load_profile
+
+    ap = Autopilot(ParamTable(), VehicleParams(), load_profile("ideal"), log=lambda _: None)
+    x = hover_state(2.0)
+    ap.truth, ap.armed = x, True
+    ap.setpoint[10] = 2.0
+    level = dict(ap.params.values, FC_CTRL=1.0)
+    assert ap.validate(level) is None
+    x[6:10] = euler_to_quat(1.45, 0.0, 0.0)  # 83 deg of roll: past GRD_TILT_MAX's 70
+    reason = ap.validate(level)
+    assert reason is not None and "tilt 83 deg > 70 deg" in reason
+    ap.armed = False
+    assert ap.validate(level) is None  # on the ground, disarmed: anything goes

@@ -93,8 +93,8 @@ def test_check_controller_exits_1_when_the_paths_disagree(tmp_path, monkeypatch)
 
 
 def test_a_campaign_of_a_user_file_beside_the_paper_flies_on_workers_that_cannot_see_it(tmp_path):
-    from groundstation.campaign.runner import batch_path, batches, read_rows, run
     from fc.kernels.jit import cache_root
+    from groundstation.campaign.runner import batch_path, batches, read_rows, run
     from groundstation.campaign.spec import load_campaign
 
     laws = tmp_path / "laws"

@@ -75,6 +75,11 @@ def law_names() -> tuple[str, ...]:
 _LOADED: dict[tuple[str, str], ControlLaw] = {}
 
 
+def looks_like_name(spec: str) -> bool:
+    """A bare name (``proposed``), not a file (``my_law.py``) nor a module (``pkg.mod[:NAME]``)."""
+    return not (spec.endswith(".py") or "/" in spec or "\\" in spec or "." in spec or ":" in spec)
+
+
 def load_law(spec: str | ControlLaw, base: Path | None = None) -> ControlLaw:
     """The law ``spec`` names (see the module docstring); a file path is relative to ``base``."""
     if isinstance(spec, ControlLaw):

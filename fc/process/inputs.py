@@ -120,3 +120,16 @@ def fault_arguments(values: dict[str, float]) -> list[str]:
             flag = "--delay" if name == "delay_ms" else "--" + name.replace("_", "-")
             words += [flag, repr(value)]
     return words
+
+
+def controller_argument(value: str) -> str:
+    """``--controller``: a law's name, a .py file or package.module[:NAME]; an unknown bare name is
+    the parser's error (a file or module is checked when it is loaded, before anything flies)."""
+    from fc.control.law_loader import law_names, looks_like_name
+
+    if looks_like_name(value) and value not in law_names():
+        raise argparse.ArgumentTypeError(
+            f"unknown controller '{value}': choose one of {', '.join(law_names())}, a .py file,"
+            " or package.module[:NAME]"
+        )
+    return value
