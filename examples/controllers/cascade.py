@@ -12,12 +12,17 @@ Attitude (PX4's ``AttitudeControl::update``), with ``q_e = q^* q_d`` the error i
 Rate (PX4's ``RateControl``, scaled by the inertia so the gains are in 1/s and 1/s^2)::
 
     e = rate_sp - Omega,   I += e dt  (frozen while the torque would exceed the rotors' authority)
-    M_B = J (P_rate e + I_rate I + R(q_e) dOmega_d) + Omega x J Omega
+    M_B = J (P_rate e + I_rate I + R(q_e) dOmega_d) + Omega x J Omega + k_r Omega
 
 Vertical (PX4's ``PositionControl``, z up)::
 
     v_sp = P_z (h_d - h) + dh_d,   a_sp = P_vz (v_sp - dh) + I_vz Iz + ddh_d
     T = m (g + a_sp) / max(r33, 0.1)   (Iz frozen while T is outside [0, 4 k_f w_max^2])
+
+The ``k_r Omega`` term cancels the rotational drag of the paper's plant (Eq. 3), which PX4's
+rate loop leaves to its integrator: this vehicle's ``k_r,z = 0.15 N m s`` is twelve times the yaw
+rate loop's ``Jz P_rate``, and without it a 45 deg yaw step took 23 s with 28 % overshoot while the
+integrator did the work.
 
 Gains: the attitude P values are PX4's defaults (MC_ROLL_P = MC_PITCH_P = 6.5, MC_YAW_P = 2.8) and
 the vertical ones too (MPC_Z_P = 1, MPC_Z_VEL_P_ACC = 4, MPC_Z_VEL_I_ACC = 2, in m/s^2 per m/s);
@@ -40,6 +45,7 @@ from fc.control.contract import (
     max_rotor_speed,
     quat_product,
     rotation_entries,
+    rotational_drag,
     target_altitude,
     target_angular_acceleration,
     target_attitude,
@@ -96,9 +102,10 @@ def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):
     acc0 = gains[G.rate_p] * e0 + gains[G.rate_i] * memory[0] + (r00 * a0 + r01 * a1 + r02 * a2)
     acc1 = gains[G.rate_p] * e1 + gains[G.rate_i] * memory[1] + (r10 * a0 + r11 * a1 + r12 * a2)
     acc2 = gains[G.yaw_rate_p] * e2 + gains[G.yaw_rate_i] * memory[2] + (r20 * a0 + r21 * a1 + r22 * a2)
-    tau_x = jx * acc0 + (q * jz * r - r * jy * q)
-    tau_y = jy * acc1 + (r * jx * p - p * jz * r)
-    tau_z = jz * acc2 + (p * jy * q - q * jx * p)
+    krx, kry, krz = rotational_drag(vehicle)
+    tau_x = jx * acc0 + (q * jz * r - r * jy * q) + krx * p
+    tau_y = jy * acc1 + (r * jx * p - p * jz * r) + kry * q
+    tau_z = jz * acc2 + (p * jy * q - q * jx * p) + krz * r
     # saturation-aware anti-windup: integrate only while the rotors can give the torque asked
     w_max2 = max_rotor_speed(vehicle) ** 2
     roll_authority = arm_length(vehicle) * thrust_coefficient(vehicle) * w_max2
