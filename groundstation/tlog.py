@@ -294,6 +294,8 @@ def _controller_name(index: float | None) -> str | None:
     from fc.process.params import CONTROLLER_BY_INDEX
 
     i = int(index)
+    if i == len(CONTROLLER_BY_INDEX):  # fc --controller FILE: the law's own name is not in the log
+        return f"a user's law (FC_CTRL {i})"
     return CONTROLLER_BY_INDEX[i] if 0 <= i < len(CONTROLLER_BY_INDEX) else None
 
 

@@ -104,7 +104,8 @@ class GuardedController:
             return self._trip(f"tick raised {type(exc).__name__}: {exc}", fallback)
         elapsed = time.perf_counter() - start
         if not np.all(np.isfinite(wrench)):
-            return self._trip(f"tick returned a non-finite wrench {np.array2string(wrench, precision=3)}", fallback)
+            values = ", ".join(f"{v:.3g}" for v in wrench)
+            return self._trip(f"tick returned a non-finite wrench [{values}]", fallback)
         if elapsed > self.budget_s:
             budget = f"{self.budget_s * 1e3:.2f} ms"
             return self._trip(f"tick took {elapsed * 1e3:.2f} ms, over its {budget} budget", fallback)

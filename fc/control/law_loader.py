@@ -286,7 +286,16 @@ def engine_tick(law: ControlLaw) -> Callable:
     """The tick as the batched engine inlines it: a plain function numba knows (a dispatcher in
     the engine's closure would key numba's cache by a random id, so it would never be reused)."""
     _register_law(law)
-    return getattr(law.tick, "py_func", law.tick)
+    py_tick = getattr(law.tick, "py_func", law.tick)
+    if py_tick is not law.tick:
+        # a compiled tick (the built-ins'): its module's name for it is the dispatcher, so the plain
+        # function would pickle by value, with the random ids of the dispatchers it calls; give it
+        # a name of its own in its module, and it pickles by reference, the same in every process
+        module = sys.modules[py_tick.__module__]
+        alias = f"_{py_tick.__name__}_plain"
+        setattr(module, alias, py_tick)
+        py_tick.__qualname__ = alias
+    return py_tick
 
 
 _COMPILED: dict[int, Callable] = {}
