@@ -160,6 +160,15 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--out", required=True, metavar="DIR", help="folder for the report, figures and JSON")
     paper.add_argument("--json", action="store_true", help="also print every run's metrics and the tables as JSON")
     paper.add_argument("--jobs", type=int, default=None, metavar="N", help="parallel flights (default: every core)")
+    paper.add_argument(
+        "--controller",
+        type=controller_argument,
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="a law of yours (a .py file, package.module[:NAME]) flown beside the paper's four in every"
+        " table and figure (repeatable; docs/controllers.md)",
+    )
     paper.set_defaults(handler=_cmd_paper)
 
     calibrate = sub.add_parser(
@@ -584,6 +593,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
+    from fc.control.law_loader import load_law
     from groundstation.paper import SCENARIO_DIR
     from groundstation.paper_document import write_reproduction
     from groundstation.reproduction import plan, run_all
@@ -596,7 +606,10 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     _check_writable(str(out / ".write-test"))
     (out / ".write-test").unlink()
     start = time.perf_counter()
-    outcomes = run_all(plan(), jobs=args.jobs)
+    from groundstation.paper import CONTROLLERS
+
+    extra = [load_law(c).spec for c in args.controller]  # a law that cannot fly: one line, exit 2, now
+    outcomes = run_all(plan(controllers=(*CONTROLLERS, *extra)), jobs=args.jobs)
     data = write_reproduction(outcomes, out, time.perf_counter() - start, f"gcs paper --out {args.out}")
     print(
         f"written: {out / 'paper-reproduction.md'}, {out / 'paper-figures'}/, {out / 'paper-results.json'}"

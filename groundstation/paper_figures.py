@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 
-from groundstation.paper import CASES, CHANNELS, CONTROLLERS, CORNERS
+from groundstation.paper import CASES, CHANNELS, CORNERS
 from groundstation.paper_report import Results
 from groundstation.reproduction import RATE_STUDY_LAGS, RATE_STUDY_RATES
 
@@ -21,6 +21,17 @@ STYLE = {
     "nonlinear2-derived": {"color": "C2", "lw": 1.0, "ls": "--"},
     "nonlinear3": {"color": "C3", "lw": 1.2},
 }
+USER_COLORS = ("C4", "C5", "C6", "C8", "C9")
+
+
+def style_of(results: Results, controller: str) -> dict:
+    """A built-in's line style; a user's law (``gcs paper --controller``) in a colour of its own."""
+    if controller in STYLE:
+        return STYLE[controller]
+    extra = [c for c in results.controllers if c not in STYLE]
+    return {"color": USER_COLORS[extra.index(controller) % len(USER_COLORS)], "lw": 1.8, "ls": "-."}
+
+
 UNITS = {"roll": "deg", "pitch": "deg", "yaw": "deg", "altitude": "m", "attitude": "deg"}
 
 
@@ -29,7 +40,7 @@ def _responses(
 ) -> None:
     fig, axes = plt.subplots(len(channels), 1, figsize=(9, 2.4 * len(channels)), sharex=True)
     ref_drawn = set()
-    for c in CONTROLLERS:
+    for c in results.controllers:
         o = results.get(study, scenario, c)
         if o is None or not o.trace:
             continue
@@ -38,8 +49,8 @@ def _responses(
             if ch not in ref_drawn and f"{ch}_ref" in tr:
                 ax.plot(tr["t"], tr[f"{ch}_ref"], "k:", lw=1, label="reference")
                 ref_drawn.add(ch)
-            label = c + (" (diverged)" if o.result["diverged"] else "")
-            ax.plot(tr["t"], tr[ch], label=label, **STYLE[c])
+            label = results.label(c) + (" (diverged)" if o.result["diverged"] else "")
+            ax.plot(tr["t"], tr[ch], label=label, **style_of(results, c))
             ax.set_ylabel(f"{ch} ({UNITS[ch]})")
             ax.grid(alpha=0.3)
     if axes[0].get_legend_handles_labels()[0]:
@@ -53,8 +64,9 @@ def _responses(
 
 def rotor_speeds_figure(results: Results, path: Path) -> None:
     """Figure 3: rotor speeds for the 45 deg roll step, one panel per controller."""
-    fig, axes = plt.subplots(len(CONTROLLERS), 1, figsize=(9, 2.2 * len(CONTROLLERS)), sharex=True)
-    for ax, c in zip(axes, CONTROLLERS, strict=True):
+    n = len(results.controllers)
+    fig, axes = plt.subplots(n, 1, figsize=(9, 2.2 * n), sharex=True)
+    for ax, c in zip(axes, results.controllers, strict=True):
         o = results.get("main", "step-1", c)
         if o is None:
             continue
@@ -62,7 +74,7 @@ def rotor_speeds_figure(results: Results, path: Path) -> None:
         for i in range(4):
             ax.plot(tr["t"], tr["rotors"][:, i], lw=1, label=f"rotor {i + 1}")
         ax.axhline(450.0, color="r", ls=":", lw=0.8)
-        ax.set_ylabel(f"{c}\n(rad/s)", fontsize=8)
+        ax.set_ylabel(f"{results.label(c)}\n(rad/s)", fontsize=8)
         ax.set_xlim(0, 5)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7, ncol=4)
@@ -78,7 +90,7 @@ def rate_study_figure(results: Results, path: Path) -> None:
     fig, axes = plt.subplots(1, len(RATE_STUDY_LAGS), figsize=(11, 4.2), sharey=True)
     top = 14.0
     for ax, lag in zip(axes, RATE_STUDY_LAGS, strict=True):
-        for k, c in enumerate(CONTROLLERS):
+        for k, c in enumerate(results.controllers):
             xs, ys, fx = [], [], []
             for r in RATE_STUDY_RATES:
                 o = results.get("rate", "step-1", c, r, lag)
@@ -90,8 +102,8 @@ def rate_study_figure(results: Results, path: Path) -> None:
                 else:
                     xs.append(r)
                     ys.append(t)
-            style = STYLE[c]
-            ax.plot(xs, ys, marker="o", label=c, color=style["color"], ls=style.get("ls", "-"))
+            style = style_of(results, c)
+            ax.plot(xs, ys, marker="o", label=results.label(c), color=style["color"], ls=style.get("ls", "-"))
             ax.scatter(fx, [top - 0.7 * k] * len(fx), marker="x", color=style["color"], s=60)
         ax.set_xscale("log")
         ax.set_xlim(0.7 * RATE_STUDY_RATES[0], 1.4 * RATE_STUDY_RATES[-1])

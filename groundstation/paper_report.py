@@ -29,9 +29,19 @@ class Results:
     def __init__(self, outcomes: list[RunOutcome]) -> None:
         self.outcomes = outcomes
         self._by = {}
+        self._labels: dict[str, str] = {}
         for o in outcomes:
             s = o.spec
             self._by[(s.study, s.scenario, s.controller, s.rate_hz, s.motor_tau, s.gains)] = o
+            self._labels.setdefault(s.controller, o.result.get("controller") or s.controller)
+        flown = list(dict.fromkeys(o.spec.controller for o in outcomes))
+        self.controllers = (*[c for c in CONTROLLERS if c in flown], *[c for c in flown if c not in CONTROLLERS])
+        """Every controller flown: the paper's (and nonlinear2-derived) in their order, then the
+        user's laws (``gcs paper --controller FILE``), by the spec they were flown with."""
+
+    def label(self, controller: str) -> str:
+        """How a table names it: a user's law by its NAME, not its path."""
+        return self._labels.get(controller, controller)
 
     def get(
         self,
@@ -85,7 +95,7 @@ def table_markdown(results: Results, table: str) -> str:
         "|---|---|" + "---|" * len(CHANNELS),
     ]
     for case in CASES:
-        for controller in CONTROLLERS:
+        for controller in results.controllers:
             o = results.get("main", f"{prefix}-{case}", controller)
             cells = []
             for channel in CHANNELS:
@@ -100,7 +110,7 @@ def table_markdown(results: Results, table: str) -> str:
                 if channel == "altitude" and controller in BORROWED_ALTITUDE:
                     ours += " †"
                 cells.append(ours)
-            lines.append(f"| {case} | {controller} | " + " | ".join(cells) + " |")
+            lines.append(f"| {case} | {results.label(controller)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -227,7 +237,7 @@ def convergence_markdown(results: Results) -> tuple[str, dict]:
     worst = {"settling_time": (0.0, "-"), "iae_relative": (0.0, "-"), "iae_absolute": (0.0, "-")}
     for table, (prefix, metric, _) in TABLES.items():
         for case in CASES:
-            for c in CONTROLLERS:
+            for c in results.controllers:
                 for ch in CHANNELS:
                     a = results.table_value(table, case, c, ch, "main")
                     b = results.table_value(table, case, c, ch, "convergence")
@@ -240,7 +250,8 @@ def convergence_markdown(results: Results) -> tuple[str, dict]:
                     else:
                         kind, change = "iae_absolute", abs(a - b)
                     if change > worst[kind][0]:
-                        worst[kind] = (change, f"{prefix}-{case} {c} {ch}: {_fmt(a)} at 4 kHz, {_fmt(b)} at 8 kHz")
+                        where = f"{prefix}-{case} {results.label(c)} {ch}"
+                        worst[kind] = (change, f"{where}: {_fmt(a)} at 4 kHz, {_fmt(b)} at 8 kHz")
     text = (
         "Every run flown again at twice the control rate (8 kHz). Largest change of a settling time:"
         f" {worst['settling_time'][0]:.4f} s ({worst['settling_time'][1]}). Largest relative change of an IAE"
@@ -257,7 +268,7 @@ def saturation_markdown(results: Results) -> str:
         "|---|---|---|---|---|---|",
     ]
     for case in CASES:
-        for c in CONTROLLERS:
+        for c in results.controllers:
             a = results.get("main", f"step-{case}", c)
             b = results.get("per-rotor", f"step-{case}", c)
             if a is None or b is None:
@@ -273,7 +284,7 @@ def saturation_markdown(results: Results) -> str:
                     return "(commanded)"
                 return _fmt(o.result["channels"]["altitude"]["max_error"], o.result["diverged"])
 
-            lines.append(f"| {case} | {c} | {settle(a)} | {settle(b)} | {alt(a)} | {alt(b)} |")
+            lines.append(f"| {case} | {results.label(c)} | {settle(a)} | {settle(b)} | {alt(a)} | {alt(b)} |")
     return "\n".join(lines)
 
 
@@ -288,12 +299,12 @@ def rate_markdown(results: Results) -> str:
             f"| controller | {head} |",
             "|---|" + "---|" * len(RATE_STUDY_RATES),
         ]
-        for c in CONTROLLERS:
+        for c in results.controllers:
             cells = []
             for r in RATE_STUDY_RATES:
                 o = results.get("rate", "step-1", c, r, lag)
                 cells.append("-" if o is None else _rate_cell(o))
-            lines.append(f"| {c} | " + " | ".join(cells) + " |")
+            lines.append(f"| {results.label(c)} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "With the `realtime` gain set (`fc/control/gain_sets.py`) and a 20 ms motor lag:",
@@ -303,13 +314,16 @@ def rate_markdown(results: Results) -> str:
     ]
     from fc.control.gain_sets import gain_set
 
-    for c in CONTROLLERS:
+    for c in results.controllers:
         cells = []
         for r in (250.0, 500.0):
             o = results.get("rate-realtime", "step-1", c, r, 0.02, "realtime")
             cells.append("-" if o is None else _rate_cell(o))
-        gains = ", ".join(f"{k} = {v:g}" for k, v in gain_set("realtime", c).items()) or "the paper's"
-        lines.append(f"| {c} | {gains} | " + " | ".join(cells) + " |")
+        if c in CONTROLLERS:
+            gains = ", ".join(f"{k} = {v:g}" for k, v in gain_set("realtime", c).items()) or "the paper's"
+        else:
+            gains = "its own defaults"
+        lines.append(f"| {results.label(c)} | {gains} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -331,14 +345,14 @@ def corner_markdown(results: Results) -> str:
         "|---|---|---|---|---|",
     ]
     for s in CORNERS:
-        for c in CONTROLLERS:
+        for c in results.controllers:
             o = results.get("corner", s, c)
             if o is None:
                 continue
             r = o.result
             att = r["channels"].get("attitude", {})
             lines.append(
-                f"| {s} | {c} | {_corner_outcome(r)} | {_fmt(att.get('max_error'))}"
+                f"| {s} | {results.label(c)} | {_corner_outcome(r)} | {_fmt(att.get('max_error'))}"
                 f" | {_fmt(att.get('steady_state_error'))} |"
             )
     return "\n".join(lines)

@@ -69,7 +69,7 @@ def fly_spec(spec: RunSpec) -> RunOutcome:
         controller=spec.controller,
         rate_hz=spec.rate_hz,
         vehicle=VehicleParams(motor_tau=spec.motor_tau),
-        gains=gain_set(spec.gains, spec.controller),
+        gains=gain_set(spec.gains, spec.controller) if spec.controller in CONTROLLERS else {},
         saturation=spec.saturation,
         check_gains=spec.check,
     )
@@ -128,11 +128,11 @@ def plan(
     return specs
 
 
-def _warm_up() -> None:
+def _warm_up(controllers: Iterable[str]) -> None:
     """Compile (or load) every controller's kernels once, before the workers fork."""
     scenario = replace(load_scenario(SCENARIO_DIR / "step-1.toml"), duration=0.01)
-    for c in CONTROLLERS:
-        simulate(scenario, SimConfig(controller=c))
+    for c in controllers:
+        simulate(scenario, SimConfig(controller=c, check_gains=False))
 
 
 def run_all(
@@ -141,7 +141,7 @@ def run_all(
     """Fly every spec, ``jobs`` at a time (default: every core), printing a line per finished run."""
     progress = progress or (lambda line: print(line, file=sys.stderr, flush=True))
     jobs = jobs or os.cpu_count() or 1
-    _warm_up()
+    _warm_up(dict.fromkeys(s.controller for s in specs))
     outcomes: list[RunOutcome] = []
     start = time.perf_counter()
     # Longest first, so the last worker is not left alone with a long run.
