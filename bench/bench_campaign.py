@@ -7,10 +7,14 @@
    paper's 4 kHz: batched (one call, many vehicles) and through the gcs sim path (sitl.lockstep.fly
    with fc.control.flight_controller, one flight per call). Vehicle-steps per second on one core, and
    their ratio. The engine's figure is the median of five runs.
-2. gcs campaign end to end (Dask workers, draws, metrics, Parquet, summary, report) on a campaign
+2. The same law written as a user would (``bench/user_proposed.py``, on the controller contract
+   with its views) against the built-in one, in the engine at 4 kHz: the user's law's speed as a
+   fraction of the built-in's (target: at least 80 %).
+3. gcs campaign end to end (Dask workers, draws, metrics, Parquet, summary, report) on a campaign
    of the proposed law at 4 kHz: vehicle-steps per second per worker.
 
-Targets (issue 10): 2 M vehicle-steps/s per core in the engine, 1.5 M per core end to end.
+Targets (issue 10): 2 M vehicle-steps/s per core in the engine, 1.5 M per core end to end;
+(issue 16) a user's law as heavy as the proposed one at 80 % of the built-in's speed or more.
 """
 
 from __future__ import annotations
@@ -37,24 +41,35 @@ from sitl.plant import Plant
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "roll-45-step.toml"
+USER_LAW = ROOT / "bench" / "user_proposed.py"
 WIND_MPS = 5.0
 REPEATS = 5
 """The engine's figure is the median of this many runs: this VM's speed wanders by +-20 % from
 one minute to the next."""
 
 
-def engine_rate(rate: float, gains: dict, flights: int) -> float:
+def engine_rate(rate: float, gains: dict, flights: int, law: str = "proposed") -> float:
     s = load_scenario(SCENARIO)
     v = VehicleParams(motor_tau=0.02)
     air = np.zeros((flights, AIR_SIZE))
     air[:, A_MEAN_N] = WIND_MPS
-    fly(s, "proposed", v, [v], rate, gains=gains, air=air[:1])  # compiled (or loaded) before timing
+    fly(s, law, v, [v], rate, gains=gains, air=air[:1])  # compiled (or loaded) before timing
     rates = []
     for _ in range(REPEATS):
         start = time.perf_counter()
-        result = fly(s, "proposed", v, [v] * flights, rate, gains=gains, air=air)
+        result = fly(s, law, v, [v] * flights, rate, gains=gains, air=air)
         rates.append(result.vehicle_steps / (time.perf_counter() - start))
     return float(np.median(rates))
+
+
+def user_law_ratio(flights: int) -> tuple[float, float]:
+    """The built-in proposed law and the user's copy, alternated so that a slow minute of the VM
+    weighs on both alike; the medians of REPEATS pairs."""
+    built_in, user = [], []
+    for _ in range(3):
+        built_in.append(engine_rate(4000.0, {}, flights))
+        user.append(engine_rate(4000.0, {}, flights, law=str(USER_LAW)))
+    return float(np.median(built_in)), float(np.median(user))
 
 
 def sim_path_rate(rate: float, gains: dict, flights: int) -> float:
@@ -132,6 +147,12 @@ def main() -> None:
         print(
             f"| {rate:g} Hz | {batched / 1e6:.2f} M vehicle-steps/s | {single / 1e6:.3f} M | {batched / single:.1f}x |"
         )
+    built_in, user = user_law_ratio(args.flights)
+    print(
+        f"\nthe proposed law at 4 kHz, built in: {built_in / 1e6:.2f} M vehicle-steps/s; written as a user's file"
+        f" ({USER_LAW.relative_to(ROOT)}): {user / 1e6:.2f} M; the user's law at {100 * user / built_in:.0f} %"
+        " of the built-in's speed"
+    )
     per_worker, wall, steps = campaign_rate(args.campaign_flights, args.workers)
     print(
         f"\ngcs campaign end to end ({args.campaign_flights} flights at 4 kHz, {args.workers} workers, Dask, draws,"

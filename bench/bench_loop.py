@@ -3,9 +3,14 @@ under a ground-station flood, as fc itself reports them (NAMED_VALUE_FLOAT LOOP_
 OVERRUNS; SYS_STATUS load); and the lockstep speed over UDP.
 
     python bench/bench_loop.py [--seconds 30] [--flood 5000]
+    python bench/bench_loop.py --controller examples/controllers/cascade.py [--seconds 30]
 
 Targets (issue 4): jitter p99 <= 0.5 ms and no overruns at the default rate, idle and under
 5,000 messages/s; lockstep >= 20x real time for a 20 s flight.
+
+With ``--controller LAW``: the loop's health while it hovers, armed, with the built-in proposed law
+and then with LAW (compiled just in time in fc, under the guard, with the trusted law ticking
+beside it), side by side (target, issue 16: the user's law's jitter within the built-in's).
 
 The peer: a bare 250 Hz loop (no MAVLink, no plant, the same wait: select, then spin the last
 0.5 ms; the same statistics, fc.process.loop_health) runs in its own process through the same windows.
@@ -163,15 +168,49 @@ def first_heartbeat_s() -> float:
         port_sock.close()
 
 
+def hovering_health(controller: str | None, seconds: float) -> dict[str, float]:
+    """fc's loop health over ``seconds`` while it hovers at 2 m in GUIDED, armed, flying ``controller``."""
+    extra = ("--controller", controller) if controller else ()
+    with fc_process(*extra) as (_proc, port):
+        g = ScriptedGcs(port)
+        g.wait_for("HEARTBEAT", timeout=120)
+        g.wait_for("STATUSTEXT", timeout=120, condition=lambda m: "plant connected" in m.text)
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            g.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            g.command(400, 1)
+            ack = g.conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5)
+            if ack is not None and ack.command == 400 and ack.result == mavlink.MAV_RESULT_ACCEPTED:
+                break
+        else:
+            raise RuntimeError("fc did not arm within 60 s")
+        g.command(176, 1, 4)  # GUIDED
+        g.command(22, 0, 0, 0, 0, 0, 0, 2.0)  # take off to 2 m
+        watch(g, SETTLE_S)  # the climb, and the jitter window filling with armed ticks
+        health = watch(g, seconds)
+        g.close()
+    return health
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--flood", type=float, default=5000.0, help="messages per second")
     parser.add_argument("--priority", type=int, default=0, help="fc --priority (SCHED_FIFO; 0: normal)")
     parser.add_argument("--reference-loop", type=float, metavar="S", help=argparse.SUPPRESS)
+    parser.add_argument("--controller", metavar="LAW", help="compare LAW's hovering loop health with the built-in's")
     args = parser.parse_args()
     if args.reference_loop:
         reference_loop(args.reference_loop)
+        return
+    if args.controller:
+        for label, law in (("built-in proposed", None), (args.controller, args.controller)):
+            h = hovering_health(law, args.seconds)
+            print(
+                f"hovering armed, {args.seconds:g} s, {label}: loop {h['LOOP_HZ_MIN']:.1f} Hz at worst, jitter p99"
+                f" {h['JITTER_P99']:.3f} ms at worst, overruns {h['OVERRUNS']:.0f}, load {h['LOAD']:.0f} %,"
+                f" host steal {h['STEAL_MS']:.0f} ms"
+            )
         return
     extra = ("--priority", str(args.priority)) if args.priority else ()
     peer_lines: list[str] = []
