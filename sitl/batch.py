@@ -20,6 +20,7 @@ Dryden turbulence (MIL-F-8785C, low altitude) is generated here from seeded whit
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -54,6 +55,18 @@ DIVERGED_REASONS = {
     DIVERGED_TUMBLING: f"tumbling: body rate above {TUMBLING_RATE:g} rad/s",
     DIVERGED_RUNAWAY: f"altitude ran away: more than {RUNAWAY_ALTITUDE:g} m from the setpoint",
 }
+
+# fc's guard (fc.control.guard) as the engine flies it: the envelope, and what tripped it
+G_ON, G_TILT_MAX_DEG, G_RATE_MAX_DPS, G_ALT_ERR_M, G_HOLD_S = range(5)
+GUARD_SIZE = 5
+GUARD_NONE, GUARD_NOT_FINITE, GUARD_TILT, GUARD_RATE, GUARD_ALTITUDE = range(5)
+GUARD_REASONS = {
+    GUARD_NOT_FINITE: "tick returned a non-finite wrench",
+    GUARD_TILT: "left the envelope (tilt)",
+    GUARD_RATE: "left the envelope (body rate)",
+    GUARD_ALTITUDE: "left the envelope (altitude error)",
+}
+STATUS_SIZE = 5  # DIVERGED_* code, when, plant steps flown, GUARD_* code, when
 
 CHANNELS = ("roll", "pitch", "yaw", "altitude", "attitude")
 METRICS = ("settling_time", "overshoot_pct", "iae", "max_error")
@@ -204,6 +217,21 @@ def _sense(
     )
 
 
+@njit(inline=True)
+def _guard_violation(x: np.ndarray, sp: np.ndarray, guard: np.ndarray) -> int:
+    """``fc.control.guard.Envelope.violation``, as a GUARD_* code (the same comparisons)."""
+    r33 = 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8])
+    tilt = math.degrees(math.acos(max(-1.0, min(1.0, r33))))
+    if not tilt <= guard[G_TILT_MAX_DEG]:
+        return GUARD_TILT
+    rate = math.degrees(max(abs(x[10]), max(abs(x[11]), abs(x[12]))))
+    if not rate <= guard[G_RATE_MAX_DPS]:
+        return GUARD_RATE
+    if not abs(-x[2] - sp[10]) <= guard[G_ALT_ERR_M]:
+        return GUARD_ALTITUDE
+    return GUARD_NONE
+
+
 def fly_batch(
     tick: Callable,
     memory_size: int,
@@ -226,6 +254,8 @@ def fly_batch(
     out: np.ndarray,
     status: np.ndarray,
     trace: np.ndarray,
+    guard: np.ndarray | None = None,
+    fallback: tuple[Callable, np.ndarray] | None = None,
 ) -> int:
     """Fly every vehicle ``b`` of ``truth_vp`` (B, P) through ``setpoints`` (n, 13) with the
     control law whose tick is ``tick`` (``fc.control.contract``; a plain function numba knows,
@@ -236,65 +266,83 @@ def fly_batch(
     each channel's band, time the reference first moves, whether overshoot is judged, its
     direction, final value and the step it is judged against. ``out`` (B, 5, 4) receives per channel the settling time
     (NaN: never settles), the overshoot % (NaN: not judged), the IAE and the maximum error;
-    ``status`` (B, 3) the DIVERGED_* code, when (s), and the plant steps flown. ``hover_speed``: the nominal vehicle's,
+    ``status`` (B, STATUS_SIZE) the DIVERGED_* code, when (s), the plant steps flown, and the guard's
+    GUARD_* code and when it tripped (s). ``hover_speed``: the nominal vehicle's,
     the controller's idea of its last command before the first tick (as FlightController.reset).
     ``trace`` (n, 21) or (0, 21): when it has rows, vehicle 0's plant state (13 + 4 rotor speeds)
     before each tick and the tick's command; no trajectory is kept otherwise. ``sense``
     (SENSE_SIZE): with ``sense[SENSE_ON]``, the controller flies on fc's estimator, fed every tick
-    with the truth's sensors (``_sense``), instead of on the truth.
+    with the truth's sensors (``_sense``), instead of on the truth. ``guard`` (GUARD_SIZE) with
+    ``guard[G_ON]`` and ``fallback`` (a memoryless law's tick and its gains): the law flies under fc's
+    guard (``fc.control.guard``) without its time budget: a non-finite wrench, or the envelope left
+    for the hold time, hands the vehicle to the fallback law from that tick on. The fallback starts
+    cold (it has no memory to keep warm), so it flies as fc's warm one does.
 
     Allocates what the flight loop needs and flies it: the law's loop (``flight_loop``), compiled
     without numba's reference counting (``fc.kernels.jit.njit``), or, with ``sense[SENSE_ON]``,
     with it (fc's estimator allocates)."""
-    loop = flight_loop(tick, sense[SENSE_ON] != 0.0)
+    guarding = guard is not None and guard[G_ON] != 0.0
+    fallback_tick, fallback_gains = fallback if guarding and fallback is not None else (tick, gains)
+    loop = flight_loop(tick, sense[SENSE_ON] != 0.0, fallback_tick if guarding else None)
     memory_size = max(1, memory_size)
-    return loop(
-        gains,
-        nominal_vp,
-        truth_vp,
-        delay_ticks,
-        air,
-        noise_seeds,
-        initial_state,
-        setpoints,
-        references,
-        judge,
-        rate_hz,
-        steps,
-        policy,
-        reach,
-        hover_speed,
-        sense,
-        out,
-        status,
-        trace,
-        memory_size,
-        np.zeros((WORK_ROWS, max(WORK_COLS, memory_size))),
-        np.empty(5, dtype=np.int64),
-        np.empty((1 + int(delay_ticks.max(initial=0)), 4)),
-        np.empty(truth_vp.shape[1]),
-        np.empty((5, 3)),  # C-contiguous rows for the estimator's matrix products
-    )
+    with warnings.catch_warnings():
+        if guarding:
+            # numba's SSA check is pedantic about the fallback's tick inlined into a branch of the
+            # loop ("variable ... is not in scope"); the code is right (tests/test_user_controller)
+            warnings.filterwarnings("ignore", message="variable .* is not in scope")
+        return loop(
+            gains,
+            nominal_vp,
+            truth_vp,
+            delay_ticks,
+            air,
+            noise_seeds,
+            initial_state,
+            setpoints,
+            references,
+            judge,
+            rate_hz,
+            steps,
+            policy,
+            reach,
+            hover_speed,
+            sense,
+            out,
+            status,
+            trace,
+            np.zeros(GUARD_SIZE) if guard is None else guard,
+            fallback_gains,
+            memory_size,
+            np.zeros((WORK_ROWS, max(WORK_COLS, memory_size))),
+            np.empty(5, dtype=np.int64),
+            np.empty((1 + int(delay_ticks.max(initial=0)), 4)),
+            np.empty(truth_vp.shape[1]),
+            np.empty((5, 3)),  # C-contiguous rows for the estimator's matrix products
+        )
 
 
-_LOOPS: dict[tuple[Callable, bool], Callable] = {}
+_LOOPS: dict[tuple[Callable, bool, Callable | None], Callable] = {}
 
 
-def flight_loop(tick: Callable, sensing: bool) -> Callable:
+def flight_loop(tick: Callable, sensing: bool, fallback: Callable | None = None) -> Callable:
     """fly_batch's flight loop for the law of ``tick``, with (``sensing``) or without fc's
-    estimator in it; made once a process for each.
+    estimator in it, guarded by the law of ``fallback`` or not; made once a process for each.
 
-    ``tick`` and ``sensing`` are constants of the compiled kernel: numba inlines the law's tick
-    into the loop, and prunes the estimator's branches from the ideal loop, which can then be
-    compiled without reference counting. numba's on-disk cache keys the loop by both (the tick by
-    its module and name: ``fc.control.law_loader`` names a file's module by its text's hash)."""
-    key = (tick, sensing)
+    ``tick``, ``sensing`` and ``fallback`` are constants of the compiled kernel: numba inlines the
+    laws' ticks into the loop, and prunes the estimator's branches from the ideal loop, which can
+    then be compiled without reference counting, and the guard's from an unguarded one. numba's
+    on-disk cache keys the loop by all three (a tick by its module and name:
+    ``fc.control.law_loader`` names a file's module by its text's hash)."""
+    key = (tick, sensing, fallback)
     if key not in _LOOPS:
-        _LOOPS[key] = _flight_loop(tick, sensing)
+        _LOOPS[key] = _flight_loop(tick, sensing, fallback)
     return _LOOPS[key]
 
 
-def _flight_loop(tick: Callable, sensing: bool) -> Callable:
+def _flight_loop(tick: Callable, sensing: bool, fallback: Callable | None) -> Callable:
+    guarding = fallback is not None
+    fallback_tick = fallback if guarding else tick
+
     @njit(refcounted=sensing)
     def fly_vehicles(
         gains: np.ndarray,
@@ -316,6 +364,8 @@ def _flight_loop(tick: Callable, sensing: bool) -> Callable:
         out: np.ndarray,
         status: np.ndarray,
         trace: np.ndarray,
+        guard: np.ndarray,
+        fallback_gains: np.ndarray,
         memory_size: int,
         work: np.ndarray,
         last_out: np.ndarray,
@@ -392,6 +442,9 @@ def _flight_loop(tick: Callable, sensing: bool) -> Callable:
             yaw_prev = 0.0
             yaw_offset = 0.0
             chatter = 0.0
+            guard_code = GUARD_NONE
+            guard_at = np.nan
+            outside_s = 0.0
             code = DIVERGED_NONE
             at = np.nan
             m = n
@@ -455,7 +508,21 @@ def _flight_loop(tick: Callable, sensing: bool) -> Callable:
                     c[10] = target
                     c[11] = 0.0
                     c[12] = 0.0
-                tick(xc, c, last, gains, memory, dt, nominal_vp, wrench)
+                if guarding and guard_code == GUARD_NONE:  # fc.control.guard.GuardedController.update
+                    outside = _guard_violation(xc, c, guard)
+                    outside_s = outside_s + dt if outside != GUARD_NONE else 0.0
+                    if outside != GUARD_NONE and outside_s >= guard[G_HOLD_S] - 1e-12:
+                        guard_code, guard_at = outside, t + dt  # in ticks flown, as the guard's clock
+                    else:
+                        tick(xc, c, last, gains, memory, dt, nominal_vp, wrench)
+                        if not math.isfinite(wrench[0] + wrench[1] + wrench[2] + wrench[3]):
+                            guard_code, guard_at = GUARD_NOT_FINITE, t + dt
+                    if guard_code != GUARD_NONE:
+                        fallback_tick(xc, c, last, fallback_gains, memory, dt, nominal_vp, wrench)
+                elif guarding:
+                    fallback_tick(xc, c, last, fallback_gains, memory, dt, nominal_vp, wrench)
+                else:
+                    tick(xc, c, last, gains, memory, dt, nominal_vp, wrench)
                 mix_into(wrench, nominal_vp, policy, command)
                 for i in range(4):
                     last[i] = command[i]
@@ -509,6 +576,8 @@ def _flight_loop(tick: Callable, sensing: bool) -> Callable:
             status[b, 0] = code
             status[b, 1] = at
             status[b, 2] = m * steps
+            status[b, 3] = guard_code
+            status[b, 4] = guard_at
             for ch in range(5):
                 if last_out[ch] < 0:
                     settling = 0.0

@@ -231,3 +231,75 @@ def test_fc_refuses_to_start_with_a_law_it_cannot_fly(tmp_path):
     assert done.returncode == 2
     assert "tick left out[1, 2, 3] unwritten" in done.stderr and "Traceback" not in done.stderr
     assert "controller" not in done.stdout  # it never said what it flies: it flies nothing
+
+
+BREAKING = PD.replace(
+    "    out[0] = mass(vehicle)", "    memory[0] += dt\n    out[0] = mass(vehicle)"
+).replace('"""A quaternion PD law."""', '"""A quaternion PD law, broken after 2 s."""\nimport math\nMEMORY = 1')
+BROKEN_AFTER_2_S = {
+    "nan": "\n    if memory[0] >= 2.0:\n        out[0] = math.nan\n",
+    "tumble": "\n    if memory[0] >= 2.0:\n        out[1] = 1.0\n",
+}
+
+
+@pytest.mark.parametrize("kind", sorted(BROKEN_AFTER_2_S))
+def test_the_engines_guard_flies_as_fcs_guard_in_process(tmp_path, kind):
+    """A campaign's guard (the batched engine, no time budget) trips when fc's GuardedController
+    does, and the fallback's flight that follows is the same flight to 1e-9."""
+    import math
+
+    from fc.control.controllers import make_controller
+    from fc.control.flight_controller import FlightController
+    from fc.control.guard import Envelope, GuardedController
+    from fc.model.signals import hover_state
+    from fc.model.vehicle import VehicleParams
+    from groundstation.campaign.engine import fallback_controller, fly
+    from groundstation.metrics import flight_metrics
+    from groundstation.scenario import load_scenario
+    from sitl.lockstep import fly as fly_lockstep
+    from sitl.plant import Plant
+
+    law = tmp_path / f"pd_{kind}.py"
+    law.write_text(BREAKING.format(name=f"pd-{kind}") + BROKEN_AFTER_2_S[kind])
+    s = load_scenario(SCENARIOS / "roll-45-step.toml")
+    v, rate = VehicleParams(), 4000.0
+    batch = fly(s, str(law), v, [v, v], rate, guard=Envelope())
+    guarded = GuardedController(
+        make_controller(str(law), v, rate), fallback_controller(v, rate), Envelope(), math.inf, rate
+    )
+    record = fly_lockstep(
+        Plant(v, rate, ground=False, state=hover_state(s.initial_altitude)),
+        FlightController(guarded, v, rate),
+        s.setpoints(rate),
+    )
+    refs = s.references(rate)
+    metrics = flight_metrics(record.t, record.state, {n: refs[n][0] for n in refs}, record.setpoints)
+    reason, at = batch.guard_trip(0)
+    assert guarded.state.tripped and guarded.state.reason.startswith(reason.split(" (")[0])
+    assert at == pytest.approx(guarded.state.at_s, abs=1e-9)
+    assert (2.0 <= at <= 2.001) if kind == "nan" else (2.05 <= at <= 2.5)
+    assert batch.guard_trip(1) == batch.guard_trip(0)
+    assert batch.diverged_reason(0) is None and not record.diverged
+    for channel in ("roll", "pitch", "yaw", "altitude"):
+        for m in ("settling_time", "iae", "max_error"):
+            ours, theirs = batch.channel(0, channel)[m], metrics[channel][m]
+            assert (ours is None and theirs is None) or ours == pytest.approx(theirs, rel=1e-9, abs=1e-12)
+
+
+def test_a_campaigns_rows_say_when_the_guard_rescued_a_users_law(tmp_path):
+    from groundstation.campaign.runner import batches, run_batch
+    from groundstation.campaign.spec import load_campaign
+
+    (tmp_path / "pd_nan.py").write_text(BREAKING.format(name="pd-nan") + BROKEN_AFTER_2_S["nan"])
+    (tmp_path / "c.toml").write_text(
+        f'name = "rescue"\nscenarios = ["{SCENARIOS / "roll-45-step.toml"}"]\n'
+        'controllers = ["proposed", "pd_nan.py"]\nlevels = [0.0]\nsamples = 2\nseed = 4\nrate_hz = 4000\n'
+    )
+    campaign = load_campaign(tmp_path / "c.toml")
+    rows = [row for b in batches(campaign) for row in run_batch(campaign, b)]
+    paper = [r for r in rows if r["controller"] == "proposed"]
+    mine = [r for r in rows if r["controller"] == "pd-nan"]
+    assert all(not r["guard_tripped"] and r["guard_reason"] is None and r["success"] for r in paper)
+    assert all(r["guard_tripped"] and r["guard_reason"] == "tick returned a non-finite wrench" for r in mine)
+    assert all(r["guard_at_s"] == pytest.approx(2.0, abs=1e-3) for r in mine)
+    assert all(not r["diverged"] and not r["success"] for r in mine)  # rescued: the fallback's flight, not a success

@@ -92,9 +92,12 @@ def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bo
     f = campaign.flight(index)
     scenario = campaign.scenarios[f.scenario]
     truth = draw(campaign, f)
+    from groundstation.campaign.runner import campaign_guard
+
+    law = campaign.law(f.controller)
     result = fly(
         scenario,
-        campaign.law(f.controller),
+        law,
         campaign.vehicle,
         [truth.vehicle],
         campaign.rate_hz,
@@ -104,6 +107,7 @@ def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bo
         noise_seeds=np.array([truth.noise_seed]),
         trace=True,
         profile=campaign.profile,
+        guard=campaign_guard(law),
     )
     channels = {name: result.channel(0, name) for name in ("roll", "pitch", "yaw", "altitude", "attitude")}
     doc = {
@@ -114,6 +118,7 @@ def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bo
         "sample": f.sample,
         **truth.columns,
         "diverged_reason": result.diverged_reason(0),
+        "guard": None if (trip := result.guard_trip(0)) is None else {"reason": trip[0], "at_s": trip[1]},
         "channels": channels,
     }
     if plot or trace:

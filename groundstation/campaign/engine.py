@@ -17,6 +17,7 @@ from fc.control.contract import ControlLaw
 from fc.control.controllers import make_controller
 from fc.control.envelope import CLIMB_RATE_MAX_MPS, carrot_reach
 from fc.control.estimator import SETTLE_S
+from fc.control.guard import Envelope
 from fc.control.law_loader import engine_tick
 from fc.control.mixer import SATURATION_POLICIES
 from fc.model.signals import hover_state
@@ -28,6 +29,7 @@ from sitl.batch import (
     AIR_SIZE,
     CHANNELS,
     DIVERGED_REASONS,
+    GUARD_REASONS,
     JUDGE_SIZE,
     METRICS,
     SENSE_BARO_DT,
@@ -39,6 +41,7 @@ from sitl.batch import (
     SENSE_ON,
     SENSE_SETTLE_TICKS,
     SENSE_SIZE,
+    STATUS_SIZE,
     fly_batch,
 )
 from sitl.lockstep import substeps
@@ -70,7 +73,7 @@ def channel_judging(
 @dataclass
 class BatchResult:
     metrics: np.ndarray  # (B, channels, metrics)
-    status: np.ndarray  # (B, 3): DIVERGED_* code, when, plant steps flown
+    status: np.ndarray  # (B, STATUS_SIZE): DIVERGED_* code, when, plant steps flown, GUARD_* code, when
     vehicle_steps: int
     trace: np.ndarray | None = None  # (n, 21) of vehicle 0 when asked: plant state, then the command
 
@@ -84,9 +87,33 @@ class BatchResult:
             return None
         return f"{DIVERGED_REASONS[code]} at t = {self.status[b, 1]:.3f} s"
 
+    def guard_trip(self, b: int) -> tuple[str, float] | None:
+        """Why and when (s) the guard handed vehicle ``b`` to the fallback law, or None."""
+        code = int(self.status[b, 3])
+        return None if code == 0 else (GUARD_REASONS[code], float(self.status[b, 4]))
+
     def channel(self, b: int, name: str) -> dict[str, float | None]:
         values = self.metrics[b, CHANNELS.index(name)]
         return {m: (None if math.isnan(v) else float(v)) for m, v in zip(METRICS, values, strict=True)}
+
+
+FALLBACK = "proposed"
+"""The trusted law under a user's law in a campaign: memoryless, so that starting it at the trip
+(the engine keeps no second memory warm) flies as fc's guard, which ticks it all along."""
+
+
+def fallback_controller(nominal: VehicleParams, rate_hz: float):
+    """The fallback law with the paper's gains, or the ``realtime`` set where those cannot fly."""
+    from fc.control.gain_sets import gain_set
+    from fc.control.gains import GainError
+
+    trusted = make_controller(FALLBACK, nominal, rate_hz)
+    try:
+        trusted.check_rate(rate_hz)
+    except GainError:
+        trusted = make_controller(FALLBACK, nominal, rate_hz, **gain_set("realtime", FALLBACK))
+        trusted.check_rate(rate_hz)
+    return trusted
 
 
 def sensing(profile_name: str, rate_hz: float) -> np.ndarray:
@@ -128,9 +155,12 @@ def fly(
     gains: dict[str, float] | None = None,
     trace: bool = False,
     profile: str = "ideal",
+    guard: Envelope | None = None,
 ) -> BatchResult:
     """Fly ``scenario`` once per truth; the controller flies on ``nominal`` (with ``gains``), on
-    the truth (``ideal``) or on fc's estimate from the profile's sensors (``sensing``)."""
+    the truth (``ideal``) or on fc's estimate from the profile's sensors (``sensing``). With
+    ``guard``, under fc's guard with that envelope (``fc.control.guard``; no time budget), the
+    ``fallback_controller`` taking over when it trips."""
     b = len(truths)
     plant_rate_hz = plant_rate_hz or rate_hz
     steps = substeps(rate_hz, plant_rate_hz)
@@ -148,8 +178,15 @@ def fly(
     air = np.zeros((b, AIR_SIZE)) if air is None else np.ascontiguousarray(air, dtype=float)
     seeds = np.zeros(b, dtype=np.int64) if noise_seeds is None else np.asarray(noise_seeds, dtype=np.int64)
     out = np.empty((b, len(CHANNELS), len(METRICS)))
-    status = np.empty((b, 3))
+    status = np.empty((b, STATUS_SIZE))
     path = np.full((setpoints.shape[0] if trace else 0, PLANT_STATE_SIZE + 4), np.nan)
+    tau = controller.climb_time_constant
+    guard_array, fallback = None, None
+    if guard is not None:
+        trusted = fallback_controller(nominal, rate_hz)
+        guard_array = np.array([1.0, guard.tilt_max_deg, guard.rate_max_dps, guard.altitude_error_max_m, guard.hold_s])
+        fallback = (engine_tick(trusted.law), trusted.gain_array)
+        tau = max(tau, trusted.climb_time_constant)  # as GuardedController's
     flown = fly_batch(
         engine_tick(controller.law),
         controller.law.memory_size,
@@ -166,11 +203,13 @@ def fly(
         float(rate_hz),
         steps,
         SATURATION_POLICIES[saturation],
-        carrot_reach(climb_rate_max, controller.climb_time_constant),
+        carrot_reach(climb_rate_max, tau),
         nominal.hover_rotor_speed,
         sensing(profile, rate_hz),
         out,
         status,
         path,
+        guard_array,
+        fallback,
     )
     return BatchResult(out, status, int(flown), path if trace else None)

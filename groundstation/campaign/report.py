@@ -45,6 +45,7 @@ def summary(campaign: Campaign, table, wall_time_s: float, workers: int) -> dict
     ctrl = np.array(cols["controller"])
     level = np.array(cols["level"], dtype=float)
     success = np.array(cols["success"], dtype=bool)
+    tripped = np.array(cols.get("guard_tripped", [False] * table.num_rows), dtype=bool)
     groups = []
     for scenario in campaign.scenarios:
         channels = commanded_channels(scenario)
@@ -61,6 +62,7 @@ def summary(campaign: Campaign, table, wall_time_s: float, workers: int) -> dict
                     "successes": k,
                     "success_rate": k / n if n else None,
                     "ci95": list(clopper_pearson(k, n)),
+                    "guard_trips": int(tripped[mask].sum()),  # flights a user's law needed rescuing in
                 }
                 for metric in ("settling_time", "iae", "max_error"):
                     group[metric] = {
@@ -207,6 +209,18 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
         channels = commanded_channels(scenario)
         lines += [f"## {scenario.name}", "", "Success rate (95 % Clopper-Pearson interval):", ""]
         lines += _level_table(campaign, groups, scenario.name, _success_cell)
+        guarded = [law.name for law in campaign.laws if not law.builtin]
+        if guarded:
+            lines += [
+                "",
+                f"Flights in which fc's guard took the vehicle from {', '.join(guarded)} and gave it to"
+                " the proposed law (a non-finite wrench, or the envelope left for 0.05 s; such a flight"
+                " is not a success):",
+                "",
+            ]
+            lines += _level_table(
+                campaign, groups, scenario.name, lambda g: f"{g['guard_trips']} of {g['flights']}", guarded
+            )
         for channel in channels:
             lines += ["", f"{channel}: settling time p50 / p90 (s); IAE p50:", ""]
             lines += _level_table(campaign, groups, scenario.name, lambda g, ch=channel: _settling_cell(g, ch))
@@ -234,11 +248,13 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
     return "\n".join(lines) + "\n"
 
 
-def _level_table(campaign: Campaign, groups: list[dict], scenario: str, cell) -> list[str]:
+def _level_table(
+    campaign: Campaign, groups: list[dict], scenario: str, cell, controllers: list[str] | None = None
+) -> list[str]:
     """A table with a row per controller and a column per level, each cell ``cell(group)``."""
     header = ["controller", *[f"level {100 * lv:g}%" for lv in campaign.levels]]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for controller in campaign.controllers:
+    for controller in controllers or campaign.controllers:
         cells = [cell(_cell(groups, scenario, controller, lv)) for lv in campaign.levels]
         lines.append("| " + " | ".join([controller, *cells]) + " |")
     return lines

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fc.control.guard import Envelope
 from groundstation.campaign.draws import draw
 from groundstation.campaign.engine import channel_judging, fly
 from groundstation.campaign.spec import Campaign, CampaignError
@@ -60,15 +61,22 @@ def commanded_channels(scenario, rate_hz: float = 1000.0) -> list[str]:
     return [name for name in ("roll", "pitch", "yaw", "altitude") if judgings[name].moving]
 
 
+def campaign_guard(law) -> Envelope | None:
+    """A user's law flies a campaign under fc's guard, with its default envelope (the columns
+    guard_tripped, guard_reason, guard_at_s); the paper's laws fly alone."""
+    return None if law.builtin else Envelope()
+
+
 def run_batch(campaign: Campaign, batch: Batch) -> list[dict]:
     """Fly one batch; one row per flight (the columns of DIR/flights.parquet)."""
     first = campaign.flight(batch.flights[0])
     scenario = campaign.scenarios[first.scenario]
     flights = [campaign.flight(i) for i in batch.flights]
     truths = [draw(campaign, f) for f in flights]
+    law = campaign.law(first.controller)
     result = fly(
         scenario,
-        campaign.law(first.controller),
+        law,
         campaign.vehicle,
         [t.vehicle for t in truths],
         campaign.rate_hz,
@@ -77,6 +85,7 @@ def run_batch(campaign: Campaign, batch: Batch) -> list[dict]:
         air=np.stack([t.air for t in truths]),
         noise_seeds=np.array([t.noise_seed for t in truths]),
         profile=campaign.profile,
+        guard=campaign_guard(law),
     )
     must_settle = commanded_channels(scenario)
     rows = []
@@ -97,9 +106,13 @@ def run_batch(campaign: Campaign, batch: Batch) -> list[dict]:
                 row[f"{name}_{m}"] = metrics[m]
             if name in must_settle and metrics["settling_time"] is None:
                 settled = False
+        trip = result.guard_trip(b)
         row["diverged"] = reason is not None
         row["diverged_reason"] = reason
-        row["success"] = reason is None and settled
+        row["guard_tripped"] = trip is not None
+        row["guard_reason"] = trip[0] if trip else None
+        row["guard_at_s"] = trip[1] if trip else None
+        row["success"] = reason is None and settled and trip is None  # a rescued flight is the fallback's
         row["vehicle_steps"] = result.vehicle_steps_of(b)
         rows.append(row)
     return rows
@@ -223,6 +236,7 @@ def warm_up(campaign: Campaign) -> None:
             campaign.rate_hz,
             campaign.plant_rate_hz,
             profile=campaign.profile,
+            guard=campaign_guard(law),
         )
 
 
