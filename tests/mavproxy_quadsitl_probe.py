@@ -4,11 +4,13 @@ Loaded with ``mavproxy.py --non-interactive --cmd "module load mavproxy_quadsitl
 folder on PYTHONPATH). It types MAVProxy's own commands, as a user would, one step at a time, and
 prints one ``PROBE`` line per step for the test to read: the parameters listed (and how long
 after the first heartbeat), ``param show FC_CTRL``, ``mode GUIDED``, ``arm throttle``,
-``disarm``, then ``PROBE done``.
+``disarm``, then ``PROBE done``. With ``QUADSITL_PROBE_SET="NAME VALUE"`` in the environment, it
+types ``param set NAME VALUE`` while armed and waits for fc's PARAM_VALUE before it disarms.
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 from MAVProxy.modules.lib import mp_module
@@ -26,6 +28,8 @@ class QuadsitlProbe(mp_module.MPModule):
         self.step_t = time.monotonic()
         self.armed = False
         self.mode: int | None = None
+        self.to_set = os.environ.get("QUADSITL_PROBE_SET", "").split()
+        self.param_values: dict[str, float] = {}
 
     def say(self, text: str) -> None:
         print(f"PROBE {text}", flush=True)
@@ -46,6 +50,7 @@ class QuadsitlProbe(mp_module.MPModule):
             self.mode = m.custom_mode
         elif kind == "PARAM_VALUE":
             self.param_count = m.param_count
+            self.param_values[m.param_id] = m.param_value
         elif kind == "STATUSTEXT":
             self.say(f"statustext {m.text}")
 
@@ -69,6 +74,17 @@ class QuadsitlProbe(mp_module.MPModule):
             self.next("wait armed")
         elif self.step == "wait armed" and self.armed:
             self.say("armed")
+            if self.to_set:
+                name, value = self.to_set
+                self.param_values.pop(name, None)
+                self.command(f"param set {name} {value}")
+                self.next("wait set")
+            else:
+                self.command("disarm")
+                self.next("wait disarmed")
+        elif self.step == "wait set" and self.to_set[0] in self.param_values:
+            name = self.to_set[0]
+            self.say(f"set {name} {self.param_values[name]:g} armed {self.armed}")
             self.command("disarm")
             self.next("wait disarmed")
         elif self.step == "wait disarmed" and not self.armed:

@@ -303,3 +303,35 @@ def test_a_campaigns_rows_say_when_the_guard_rescued_a_users_law(tmp_path):
     assert all(r["guard_tripped"] and r["guard_reason"] == "tick returned a non-finite wrench" for r in mine)
     assert all(r["guard_at_s"] == pytest.approx(2.0, abs=1e-3) for r in mine)
     assert all(not r["diverged"] and not r["success"] for r in mine)  # rescued: the fallback's flight, not a success
+
+
+def test_mavproxy_changes_a_user_laws_gain_while_armed(tmp_path):
+    """MAVProxy, typing its own `param set`, changes the cascade's U_RATE_P in fc while armed."""
+    import select as select_
+    import time
+
+    from gcs_script import fc_process as fc_
+
+    here = Path(__file__).resolve().parent
+    with fc_("--profile", "ideal", "--controller", str(CASCADE)) as (_, port):
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(here), os.environ.get("PYTHONPATH", "")])}
+        env["QUADSITL_PROBE_SET"] = "U_RATE_P 30"
+        cmd = [sys.executable, "-m", "MAVProxy.mavproxy", f"--master=udpin:127.0.0.1:{port}", "--non-interactive"]
+        cmd += [f"--state-basedir={tmp_path}", "--cmd=module load mavproxy_quadsitl_probe"]
+        proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        lines: list[str] = []
+        try:
+            end = time.monotonic() + 120
+            while time.monotonic() < end and not any("PROBE done" in line for line in lines):
+                if select_.select([proc.stdout], [], [], 0.2)[0]:
+                    line = proc.stdout.readline()
+                    if not line:
+                        break
+                    lines.append(line.rstrip("\n"))
+        finally:
+            proc.kill()
+            proc.wait(timeout=10)
+            proc.stdout.close()
+    probe = [line[line.index("PROBE ") + 6 :] for line in lines if "PROBE " in line]
+    assert "set U_RATE_P 30 armed True" in probe, "\n".join(lines)
+    assert not any(p.startswith("timeout") for p in probe), "\n".join(lines)

@@ -12,7 +12,9 @@ Two checks, each with a message that says which gain, which axis and why:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 AXES = ("roll", "pitch", "yaw")
 
@@ -73,3 +75,13 @@ def check_sampled_data(modes: list[FirstOrderMode], rate_hz: float) -> None:
 def attitude_modes(gain_name: str, gain: float, inertia: tuple[float, float, float]) -> list[FirstOrderMode]:
     """The three modes ``J_i dx = -gain x`` of an inner loop whose torque gain is ``gain``."""
     return [FirstOrderMode(gain_name, gain, axis, f"J{'xyz'[i]}", inertia[i]) for i, axis in enumerate(AXES)]
+
+
+def rate_check(modes_of: Callable[..., list[FirstOrderMode]]) -> Callable[..., None]:
+    """A law's ``check_rate(values, vehicle, rate_hz)`` (``fc.control.contract``) from the function
+    that lists its first-order modes for its gains by name and the vehicle."""
+
+    def check_rate(values: dict[str, float], vehicle: Any, rate_hz: float) -> None:
+        check_sampled_data(modes_of(values, vehicle), rate_hz)
+
+    return check_rate

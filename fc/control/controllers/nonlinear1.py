@@ -25,7 +25,7 @@ from scipy.linalg import solve_continuous_are
 from fc.control.altitude import R33_MIN
 from fc.control.contract import TICK_SIGNATURE, ControlLaw, Gain
 from fc.control.controllers.euler import euler_error, euler_reference, euler_state
-from fc.control.gains import FirstOrderMode, check_positive, check_sampled_data
+from fc.control.gains import FirstOrderMode, check_positive, rate_check
 from fc.kernels.jit import njit
 from fc.model.frames import rotation_entries
 from fc.model.vehicle import P_G, P_JX, P_JY, P_JZ, P_M, VehicleParams
@@ -161,7 +161,7 @@ LAW = ControlLaw(
     gains=GAINS,
     source=__name__,
     prepare=_prepare,
-    check_rate=lambda values, vehicle, rate_hz: check_sampled_data(sampled_modes(values, vehicle), rate_hz),
+    check_rate=rate_check(sampled_modes),
     climb_time_constant=_climb_time_constant,
     builtin=True,
     doc=__doc__ or "",

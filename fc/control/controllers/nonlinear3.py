@@ -23,7 +23,7 @@ import numpy as np
 
 from fc.control.altitude import altitude_thrust
 from fc.control.contract import TICK_SIGNATURE, ControlLaw, Gain
-from fc.control.gains import FirstOrderMode, check_positive, check_sampled_data
+from fc.control.gains import FirstOrderMode, check_positive, rate_check
 from fc.kernels.jit import njit
 from fc.model.frames import quat_product, rotation_entries
 from fc.model.vehicle import P_JX, P_JY, P_JZ, VehicleParams
@@ -156,7 +156,7 @@ LAW = ControlLaw(
     memory_size=MEMORY,
     source=__name__,
     prepare=_prepare,
-    check_rate=lambda values, vehicle, rate_hz: check_sampled_data(sampled_modes(values, vehicle), rate_hz),
+    check_rate=rate_check(sampled_modes),
     # k4 / k3 (s), of the borrowed altitude law (Eq. 34)
     climb_time_constant=lambda values: values["k4"] / values["k3"],
     builtin=True,

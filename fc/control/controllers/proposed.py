@@ -25,7 +25,13 @@ import numpy as np
 
 from fc.control.altitude import altitude_thrust
 from fc.control.contract import TICK_SIGNATURE, ControlLaw, Gain
-from fc.control.gains import FirstOrderMode, attitude_modes, check_lyapunov, check_positive, check_sampled_data
+from fc.control.gains import (
+    FirstOrderMode,
+    attitude_modes,
+    check_lyapunov,
+    check_positive,
+    rate_check,
+)
 from fc.kernels.jit import njit
 from fc.model.frames import quat_product, rotation_entries
 from fc.model.vehicle import P_JR, P_JX, P_JY, P_JZ, P_KRX, P_KRY, P_KRZ, VehicleParams
@@ -154,7 +160,7 @@ LAW = ControlLaw(
     gains=GAINS,
     source=__name__,
     prepare=lambda values, vehicle: _gains(values).as_array(),
-    check_rate=lambda values, vehicle, rate_hz: check_sampled_data(sampled_modes(values, vehicle), rate_hz),
+    check_rate=rate_check(sampled_modes),
     # k4 / k3 (s): held D metres off its target, Eq. (34) climbs at D / (k4 / k3)
     climb_time_constant=lambda values: values["k4"] / values["k3"],
     builtin=True,
