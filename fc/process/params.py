@@ -46,7 +46,7 @@ def _gain_specs() -> tuple[ParamSpec, ...]:
     """Every built-in law's gains as parameters, in the registry's order (``fc.control.law_loader``):
     each named by its ``Gain.parameter``, its default the ``realtime`` gain set's value. A gain that
     two laws share (Nonlinear3 flies with the proposed law's ALT_K3/K4) is the first law's."""
-    from fc.control.law_loader import builtin_names, load_law, parameter_names
+    from fc.control.law_loader import load_law, parameter_names
 
     specs: dict[str, ParamSpec] = {}
     for controller in builtin_names():
