@@ -107,17 +107,26 @@ def figures(campaign: Campaign, table, groups: list[dict], out: Path) -> list[st
     cols = table.to_pydict()
     names = []
     fig, axes = plt.subplots(1, len(campaign.scenarios), figsize=(5.5 * len(campaign.scenarios), 4), squeeze=False)
+    # controllers with the same rates (100 % at every level is common) would hide each other: each
+    # gets a line style and a marker of its own, and its points sit a little to the side
+    styles = ("-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)))
+    markers = ("o", "s", "^", "D", "v", "P")
+    span = 100 * (max(campaign.levels) - min(campaign.levels)) or 1.0
+    n = len(campaign.controllers)
     for ax, scenario in zip(axes[0], campaign.scenarios, strict=True):
-        for controller in campaign.controllers:
+        for i, controller in enumerate(campaign.controllers):
             gs = sorted(
                 (g for g in groups if g["scenario"] == scenario.name and g["controller"] == controller),
                 key=lambda g: g["level"],
             )
-            x = [100 * g["level"] for g in gs]
+            dodge = (i - (n - 1) / 2) * 0.012 * span
+            x = [100 * g["level"] + dodge for g in gs]
             y = [100 * (g["success_rate"] or 0.0) for g in gs]
             lo = [100 * (g["success_rate"] - g["ci95"][0]) for g in gs]
             hi = [100 * (g["ci95"][1] - g["success_rate"]) for g in gs]
-            ax.errorbar(x, y, yerr=[lo, hi], marker="o", capsize=3, label=controller)
+            ax.errorbar(
+                x, y, yerr=[lo, hi], marker=markers[i % 6], ls=styles[i % 6], capsize=3, label=controller, ms=5
+            )
         ax.set_title(scenario.name)
         ax.set_xlabel("uncertainty level (%)")
         ax.set_ylabel("success rate (%)")
