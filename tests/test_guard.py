@@ -156,3 +156,28 @@ def test_a_controller_change_in_flight_is_refused_outside_the_envelope():
     assert reason is not None and "tilt 83 deg > 70 deg" in reason
     ap.armed = False
     assert ap.validate(level) is None  # on the ground, disarmed: anything goes
+
+
+def test_a_gain_set_in_flight_keeps_the_laws_memory_and_a_rearm_restarts_it():
+    """A PARAM_SET of a gain rebuilds the laws with the new value but carries the integrators over
+    (an integrator emptied in flight is a bump); GRD_REARM is the one change that restarts them."""
+    from pathlib import Path
+
+    from fc.control.law_loader import load_law
+    from fc.model.vehicle import VehicleParams
+    from fc.process.autopilot import Autopilot
+    from fc.process.params import ParamTable
+    from fc.process.profiles import load_profile
+
+    cascade = load_law(str(Path(__file__).resolve().parents[1] / "examples" / "controllers" / "cascade.py"))
+    ap = Autopilot(ParamTable(law=cascade), VehicleParams(), load_profile("ideal"), log=lambda _: None)
+    ap.guarded.user.memory[:] = [0.1, -0.2, 0.3, 0.05]
+    assert ap.params.set("U_RATE_P", 25.0, armed=True, validate=ap.validate) is None
+    ap.apply_params()
+    assert ap.guarded.user.gains["rate_p"] == 25.0
+    assert list(ap.guarded.user.memory) == [0.1, -0.2, 0.3, 0.05]
+    ap.guard.tripped = True
+    msg = mavlink.MAVLink_param_set_message(1, 1, b"GRD_REARM", 1.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    ap._on_param_set(msg, 1.0)
+    assert not ap.guard.tripped and list(ap.guarded.user.memory) == [0.0, 0.0, 0.0, 0.0]
+    assert ap.params["GRD_REARM"] == 0.0

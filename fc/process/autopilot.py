@@ -176,9 +176,23 @@ class Autopilot:
         return c if isinstance(c, GuardedController) else None
 
     def apply_params(self) -> None:
-        """Fly with the current parameter values: a new controller at the current rate."""
+        """Fly with the current parameter values: a new controller at the current rate. A law that
+        flies on (a gain changed, not the law) keeps its memory and the last rotor command, so a
+        gain set in flight does not empty an integrator."""
+        old = self.fc
         self.fc = self._flight_controller(self.params.values)
         self.health.period = 1.0 / self.rate_hz
+        if old.rate_hz == self.fc.rate_hz:
+            pairs = [(old.controller, self.fc.controller)]
+            if isinstance(old.controller, GuardedController) and isinstance(self.fc.controller, GuardedController):
+                pairs = [
+                    (old.controller.user, self.fc.controller.user),
+                    (old.controller.trusted, self.fc.controller.trusted),
+                ]
+            for before, after in pairs:
+                if getattr(before, "law", None) is not None and before.law is getattr(after, "law", None):
+                    after.memory[:] = before.memory
+            self.fc.last_command = old.last_command.copy()
 
     def validate(self, values: dict[str, float]) -> str | None:
         """Why a parameter set cannot fly (a gain/rate pair outside its bound), or None."""
@@ -620,12 +634,13 @@ class Autopilot:
         if reason:
             self.refusals.refuse("RJ_PARAM", f"{name} refused: {reason}", t)
         else:
-            if name == REARM_PARAMETER and self.params[name] == 1.0:
+            rearm = name == REARM_PARAMETER and self.params[name] == 1.0
+            if rearm:
                 self.params.values[name] = 0.0  # a command, not a setting: it reads 0 again
-                if self.guard.tripped:
-                    self.guard.tripped, self.guard.reason = False, None
-                    self._event(f"guard: {self.params.law.name} re-armed, its memory restarted")
             self.apply_params()
+            if rearm and self.guard.tripped and self.guarded is not None:
+                self.guarded.rearm()  # the user's memory restarts from zero
+                self._event(f"guard: {self.params.law.name} re-armed, its memory restarted")
             self.log(f"parameter {name} = {self.params[name]:g}")
         self.outbox.append(self._param_value(name))
 
