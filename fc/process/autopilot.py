@@ -26,6 +26,8 @@ from fc.model.frames import GPS_ORIGIN, attitude_angle, euler_to_quat, quat_to_e
 from fc.model.signals import SETPOINT_SIZE
 from fc.model.vehicle import VehicleParams
 from fc.process.loop_health import LoopHealth
+from fc.process.missions import MESSAGES as MISSION_MESSAGES
+from fc.process.missions import mission_reply
 from fc.process.modes import ALT_HOLD, GUIDED, LAND, MODE_NAMES, SETPOINT_MODES
 from fc.process.params import CONTROLLER_BY_INDEX, REARM_PARAMETER, ParamTable, gains_for
 from fc.process.profiles import Profile
@@ -403,6 +405,10 @@ class Autopilot:
     def handle(self, msg, t: float) -> None:
         """A decoded message from a ground station; answers go to ``outbox``."""
         kind = msg.get_type()
+        if kind in MISSION_MESSAGES:  # no mission here: answered at once (fc.process.missions)
+            if self._for_us(msg):
+                self.outbox.append(mission_reply(msg))
+            return
         handler = getattr(self, f"_on_{kind.lower()}", None)
         if handler is None:
             return
@@ -741,6 +747,9 @@ class Autopilot:
                 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                # the mission protocol's INT messages are answered (fc.process.missions: an empty
+                # mission); without the bit MAVSDK refuses its mission calls before it asks
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
             )
             return mavlink.MAVLink_autopilot_version_message(
                 caps, 0x00010000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18
