@@ -30,6 +30,7 @@ from fc.process.missions import MESSAGES as MISSION_MESSAGES
 from fc.process.missions import mission_reply
 from fc.process.modes import ALT_HOLD, GUIDED, LAND, MODE_NAMES, SETPOINT_MODES
 from fc.process.params import CONTROLLER_BY_INDEX, REARM_PARAMETER, ParamTable, gains_for
+from fc.process.position import GPS_TIMEOUT_S, GpsFix, global_position_int, gps_raw_int
 from fc.process.profiles import Profile
 from fc.process.refusals import Refusals
 from fc.process.telemetry import STREAM_RATES_HZ
@@ -92,6 +93,7 @@ class SensorInput:
     truth: np.ndarray | None
     dt: float
     gps_velocity: np.ndarray | None = None  # NED, m/s, on the frames with a new GPS sample
+    gps_fix: GpsFix | None = None  # the whole fix of those frames (fc.process.position)
 
 
 @dataclass
@@ -124,6 +126,8 @@ class Autopilot:
         self.estimator = Estimator(vehicle.g)
         self.estimator.set_baro_period(1.0 / profile.baro_rate_hz)
         self.truth: np.ndarray | None = None
+        self.gps_fix: GpsFix | None = None
+        self.gps_fix_t = -math.inf
         self.last_sensor_t: float | None = None
         self.sensors_silent_from: float | None = None  # the last frame before a silence that fired
         self.gcs_heartbeat_t: float | None = None
@@ -240,6 +244,14 @@ class Autopilot:
         if frame.truth is not None:
             self.truth = frame.truth
         self.estimator.update(frame.gyro, frame.accel, frame.mag, frame.baro_alt, frame.dt, frame.gps_velocity)
+        if frame.gps_fix is not None:
+            self.gps_fix, self.gps_fix_t = frame.gps_fix, t
+
+    def gps_fix_now(self, t: float) -> GpsFix | None:
+        """The plant's last GPS fix, unless it is older than GPS_TIMEOUT_S."""
+        if self.gps_fix is None or t - self.gps_fix_t > GPS_TIMEOUT_S:
+            return None
+        return self.gps_fix
 
     def plant_alive(self, t: float) -> bool:
         return self.last_sensor_t is not None and t - self.last_sensor_t <= self.params["FS_SENS_TIMEOUT"]
@@ -294,6 +306,7 @@ class Autopilot:
         self.fc.reset()
         self.guard.clock_s = 0.0
         self.armed = True
+        self.outbox.append(self._build("HOME_POSITION", t))  # home is set at arming, as PX4 and ArduPilot say
         self._set_mode(self.mode, t)
         self._event("armed" + (" (forced)" if force else ""))
         return ACCEPTED, ""
@@ -707,6 +720,10 @@ class Autopilot:
             sensors |= mavlink.MAV_SYS_STATUS_GEOFENCE
             if self.altitude() <= self.params["FENCE_ALT_MAX"]:
                 healthy |= mavlink.MAV_SYS_STATUS_GEOFENCE
+            if self.profile.gps_rate_hz > 0:  # MAVSDK's "global position ok" reads this bit
+                sensors |= mavlink.MAV_SYS_STATUS_SENSOR_GPS
+                if self.gps_fix_now(t) is not None:
+                    healthy |= mavlink.MAV_SYS_STATUS_SENSOR_GPS
             load = min(1000, int(self.health.load() * 1000))
             comm = min(self.refusals.total("RJ_FRAME") + self.refusals.total("RJ_SIGN"), 65535)
             refused = min(self.refusals.total(), 65535)
@@ -741,6 +758,14 @@ class Autopilot:
                 out.append(mavlink.MAVLink_named_value_float_message(ms, b"EST_ATT", error))
                 out.append(mavlink.MAVLink_named_value_float_message(ms, b"EST_ALT", float(self.truth[2] - x[2])))
             return out
+        if name in ("GPS_RAW_INT", "GLOBAL_POSITION_INT"):  # none without a fresh fix (fc.process.position)
+            fix = self.gps_fix_now(t)
+            if fix is None:
+                return None
+            if name == "GPS_RAW_INT":
+                return gps_raw_int(fix, int(t * 1e6))
+            yaw = 0.0 if x is None else quat_to_euler(x[6:10])[2]
+            return global_position_int(fix, self.altitude(), yaw, ms)
         if name == "AUTOPILOT_VERSION":
             caps = (
                 mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2

@@ -11,13 +11,14 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.atmosphere import pressure_altitude_m
 from fc.process.autopilot import SensorInput
+from fc.process.position import GpsFix
 from fc.process.profiles import Profile
 
 ABS_PRESSURE_BIT = 1 << 9
 
 
 def sensor_frames(messages: Iterable) -> list[tuple]:
-    """Sensor frames in arrival order, as (HIL_SENSOR, truth, GPS velocity): ODOMETRY (truth) and
+    """Sensor frames in arrival order, as (HIL_SENSOR, truth, GPS fix): ODOMETRY (truth) and
     HIL_GPS come just before the HIL_SENSOR of their frame."""
     frames = []
     truth = gps = None
@@ -28,14 +29,14 @@ def sensor_frames(messages: Iterable) -> list[tuple]:
                 [msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, *msg.q, msg.rollspeed, msg.pitchspeed, msg.yawspeed]
             )
         elif kind == "HIL_GPS":
-            gps = np.array([msg.vn, msg.ve, msg.vd], dtype=float) * 0.01 if msg.fix_type >= 3 else None
+            gps = GpsFix.of(msg)
         elif kind == "HIL_SENSOR":
             frames.append((msg, truth, gps))
             truth = gps = None
     return frames
 
 
-def sensor_input(msg, truth: np.ndarray | None, gps: np.ndarray | None, profile: Profile) -> SensorInput:
+def sensor_input(msg, truth: np.ndarray | None, gps: GpsFix | None, profile: Profile) -> SensorInput:
     baro = pressure_altitude_m(msg.abs_pressure) if msg.fields_updated & ABS_PRESSURE_BIT else None
     return SensorInput(
         np.array([msg.xgyro, msg.ygyro, msg.zgyro]),
@@ -44,6 +45,7 @@ def sensor_input(msg, truth: np.ndarray | None, gps: np.ndarray | None, profile:
         baro,
         truth,
         1.0 / profile.imu_rate_hz,
+        None if gps is None else gps.velocity,
         gps,
     )
 

@@ -14,7 +14,9 @@ STREAM_RATES_HZ: dict[str, float] = {
     "NAMED_VALUE_FLOAT": 1.0,  # loop health: LOOP_HZ, JITTER_P99, OVERRUNS; and in simulation the
     # estimator's error against the truth: EST_ATT (deg, geodesic), EST_ALT (m, estimate - truth)
     "EXTENDED_SYS_STATE": 1.0,  # the landed state
-    "HOME_POSITION": 0.0,  # 0: only when asked for (REQUEST_MESSAGE, or SET_MESSAGE_INTERVAL)
+    "GPS_RAW_INT": 5.0,  # the plant's fix, with a profile that has a GPS (fc.process.position)
+    "GLOBAL_POSITION_INT": 5.0,  # the vehicle on a map; MAVSDK's telemetry.position()
+    "HOME_POSITION": 0.5,  # as PX4's GCS link; also sent at arming and when asked (REQUEST_MESSAGE)
     "NAMED_VALUE_INT": 1.0,  # GCS_RX: datagrams read on the GCS link; and refused input so far,
     # one per reason that has any (fc.process.refusals.REASONS)
 }
