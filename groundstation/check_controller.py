@@ -53,6 +53,8 @@ METRICS = ("settling_time", "iae", "max_error")
 ENGINE_TOLERANCE = 1e-9  # relative, with 1e-12 absolute
 WIRE_TOLERANCE = 0.01  # relative, on the commanded channels
 FC_TIMEOUT_S = 240.0
+UNTIMED_BUDGET_MS = 1000.0
+"""GRD_BUDGET_MS of both fc paths: the check compares the law's flights, not how long its ticks took."""
 
 
 @dataclass
@@ -104,9 +106,14 @@ def check_controller(
     say("2/4 batched engine")
     batch = fly_batch(scenario, law, vehicle, [vehicle], rate_hz, sim.config.effective_plant_rate_hz)
     say("3/4 fc's autopilot in process (gcs sim --profile ideal)")
-    local = simulate_fc(scenario, FcSimConfig(profile="ideal", controller=law.spec, vehicle=vehicle)).report
-    say("4/4 fc --lockstep over MAVLink (gcs fly)")
-    wire = fly_over_mavlink(law.spec, text)
+    with tempfile.TemporaryDirectory() as tmp:
+        # the guard's time budget is wall time, which differs between two runs of one flight: off here
+        params = Path(tmp) / "fc.params"
+        params.write_text(f"GRD_BUDGET_MS {UNTIMED_BUDGET_MS:g}\n" if not law.builtin else "", encoding="utf-8")
+        config = FcSimConfig(profile="ideal", controller=law.spec, vehicle=vehicle, params=str(params))
+        local = simulate_fc(scenario, config).report
+        say("4/4 fc --lockstep over MAVLink (gcs fly)")
+        wire = fly_over_mavlink(law.spec, text, str(params))
     paths = {
         "in_process": _pick(sim.metrics),
         "batched": _pick({c: batch.channel(0, c) for c in CHANNELS}),
@@ -147,12 +154,12 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def fly_over_mavlink(spec: str, scenario_text: str) -> dict:
+def fly_over_mavlink(spec: str, scenario_text: str, params: str | None = None) -> dict:
     """``fc --lockstep --profile ideal --controller SPEC`` and ``gcs fly`` against it, as a user
     runs them; both processes are stopped whatever happens."""
     port = _free_udp_port()
     fc_cmd = [sys.executable, "-m", "fc.cli", "--udp", str(port), "--lockstep", "--profile", "ideal"]
-    fc_cmd += ["--controller", str(spec)]
+    fc_cmd += ["--controller", str(spec), *(["--params", params] if params else [])]
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "scenario.toml"
         path.write_text(scenario_text, encoding="utf-8")

@@ -46,13 +46,13 @@ def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):
 BROKEN = {
     "nan": "out[0] = math.nan",
     "raise": 'raise ValueError("deliberately broken")',
-    "sleep": "time.sleep(0.005)",
+    "sleep": "time.sleep(0.03)",
     "tumble": "out[1] = 1.0  # 133 rad/s^2 of roll: a full turn in 0.3 s",
 }
 WHY = {
     "nan": "non-finite wrench",
     "raise": "raised ValueError: deliberately broken",
-    "sleep": "over its 1.00 ms budget",
+    "sleep": "over its 10.00 ms budget",
     "tumble": "left the envelope (body rate",
 }
 
@@ -63,11 +63,14 @@ def _law_file(tmp_path, kind: str):
     return path
 
 
-def _fly(law, until: float, rearm_at: float | None = None) -> ScriptedGcs:
-    with fc_process("--lockstep", "--gcs-sync", str(SYNC_S), "--profile", "ideal", "--controller", str(law)) as (
-        _,
-        port,
-    ):
+def _fly(law, until: float, rearm_at: float | None = None, budget_ms: float = 50.0) -> ScriptedGcs:
+    """``law`` in fc (lockstep), armed, taking off to 2 m. The guard's time budget is wall time: a
+    loaded host can stretch a microsecond tick past fc's default 2 ms, so only the test of the
+    budget (a law that sleeps 30 ms past 10) flies with a tight one."""
+    params = law.with_suffix(".params")
+    params.write_text(f"GRD_BUDGET_MS {budget_ms}\n")
+    clock = ("--lockstep", "--gcs-sync", str(SYNC_S), "--profile", "ideal", "--controller", str(law))
+    with fc_process(*clock, params=str(params)) as (_, port):
         g = ScriptedGcs(port)
         state = {"armed": False, "arm_t": -1.0, "took_off": False, "rearmed": False}
 
@@ -106,7 +109,8 @@ def test_a_broken_user_law_is_replaced_within_a_tick_and_the_trusted_law_recover
 ):
     if kind == "sleep":  # numba cannot compile time.sleep: this law flies as plain Python
         monkeypatch.setenv("QUADSITL_KERNELS", "python")
-    g = _fly(_law_file(tmp_path, kind), until=16.0 if kind != "sleep" else 14.0)
+    sleep = kind == "sleep"
+    g = _fly(_law_file(tmp_path, kind), until=14.0 if sleep else 16.0, budget_ms=10.0 if sleep else 50.0)
     trips = _trips(g)
     assert len(trips) == 1, g.statustexts
     assert WHY[kind] in trips[0] and "proposed flies" in trips[0], trips[0]

@@ -81,8 +81,8 @@ def test_check_controller_exits_1_when_the_paths_disagree(tmp_path, monkeypatch)
 
     real = cc.fly_over_mavlink
 
-    def skewed(spec, text):
-        doc = real(spec, text)
+    def skewed(spec, text, params=None):
+        doc = real(spec, text, params)
         doc["channels"]["roll"]["iae"] *= 1.05  # what a wire that lost every twentieth setpoint would do
         return doc
 

@@ -108,7 +108,9 @@ def user_law_specs(law: ControlLaw) -> tuple[ParamSpec, ...]:
         ParamSpec("GRD_RATE_MAX", 360.0, 10.0, 5000.0, "guard envelope: largest body rate (deg/s)"),
         ParamSpec("GRD_ALT_ERR", 5.0, 0.1, 1000.0, "guard envelope: largest altitude error (m)"),
         ParamSpec("GRD_ENV_TIME", 0.05, 0.0, 10.0, "guard: time outside the envelope before it trips (s)"),
-        ParamSpec("GRD_BUDGET_MS", 1.0, 0.01, 1000.0, "guard: the longest your law's tick may take (ms)"),
+        ParamSpec(
+            "GRD_BUDGET_MS", 2.0, 0.01, 1000.0, "guard: the longest your law's tick may take (ms of wall time)"
+        ),
         ParamSpec(REARM_PARAMETER, 0, 0, 1, "write 1: your law flies again after a trip (memory restarted)",
                   integer=True),
     ]
