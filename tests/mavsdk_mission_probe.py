@@ -8,17 +8,13 @@ step with MAVSDK's result name; MAVSDK's own timeout shows as "TIMEOUT", ours as
 from __future__ import annotations
 
 import asyncio
-import json
 import sys
 
 from mavsdk_grpc import System
 from mavsdk_grpc.mission import MissionError, MissionItem, MissionPlan
+from mavsdk_probe import say
 
 STEP_S = 30.0
-
-
-def say(**fields) -> None:
-    print(json.dumps(fields), flush=True)
 
 
 async def step(name: str, call) -> None:

@@ -9,23 +9,12 @@ line a step, for tests/test_position.py.
 from __future__ import annotations
 
 import asyncio
-import json
 import sys
 
 from mavsdk_grpc import System
+from mavsdk_probe import first, say
 
 STEP_S = 60.0
-
-
-def say(**fields) -> None:
-    print(json.dumps(fields), flush=True)
-
-
-async def first(stream, condition=lambda _x: True):
-    async for item in stream:
-        if condition(item):
-            return item
-    return None
 
 
 async def main(gcs_port: int, grpc_port: int) -> None:
