@@ -6,7 +6,12 @@
 3. fc's autopilot in process (``gcs sim --profile ideal``: the guard, the modes, 250 Hz) and
 4. ``fc --lockstep --profile ideal --controller LAW`` over MAVLink, flown by ``gcs fly``: the
    same flight through sockets, so the commanded channels must agree to 1 %, as
-   ``tests/test_sim_profile.py`` holds the paper's laws to.
+   ``tests/test_sim_profile.py`` holds the paper's laws to, or to what the MAVLink path can
+   resolve where that is more: it judges the flight against the targets the vehicle reports,
+   which stream at 50 Hz (ATTITUDE_TARGET) and 10 Hz (POSITION_TARGET_LOCAL_NED), so the step's
+   time is known there to one period of its stream. A settling time is allowed that period, an
+   IAE the step times that period (a law that settles the 20 deg roll in 0.35 s moved by 2-3 %
+   between two runs of the same flight for that reason alone).
 
 Exit 0 when both pairs agree, 1 when one does not, 2 for a law that cannot fly at all.
 """
@@ -28,6 +33,7 @@ from pathlib import Path
 
 from fc.control.law_loader import load_law
 from fc.model.vehicle import VehicleParams
+from fc.process.telemetry import STREAM_RATES_HZ
 from groundstation.scenario import load_scenario, parse_scenario
 
 if sys.version_info >= (3, 11):
@@ -52,6 +58,13 @@ CHANNELS = ("roll", "pitch", "yaw", "altitude")
 METRICS = ("settling_time", "iae", "max_error")
 ENGINE_TOLERANCE = 1e-9  # relative, with 1e-12 absolute
 WIRE_TOLERANCE = 0.01  # relative, on the commanded channels
+TARGET_PERIOD_S = {
+    "roll": 1.0 / STREAM_RATES_HZ["ATTITUDE_TARGET"],
+    "pitch": 1.0 / STREAM_RATES_HZ["ATTITUDE_TARGET"],
+    "yaw": 1.0 / STREAM_RATES_HZ["ATTITUDE_TARGET"],
+    "altitude": 1.0 / STREAM_RATES_HZ["POSITION_TARGET_LOCAL_NED"],
+}
+"""How precisely the MAVLink path knows when a channel's reference moved (the module docstring)."""
 FC_TIMEOUT_S = 240.0
 UNTIMED_BUDGET_MS = 1000.0
 """GRD_BUDGET_MS of both fc paths: the check compares the law's flights, not how long its ticks took."""
@@ -91,6 +104,7 @@ def check_controller(
     say: Callable[[str], None] = lambda line: None,
 ) -> CheckResult:
     """Fly the scenario file (default: a roll step and a climb) with law ``spec`` through the four paths."""
+    from groundstation.campaign.engine import channel_judging
     from groundstation.campaign.engine import fly as fly_batch
     from groundstation.campaign.runner import commanded_channels
     from groundstation.sim import FcSimConfig, SimConfig, simulate, simulate_fc
@@ -125,17 +139,24 @@ def check_controller(
         if flight.get("diverged"):
             notes.append(f"{name}: {flight.get('diverged_reason')}")
     commanded = tuple(commanded_channels(scenario))
+    steps = {name: j.step for name, j in channel_judging(scenario, rate_hz)[1].items()}
     engine_ok = all(
         _close(paths["in_process"][c][m], paths["batched"][c][m], ENGINE_TOLERANCE, 1e-12)
         for c in CHANNELS
         for m in METRICS
     )
     wire_ok = not notes and all(
-        _close(paths["fc_in_process"][c][m], paths["fc_mavlink"][c][m], WIRE_TOLERANCE, 0.0)
+        _close(paths["fc_in_process"][c][m], paths["fc_mavlink"][c][m], WIRE_TOLERANCE, wire_allowance(c, m, steps[c]))
         for c in commanded
         for m in METRICS
     )
     return CheckResult(law.name, scenario.name, paths, engine_ok, wire_ok, commanded, notes)
+
+
+def wire_allowance(channel: str, metric: str, step: float) -> float:
+    """What the MAVLink path cannot resolve of ``metric``: a target stream's period of it."""
+    period = TARGET_PERIOD_S[channel]
+    return {"settling_time": period, "iae": abs(step) * period}.get(metric, 0.0)
 
 
 def _pick(channels: dict) -> dict:
@@ -205,7 +226,7 @@ def format_table(result: CheckResult) -> str:
     lines.append("")
     lines.append(
         f"in process vs batched (every metric, 1e-9): {'agree' if result.engine_ok else 'DISAGREE'};"
-        f" fc in process vs over MAVLink ({', '.join(result.commanded)}, 1 %):"
+        f" fc in process vs over MAVLink ({', '.join(result.commanded)}; 1 %, or a target stream's period):"
         f" {'agree' if result.wire_ok else 'DISAGREE'}"
     )
     lines += [f"note: {n}" for n in result.notes]
