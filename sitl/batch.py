@@ -27,6 +27,7 @@ import numpy as np
 
 from fc.control.envelope import carrot
 from fc.control.estimator import E_DH, E_H, E_H0, E_HAS_H0, E_Q, E_RATE, ESTIMATOR_SIZE, estimator_update
+from fc.control.guard import ENVELOPE_ALTITUDE, ENVELOPE_OK, ENVELOPE_RATE, ENVELOPE_TILT, envelope_violation
 from fc.control.mixer import mix_into
 from fc.kernels.jit import njit
 from fc.model.frames import quat_to_euler_of
@@ -59,7 +60,8 @@ DIVERGED_REASONS = {
 # fc's guard (fc.control.guard) as the engine flies it: the envelope, and what tripped it
 G_ON, G_TILT_MAX_DEG, G_RATE_MAX_DPS, G_ALT_ERR_M, G_HOLD_S = range(5)
 GUARD_SIZE = 5
-GUARD_NONE, GUARD_NOT_FINITE, GUARD_TILT, GUARD_RATE, GUARD_ALTITUDE = range(5)
+GUARD_NONE, GUARD_TILT, GUARD_RATE, GUARD_ALTITUDE = ENVELOPE_OK, ENVELOPE_TILT, ENVELOPE_RATE, ENVELOPE_ALTITUDE
+GUARD_NOT_FINITE = 4
 GUARD_REASONS = {
     GUARD_NOT_FINITE: "tick returned a non-finite wrench",
     GUARD_TILT: "left the envelope (tilt)",
@@ -215,21 +217,6 @@ def _sense(
         sense[SENSE_BARO_DT],
         g_nominal,
     )
-
-
-@njit(inline=True)
-def _guard_violation(x: np.ndarray, sp: np.ndarray, guard: np.ndarray) -> int:
-    """``fc.control.guard.Envelope.violation``, as a GUARD_* code (the same comparisons)."""
-    r33 = 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8])
-    tilt = math.degrees(math.acos(max(-1.0, min(1.0, r33))))
-    if not tilt <= guard[G_TILT_MAX_DEG]:
-        return GUARD_TILT
-    rate = math.degrees(max(abs(x[10]), max(abs(x[11]), abs(x[12]))))
-    if not rate <= guard[G_RATE_MAX_DPS]:
-        return GUARD_RATE
-    if not abs(-x[2] - sp[10]) <= guard[G_ALT_ERR_M]:
-        return GUARD_ALTITUDE
-    return GUARD_NONE
 
 
 def fly_batch(
@@ -509,7 +496,8 @@ def _flight_loop(tick: Callable, sensing: bool, fallback: Callable | None) -> Ca
                     c[11] = 0.0
                     c[12] = 0.0
                 if guarding and guard_code == GUARD_NONE:  # fc.control.guard.GuardedController.update
-                    outside = _guard_violation(xc, c, guard)
+                    limits = guard[G_TILT_MAX_DEG], guard[G_RATE_MAX_DPS], guard[G_ALT_ERR_M]
+                    outside = envelope_violation(xc, c, limits[0], limits[1], limits[2])[0]
                     outside_s = outside_s + dt if outside != GUARD_NONE else 0.0
                     if outside != GUARD_NONE and outside_s >= guard[G_HOLD_S] - 1e-12:
                         guard_code, guard_at = outside, t + dt  # in ticks flown, as the guard's clock

@@ -23,6 +23,29 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fc.control.controllers import LawController
+from fc.kernels.jit import njit
+
+ENVELOPE_OK, ENVELOPE_TILT, ENVELOPE_RATE, ENVELOPE_ALTITUDE = range(4)
+
+
+@njit(inline=True)
+def envelope_violation(
+    x: np.ndarray, sp: np.ndarray, tilt_max_deg: float, rate_max_dps: float, altitude_error_max_m: float
+) -> tuple[int, float]:
+    """What of the envelope state ``x`` is outside of now (an ENVELOPE_* code) and by how much
+    (deg, deg/s, m): the one check of fc's guard and of the batched engine's (``sitl.batch``).
+    NaN is outside."""
+    r33 = 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8])
+    tilt = math.degrees(math.acos(max(-1.0, min(1.0, r33))))
+    if not tilt <= tilt_max_deg:
+        return ENVELOPE_TILT, tilt
+    rate = math.degrees(max(abs(x[10]), max(abs(x[11]), abs(x[12]))))
+    if not rate <= rate_max_dps:
+        return ENVELOPE_RATE, rate
+    error = abs(-x[2] - sp[10])
+    if not error <= altitude_error_max_m:
+        return ENVELOPE_ALTITUDE, error
+    return ENVELOPE_OK, 0.0
 
 
 @dataclass(frozen=True)
@@ -36,16 +59,15 @@ class Envelope:
 
     def violation(self, state: np.ndarray, setpoint: np.ndarray) -> str | None:
         """What is outside the envelope now, or None."""
-        r33 = 1.0 - 2.0 * (state[7] * state[7] + state[8] * state[8])
-        tilt = math.degrees(math.acos(max(-1.0, min(1.0, r33))))
-        if not tilt <= self.tilt_max_deg:  # NaN too
-            return f"tilt {tilt:.0f} deg > {self.tilt_max_deg:g} deg"
-        rate = math.degrees(max(abs(state[10]), abs(state[11]), abs(state[12])))
-        if not rate <= self.rate_max_dps:
-            return f"body rate {rate:.0f} deg/s > {self.rate_max_dps:g} deg/s"
-        error = abs(-state[2] - setpoint[10])
-        if not error <= self.altitude_error_max_m:
-            return f"altitude error {error:.1f} m > {self.altitude_error_max_m:g} m"
+        code, value = envelope_violation(
+            state, setpoint, self.tilt_max_deg, self.rate_max_dps, self.altitude_error_max_m
+        )
+        if code == ENVELOPE_TILT:
+            return f"tilt {value:.0f} deg > {self.tilt_max_deg:g} deg"
+        if code == ENVELOPE_RATE:
+            return f"body rate {value:.0f} deg/s > {self.rate_max_dps:g} deg/s"
+        if code == ENVELOPE_ALTITUDE:
+            return f"altitude error {value:.1f} m > {self.altitude_error_max_m:g} m"
         return None
 
 
@@ -83,10 +105,6 @@ class GuardedController:
         self._outside_s = 0.0
         self._warming = True  # FlightController's warm-up tick (then reset) must not trip
 
-    @property
-    def active(self) -> LawController:
-        return self.trusted if self.state.tripped else self.user
-
     def update(self, state: np.ndarray, setpoint: np.ndarray, rotor_speeds: np.ndarray) -> np.ndarray:
         if not self._warming:
             self.state.clock_s += self.dt
@@ -119,9 +137,6 @@ class GuardedController:
         s.trips += 1
         s.pending.append(f"guard: {self.user.name} {why}, {s.clock_s:.3f} s after arming; {self.trusted.name} flies")
         return fallback
-
-    def envelope_holds(self, state: np.ndarray, setpoint: np.ndarray) -> bool:
-        return self.envelope.violation(state, setpoint) is None
 
     def rearm(self) -> None:
         """Hand the vehicle back to the user's law, its memory restarted from zero."""

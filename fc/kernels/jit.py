@@ -49,6 +49,7 @@ KERNEL_MODULES = (
     "fc.control.altitude",
     "fc.model.signals",
     "fc.control.estimator",
+    "fc.control.guard",
     "fc.control.controllers.euler",
     "fc.control.controllers.proposed",
     "fc.control.controllers.nonlinear1",

@@ -89,8 +89,10 @@ REARM_PARAMETER = "GRD_REARM"
 def user_law_specs(law: ControlLaw) -> tuple[ParamSpec, ...]:
     """The parameters a user's law adds to fc (``fc --controller FILE``): FC_CTRL's one more value,
     the law's gains (``U_<GAIN>`` unless it names them), and the guard's (``fc.control.guard``)."""
+    from fc.control.guard import Envelope
     from fc.control.law_loader import parameter_names
 
+    envelope = Envelope()  # the envelope's defaults are the guard's (fc.control.guard)
     n = len(CONTROLLER_BY_INDEX)
     fallbacks = ", ".join(f"{i} {name}" for i, name in enumerate(CONTROLLER_BY_INDEX))
     ctrl = BY_NAME["FC_CTRL"]
@@ -104,10 +106,12 @@ def user_law_specs(law: ControlLaw) -> tuple[ParamSpec, ...]:
             integer=True,
         ),
         ParamSpec("GRD_FALLBACK", 0, 0, n - 1, f"the trusted law under yours: {fallbacks}", integer=True),
-        ParamSpec("GRD_TILT_MAX", 70.0, 5.0, 180.0, "guard envelope: largest tilt (deg)"),
-        ParamSpec("GRD_RATE_MAX", 360.0, 10.0, 5000.0, "guard envelope: largest body rate (deg/s)"),
-        ParamSpec("GRD_ALT_ERR", 5.0, 0.1, 1000.0, "guard envelope: largest altitude error (m)"),
-        ParamSpec("GRD_ENV_TIME", 0.05, 0.0, 10.0, "guard: time outside the envelope before it trips (s)"),
+        ParamSpec("GRD_TILT_MAX", envelope.tilt_max_deg, 5.0, 180.0, "guard envelope: largest tilt (deg)"),
+        ParamSpec("GRD_RATE_MAX", envelope.rate_max_dps, 10.0, 5000.0, "guard envelope: largest body rate (deg/s)"),
+        ParamSpec(
+            "GRD_ALT_ERR", envelope.altitude_error_max_m, 0.1, 1000.0, "guard envelope: largest altitude error (m)"
+        ),
+        ParamSpec("GRD_ENV_TIME", envelope.hold_s, 0.0, 10.0, "guard: time outside the envelope before it trips (s)"),
         ParamSpec(
             "GRD_BUDGET_MS", 2.0, 0.01, 1000.0, "guard: the longest your law's tick may take (ms of wall time)"
         ),
