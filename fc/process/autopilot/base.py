@@ -1,0 +1,70 @@
+"""What the parts of the autopilot share: its identity, MAVLink's bit masks and results,
+the inputs it keeps."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.process.position import GpsFix
+from fc.process.telemetry import STREAM_RATES_HZ
+
+SYSTEM_ID = 1
+COMPONENT_ID = 1
+FORCE_MAGIC = 21196
+FTP_ERR_FILE_NOT_FOUND = 10
+PARAM_LIST_HOLDOFF_S = 1.0
+"""A second PARAM_REQUEST_LIST this soon after one is ignored (single reads still answer)."""
+ON_GROUND_ALTITUDE_M = 0.15
+TOUCHDOWN_S = 1.0
+PREARM_MAX_TILT_DEG = 15.0
+PREARM_MAX_CLIMB_MPS = 0.5
+
+ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE = 1, 2, 4
+ATT_IGNORE_THRUST, ATT_IGNORE_ATTITUDE = 64, 128
+POS_IGNORE_Z, POS_IGNORE_VZ, POS_IGNORE_AZ = 4, 32, 256
+POS_VERTICAL_ONLY = 1 | 2 | 8 | 16 | 64 | 128 | 1024 | 2048
+"""SET/POSITION_TARGET_LOCAL_NED type_mask that leaves only z, vz and afz: no horizontal loop here."""
+
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+DENIED = mavlink.MAV_RESULT_DENIED
+TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+
+
+def default_interval(name: str) -> float:
+    rate = STREAM_RATES_HZ[name]
+    return 1.0 / rate if rate > 0 else math.inf
+
+
+@dataclass
+class SensorInput:
+    """One frame from the plant: raw sensors and, when the plant sends it, the truth (13)."""
+
+    gyro: np.ndarray
+    accel: np.ndarray
+    mag: np.ndarray
+    baro_alt: float | None
+    truth: np.ndarray | None
+    dt: float
+    gps_velocity: np.ndarray | None = None  # NED, m/s, on the frames with a new GPS sample
+    gps_fix: GpsFix | None = None  # the whole fix of those frames (fc.process.position)
+
+
+@dataclass
+class AttitudeTarget:
+    q: np.ndarray
+    rates: np.ndarray
+    mask: int
+    t: float
+
+
+@dataclass
+class AltitudeTarget:
+    h: float | None
+    dh: float
+    ddh: float
+    t: float

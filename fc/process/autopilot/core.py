@@ -1,0 +1,333 @@
+"""The autopilot: modes, arming, setpoints, failsafes, parameters and telemetry. No sockets.
+
+It takes decoded MAVLink messages and sensor frames, and gives back the messages to send and,
+each tick, the rotor command of the one ``FlightController.tick`` that also flies in process.
+Time is vehicle time in seconds since boot, given by the caller (the plant's clock in lockstep,
+the wall clock in real time), so every timeout counts vehicle time. Its parts are mixins, one
+module each: commands, setpoints, parameters, streams (telemetry out), failsafes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.control.controllers import make_controller
+from fc.control.estimator import Estimator
+from fc.control.flight_controller import FlightController
+from fc.control.gains import GainError
+from fc.control.guard import Envelope, GuardedController, GuardState
+from fc.model.frames import quat_to_euler, quat_to_rotation
+from fc.model.signals import SETPOINT_SIZE
+from fc.model.vehicle import VehicleParams
+from fc.process.autopilot.base import (
+    ACCEPTED,
+    COMPONENT_ID,
+    DENIED,
+    PREARM_MAX_CLIMB_MPS,
+    PREARM_MAX_TILT_DEG,
+    SYSTEM_ID,
+    TEMPORARILY_REJECTED,
+    AltitudeTarget,
+    AttitudeTarget,
+    SensorInput,
+    default_interval,
+)
+from fc.process.autopilot.commands import Commands
+from fc.process.autopilot.failsafes import Failsafes
+from fc.process.autopilot.parameters import ParameterProtocol
+from fc.process.autopilot.setpoints import Setpoints
+from fc.process.autopilot.streams import Streams
+from fc.process.loop_health import LoopHealth
+from fc.process.missions import MESSAGES as MISSION_MESSAGES
+from fc.process.missions import mission_reply
+from fc.process.modes import ALT_HOLD, LAND, MODE_NAMES
+from fc.process.params import CONTROLLER_BY_INDEX, REARM_PARAMETER, ParamTable, gains_for
+from fc.process.position import GPS_TIMEOUT_S, GpsFix
+from fc.process.profiles import Profile
+from fc.process.refusals import Refusals
+from fc.process.telemetry import STREAM_RATES_HZ
+
+
+def guard_envelope(values: dict[str, float]) -> Envelope:
+    """The guard's envelope of a parameter set (its defaults where fc flies no user law)."""
+    d = Envelope()
+    return Envelope(
+        values.get("GRD_TILT_MAX", d.tilt_max_deg),
+        values.get("GRD_RATE_MAX", d.rate_max_dps),
+        values.get("GRD_ALT_ERR", d.altitude_error_max_m),
+        values.get("GRD_ENV_TIME", d.hold_s),
+    )
+
+
+class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
+    def __init__(
+        self, params: ParamTable, vehicle: VehicleParams, profile: Profile, log: Callable[[str], None] = print
+    ) -> None:
+        self.params = params
+        self.vehicle = vehicle
+        self.profile = profile
+        self.log = log
+        self.mav = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+        self.armed = False
+        self.mode = ALT_HOLD
+        self.estimator = Estimator(vehicle.g)
+        self.estimator.set_baro_period(1.0 / profile.baro_rate_hz)
+        self.truth: np.ndarray | None = None
+        self.gps_fix: GpsFix | None = None
+        self.gps_fix_t = -math.inf
+        self.last_sensor_t: float | None = None
+        self.sensors_silent_from: float | None = None  # the last frame before a silence that fired
+        self.gcs_heartbeat_t: float | None = None
+        self.attitude_target: AttitudeTarget | None = None
+        self.altitude_target: AltitudeTarget | None = None
+        self.setpoint_stream_seen = False
+        self.hold_altitude = 0.0
+        self.hold_yaw = 0.0
+        self.climb: tuple[float, float, float] | None = None  # (start h, target h, start t) of a takeoff
+        self.land_start: tuple[float, float] | None = None  # (start h, start t)
+        self.touchdown_since: float | None = None
+        self.setpoint = np.zeros(SETPOINT_SIZE)
+        self.command = np.zeros(4)
+        self.health = LoopHealth(params["FC_RATE_HZ"])
+        self.intervals = {name: default_interval(name) for name in STREAM_RATES_HZ}
+        self.next_due = dict.fromkeys(STREAM_RATES_HZ, 0.0)
+        self.outbox: list = []
+        self._statustext_id = 0
+        self.refusals = Refusals(say=lambda text: self._event(text, mavlink.MAV_SEVERITY_WARNING))
+        self.guard = GuardState()  # a user's law's trips (fc.control.guard), across parameter changes
+        self._link_counts = (0, 0)  # the GCS link's bad and unsigned datagrams, as last counted
+        self.gcs_datagrams = 0  # datagrams read on the GCS link (NAMED_VALUE_INT GCS_RX)
+        self.param_list_t = -math.inf  # when the last full parameter list went out
+        self.boot_wall = time.time()
+        self.fc = self._flight_controller(params.values)
+
+    def _flight_controller(self, values: dict[str, float]) -> FlightController:
+        """FC_CTRL's law at FC_RATE_HZ; a user's law (``fc --controller FILE``) under the guard of
+        GRD_FALLBACK's built-in (``fc.control.guard``), whose trips outlive this object."""
+        rate = values["FC_RATE_HZ"]
+        index = int(values["FC_CTRL"])
+        if index < len(CONTROLLER_BY_INDEX):
+            name = CONTROLLER_BY_INDEX[index]
+            controller = make_controller(name, self.vehicle, rate, **gains_for(values, name))
+        else:
+            law = self.params.law
+            fallback = CONTROLLER_BY_INDEX[int(values["GRD_FALLBACK"])]
+            controller = GuardedController(
+                make_controller(law, self.vehicle, rate, **gains_for(values, law)),
+                make_controller(fallback, self.vehicle, rate, **gains_for(values, fallback)),
+                guard_envelope(values),
+                values["GRD_BUDGET_MS"] / 1000.0,
+                rate,
+                self.guard,
+            )
+        return FlightController(controller, self.vehicle, rate, climb_rate_max=values["ALT_VEL_MAX"])
+
+    @property
+    def guarded(self) -> GuardedController | None:
+        c = self.fc.controller
+        return c if isinstance(c, GuardedController) else None
+
+    def apply_params(self) -> None:
+        """Fly with the current parameter values: a new controller at the current rate. A law that
+        flies on (a gain changed, not the law) keeps its memory and the last rotor command, so a
+        gain set in flight does not empty an integrator."""
+        old = self.fc
+        self.fc = self._flight_controller(self.params.values)
+        self.health.period = 1.0 / self.rate_hz
+        if old.rate_hz == self.fc.rate_hz:
+            pairs = [(old.controller, self.fc.controller)]
+            if isinstance(old.controller, GuardedController) and isinstance(self.fc.controller, GuardedController):
+                pairs = [
+                    (old.controller.user, self.fc.controller.user),
+                    (old.controller.trusted, self.fc.controller.trusted),
+                ]
+            for before, after in pairs:
+                if getattr(before, "law", None) is not None and before.law is getattr(after, "law", None):
+                    after.memory[:] = before.memory
+            self.fc.last_command = old.last_command.copy()
+
+    def validate(self, values: dict[str, float]) -> str | None:
+        """Why a parameter set cannot fly (a gain/rate pair outside its bound), or None."""
+        if values["FENCE_ALT_MIN"] >= values["FENCE_ALT_MAX"]:
+            lo, hi = values["FENCE_ALT_MIN"], values["FENCE_ALT_MAX"]
+            return f"FENCE_ALT_MIN ({lo:g} m) must be below FENCE_ALT_MAX ({hi:g} m)"
+        switching = values["FC_CTRL"] != self.params["FC_CTRL"] or values.get(REARM_PARAMETER, 0.0) == 1.0
+        if self.armed and switching:
+            x = self.state()
+            outside = None if x is None else guard_envelope(values).violation(x, self.setpoint)
+            if x is None or outside:
+                return f"the controller changes in flight only inside the guard's envelope ({outside or 'no state'})"
+        try:
+            self._flight_controller(values)
+        except (GainError, ValueError) as exc:
+            return str(exc)
+        return None
+
+    @property
+    def rate_hz(self) -> float:
+        return self.params["FC_RATE_HZ"]
+
+    def state(self) -> np.ndarray | None:
+        """What the controller flies on: the truth (ideal profile) or the estimate."""
+        if self.profile.truth_to_controller:
+            return self.truth
+        return self.estimator.state() if self.estimator.started else None
+
+    def altitude(self) -> float:
+        x = self.state()
+        return 0.0 if x is None else float(-x[2])
+
+    def climb_rate(self) -> float:
+        x = self.state()
+        return 0.0 if x is None else float(-x[5])
+
+    def on_sensor(self, frame: SensorInput, t: float) -> None:
+        if self.last_sensor_t is None:
+            self.log("plant connected")
+            self.statustext(mavlink.MAV_SEVERITY_INFO, "plant connected")
+        self.last_sensor_t = t
+        if frame.truth is not None:
+            self.truth = frame.truth
+        self.estimator.update(frame.gyro, frame.accel, frame.mag, frame.baro_alt, frame.dt, frame.gps_velocity)
+        if frame.gps_fix is not None:
+            self.gps_fix, self.gps_fix_t = frame.gps_fix, t
+
+    def gps_fix_now(self, t: float) -> GpsFix | None:
+        """The plant's last GPS fix, unless it is older than GPS_TIMEOUT_S."""
+        if self.gps_fix is None or t - self.gps_fix_t > GPS_TIMEOUT_S:
+            return None
+        return self.gps_fix
+
+    def plant_alive(self, t: float) -> bool:
+        return self.last_sensor_t is not None and t - self.last_sensor_t <= self.params["FS_SENS_TIMEOUT"]
+
+    def statustext(self, severity: int, text: str) -> None:
+        """STATUSTEXT, in 50-character chunks (MAVLink 2 id/chunk_seq) when longer."""
+        self._statustext_id = self._statustext_id % 65535 + 1
+        chunks = [text[i : i + 50] for i in range(0, max(len(text), 1), 50)]
+        for seq, chunk in enumerate(chunks):
+            ident = self._statustext_id if len(chunks) > 1 else 0
+            self.outbox.append(mavlink.MAVLink_statustext_message(severity, chunk.encode(), ident, seq))
+
+    def _event(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
+        self.log(text)
+        self.statustext(severity, text)
+
+    def _set_mode(self, mode: int, t: float, why: str = "") -> None:
+        self.mode = mode
+        self.hold_altitude = self.altitude()
+        x = self.state()
+        self.hold_yaw = quat_to_euler(x[6:10])[2] if x is not None else 0.0
+        self.climb = None
+        self.attitude_target = None
+        self.altitude_target = None
+        self.setpoint_stream_seen = False
+        self.land_start = (self.hold_altitude, t) if mode == LAND else None
+        self.touchdown_since = None
+        self._event(
+            f"mode {MODE_NAMES[mode]}" + (f": {why}" if why else ""),
+            mavlink.MAV_SEVERITY_WARNING if why else mavlink.MAV_SEVERITY_INFO,
+        )
+
+    def arm(self, t: float, force: bool = False) -> tuple[int, str]:
+        if self.armed:
+            return ACCEPTED, "already armed"
+        if not force:
+            if not self.plant_alive(t):
+                return TEMPORARILY_REJECTED, "pre-arm: no data from the plant"
+            x = self.state()
+            if (
+                x is None
+                or not np.all(np.isfinite(x))
+                or (not self.profile.truth_to_controller and not self.estimator.valid)
+            ):
+                return TEMPORARILY_REJECTED, "pre-arm: attitude/altitude estimate not valid yet"
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, quat_to_rotation(x[6:10])[2, 2]))))
+            if tilt > PREARM_MAX_TILT_DEG or abs(x[5]) > PREARM_MAX_CLIMB_MPS:
+                return TEMPORARILY_REJECTED, (
+                    f"pre-arm: not on the ground or hovering (tilt {tilt:.0f} deg, climb {-x[5]:.1f} m/s)"
+                )
+        self.fc.reset()
+        self.guard.clock_s = 0.0
+        self.armed = True
+        self.outbox.append(self._build("HOME_POSITION", t))  # home is set at arming, as PX4 and ArduPilot say
+        self._set_mode(self.mode, t)
+        self._event("armed" + (" (forced)" if force else ""))
+        return ACCEPTED, ""
+
+    def disarm(self, t: float, force: bool = False, why: str = "") -> tuple[int, str]:
+        if not self.armed:
+            return ACCEPTED, "already disarmed"
+        if not force and self.altitude() > 0.3 and not why:
+            return DENIED, "refusing to disarm in the air (force with param2 = 21196)"
+        self.armed = False
+        self.command = np.zeros(4)
+        self._event("disarmed" + (f": {why}" if why else ""))
+        return ACCEPTED, ""
+
+    def tick(self, t: float) -> np.ndarray:
+        """One control period: failsafes, the setpoint of the mode, the controller; rotor speeds."""
+        self._failsafes(t)
+        self.refusals.flush(t)
+        x = self.state()
+        if not self.armed or x is None:
+            self.command = np.zeros(4)
+            return self.command
+        self.setpoint = self._build_setpoint(t, x)
+        self.command = self.fc.tick(x, self.setpoint, t)
+        while self.guard.pending:
+            text = self.guard.pending.pop(0)
+            self.log(text)
+            self.statustext(mavlink.MAV_SEVERITY_CRITICAL, text)
+        if self.mode == LAND:
+            self._touchdown(t)
+        return self.command
+
+    def handle(self, msg, t: float) -> None:
+        """A decoded message from a ground station; answers go to ``outbox``."""
+        kind = msg.get_type()
+        if kind in MISSION_MESSAGES:  # no mission here: answered at once (fc.process.missions)
+            if self._for_us(msg):
+                self.outbox.append(mission_reply(msg))
+            return
+        handler = getattr(self, f"_on_{kind.lower()}", None)
+        if handler is None:
+            return
+        try:
+            handler(msg, t)
+        except Exception as exc:  # no packet may stop the flight controller; each is counted
+            self.refusals.refuse("RJ_ERROR", f"{kind} ignored: {exc.__class__.__name__}: {exc}", t)
+
+    def _for_us(self, msg) -> bool:
+        return getattr(msg, "target_system", SYSTEM_ID) in (0, SYSTEM_ID) and getattr(
+            msg, "target_component", COMPONENT_ID
+        ) in (0, COMPONENT_ID)
+
+    def link_errors(self, link, t: float) -> None:
+        """The GCS link's malformed and unsigned datagrams so far (``fc.process.link.UdpLink`` counts them),
+        as refusals: counted, and said at a bounded rate."""
+        bad = link.bad_packets - self._link_counts[0]
+        unsigned = link.unsigned_rejected - self._link_counts[1]
+        if bad:
+            self.refusals.refuse("RJ_FRAME", "ignoring malformed MAVLink on the GCS link", t, bad)
+        if unsigned:
+            host, port = link.last_unsigned_from or ("?", 0)
+            text = f"ignoring MAVLink from {host}:{port}: not signed with our key (--signing-key)"
+            self.refusals.refuse("RJ_SIGN", text, t, unsigned)
+        self._link_counts = (link.bad_packets, link.unsigned_rejected)
+        self.gcs_datagrams = link.datagrams
+
+    def _on_heartbeat(self, msg, t: float) -> None:
+        if msg.type == mavlink.MAV_TYPE_GCS or msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+            if self.gcs_heartbeat_t is None:
+                self.log("ground station connected")
+            self.gcs_heartbeat_t = t
+
+    def _on_timesync(self, msg, t: float) -> None:
+        if msg.tc1 == 0:  # a request; a reply's tc1 must not be 0 (that would read as a request)
+            self.outbox.append(mavlink.MAVLink_timesync_message(max(int(t * 1e9), 1), msg.ts1))

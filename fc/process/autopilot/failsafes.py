@@ -1,0 +1,55 @@
+"""Failsafes: silent setpoints, a silent ground station, silent sensors; touchdown in LAND."""
+
+from __future__ import annotations
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.process.autopilot.base import (
+    ON_GROUND_ALTITUDE_M,
+    TOUCHDOWN_S,
+)
+from fc.process.modes import ALT_HOLD, LAND, SETPOINT_MODES
+
+
+class Failsafes:
+    """A part of ``Autopilot`` (fc.process.autopilot.core), on its state."""
+
+    def _failsafes(self, t: float) -> None:
+        self._sensor_failsafe(t)
+        if self.armed and self.mode in SETPOINT_MODES and self.setpoint_stream_seen:
+            last = max(s.t for s in (self.attitude_target, self.altitude_target) if s is not None)
+            if t - last > self.params["FS_SP_TIMEOUT"]:
+                self._set_mode(ALT_HOLD, t, f"failsafe: setpoints silent for {self.params['FS_SP_TIMEOUT']:g} s")
+        if (
+            self.armed
+            and self.mode != LAND
+            and self.gcs_heartbeat_t is not None
+            and t - self.gcs_heartbeat_t > self.params["FS_GCS_TIMEOUT"]
+        ):
+            self._set_mode(LAND, t, f"failsafe: no GCS heartbeat for {self.params['FS_GCS_TIMEOUT']:g} s")
+
+    def _sensor_failsafe(self, t: float) -> None:
+        """Sensor frames silent for FS_SENS_TIMEOUT: CRITICAL, and LAND if armed (on the last
+        estimate, which is all there is); said again when frames return. Vehicle time: in
+        lockstep a silent plant stops the clock, so this fires only in real time."""
+        if self.last_sensor_t is None:
+            return
+        silent = t - self.last_sensor_t > self.params["FS_SENS_TIMEOUT"]
+        if silent and self.sensors_silent_from is None:
+            self.sensors_silent_from = self.last_sensor_t
+            timeout = self.params["FS_SENS_TIMEOUT"]
+            self._event(f"no sensor data for {timeout:g} s", mavlink.MAV_SEVERITY_CRITICAL)
+            if self.armed and self.mode != LAND:
+                self._set_mode(LAND, t, f"failsafe: sensors silent for {timeout:g} s")
+        elif not silent and self.sensors_silent_from is not None:
+            self._event(f"sensor data back after {self.last_sensor_t - self.sensors_silent_from:.2f} s of silence")
+            self.sensors_silent_from = None
+
+    def _touchdown(self, t: float) -> None:
+        if self.altitude() < ON_GROUND_ALTITUDE_M and abs(self.climb_rate()) < 0.2:
+            if self.touchdown_since is None:
+                self.touchdown_since = t
+            elif t - self.touchdown_since >= TOUCHDOWN_S:
+                self.disarm(t, why="landed")
+        else:
+            self.touchdown_since = None

@@ -1,0 +1,151 @@
+"""Telemetry out: the streams at their intervals (fc.process.telemetry) and the messages a client asks for."""
+
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.model.frames import GPS_ORIGIN, attitude_angle, quat_to_euler
+from fc.process.autopilot.base import (
+    ON_GROUND_ALTITUDE_M,
+    POS_VERTICAL_ONLY,
+)
+from fc.process.position import global_position_int, gps_raw_int
+
+
+class Streams:
+    """A part of ``Autopilot`` (fc.process.autopilot.core), on its state."""
+
+    def telemetry(self, t: float) -> list:
+        """Every stream that is due at vehicle time ``t``."""
+        out = []
+        for name, interval in self.intervals.items():
+            if t >= self.next_due[name]:
+                self.next_due[name] = max(self.next_due[name] + interval, t) if interval != math.inf else math.inf
+                built = self._build(name, t)
+                if built is not None:
+                    out.extend(built if isinstance(built, list) else [built])
+        return out
+
+    def _build(self, name: str | None, t: float):
+        ms = int(t * 1000) & 0xFFFFFFFF
+        x = self.state()
+        if name == "HEARTBEAT":
+            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+            # BOOT until the plant is heard: a ground station should wait, not try to arm
+            status = (
+                mavlink.MAV_STATE_ACTIVE
+                if self.armed
+                else (mavlink.MAV_STATE_STANDBY if self.last_sensor_t is not None else mavlink.MAV_STATE_BOOT)
+            )
+            return mavlink.MAVLink_heartbeat_message(
+                mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, base, self.mode, status, 3
+            )
+        if name == "SYS_STATUS":
+            sensors = (
+                mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+                | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+                | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+            )
+            healthy = sensors if self.plant_alive(t) else 0
+            # the altitude fence is a sensor in MAVLink's sense: MAVProxy says "fence breach" unless healthy
+            sensors |= mavlink.MAV_SYS_STATUS_GEOFENCE
+            if self.altitude() <= self.params["FENCE_ALT_MAX"]:
+                healthy |= mavlink.MAV_SYS_STATUS_GEOFENCE
+            if self.profile.gps_rate_hz > 0:  # MAVSDK's "global position ok" reads this bit
+                sensors |= mavlink.MAV_SYS_STATUS_SENSOR_GPS
+                if self.gps_fix_now(t) is not None:
+                    healthy |= mavlink.MAV_SYS_STATUS_SENSOR_GPS
+            load = min(1000, int(self.health.load() * 1000))
+            comm = min(self.refusals.total("RJ_FRAME") + self.refusals.total("RJ_SIGN"), 65535)
+            refused = min(self.refusals.total(), 65535)
+            overruns = min(self.health.overruns, 65535)
+            # voltage UINT16_MAX and current/remaining -1: "no battery" (a simulated vehicle has none);
+            # errors_comm: datagrams that were not MAVLink for us; errors_count1: every refused input;
+            # errors_count2: loop overruns
+            return mavlink.MAVLink_sys_status_message(
+                sensors, sensors, healthy, load, 65535, -1, -1, 0, comm, refused, overruns, 0, 0, 0, 0, 0
+            )
+        if name == "NAMED_VALUE_INT":
+            counts = {"GCS_RX": self.gcs_datagrams, **self.refusals.counters()}
+            if self.params.law is not None:
+                counts["GRD_TRIPS"] = self.guard.trips
+            return [
+                mavlink.MAVLink_named_value_int_message(ms, name.encode(), min(n, 2**31 - 1))
+                for name, n in counts.items()
+            ]
+        if name == "SYSTEM_TIME":
+            return mavlink.MAVLink_system_time_message(int((self.boot_wall + t) * 1e6), ms)
+        if name == "NAMED_VALUE_FLOAT":
+            h = self.health
+            out = [
+                mavlink.MAVLink_named_value_float_message(ms, b"LOOP_HZ", h.achieved_rate_hz()),
+                mavlink.MAVLink_named_value_float_message(ms, b"JITTER_P99", h.jitter_p99_ms()),
+                mavlink.MAVLink_named_value_float_message(ms, b"OVERRUNS", float(h.overruns)),
+            ]
+            if self.truth is not None and not self.profile.truth_to_controller and self.estimator.started:
+                # only a simulator can say how wrong the estimate is: worth showing
+                x = self.estimator.state()
+                error = math.degrees(attitude_angle(x[6:10], self.truth[6:10]))
+                out.append(mavlink.MAVLink_named_value_float_message(ms, b"EST_ATT", error))
+                out.append(mavlink.MAVLink_named_value_float_message(ms, b"EST_ALT", float(self.truth[2] - x[2])))
+            return out
+        if name in ("GPS_RAW_INT", "GLOBAL_POSITION_INT"):  # none without a fresh fix (fc.process.position)
+            fix = self.gps_fix_now(t)
+            if fix is None:
+                return None
+            if name == "GPS_RAW_INT":
+                return gps_raw_int(fix, int(t * 1e6))
+            yaw = 0.0 if x is None else quat_to_euler(x[6:10])[2]
+            return global_position_int(fix, self.altitude(), yaw, ms)
+        if name == "AUTOPILOT_VERSION":
+            caps = (
+                mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                # the mission protocol's INT messages are answered (fc.process.missions: an empty
+                # mission); without the bit MAVSDK refuses its mission calls before it asks
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+            )
+            return mavlink.MAVLink_autopilot_version_message(
+                caps, 0x00010000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18
+            )
+        if name == "HOME_POSITION":  # asked for by MAVSDK and QGC; home is the local origin
+            lat, lon, alt = GPS_ORIGIN
+            return mavlink.MAVLink_home_position_message(
+                round(lat * 1e7), round(lon * 1e7), round(alt * 1000), 0, 0, 0, [1.0, 0, 0, 0], 0, 0, 0, 0
+            )
+        if name == "EXTENDED_SYS_STATE":  # the landed state, which MAVSDK and QGC show
+            landed = (
+                mavlink.MAV_LANDED_STATE_IN_AIR
+                if self.armed and self.altitude() > ON_GROUND_ALTITUDE_M
+                else mavlink.MAV_LANDED_STATE_ON_GROUND
+            )
+            return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
+        if name == "SERVO_OUTPUT_RAW":
+            pwm = [int(1000 + 1000 * min(max(w / self.vehicle.rotor_max, 0.0), 1.0)) for w in self.command]
+            return mavlink.MAVLink_servo_output_raw_message(int(t * 1e6) & 0xFFFFFFFF, 0, *pwm, *([0] * 12))
+        if x is None:
+            return None
+        if name == "ATTITUDE":
+            r, p, y = quat_to_euler(x[6:10])
+            return mavlink.MAVLink_attitude_message(ms, r, p, y, x[10], x[11], x[12])
+        if name == "ATTITUDE_QUATERNION":
+            return mavlink.MAVLink_attitude_quaternion_message(ms, *x[6:10], x[10], x[11], x[12], [1.0, 0.0, 0.0, 0.0])
+        if name == "ATTITUDE_TARGET":
+            sp = self.setpoint
+            thrust = float(self.fc.last_wrench[0]) / (4 * self.vehicle.kf * self.vehicle.rotor_max**2)
+            return mavlink.MAVLink_attitude_target_message(
+                ms, 0, [float(v) for v in sp[0:4]], sp[4], sp[5], sp[6], min(max(thrust, 0.0), 1.0)
+            )
+        if name == "LOCAL_POSITION_NED":
+            return mavlink.MAVLink_local_position_ned_message(ms, x[0], x[1], x[2], x[3], x[4], x[5])
+        if name == "POSITION_TARGET_LOCAL_NED":
+            sp = self.setpoint
+            return mavlink.MAVLink_position_target_local_ned_message(
+                ms, mavlink.MAV_FRAME_LOCAL_NED, POS_VERTICAL_ONLY, 0, 0, -sp[10], 0, 0, -sp[11], 0, 0, -sp[12], 0, 0
+            )
+        return None
