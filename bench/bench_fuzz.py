@@ -20,6 +20,7 @@ from collections import Counter
 from pymavlink import mavutil
 
 from fc.process.refusals import REASONS
+from fc.process.telemetry import STREAM_RATES_HZ
 from groundstation.fuzz import Fuzzer
 from sitl.inprocess import InProcessVehicle
 
@@ -93,12 +94,8 @@ def main() -> None:
         v.run(0.5, send)  # and the vehicle afterwards
         refused = {r: v.autopilot.refusals.total(r) - n for r, n in refusals_before.items()}
         replies = Counter(m.get_type() for m in v.sent[sent_before:])
-        for stream in ("ATTITUDE", "ATTITUDE_QUATERNION", "ATTITUDE_TARGET", "LOCAL_POSITION_NED", "HEARTBEAT"):
+        for stream in STREAM_RATES_HZ:  # the streams of the one table, whatever they are
             replies.pop(stream, None)
-        for stream in ("POSITION_TARGET_LOCAL_NED", "SERVO_OUTPUT_RAW", "SYS_STATUS", "SYSTEM_TIME"):
-            replies.pop(stream, None)
-        replies.pop("NAMED_VALUE_FLOAT", None)
-        replies.pop("NAMED_VALUE_INT", None)
         rows.append((kind, args.per_kind, refused, replies, worst["alt"], worst["tilt"], v.autopilot.mode))
     wall = time.perf_counter() - start
     changed = sorted(k for k, val in v.autopilot.params.values.items() if params_before[k] != val)

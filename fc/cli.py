@@ -30,7 +30,17 @@ first flight (bash and zsh answer a bare `fc` with their history builtin: use en
   gcs demo                                     # in a second terminal: arm, take off, roll 20 deg, land
   mavproxy.py --master udpin:0.0.0.0:14550     # or any MAVLink ground station
 
-modes (ArduCopter numbers): ALT_HOLD 2, GUIDED 4, LAND 9, GUIDED_NOGPS 20.
+two links, two dialects (docs/sitl.md, "Dialects"), as PX4's SITL:
+  GCS link (--udp, 14550): ArduCopter's (--dialect): modes ALT_HOLD 2, GUIDED 4, LAND 9,
+    GUIDED_NOGPS 20 (LOITER/POSHOLD fly as ALT_HOLD); SET_ATTITUDE_TARGET thrust is a climb
+    rate (0.5 holds) unless GUID_OPTIONS has bit 3 (8). MAVProxy, QGroundControl, pymavlink.
+  offboard API link (--api, 14540 + instance): PX4's: OFFBOARD, ALTCTL, AUTO.LAND, AUTO.LOITER,
+    AUTO.TAKEOFF; thrust is the collective thrust over its maximum. MAVSDK's examples
+    (udpin://0.0.0.0:14540) connect here as to PX4's SITL.
+  An altitude setpoint stream, while fresh, commands the vertical axis; else the thrust field.
+
+several vehicles: fc --instance N: system id N + 1, offboard API port 14540 + N, the GCS port
+shared (14550); `gcs --sysid N+1 ...` picks one.
 failsafes: setpoints silent for FS_SP_TIMEOUT (1 s) -> ALT_HOLD; GCS heartbeats silent for
 FS_GCS_TIMEOUT (5 s) while armed -> LAND. Timeouts count vehicle time.
 """
@@ -58,6 +68,29 @@ def build_parser() -> argparse.ArgumentParser:
         default=[],
         metavar="HOST:PORT",
         help="another ground station (repeatable)",
+    )
+    p.add_argument(
+        "--dialect",
+        choices=("ardupilot", "px4"),
+        default="ardupilot",
+        help="the GCS link's mode numbers and thrust meaning (default ardupilot: ArduCopter's, which"
+        " MAVProxy, QGroundControl and MAVSDK read as such); the offboard API link is always px4",
+    )
+    p.add_argument(
+        "--api",
+        type=endpoint,
+        metavar="[HOST:]PORT",
+        help="the offboard API link's peer, in PX4's dialect, where MAVSDK listens (default"
+        " 127.0.0.1:14540 + instance)",
+    )
+    p.add_argument("--no-api", action="store_true", help="no offboard API link")
+    p.add_argument(
+        "--instance",
+        type=int,
+        default=0,
+        metavar="N",
+        help="vehicle N of several on this host (0-253): system id N + 1, offboard API port 14540 + N,"
+        " --no-sim plant port 4560 + N; the GCS port is shared (default 0)",
     )
     p.add_argument(
         "--listen",
@@ -140,7 +173,14 @@ def main(argv: list[str] | None = None) -> int:
     jit.use("aot")  # a long-running process: compiled kernels without numba in memory (fc/kernels/jit.py)
     from fc.process.app import FcError, FcOptions, FlightControllerProcess, install_signal_handlers
 
-    plant_port = args.plant_port if args.plant_port is not None else (4560 if args.no_sim else 0)
+    if not 0 <= args.instance <= 253:
+        print(f"fc: error: --instance {args.instance} must be in 0-253 (system ids 1-254)", file=sys.stderr)
+        return 2
+    if args.api is not None and args.no_api:
+        print("fc: error: --api and --no-api contradict each other", file=sys.stderr)
+        return 2
+    plant_port = args.plant_port if args.plant_port is not None else (4560 + args.instance if args.no_sim else 0)
+    api = None if args.no_api else (args.api or ("127.0.0.1", 14540 + args.instance))
     options = FcOptions(
         udp=args.udp,
         out=args.out,
@@ -161,6 +201,9 @@ def main(argv: list[str] | None = None) -> int:
         signing_key=args.signing_key,
         listen=args.listen,
         faults={name: getattr(args, name) for name in FAULT_OPTIONS},
+        dialect=args.dialect,
+        api=api,
+        instance=args.instance,
     )
     if not 0 <= args.priority <= 99:
         print(f"fc: error: --priority {args.priority} must be in 1-99 (0: normal scheduling)", file=sys.stderr)

@@ -12,7 +12,7 @@ from pathlib import Path
 from fc.control.controllers import controller_names
 from fc.control.mixer import SATURATION_POLICIES
 from fc.model.vehicle import VehicleParams
-from fc.process.inputs import controller_argument, positive_number, signing_key
+from fc.process.inputs import controller_argument, positive_number, signing_key, system_id
 from fc.process.profiles import profile_names
 
 EXIT_OK, EXIT_DIVERGED, EXIT_BAD_INPUT = 0, 1, 2
@@ -141,7 +141,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--scenario", metavar="FILE", help="scenario TOML file (default: a 20 deg roll step and a 2 m climb, 8 s)"
     )
     check.add_argument(
-        "--rate", type=positive_number, default=4000.0, metavar="HZ",
+        "--rate",
+        type=positive_number,
+        default=4000.0,
+        metavar="HZ",
         help="control rate of the in-process and batched flights (default 4000; fc flies its FC_RATE_HZ)",
     )
     check.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
@@ -247,6 +250,14 @@ def _vehicle_commands(sub) -> None:
         p.add_argument(
             "--timeout", type=positive_number, default=10.0, metavar="S", help="how long to wait for the vehicle"
         )
+        p.add_argument(
+            "--sysid",
+            type=system_id,
+            default=None,
+            metavar="N",
+            help="the vehicle's MAVLink system id, of several on one port (fc --instance K is K + 1;"
+            " default: the first heard)",
+        )
         if name != "record":
             p.add_argument(
                 "--signing-key",
@@ -347,6 +358,7 @@ def _log_commands(sub) -> None:
     )
     replay.add_argument("--timeout", type=float, default=10.0, metavar="S", help="with --refly: wait for the vehicle")
     replay.add_argument("--signing-key", type=signing_key, default=None, metavar="KEY", help="with --refly")
+    replay.add_argument("--sysid", type=system_id, default=None, metavar="N", help="with --refly: its system id")
     replay.add_argument("--json", action="store_true", help="with --refly: print both reports as JSON")
     replay.set_defaults(handler=_cmd_replay)
     report = sub.add_parser(
@@ -369,7 +381,7 @@ def _log_commands(sub) -> None:
 def _vehicle(args: argparse.Namespace):
     from groundstation.client import Vehicle
 
-    return Vehicle(args.connect, args.timeout, args.signing_key)
+    return Vehicle(args.connect, args.timeout, args.signing_key, args.sysid)
 
 
 def _cmd_status(args: argparse.Namespace) -> int:
@@ -553,7 +565,7 @@ def _refly(args: argparse.Namespace, log) -> int:
     from groundstation.report import side_by_side
 
     recorded_setpoints(log.messages, args.file)  # a log with nothing to fly is an error before connecting
-    v = Vehicle(args.connect or DEFAULT_CONNECT, args.timeout, args.signing_key)
+    v = Vehicle(args.connect or DEFAULT_CONNECT, args.timeout, args.signing_key, args.sysid)
     say = (lambda line: print(line, file=sys.stderr)) if args.json else print
     before, after = refly(v, log.messages, Path(args.file).stem, say=say)
     if args.json:

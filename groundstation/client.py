@@ -14,6 +14,7 @@ from pymavlink import mavutil
 
 from fc.kernels.jit import BUILD_TIMEOUT_S
 from fc.model.frames import euler_to_quat
+from fc.process.dialects import px4_mode_name
 from fc.process.modes import MODE_BY_NAME, MODE_NAMES
 
 mavlink = mavutil.mavlink
@@ -34,7 +35,16 @@ class VehicleError(RuntimeError):
 
 
 class Vehicle:
-    def __init__(self, connect: str = DEFAULT_CONNECT, timeout: float = 10.0, signing_key: bytes | None = None) -> None:
+    def __init__(
+        self,
+        connect: str = DEFAULT_CONNECT,
+        timeout: float = 10.0,
+        signing_key: bytes | None = None,
+        system_id: int | None = None,
+    ) -> None:
+        """``system_id``: the vehicle to fly of several on one port (``fc --instance N`` is N + 1);
+        None: the first heard. Either way, what other systems send is not ours and is dropped."""
+        self.system_id = system_id
         # MAVLink 2 from the first packet: pymavlink otherwise starts in 1 and, on hearing a 2 packet,
         # swaps in a fresh parser, forgetting the signing set up on the old one
         os.environ["MAVLINK20"] = "1"
@@ -75,12 +85,13 @@ class Vehicle:
         booting_since = None
         while time.monotonic() < end:
             self.keepalive()
-            m = self.conn.recv_match(blocking=True, timeout=0.5)
+            m = self.receive(0.5)
             if m is None:
                 continue
             self._take(m)  # a STATUSTEXT while the vehicle starts is kept, not lost
             if m.get_type() != "HEARTBEAT" or not is_vehicle_heartbeat(m):
                 continue
+            self.system_id = m.get_srcSystem()
             self.conn.target_system = m.get_srcSystem()
             self.conn.target_component = m.get_srcComponent()
             if m.system_status != mavlink.MAV_STATE_BOOT:
@@ -100,11 +111,24 @@ class Vehicle:
         signing = self.conn.mav.signing
         if signing.secret_key is not None and (signing.badsig_count or signing.reject_count):
             raise VehicleError(f"a vehicle on {connect} is not signing with our --signing-key (or not signing)")
-        raise VehicleError(f"no vehicle heard on {connect} within {timeout:g} s: is `fc --udp 14550` running?")
+        which = "no vehicle" if self.system_id is None else f"no vehicle with system id {self.system_id}"
+        raise VehicleError(f"{which} heard on {connect} within {timeout:g} s: is `fc --udp 14550` running?")
 
     @property
     def mav(self):
         return self.conn.mav
+
+    def receive(self, timeout: float | None):
+        """The next message from our vehicle, waiting up to ``timeout`` (None: only what is queued).
+        Before the first heartbeat with no ``system_id``, anyone's: that heartbeat says whose."""
+        end = time.monotonic() + (timeout or 0.0)
+        while True:
+            left = end - time.monotonic()
+            m = self.conn.recv_match(blocking=timeout is not None, timeout=max(left, 0.0) if timeout else None)
+            if m is None or self.system_id is None or m.get_srcSystem() == self.system_id:
+                return m
+            if timeout is not None and left <= 0:
+                return None
 
     def keepalive(self, now: bool = False) -> None:
         """A GCS heartbeat every 0.5 s, of wall time and of the vehicle's time, whichever comes
@@ -127,7 +151,7 @@ class Vehicle:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.keepalive()
-            m = self.conn.recv_match(blocking=True, timeout=min(0.2, max(end - time.monotonic(), 0.01)))
+            m = self.receive(min(0.2, max(end - time.monotonic(), 0.01)))
             if m is None:
                 continue
             self._take(m)
@@ -149,7 +173,7 @@ class Vehicle:
         so that a caller paced by the vehicle's clock does not fall behind it."""
         m = self.pump(timeout, kind)
         while m is not None:
-            queued = self.conn.recv_match(blocking=False)
+            queued = self.receive(None)
             if queued is None:
                 break
             self._take(queued)
@@ -295,6 +319,10 @@ def is_armed(heartbeat) -> bool:
 
 
 def mode_name(heartbeat) -> str:
+    """The mode a vehicle heartbeat names: ArduCopter's numbers, or PX4's (fc's offboard API link)."""
+    if heartbeat.autopilot == mavlink.MAV_AUTOPILOT_PX4:
+        mode = heartbeat.custom_mode
+        return px4_mode_name((mode >> 16) & 0xFF, (mode >> 24) & 0xFF)
     return MODE_NAMES.get(heartbeat.custom_mode, str(heartbeat.custom_mode))
 
 

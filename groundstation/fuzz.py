@@ -70,6 +70,8 @@ class Fuzzer:
             "PARAM_SET to a bad value": self._bad_param,
             "random COMMAND_LONG": self._random_command,
             "valid command, other system": self._other_system,
+            "thrust NaN/inf/out of [0, 1]": self._bad_thrust,
+            "a mode of the other dialect": self._crossed_mode,
         }
         self._names = list(self.kinds)
         self._turn = 0
@@ -195,6 +197,25 @@ class Fuzzer:
     def _random_command(self) -> bytes:
         params = [self._bad() for _ in range(7)]
         return self._pack(mavlink.MAVLink_command_long_message(1, 1, self._command_id(), 0, *params))
+
+    def _bad_thrust(self) -> bytes:
+        """A level attitude whose thrust field is NaN, infinite or outside [0, 1]."""
+        thrust = (math.nan, math.inf, -math.inf, -0.01, -1.0, 1.01, 2.0, 1e9)[self.rng.integers(8)]
+        return self._pack(mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 0b111, [1.0, 0, 0, 0], 0, 0, 0, thrust))
+
+    def _crossed_mode(self) -> bytes:
+        """PX4's mode numbers in ArduCopter's field, and the other way round, where they mean a mode
+        this vehicle refuses: DO_SET_MODE with PX4's MANUAL (1), POSCTL (3), OFFBOARD (6),
+        STABILIZED (7), RATTITUDE (8), which are ArduCopter's ACRO, AUTO, RTL, CIRCLE and nothing;
+        SET_MODE with PX4's encoding and its reserved low bits set; PX4's main mode in the low bits."""
+        main = int(self.rng.choice([1, 3, 6, 7, 8]))
+        sub = int(self.rng.integers(0, 10))
+        choices = (
+            mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, main, sub, 0, 0, 0, 0),
+            mavlink.MAVLink_set_mode_message(1, 1, (main << 16) | (sub << 24) | int(self.rng.integers(1, 2**16))),
+            mavlink.MAVLink_set_mode_message(1, 1, main),
+        )
+        return self._pack(choices[self.rng.integers(len(choices))])
 
     def _other_system(self) -> bytes:
         """Well-formed commands that would move the vehicle, addressed to another system."""

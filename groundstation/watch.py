@@ -116,7 +116,7 @@ def watch(v: Vehicle, seconds: float | None = None) -> int:
                 tick_end = time.monotonic() + 1.0 / REFRESH_HZ
                 while (left := tick_end - time.monotonic()) > 0 and not stop.is_set():
                     v.keepalive()
-                    m = v.conn.recv_match(blocking=True, timeout=left)
+                    m = v.receive(left)
                     if m is not None:
                         w.take(m)
                 live.update(w.render())

@@ -16,6 +16,7 @@ import numpy as np
 
 from fc.model.vehicle import VehicleParams
 from fc.process.autopilot import Autopilot
+from fc.process.dialects import DIALECTS
 from fc.process.link import UdpLink
 from fc.process.params import ParamTable
 from fc.process.plant_link import sensor_frames, sensor_input
@@ -34,6 +35,7 @@ class InProcessVehicle:
         params: str | ParamTable | None = None,
         vehicle: VehicleParams | None = None,
         gcs_socket: bool = True,
+        dialect: str = "ardupilot",
     ) -> None:
         self.profile = load_profile(profile)
         self.lines: list[str] = []
@@ -49,6 +51,7 @@ class InProcessVehicle:
         )
         self.plant.link.close()  # frames go straight to the autopilot
         table = params if isinstance(params, ParamTable) else ParamTable(params)
+        self.dialect = DIALECTS[dialect]  # the GCS socket's: fc's GCS link's, or its offboard API link's
         self.autopilot = Autopilot(table, self.vehicle, self.profile, log=self.lines.append)
         self.gcs = UdpLink(("127.0.0.1", 0), []) if gcs_socket else None
         self.t = 0.0
@@ -97,7 +100,9 @@ class InProcessVehicle:
         if self.gcs is not None:
             self.service_gcs()
         out = ap.telemetry(self.t)
+        out.extend(ap.replies)  # one link here: the answers and the events go the same way
         out.extend(ap.outbox)
+        ap.replies = []
         ap.outbox = []
         if out:
             self.on_send(out)
@@ -108,7 +113,7 @@ class InProcessVehicle:
         while True:
             before = self.gcs.datagrams
             for msg, _ in self.gcs.receive():
-                self.autopilot.handle(msg, self.t)
+                self.autopilot.handle(msg, self.t, self.dialect)
             self.autopilot.link_errors(self.gcs, self.t)
             if self.gcs.datagrams == before:
                 return

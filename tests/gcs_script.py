@@ -30,12 +30,18 @@ def free_udp_port() -> int:
 
 @contextlib.contextmanager
 def fc_process(*args: str, port: int | None = None, params: str | None = None):
-    """``fc --udp PORT ARGS`` in its own session; always stopped, children included."""
+    """``fc --udp PORT ARGS`` in its own session; always stopped, children included. Its offboard
+    API link goes to a free port of its own (``proc.api_port``) unless ARGS say where."""
     port = port or free_udp_port()
     cmd = [sys.executable, "-m", "fc.cli", "--udp", str(port), *args]
+    api_port = None
+    if not {"--api", "--no-api", "--instance"} & set(args):
+        api_port = free_udp_port()
+        cmd += ["--api", str(api_port)]
     if params:
         cmd += ["--params", params]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    proc.api_port = api_port
     try:
         yield proc, port
     finally:

@@ -89,7 +89,9 @@ def test_100k_bad_datagrams_while_hovering_change_nothing():
     assert counters["GCS_RX"] >= DATAGRAMS  # every datagram was read (and the client's own besides)
     assert "RJ_ERROR" not in counters  # no handler raised
     assert counters["RJ_FRAME"] > 0.3 * DATAGRAMS
-    assert counters["RJ_ATT_Q"] > DATAGRAMS / 12 and counters["RJ_FENCE"] > DATAGRAMS / 30  # in GUIDED throughout
+    share = DATAGRAMS // len(fuzzer.kinds)  # datagrams of each kind
+    assert counters["RJ_ATT_Q"] >= share and counters["RJ_FENCE"] > DATAGRAMS / 30  # in GUIDED throughout
+    assert counters["RJ_ATT_T"] >= share and counters["RJ_CMD"] >= share  # every bad thrust and crossed mode
     texts = [m.text for t, m in g.log if m.get_type() == "STATUSTEXT" and state["start"] <= t <= state["end"]]
     assert texts and not any(text.startswith("mode ") for text in texts)  # no mode change either
     flown = [m for t, m in g.log if t >= state["start"]]

@@ -58,10 +58,17 @@ class FlightController:
         self.tick(hover_state(1.0), level_setpoint(1.0), 0.0)
         self.reset()
 
-    def tick(self, sample: np.ndarray, setpoint: np.ndarray, t: float) -> np.ndarray:
-        """One control period: rotor speed commands (rad/s) for ``sample`` tracking ``setpoint``."""
+    def tick(self, sample: np.ndarray, setpoint: np.ndarray, t: float, thrust: float | None = None) -> np.ndarray:
+        """One control period: rotor speed commands (rad/s) for ``sample`` tracking ``setpoint``.
+
+        ``thrust`` (N), when given, is the collective thrust a script commands directly (PX4's
+        offboard attitude, ArduCopter's GUID_OPTIONS bit 3): it replaces the law's altitude
+        thrust, and the law's torques fly with it."""
         setpoint = limit_climb(setpoint, -sample[2], self.climb_reach)
         wrench = self.controller.update(sample, setpoint, self.last_command)
+        if thrust is not None:
+            wrench = wrench.copy()
+            wrench[0] = thrust
         command = mix(wrench, self._vp, self._policy)
         self.last_wrench = wrench
         self.last_command = command

@@ -72,6 +72,11 @@ class VehicleParams:
         return math.sqrt(self.m * self.g / (4.0 * self.kf))
 
     @property
+    def thrust_max(self) -> float:
+        """Collective thrust (N) of four rotors at ``rotor_max``: what MAVLink's normalised thrust 1 means."""
+        return 4.0 * self.kf * self.rotor_max**2
+
+    @property
     def inertia(self) -> tuple[float, float, float]:
         return (self.Jx, self.Jy, self.Jz)
 

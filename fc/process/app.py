@@ -25,6 +25,7 @@ from fc.control.controllers import make_controller
 from fc.control.law_loader import load_law
 from fc.model.vehicle import VehicleParams
 from fc.process.autopilot import Autopilot, SensorInput
+from fc.process.dialects import DIALECTS
 from fc.process.inputs import fault_arguments
 from fc.process.link import LOCKSTEP_SPIN_S, UdpLink, gcs_bind_address, wait_readable
 from fc.process.modes import ALT_HOLD
@@ -74,6 +75,9 @@ class FcOptions:
     signing_key: bytes | None = None  # MAVLink 2 signing on the GCS link
     listen: str | None = None  # the GCS socket's address; None: loopback unless a remote GCS is named
     faults: dict[str, float] = field(default_factory=dict)  # plant-link faults for the plant (fc.process.inputs)
+    dialect: str = "ardupilot"  # the GCS link's (fc.process.dialects)
+    api: tuple[str, int] | None = ("127.0.0.1", 14540)  # the offboard API link (PX4's dialect); None: none
+    instance: int = 0  # several vehicles on one host: system id instance + 1
 
 
 class FlightControllerProcess:
@@ -97,25 +101,37 @@ class FlightControllerProcess:
             self.plant = UdpLink(("127.0.0.1", options.plant_port), learn_peers=True)
         except OSError as exc:
             raise FcError(f"cannot listen for the plant on 127.0.0.1:{options.plant_port}: {exc.strerror}") from None
+        self.system_id = options.instance + 1
+        self.gcs_dialect = DIALECTS[options.dialect]
+        self.api: UdpLink | None = None
         ground_stations = [options.udp, *options.out]
-        bind, warning = gcs_bind_address(options.listen, ground_stations)
         try:
-            self.gcs = UdpLink((bind, 0), ground_stations, tlog=self.tlog, signing_key=options.signing_key)
-        except OSError as exc:
-            self.plant.close()
-            raise FcError(f"cannot open the GCS link on {bind}: {exc.strerror}") from None
-        if warning:
-            self.log(warning + ("" if options.signing_key else " (no --signing-key)"))
+            self.gcs = self._open_link("GCS", ground_stations, self.tlog)
+            # PX4's SITL has a second link for the offboard API (MAVSDK, ROS): it speaks PX4's dialect
+            if options.api is not None:
+                self.api = self._open_link("offboard API", [options.api], None)
+        except FcError:
+            self.close()
+            raise
+        self.links = [(self.gcs, self.gcs_dialect)] + ([(self.api, DIALECTS["px4"])] if self.api else [])
+        self.socks = [self.plant.sock, *(link.sock for link, _ in self.links)]
         # Say we are here, at 1 Hz, while the kernels compile (20 s on a fresh checkout), and let
         # the plant compile its own on the other core meanwhile.
-        boot = BootHeartbeats(self.gcs)
+        boot = BootHeartbeats(self.links)
         try:
             if self.user_law is not None:  # its tick compiled and tried at hover, while we heartbeat
                 make_controller(self.user_law, self.vehicle, options.rate_hz or self.params["FC_RATE_HZ"])
             self._check_timing(options.rate_hz or self.params["FC_RATE_HZ"])
             if options.sim:
                 self.start_plant()
-            self.autopilot = Autopilot(self.params, self.vehicle, self.profile, log=self.log)
+            self.autopilot = Autopilot(
+                self.params,
+                self.vehicle,
+                self.profile,
+                log=self.log,
+                system_id=self.system_id,
+                dialect=self.gcs_dialect,
+            )
             for name, value in (
                 ("FC_CTRL", self._controller_index()),
                 ("FC_RATE_HZ", options.rate_hz),
@@ -130,6 +146,17 @@ class FlightControllerProcess:
             self.close()
             raise
         boot.stop()
+
+    def _open_link(self, what: str, peers: list[tuple[str, int]], tlog) -> UdpLink:
+        """A ground-station link from a port of its own to ``peers`` (loopback unless one is remote)."""
+        bind, warning = gcs_bind_address(self.options.listen, peers)
+        try:
+            link = UdpLink((bind, 0), peers, system=self.system_id, tlog=tlog, signing_key=self.options.signing_key)
+        except OSError as exc:
+            raise FcError(f"cannot open the {what} link on {bind}: {exc.strerror}") from None
+        if warning:
+            self.log(warning + ("" if self.options.signing_key else " (no --signing-key)"))
+        return link
 
     def _controller_index(self) -> int | None:
         """FC_CTRL for --controller: a built-in's index, or the user's law (the last value)."""
@@ -195,16 +222,28 @@ class FlightControllerProcess:
         return actuator_controls(ap.command, self.vehicle.rotor_max, ap.armed, time_usec, self.options.lockstep)
 
     # ---- ground station ------------------------------------------------------------------
-    def _service_gcs(self, max_datagrams: int = 64) -> None:
-        for msg in self._gcs_messages(max_datagrams):
-            self.autopilot.handle(msg, self.vehicle_time)
+    def _service_gcs(self, max_datagrams: int = 64, ready: list | None = None) -> None:
+        """Every ground-station link's waiting messages (of those in ``ready``, if given), each read
+        in its link's dialect and answered on that link."""
+        for link, dialect in self.links:
+            if ready is None or link.sock in ready:
+                for msg in self._link_messages(link, max_datagrams):
+                    self.autopilot.handle(msg, self.vehicle_time, dialect)
+                self._reply(link)
         self._flush()
 
-    def _gcs_messages(self, max_datagrams: int = 64) -> list:
-        """The GCS link's waiting messages; its malformed and unsigned datagrams are counted."""
-        messages = [msg for msg, _ in self.gcs.receive(max_datagrams)]
-        self.autopilot.link_errors(self.gcs, self.vehicle_time)
+    def _link_messages(self, link: UdpLink, max_datagrams: int = 64) -> list:
+        """A link's waiting messages; its malformed and unsigned datagrams are counted."""
+        messages = [msg for msg, _ in link.receive(max_datagrams)]
+        self.autopilot.link_errors(link, self.vehicle_time)
         return messages
+
+    def _reply(self, link: UdpLink) -> None:
+        """The answers to what ``link`` asked (acks, parameters) go back on it only."""
+        ap = self.autopilot
+        out, ap.replies = ap.replies, []
+        for i in range(0, len(out), 8):
+            link.send(*out[i : i + 8])
 
     def _flush(self) -> None:
         """Send the outbox (acknowledgements, STATUSTEXT events). After a tick it goes before the
@@ -213,13 +252,18 @@ class FlightControllerProcess:
         ap = self.autopilot
         out = ap.outbox
         ap.outbox = []
-        for i in range(0, len(out), 8):  # a few packets per datagram
-            self.gcs.send(*out[i : i + 8])
+        for link, _ in self.links:
+            for i in range(0, len(out), 8):  # a few packets per datagram
+                link.send(*out[i : i + 8])
 
     def _telemetry(self) -> None:
         messages = self.autopilot.telemetry(self.vehicle_time)
-        if messages:
-            self.gcs.send(*messages)
+        if not messages:
+            return
+        for link, dialect in self.links:
+            if dialect is not self.gcs_dialect:  # the same streams; the heartbeat in the link's dialect
+                messages = [self.autopilot.heartbeat(dialect) if m.get_type() == "HEARTBEAT" else m for m in messages]
+            link.send(*messages)
 
     # ---- loops -----------------------------------------------------------------------------
     def run(self) -> int:
@@ -228,11 +272,14 @@ class FlightControllerProcess:
             f" {self.profile.name}, {'lockstep' if self.options.lockstep else 'real time'}"
             + (f" x{self.options.speedup:g}" if self.options.speedup != 1 else "")
         )
+        api = self.api
         self.log(
             f"ground stations: {', '.join(f'{h}:{p}' for h, p in self.gcs.peers)}"
-            f" (from {self.gcs.sock.getsockname()[0]}:{self.gcs.port});"
-            f" plant link on 127.0.0.1:{self.plant.port}"
+            f" (from {self.gcs.sock.getsockname()[0]}:{self.gcs.port}), {self.gcs_dialect.name} dialect,"
+            f" system id {self.system_id}; plant link on 127.0.0.1:{self.plant.port}"
         )
+        if api is not None:
+            self.log(f"offboard API (MAVSDK): {api.peers[0][0]}:{api.peers[0][1]} (from port {api.port}), px4 dialect")
         try:
             self._wait_for_plant()
             return self._run_lockstep() if self.options.lockstep else self._run_realtime()
@@ -265,9 +312,9 @@ class FlightControllerProcess:
         next_sync = 0.0
         silent_since = time.monotonic()
         while not self._finished():
-            ready = wait_readable([self.plant.sock, self.gcs.sock], PLANT_POLL_S, spin=LOCKSTEP_SPIN_S)
-            if self.gcs.sock in ready:
-                self._service_gcs()
+            ready = wait_readable(self.socks, PLANT_POLL_S, spin=LOCKSTEP_SPIN_S)
+            if len(ready) > (self.plant.sock in ready):
+                self._service_gcs(ready=ready)
             if self.plant.sock not in ready:
                 self._check_plant_process()
                 if time.monotonic() - silent_since > PLANT_WAIT_S:
@@ -316,11 +363,12 @@ class FlightControllerProcess:
                     raise FcError(f"--gcs-sync: no ground station answered TIMESYNC for {PLANT_WAIT_S:g} s")
                 continue
             echoed = False
-            for msg in self._gcs_messages():  # what came with the echo is applied now too, not lost
+            for msg in self._link_messages(self.gcs):  # what came with the echo is applied now too, not lost
                 if msg.get_type() == "TIMESYNC" and msg.tc1 != 0 and msg.ts1 == token:
                     echoed = True
                 else:
-                    self.autopilot.handle(msg, self.vehicle_time)
+                    self.autopilot.handle(msg, self.vehicle_time, self.gcs_dialect)
+            self._reply(self.gcs)
             self._flush()
             if echoed:
                 return
@@ -385,7 +433,7 @@ class FlightControllerProcess:
     def _service_links(self, timeout: float, t0: float) -> bool:
         """Wait up to ``timeout`` for either link; take the plant's frames and a few GCS datagrams
         (then look at the clock again: a flood must not delay the tick). True if a frame came."""
-        ready, _, _ = select.select([self.plant.sock, self.gcs.sock], [], [], timeout)
+        ready, _, _ = select.select(self.socks, [], [], timeout)
         frames = False
         if self.plant.sock in ready:
             for msg, truth, gps in self._plant_messages():
@@ -395,14 +443,16 @@ class FlightControllerProcess:
                 t = (time.monotonic() - t0) * self.options.speedup
                 self.autopilot.on_sensor(self._sensor_input(msg, truth, gps), t)
                 frames = True
-        if self.gcs.sock in ready:
-            self._service_gcs(max_datagrams=GCS_DATAGRAMS_PER_WAIT)
+        if len(ready) > (self.plant.sock in ready):
+            self._service_gcs(max_datagrams=GCS_DATAGRAMS_PER_WAIT, ready=ready)
         return frames
 
     def close(self) -> None:
         self.stop_plant()
         self.plant.close()
-        self.gcs.close()
+        for link in (getattr(self, "gcs", None), getattr(self, "api", None)):
+            if link is not None:
+                link.close()
         if self.tlog is not None:
             self.tlog.close()
 
@@ -412,24 +462,25 @@ class BootHeartbeats:
     but not ready (its kernels compile), and a ground station should wait rather than give up.
     The main thread sends nothing on the link meanwhile."""
 
-    def __init__(self, link: UdpLink) -> None:
-        self._link = link
+    def __init__(self, links: list) -> None:
+        self._links = links
         self._done = threading.Event()
         self._beat()
         self._thread = threading.Thread(target=self._run, name="boot-heartbeats", daemon=True)
         self._thread.start()
 
     def _beat(self) -> None:
-        self._link.send(
-            mavlink.MAVLink_heartbeat_message(
-                mavlink.MAV_TYPE_QUADROTOR,
-                mavlink.MAV_AUTOPILOT_GENERIC,
-                mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                ALT_HOLD,
-                mavlink.MAV_STATE_BOOT,
-                3,
+        for link, dialect in self._links:
+            link.send(
+                mavlink.MAVLink_heartbeat_message(
+                    mavlink.MAV_TYPE_QUADROTOR,
+                    dialect.autopilot,
+                    mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                    dialect.custom_mode(ALT_HOLD, False, False),
+                    mavlink.MAV_STATE_BOOT,
+                    3,
+                )
             )
-        )
 
     def _run(self) -> None:
         while not self._done.wait(1.0):

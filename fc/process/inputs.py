@@ -57,6 +57,17 @@ def endpoint(text: str) -> tuple[str, int]:
     return host or "127.0.0.1", number
 
 
+def system_id(text: str) -> int:
+    """argparse type: a MAVLink system id of a vehicle, 1-254 (255 is a ground station's)."""
+    try:
+        number = int(text)
+    except ValueError:
+        number = 0
+    if not 1 <= number <= 254:
+        raise argparse.ArgumentTypeError(f"expected a system id in 1-254, got '{text}'")
+    return number
+
+
 def signing_key(text: str) -> bytes:
     """argparse type: a MAVLink 2 signing key. 64 hex digits are the 32-byte key itself; any other
     text is a passphrase, hashed with SHA-256 as MAVProxy's ``signing setup`` does; ``@FILE``

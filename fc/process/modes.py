@@ -1,4 +1,5 @@
-"""Flight modes, with ArduCopter's custom-mode numbers so MAVProxy and QGC name them."""
+"""Flight modes, with ArduCopter's custom-mode numbers (the GCS link's dialect; PX4's names for them
+are in ``fc.process.dialects``)."""
 
 ALT_HOLD = 2  # level attitude, hold altitude
 GUIDED = 4  # follow the ground station's attitude and altitude setpoints

@@ -79,6 +79,24 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("FENCE_ALT_MAX", FENCE_ALT_MAX_M, 1.0, 10000.0, "highest altitude setpoint or takeoff accepted (m)"),
     ParamSpec("FENCE_ALT_MIN", FENCE_ALT_MIN_M, -100.0, 9999.0, "lowest altitude setpoint accepted (m; ground 0)"),
     ParamSpec("ALT_VEL_MAX", CLIMB_RATE_MAX_MPS, 0.1, 20.0, "fastest climb or descent toward a far target (m/s)"),
+    ParamSpec(
+        "FENCE_ACTION",
+        1,
+        0,
+        2,
+        "above FENCE_ALT_MAX: 0 report only, 1 LAND (ArduPilot's RTL-or-LAND: no RTL here), 2 LAND",
+        integer=True,
+    ),
+    ParamSpec(
+        "GUID_OPTIONS",
+        0,
+        0,
+        255,
+        "as ArduCopter's: bit 3 (8) reads SET_ATTITUDE_TARGET thrust as thrust, not a climb rate"
+        " (the GCS link's ArduCopter dialect; other bits do nothing here)",
+        integer=True,
+    ),
+    ParamSpec("MIS_TAKEOFF_ALT", 2.5, 0.5, 100.0, "PX4's: takeoff altitude when a takeoff names none (m)"),
     *_gain_specs(),
 )
 BY_NAME = {s.name: s for s in SPECS}
@@ -112,11 +130,10 @@ def user_law_specs(law: ControlLaw) -> tuple[ParamSpec, ...]:
             "GRD_ALT_ERR", envelope.altitude_error_max_m, 0.1, 1000.0, "guard envelope: largest altitude error (m)"
         ),
         ParamSpec("GRD_ENV_TIME", envelope.hold_s, 0.0, 10.0, "guard: time outside the envelope before it trips (s)"),
+        ParamSpec("GRD_BUDGET_MS", 2.0, 0.01, 1000.0, "guard: the longest your law's tick may take (ms of wall time)"),
         ParamSpec(
-            "GRD_BUDGET_MS", 2.0, 0.01, 1000.0, "guard: the longest your law's tick may take (ms of wall time)"
+            REARM_PARAMETER, 0, 0, 1, "write 1: your law flies again after a trip (memory restarted)", integer=True
         ),
-        ParamSpec(REARM_PARAMETER, 0, 0, 1, "write 1: your law flies again after a trip (memory restarted)",
-                  integer=True),
     ]
     for gain, name in parameter_names(law).items():
         g = law.gains[gain]

@@ -23,6 +23,7 @@ REASONS: dict[str, str] = {
     "RJ_SIGN": "MAVLink not signed with our key",
     "RJ_ATT_Q": "SET_ATTITUDE_TARGET: |q| not unit",
     "RJ_ATT_W": "SET_ATTITUDE_TARGET: body rates not finite or too large",
+    "RJ_ATT_T": "SET_ATTITUDE_TARGET: thrust not within [0, 1]",
     "RJ_FENCE": "altitude setpoints outside the fence",
     "RJ_ALT": "SET_POSITION_TARGET_LOCAL_NED: values not finite or too large",
     "RJ_MODE": "setpoints outside GUIDED",

@@ -60,6 +60,8 @@ class AttitudeTarget:
     rates: np.ndarray
     mask: int
     t: float
+    thrust: float | None = None  # the thrust field in [0, 1], unless the mask ignores it
+    thrust_is_thrust: bool = False  # the link's meaning: collective thrust / maximum, else a climb rate
 
 
 @dataclass

@@ -11,12 +11,12 @@ from fc.process.autopilot.base import (
     ACCEPTED,
     DENIED,
     FORCE_MAGIC,
-    SYSTEM_ID,
     TEMPORARILY_REJECTED,
     UNSUPPORTED,
     default_interval,
 )
-from fc.process.modes import GUIDED, LAND, MODE_NAMES, SETPOINT_MODES
+from fc.process.dialects import ModeRequest
+from fc.process.modes import ALT_HOLD, GUIDED, LAND, SETPOINT_MODES
 from fc.process.telemetry import STREAM_RATES_HZ
 
 
@@ -34,7 +34,7 @@ class Commands:
     def _ack(self, command: int, result: int, text: str = "", t: float = 0.0) -> None:
         """Every COMMAND_LONG gets its COMMAND_ACK; a refusal's reason is counted and said at a
         bounded rate (``fc.process.refusals``)."""
-        self.outbox.append(mavlink.MAVLink_command_ack_message(command, result, 0, 0, 0, 0))
+        self.replies.append(mavlink.MAVLink_command_ack_message(command, result, 0, 0, 0, 0))
         if text and result == ACCEPTED:
             self.statustext(mavlink.MAV_SEVERITY_INFO, text)
         elif result not in (ACCEPTED, UNSUPPORTED):
@@ -62,9 +62,12 @@ class Commands:
             if mode is None:
                 self._ack(c, DENIED, f"set mode: param2 {msg.param2:g} is not a mode number", t)
             else:
-                self._ack(c, *self._request_mode(mode, t), t)
+                self._ack(c, *self._request_mode(self.dialect.do_set_mode(mode, whole_number(msg.param3)), t), t)
         elif c == mavlink.MAV_CMD_NAV_TAKEOFF:
-            self._ack(c, *self._takeoff(msg.param7, t), t)
+            altitude = msg.param7
+            if math.isnan(altitude) and self.dialect.name == "px4":  # PX4's: NaN takes MIS_TAKEOFF_ALT
+                altitude = self.params["MIS_TAKEOFF_ALT"]
+            self._ack(c, *self._takeoff(altitude, t), t)
         elif c == mavlink.MAV_CMD_NAV_LAND:
             if not self.armed:
                 self._ack(c, TEMPORARILY_REJECTED, "land: not armed", t)
@@ -85,27 +88,41 @@ class Commands:
                 self._ack(c, DENIED, f"request_message: cannot send message {msg.param1:g}", t)
             else:
                 self._ack(c, ACCEPTED)
-                self.outbox.extend(built if isinstance(built, list) else [built])
+                self.replies.extend(built if isinstance(built, list) else [built])
         elif c == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self._ack(c, ACCEPTED)
-            self.outbox.append(self._build("AUTOPILOT_VERSION", t))
+            self.replies.append(self._build("AUTOPILOT_VERSION", t))
         else:
             self._ack(c, UNSUPPORTED)
 
     def _on_set_mode(self, msg, t: float) -> None:
-        if msg.target_system in (0, SYSTEM_ID):
-            _result, text = self._request_mode(int(msg.custom_mode), t)
-            if text:
+        if msg.target_system in (0, self.system_id):
+            result, text = self._request_mode(self.dialect.set_mode(int(msg.custom_mode)), t)
+            if result != ACCEPTED:
                 self.refusals.refuse("RJ_CMD", f"SET_MODE refused: {text}", t)
 
-    def _request_mode(self, mode: int, t: float) -> tuple[int, str]:
-        if mode not in MODE_NAMES:
-            return DENIED, f"unknown mode {mode}; modes: " + ", ".join(f"{n} {k}" for k, n in MODE_NAMES.items())
+    def _request_mode(self, request: ModeRequest, t: float) -> tuple[int, str]:
+        """A mode request in the link's dialect (``fc.process.dialects``): flown, flown as the
+        nearest mode this vehicle has (said), or refused with the reason."""
+        if request.takeoff:
+            altitude = self.params["MIS_TAKEOFF_ALT"]
+            return self._takeoff(altitude, t)
+        mode = request.mode
+        if mode is None:
+            return DENIED, request.text
         if mode == LAND and not self.armed:
             return TEMPORARILY_REJECTED, "LAND: not armed"
-        if mode != self.mode:
-            self._set_mode(mode, t)
-        return ACCEPTED, ""
+        offboard = mode in SETPOINT_MODES and self.dialect.name == "px4"
+        if offboard and not (self.mode in SETPOINT_MODES and self.setpoint_stream_seen):
+            last = max((s.t for s in (self.attitude_target, self.altitude_target) if s is not None), default=-math.inf)
+            if t - last > self.params["FS_SP_TIMEOUT"]:  # as PX4: no OFFBOARD without a setpoint stream
+                return DENIED, "OFFBOARD refused: stream setpoints first (none within FS_SP_TIMEOUT)"
+            self._set_mode(mode, t, keep_setpoints=True)
+        elif mode != self.mode or request.hold != self.hold_label:
+            self._set_mode(mode, t, hold_label=request.hold)
+        if request.text:
+            self._event(request.text)
+        return ACCEPTED, request.text
 
     def _takeoff(self, altitude: float, t: float) -> tuple[int, str]:
         if not self.armed:
@@ -113,7 +130,9 @@ class Commands:
         outside = self._fence(altitude) if math.isfinite(altitude) else "altitude is not a finite number"
         if outside or altitude <= 0.0:
             return DENIED, f"takeoff refused: {outside or f'altitude {altitude:g} m is not above the ground'}"
-        if self.mode not in SETPOINT_MODES:
+        if self.dialect.name == "px4":  # PX4's takeoff climbs, then holds (AUTO.LOITER): no setpoints fly
+            self._set_mode(ALT_HOLD, t, hold_label=True)
+        elif self.mode not in SETPOINT_MODES:  # ArduCopter's: GUIDED, which flies setpoints at once
             self._set_mode(GUIDED, t)
         self.climb = (self.altitude(), float(altitude), t)
         self.altitude_target = None

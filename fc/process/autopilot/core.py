@@ -42,6 +42,7 @@ from fc.process.autopilot.failsafes import Failsafes
 from fc.process.autopilot.parameters import ParameterProtocol
 from fc.process.autopilot.setpoints import Setpoints
 from fc.process.autopilot.streams import Streams
+from fc.process.dialects import DIALECTS, Dialect
 from fc.process.loop_health import LoopHealth
 from fc.process.missions import MESSAGES as MISSION_MESSAGES
 from fc.process.missions import mission_reply
@@ -66,13 +67,22 @@ def guard_envelope(values: dict[str, float]) -> Envelope:
 
 class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
     def __init__(
-        self, params: ParamTable, vehicle: VehicleParams, profile: Profile, log: Callable[[str], None] = print
+        self,
+        params: ParamTable,
+        vehicle: VehicleParams,
+        profile: Profile,
+        log: Callable[[str], None] = print,
+        system_id: int = SYSTEM_ID,
+        dialect: Dialect = DIALECTS["ardupilot"],
     ) -> None:
         self.params = params
+        self.system_id = system_id
+        self.dialect = dialect  # the GCS link's; a message's own link's while it is handled
+        self.gcs_dialect = dialect
         self.vehicle = vehicle
         self.profile = profile
         self.log = log
-        self.mav = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
+        self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=COMPONENT_ID)
         self.armed = False
         self.mode = ALT_HOLD
         self.estimator = Estimator(vehicle.g)
@@ -86,6 +96,11 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         self.attitude_target: AttitudeTarget | None = None
         self.altitude_target: AltitudeTarget | None = None
         self.setpoint_stream_seen = False
+        self.vertical = ""  # what commands the vertical axis in a setpoint mode (fc.process.autopilot.setpoints)
+        self.thrust_climb: tuple[float, float] | None = None  # (altitude target, time) of a climb-rate thrust
+        self.thrust_command: float | None = None  # a direct collective thrust (N), this tick
+        self.fence_breached = False
+        self.hold_label = False  # ALT_HOLD as a hold (PX4's AUTO.LOITER; fc.process.dialects)
         self.hold_altitude = 0.0
         self.hold_yaw = 0.0
         self.climb: tuple[float, float, float] | None = None  # (start h, target h, start t) of a takeoff
@@ -96,12 +111,13 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         self.health = LoopHealth(params["FC_RATE_HZ"])
         self.intervals = {name: default_interval(name) for name in STREAM_RATES_HZ}
         self.next_due = dict.fromkeys(STREAM_RATES_HZ, 0.0)
-        self.outbox: list = []
+        self.outbox: list = []  # to every link: events (STATUSTEXT), HOME_POSITION at arming
+        self.replies: list = []  # to the link whose message is being handled: acks, parameters
         self._statustext_id = 0
         self.refusals = Refusals(say=lambda text: self._event(text, mavlink.MAV_SEVERITY_WARNING))
         self.guard = GuardState()  # a user's law's trips (fc.control.guard), across parameter changes
-        self._link_counts = (0, 0)  # the GCS link's bad and unsigned datagrams, as last counted
-        self.gcs_datagrams = 0  # datagrams read on the GCS link (NAMED_VALUE_INT GCS_RX)
+        self._link_counts: dict[int, tuple[int, int, int]] = {}  # each link's bad, unsigned, all datagrams
+        self.gcs_datagrams = 0  # datagrams read on the ground-station links (NAMED_VALUE_INT GCS_RX)
         self.param_list_t = -math.inf  # when the last full parameter list went out
         self.boot_wall = time.time()
         self.fc = self._flight_controller(params.values)
@@ -218,15 +234,24 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         self.log(text)
         self.statustext(severity, text)
 
-    def _set_mode(self, mode: int, t: float, why: str = "") -> None:
+    def _set_mode(
+        self, mode: int, t: float, why: str = "", keep_setpoints: bool = False, hold_label: bool = False
+    ) -> None:
+        """Fly ``mode`` from here. ``keep_setpoints``: the setpoints streamed before the switch fly at
+        once (PX4's OFFBOARD, which a script enters while it streams); otherwise they are dropped.
+        ``hold_label``: ALT_HOLD was asked for as a hold, which PX4's heartbeat calls AUTO.LOITER."""
         self.mode = mode
+        self.hold_label = hold_label and mode == ALT_HOLD
         self.hold_altitude = self.altitude()
         x = self.state()
         self.hold_yaw = quat_to_euler(x[6:10])[2] if x is not None else 0.0
         self.climb = None
-        self.attitude_target = None
-        self.altitude_target = None
-        self.setpoint_stream_seen = False
+        if not keep_setpoints:
+            self.attitude_target = None
+            self.altitude_target = None
+        self.setpoint_stream_seen = self.attitude_target is not None or self.altitude_target is not None
+        self.vertical = ""
+        self.thrust_climb = None
         self.land_start = (self.hold_altitude, t) if mode == LAND else None
         self.touchdown_since = None
         self._event(
@@ -279,7 +304,7 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
             self.command = np.zeros(4)
             return self.command
         self.setpoint = self._build_setpoint(t, x)
-        self.command = self.fc.tick(x, self.setpoint, t)
+        self.command = self.fc.tick(x, self.setpoint, t, self.thrust_command)
         while self.guard.pending:
             text = self.guard.pending.pop(0)
             self.log(text)
@@ -288,39 +313,44 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
             self._touchdown(t)
         return self.command
 
-    def handle(self, msg, t: float) -> None:
-        """A decoded message from a ground station; answers go to ``outbox``."""
+    def handle(self, msg, t: float, dialect: Dialect | None = None) -> None:
+        """A decoded message from a ground station, read in its link's ``dialect`` (default the
+        GCS link's); answers go to ``replies`` (for that link), events to ``outbox``."""
         kind = msg.get_type()
         if kind in MISSION_MESSAGES:  # no mission here: answered at once (fc.process.missions)
             if self._for_us(msg):
-                self.outbox.append(mission_reply(msg))
+                self.replies.append(mission_reply(msg))
             return
         handler = getattr(self, f"_on_{kind.lower()}", None)
         if handler is None:
             return
+        self.dialect = dialect or self.gcs_dialect
         try:
             handler(msg, t)
         except Exception as exc:  # no packet may stop the flight controller; each is counted
             self.refusals.refuse("RJ_ERROR", f"{kind} ignored: {exc.__class__.__name__}: {exc}", t)
+        finally:
+            self.dialect = self.gcs_dialect
 
     def _for_us(self, msg) -> bool:
-        return getattr(msg, "target_system", SYSTEM_ID) in (0, SYSTEM_ID) and getattr(
+        return getattr(msg, "target_system", self.system_id) in (0, self.system_id) and getattr(
             msg, "target_component", COMPONENT_ID
         ) in (0, COMPONENT_ID)
 
     def link_errors(self, link, t: float) -> None:
-        """The GCS link's malformed and unsigned datagrams so far (``fc.process.link.UdpLink`` counts them),
+        """A link's malformed and unsigned datagrams so far (``fc.process.link.UdpLink`` counts them),
         as refusals: counted, and said at a bounded rate."""
-        bad = link.bad_packets - self._link_counts[0]
-        unsigned = link.unsigned_rejected - self._link_counts[1]
+        last_bad, last_unsigned, last_datagrams = self._link_counts.get(id(link), (0, 0, 0))
+        bad = link.bad_packets - last_bad
+        unsigned = link.unsigned_rejected - last_unsigned
         if bad:
             self.refusals.refuse("RJ_FRAME", "ignoring malformed MAVLink on the GCS link", t, bad)
         if unsigned:
             host, port = link.last_unsigned_from or ("?", 0)
             text = f"ignoring MAVLink from {host}:{port}: not signed with our key (--signing-key)"
             self.refusals.refuse("RJ_SIGN", text, t, unsigned)
-        self._link_counts = (link.bad_packets, link.unsigned_rejected)
-        self.gcs_datagrams = link.datagrams
+        self.gcs_datagrams += link.datagrams - last_datagrams
+        self._link_counts[id(link)] = (link.bad_packets, link.unsigned_rejected, link.datagrams)
 
     def _on_heartbeat(self, msg, t: float) -> None:
         if msg.type == mavlink.MAV_TYPE_GCS or msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
@@ -330,4 +360,4 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
 
     def _on_timesync(self, msg, t: float) -> None:
         if msg.tc1 == 0:  # a request; a reply's tc1 must not be 0 (that would read as a request)
-            self.outbox.append(mavlink.MAVLink_timesync_message(max(int(t * 1e9), 1), msg.ts1))
+            self.replies.append(mavlink.MAVLink_timesync_message(max(int(t * 1e9), 1), msg.ts1))

@@ -16,6 +16,7 @@ class Failsafes:
 
     def _failsafes(self, t: float) -> None:
         self._sensor_failsafe(t)
+        self._fence_failsafe(t)
         if self.armed and self.mode in SETPOINT_MODES and self.setpoint_stream_seen:
             last = max(s.t for s in (self.attitude_target, self.altitude_target) if s is not None)
             if t - last > self.params["FS_SP_TIMEOUT"]:
@@ -27,6 +28,26 @@ class Failsafes:
             and t - self.gcs_heartbeat_t > self.params["FS_GCS_TIMEOUT"]
         ):
             self._set_mode(LAND, t, f"failsafe: no GCS heartbeat for {self.params['FS_GCS_TIMEOUT']:g} s")
+
+    def _fence_failsafe(self, t: float) -> None:
+        """Above FENCE_ALT_MAX while armed: said, and FENCE_ACTION's mode brings the vehicle back
+        (ArduPilot's breach action). Setpoints beyond the fence are refused before they fly, so a
+        breach comes from thrust the script flies itself, or from an overshoot or a gust. Said
+        again when the vehicle is back inside."""
+        if not self.armed:
+            self.fence_breached = False
+            return
+        fence = self.params["FENCE_ALT_MAX"]
+        above = self.altitude() > fence
+        if above and not self.fence_breached:
+            self.fence_breached = True
+            text = f"fence breach: altitude {self.altitude():.1f} m above FENCE_ALT_MAX {fence:g} m"
+            self._event(text, mavlink.MAV_SEVERITY_CRITICAL)
+            if int(self.params["FENCE_ACTION"]) != 0 and self.mode != LAND:
+                self._set_mode(LAND, t, "fence breach (FENCE_ACTION)")
+        elif not above and self.fence_breached:
+            self.fence_breached = False
+            self._event(f"back inside the fence (FENCE_ALT_MAX {fence:g} m)")
 
     def _sensor_failsafe(self, t: float) -> None:
         """Sensor frames silent for FS_SENS_TIMEOUT: CRITICAL, and LAND if armed (on the last

@@ -29,7 +29,7 @@ class ParameterProtocol:
             )
             return
         self.param_list_t = t
-        self.outbox.extend(self._param_value(n) for n in self.params.names())
+        self.replies.extend(self._param_value(n) for n in self.params.names())
 
     def _on_param_request_read(self, msg, t: float) -> None:
         if not self._for_us(msg):
@@ -41,7 +41,7 @@ class ParameterProtocol:
             else (names[msg.param_index] if msg.param_index < len(names) else "")
         )
         if name in names:
-            self.outbox.append(self._param_value(name))
+            self.replies.append(self._param_value(name))
 
     def _on_param_set(self, msg, t: float) -> None:
         if not self._for_us(msg):
@@ -62,7 +62,7 @@ class ParameterProtocol:
                 self.guarded.rearm()  # the user's memory restarts from zero
                 self._event(f"guard: {self.params.law.name} re-armed, its memory restarted")
             self.log(f"parameter {name} = {self.params[name]:g}")
-        self.outbox.append(self._param_value(name))
+        self.outbox.append(self._param_value(name))  # to every link: each GCS sees the new value
 
     def _on_file_transfer_protocol(self, msg, t: float) -> None:
         """FTP is not offered: NAK every request, so MAVProxy falls back to the parameter protocol."""
@@ -75,6 +75,6 @@ class ParameterProtocol:
         nak[4] = 1  # size of data: one error code
         nak[5] = request[3]  # the opcode that failed
         nak[12] = FTP_ERR_FILE_NOT_FOUND  # as ArduPilot's GCS_FTP: MAVProxy then asks for the parameters
-        self.outbox.append(
+        self.replies.append(
             mavlink.MAVLink_file_transfer_protocol_message(0, msg.get_srcSystem(), msg.get_srcComponent(), nak)
         )

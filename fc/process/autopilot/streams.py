@@ -11,6 +11,7 @@ from fc.process.autopilot.base import (
     ON_GROUND_ALTITUDE_M,
     POS_VERTICAL_ONLY,
 )
+from fc.process.dialects import Dialect
 from fc.process.position import global_position_int, gps_raw_int
 
 
@@ -28,20 +29,23 @@ class Streams:
                     out.extend(built if isinstance(built, list) else [built])
         return out
 
+    def heartbeat(self, dialect: Dialect) -> mavlink.MAVLink_heartbeat_message:
+        """HEARTBEAT in a link's dialect (``fc.process.dialects``): its autopilot and mode numbers."""
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+        # BOOT until the plant is heard: a ground station should wait, not try to arm
+        status = (
+            mavlink.MAV_STATE_ACTIVE
+            if self.armed
+            else (mavlink.MAV_STATE_STANDBY if self.last_sensor_t is not None else mavlink.MAV_STATE_BOOT)
+        )
+        mode = dialect.custom_mode(self.mode, self.climb is not None, self.hold_label)
+        return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, dialect.autopilot, base, mode, status, 3)
+
     def _build(self, name: str | None, t: float):
         ms = int(t * 1000) & 0xFFFFFFFF
         x = self.state()
         if name == "HEARTBEAT":
-            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
-            # BOOT until the plant is heard: a ground station should wait, not try to arm
-            status = (
-                mavlink.MAV_STATE_ACTIVE
-                if self.armed
-                else (mavlink.MAV_STATE_STANDBY if self.last_sensor_t is not None else mavlink.MAV_STATE_BOOT)
-            )
-            return mavlink.MAVLink_heartbeat_message(
-                mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, base, self.mode, status, 3
-            )
+            return self.heartbeat(self.gcs_dialect)
         if name == "SYS_STATUS":
             sensors = (
                 mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
@@ -137,7 +141,7 @@ class Streams:
             return mavlink.MAVLink_attitude_quaternion_message(ms, *x[6:10], x[10], x[11], x[12], [1.0, 0.0, 0.0, 0.0])
         if name == "ATTITUDE_TARGET":
             sp = self.setpoint
-            thrust = float(self.fc.last_wrench[0]) / (4 * self.vehicle.kf * self.vehicle.rotor_max**2)
+            thrust = float(self.fc.last_wrench[0]) / self.vehicle.thrust_max
             return mavlink.MAVLink_attitude_target_message(
                 ms, 0, [float(v) for v in sp[0:4]], sp[4], sp[5], sp[6], min(max(thrust, 0.0), 1.0)
             )
