@@ -150,6 +150,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=int, default=0, help="sensor noise seed of the simulated plant")
     p.add_argument(
+        "--battery-mah",
+        type=positive_number,
+        default=None,
+        metavar="MAH",
+        help="the simulated 3S pack's capacity (default 2200 mAh: about 24 min of hover; sets BATT_CAPACITY)",
+    )
+    p.add_argument(
         "--gcs-sync",
         type=positive_number,
         metavar="S",
@@ -204,6 +211,7 @@ def main(argv: list[str] | None = None) -> int:
         dialect=args.dialect,
         api=api,
         instance=args.instance,
+        battery_mah=args.battery_mah,
     )
     if not 0 <= args.priority <= 99:
         print(f"fc: error: --priority {args.priority} must be in 1-99 (0: normal scheduling)", file=sys.stderr)

@@ -7,6 +7,7 @@ import signal
 import sys
 
 from fc.kernels import jit
+from fc.model.battery import BatteryParams
 from fc.process.inputs import add_fault_options, endpoint, positive_number
 from fc.process.profiles import profile_names
 
@@ -37,6 +38,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-ground", action="store_true", help="no ground plane")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--duration", type=positive_number, metavar="S")
+    p.add_argument(
+        "--battery-mah",
+        type=positive_number,
+        default=BatteryParams.capacity_mah,
+        metavar="MAH",
+        help=f"the pack's capacity (default {BatteryParams.capacity_mah:g} mAh, 3S; fc.model.battery)",
+    )
     add_fault_options(p)
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -56,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed,
             log=lambda line: print(line, file=sys.stderr, flush=True),
             faults=LinkFaults(args.drop, args.duplicate, args.reorder, args.delay_ms / 1000.0, args.fault_seed),
+            battery=BatteryParams(capacity_mah=args.battery_mah),
         )
     except (ValueError, OSError) as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)

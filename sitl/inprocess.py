@@ -86,8 +86,8 @@ class InProcessVehicle:
         ap = self.autopilot
         stamp = self.plant.time_usec()
         self.t = stamp * 1e-6
-        for msg, truth, gps in sensor_frames(self.plant.frame_messages(stamp)):
-            ap.on_sensor(sensor_input(msg, truth, gps, self.profile), self.t)
+        for msg, truth, gps, battery in sensor_frames(self.plant.frame_messages(stamp)):
+            ap.on_sensor(sensor_input(msg, truth, gps, self.profile, battery), self.t)
         while self.t + 1e-9 >= self._next_tick:
             ap.tick(self._next_tick)
             ap.health.record(self._next_tick, 0.0, 0.0)

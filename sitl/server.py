@@ -22,10 +22,12 @@ from collections.abc import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from fc.model.battery import Battery, BatteryParams
 from fc.model.frames import GPS_ORIGIN
 from fc.model.signals import hover_state
 from fc.model.vehicle import VehicleParams
 from fc.process.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
+from fc.process.power import BatteryReading, battery_status
 from fc.process.profiles import Profile
 from sitl.faults import FaultyLink, LinkFaults
 from sitl.plant import Plant, body_derivative
@@ -38,6 +40,15 @@ ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
 EARTH_RADIUS_M = 6_371_000.0
+
+
+BATTERY_RATE_HZ = 10.0
+"""BATTERY_STATUS on the plant link, as a power module reports."""
+
+
+def battery_message(b: Battery):
+    """BATTERY_STATUS of the pack, as a power module reports it (the message fc also sends on)."""
+    return battery_status(BatteryReading(b.voltage_v, b.current_a, b.drawn_mah, round(b.soc * 100.0), b.params.cells))
 
 
 class PlantServer:
@@ -53,6 +64,7 @@ class PlantServer:
         log: Callable[[str], None] = print,
         vehicle: VehicleParams | None = None,
         faults: LinkFaults | None = None,
+        battery: BatteryParams | None = None,
     ) -> None:
         self.profile = profile
         self.lockstep = lockstep
@@ -72,6 +84,8 @@ class PlantServer:
         if on_ground:
             self.plant.reset(self.plant.body.copy(), rotor_speed=0.0)
         self.sensors = SensorModel(profile, self.vehicle.g, seed)
+        self.battery = Battery(battery)  # drawn by the rotors (fc.model.battery); BATTERY_STATUS at 10 Hz
+        self.battery_every = max(1, round(profile.imu_rate_hz / BATTERY_RATE_HZ))
         link = UdpLink(("127.0.0.1", 0), [fc_address], system=1, component=51, learn_peers=False)
         self.link: UdpLink | FaultyLink = FaultyLink(link, faults) if faults is not None and faults.any else link
         self.vp = self.vehicle.as_array()
@@ -121,6 +135,8 @@ class PlantServer:
         frame: tuple = (sensor,)
         if s.gps_velocity is not None:
             frame = (self._hil_gps(time_usec, x, s.gps_velocity), *frame)
+        if self.frame % self.battery_every == 0:
+            frame = (battery_message(self.battery), *frame)
         # The truth goes every frame when the controller flies on it (ideal), else with the baro.
         if self.profile.truth_to_controller or s.fields_updated & BARO_BITS:
             frame = (odometry, *frame)
@@ -162,6 +178,7 @@ class PlantServer:
         self.pending.append(self.latest)
         self.command = self.pending.popleft()
         self.plant.step(self.command, self.steps)
+        self.battery.step(self.plant.rotor_speeds, self.vehicle.kM, self.frame_dt)
         self.frame += 1
 
     def _pumped(self, timeout: float) -> float:

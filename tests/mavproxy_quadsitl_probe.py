@@ -3,7 +3,8 @@
 Loaded with ``mavproxy.py --non-interactive --cmd "module load mavproxy_quadsitl_probe"`` (this
 folder on PYTHONPATH). It types MAVProxy's own commands, as a user would, one step at a time, and
 prints one ``PROBE`` line per step for the test to read: the parameters listed (and how long
-after the first heartbeat), ``param show FC_CTRL``, ``mode GUIDED``, ``arm throttle``,
+after the first heartbeat), ``param show FC_CTRL``, ``bat`` (its battery module's report, once a
+BATTERY_STATUS came), ``mode GUIDED``, ``arm throttle``,
 ``disarm``, then ``PROBE done``. With ``QUADSITL_PROBE_SET="NAME VALUE"`` in the environment, it
 types ``param set NAME VALUE`` while armed and waits for fc's PARAM_VALUE before it disarms.
 """
@@ -30,6 +31,7 @@ class QuadsitlProbe(mp_module.MPModule):
         self.mode: int | None = None
         self.to_set = os.environ.get("QUADSITL_PROBE_SET", "").split()
         self.param_values: dict[str, float] = {}
+        self.battery_seen = False
 
     def say(self, text: str) -> None:
         print(f"PROBE {text}", flush=True)
@@ -53,6 +55,8 @@ class QuadsitlProbe(mp_module.MPModule):
             self.param_values[m.param_id] = m.param_value
         elif kind == "STATUSTEXT":
             self.say(f"statustext {m.text}")
+        elif kind == "BATTERY_STATUS":
+            self.battery_seen = True
 
     def idle_task(self) -> None:
         now = time.monotonic()
@@ -64,7 +68,10 @@ class QuadsitlProbe(mp_module.MPModule):
             if self.first_heartbeat is not None and self.param_count and have >= self.param_count:
                 self.say(f"params {have} of {self.param_count} in {now - self.first_heartbeat:.2f} s")
                 self.command("param show FC_CTRL")
-                self.next("guided")
+                self.next("battery")
+        elif self.step == "battery" and self.battery_seen:
+            self.command("bat")
+            self.next("guided")
         elif self.step == "guided" and now - self.step_t > 0.5:
             self.command("mode GUIDED")
             self.next("wait guided")

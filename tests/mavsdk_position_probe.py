@@ -1,6 +1,6 @@
 """MAVSDK-Python's takeoff-and-land pattern against fc, as its own example
 (``examples/takeoff_and_land.py``) drives it: wait until ``telemetry.health()`` says the global
-position and home are good, read the position, GPS info and home, arm, take off, land. One JSON
+position and home are good, read the position, GPS info, home and battery, arm, take off, land. One JSON
 line a step, for tests/test_position.py.
 
     python tests/mavsdk_position_probe.py GCS_PORT GRPC_PORT
@@ -36,6 +36,8 @@ async def main(gcs_port: int, grpc_port: int) -> None:
     say(step="gps_info", satellites=g.num_satellites, fix=str(g.fix_type))
     h = await asyncio.wait_for(first(drone.telemetry.home()), STEP_S)
     say(step="home", lat=h.latitude_deg, lon=h.longitude_deg)
+    b = await asyncio.wait_for(first(drone.telemetry.battery()), STEP_S)
+    say(step="battery", voltage=b.voltage_v, remaining=b.remaining_percent)
     await drone.action.set_takeoff_altitude(2.5)
     await drone.action.arm()
     await drone.action.takeoff()

@@ -79,6 +79,7 @@ def test_mavproxy_lists_the_parameters_switches_to_guided_arms_disarms_and_reads
     assert probe.index("mode GUIDED") < probe.index("armed") < probe.index("disarmed")
     assert "statustext armed" in probe and "statustext disarmed" in probe
     assert "fence breach" not in text  # the altitude fence is reported present, enabled and healthy
+    assert "Flight battery:   100%" in text  # MAVProxy's battery module, from fc's BATTERY_STATUS
     assert "Traceback" not in fc.output
 
 

@@ -78,6 +78,7 @@ class FcOptions:
     dialect: str = "ardupilot"  # the GCS link's (fc.process.dialects)
     api: tuple[str, int] | None = ("127.0.0.1", 14540)  # the offboard API link (PX4's dialect); None: none
     instance: int = 0  # several vehicles on one host: system id instance + 1
+    battery_mah: float | None = None  # the simulated pack's capacity (None: fc.model.battery's)
 
 
 class FlightControllerProcess:
@@ -135,6 +136,7 @@ class FlightControllerProcess:
             for name, value in (
                 ("FC_CTRL", self._controller_index()),
                 ("FC_RATE_HZ", options.rate_hz),
+                ("BATT_CAPACITY", options.battery_mah),  # the plant's pack, as fc is told it
             ):
                 if value is not None:
                     reason = self.params.set(name, float(value), armed=False, validate=self.autopilot.validate)
@@ -195,6 +197,8 @@ class FlightControllerProcess:
             str(o.seed),
             "--child",
         ]
+        if o.battery_mah is not None:
+            cmd += ["--battery-mah", repr(o.battery_mah)]
         if o.lockstep:
             cmd.append("--lockstep")
         cmd += fault_arguments(o.faults)
@@ -214,8 +218,8 @@ class FlightControllerProcess:
     def _plant_messages(self) -> list:
         return sensor_frames(msg for msg, _ in self.plant.receive())
 
-    def _sensor_input(self, msg, truth, gps) -> SensorInput:
-        return sensor_input(msg, truth, gps, self.profile)
+    def _sensor_input(self, msg, truth, gps, battery) -> SensorInput:
+        return sensor_input(msg, truth, gps, self.profile, battery)
 
     def _actuators(self, time_usec: int):
         ap = self.autopilot
@@ -321,7 +325,7 @@ class FlightControllerProcess:
                     raise FcError(f"the plant went silent for {PLANT_WAIT_S:g} s")
                 continue
             silent_since = time.monotonic()
-            for msg, truth, gps in self._plant_messages():
+            for msg, truth, gps, battery in self._plant_messages():
                 if msg.time_usec == self.last_frame_usec:  # a resent frame: our reply was lost
                     self.plant.send(self.last_reply)
                     continue
@@ -331,7 +335,7 @@ class FlightControllerProcess:
                 self.vehicle_time = msg.time_usec * 1e-6
                 if gc.get_count()[0] > GC_THRESHOLD:
                     gc.collect(0)
-                ap.on_sensor(self._sensor_input(msg, truth, gps), self.vehicle_time)
+                ap.on_sensor(self._sensor_input(msg, truth, gps, battery), self.vehicle_time)
                 while self.vehicle_time + 1e-9 >= next_tick:
                     start = time.perf_counter()
                     ap.tick(next_tick)
@@ -436,12 +440,12 @@ class FlightControllerProcess:
         ready, _, _ = select.select(self.socks, [], [], timeout)
         frames = False
         if self.plant.sock in ready:
-            for msg, truth, gps in self._plant_messages():
+            for msg, truth, gps, battery in self._plant_messages():
                 if self.last_frame_usec is not None and msg.time_usec <= self.last_frame_usec:
                     continue  # duplicated, or overtaken on the way: the newer sample is flying
                 self.last_frame_usec = msg.time_usec
                 t = (time.monotonic() - t0) * self.options.speedup
-                self.autopilot.on_sensor(self._sensor_input(msg, truth, gps), t)
+                self.autopilot.on_sensor(self._sensor_input(msg, truth, gps, battery), t)
                 frames = True
         if len(ready) > (self.plant.sock in ready):
             self._service_gcs(max_datagrams=GCS_DATAGRAMS_PER_WAIT, ready=ready)

@@ -21,6 +21,7 @@ from fc.control.contract import ControlLaw
 from fc.control.envelope import CLIMB_RATE_MAX_MPS, FENCE_ALT_MAX_M, FENCE_ALT_MIN_M
 from fc.control.gain_sets import gain_set
 from fc.control.law_loader import builtin_names
+from fc.model.battery import BatteryParams
 
 CONTROLLER_BY_INDEX = builtin_names()
 """FC_CTRL's values: the built-in laws in the registry's order (a user's law is FC_CTRL = its length)."""
@@ -96,6 +97,13 @@ SPECS: tuple[ParamSpec, ...] = (
         " (the GCS link's ArduCopter dialect; other bits do nothing here)",
         integer=True,
     ),
+    ParamSpec(
+        "BATT_CAPACITY", BatteryParams.capacity_mah, 1.0, 100000.0, "the pack's capacity (mAh), for BATT_LOW_MAH"
+    ),
+    ParamSpec("BATT_LOW_VOLT", 10.5, 0.0, 100.0, "low-battery failsafe: below this voltage (V; 0: off)"),
+    ParamSpec("BATT_LOW_MAH", 0.0, 0.0, 100000.0, "low-battery failsafe: below this capacity left (mAh; 0: off)"),
+    ParamSpec("BATT_LOW_TIMER", 10.0, 0.0, 120.0, "low-battery failsafe: how long below a threshold first (s)"),
+    ParamSpec("BATT_FS_LOW_ACT", 1, 0, 1, "low-battery failsafe action: 0 warn only, 1 LAND", integer=True),
     ParamSpec("MIS_TAKEOFF_ALT", 2.5, 0.5, 100.0, "PX4's: takeoff altitude when a takeoff names none (m)"),
     *_gain_specs(),
 )

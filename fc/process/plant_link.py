@@ -12,16 +12,17 @@ from pymavlink.dialects.v20 import common as mavlink
 from fc.model.atmosphere import pressure_altitude_m
 from fc.process.autopilot import SensorInput
 from fc.process.position import GpsFix
+from fc.process.power import BatteryReading
 from fc.process.profiles import Profile
 
 ABS_PRESSURE_BIT = 1 << 9
 
 
 def sensor_frames(messages: Iterable) -> list[tuple]:
-    """Sensor frames in arrival order, as (HIL_SENSOR, truth, GPS fix): ODOMETRY (truth) and
-    HIL_GPS come just before the HIL_SENSOR of their frame."""
+    """Sensor frames in arrival order, as (HIL_SENSOR, truth, GPS fix, battery): ODOMETRY (truth),
+    HIL_GPS and BATTERY_STATUS come just before the HIL_SENSOR of their frame."""
     frames = []
-    truth = gps = None
+    truth = gps = battery = None
     for msg in messages:
         kind = msg.get_type()
         if kind == "ODOMETRY":
@@ -30,13 +31,17 @@ def sensor_frames(messages: Iterable) -> list[tuple]:
             )
         elif kind == "HIL_GPS":
             gps = GpsFix.of(msg)
+        elif kind == "BATTERY_STATUS":
+            battery = BatteryReading.of(msg)
         elif kind == "HIL_SENSOR":
-            frames.append((msg, truth, gps))
-            truth = gps = None
+            frames.append((msg, truth, gps, battery))
+            truth = gps = battery = None
     return frames
 
 
-def sensor_input(msg, truth: np.ndarray | None, gps: GpsFix | None, profile: Profile) -> SensorInput:
+def sensor_input(
+    msg, truth: np.ndarray | None, gps: GpsFix | None, profile: Profile, battery: BatteryReading | None = None
+) -> SensorInput:
     baro = pressure_altitude_m(msg.abs_pressure) if msg.fields_updated & ABS_PRESSURE_BIT else None
     return SensorInput(
         np.array([msg.xgyro, msg.ygyro, msg.zgyro]),
@@ -47,6 +52,7 @@ def sensor_input(msg, truth: np.ndarray | None, gps: GpsFix | None, profile: Pro
         1.0 / profile.imu_rate_hz,
         None if gps is None else gps.velocity,
         gps,
+        battery,
     )
 
 

@@ -9,7 +9,8 @@ STREAM_RATES_HZ: dict[str, float] = {
     "LOCAL_POSITION_NED": 50.0,
     "POSITION_TARGET_LOCAL_NED": 10.0,
     "SERVO_OUTPUT_RAW": 10.0,
-    "SYS_STATUS": 1.0,
+    "SYS_STATUS": 1.0,  # with the battery's voltage, current and what remains
+    "BATTERY_STATUS": 1.0,  # the plant's power module (fc.process.power), as ArduPilot's default rate
     "SYSTEM_TIME": 1.0,
     "NAMED_VALUE_FLOAT": 1.0,  # loop health: LOOP_HZ, JITTER_P99, OVERRUNS; and in simulation the
     # estimator's error against the truth: EST_ATT (deg, geodesic), EST_ALT (m, estimate - truth)

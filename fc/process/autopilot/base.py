@@ -10,6 +10,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.process.position import GpsFix
+from fc.process.power import BatteryReading
 from fc.process.telemetry import STREAM_RATES_HZ
 
 SYSTEM_ID = 1
@@ -52,6 +53,7 @@ class SensorInput:
     dt: float
     gps_velocity: np.ndarray | None = None  # NED, m/s, on the frames with a new GPS sample
     gps_fix: GpsFix | None = None  # the whole fix of those frames (fc.process.position)
+    battery: BatteryReading | None = None  # on the frames with a new BATTERY_STATUS (fc.process.power)
 
 
 @dataclass

@@ -49,6 +49,7 @@ from fc.process.missions import mission_reply
 from fc.process.modes import ALT_HOLD, LAND, MODE_NAMES
 from fc.process.params import CONTROLLER_BY_INDEX, REARM_PARAMETER, ParamTable, gains_for
 from fc.process.position import GPS_TIMEOUT_S, GpsFix
+from fc.process.power import BATTERY_TIMEOUT_S, BatteryReading
 from fc.process.profiles import Profile
 from fc.process.refusals import Refusals
 from fc.process.telemetry import STREAM_RATES_HZ
@@ -90,6 +91,10 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         self.truth: np.ndarray | None = None
         self.gps_fix: GpsFix | None = None
         self.gps_fix_t = -math.inf
+        self.battery: BatteryReading | None = None  # the plant's power module (fc.process.power)
+        self.battery_t = -math.inf
+        self.battery_low_since: float | None = None  # below a BATT_LOW_* threshold since then
+        self.battery_failsafe = False  # fired: once per flight, as ArduPilot's
         self.last_sensor_t: float | None = None
         self.sensors_silent_from: float | None = None  # the last frame before a silence that fired
         self.gcs_heartbeat_t: float | None = None
@@ -212,12 +217,20 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         self.estimator.update(frame.gyro, frame.accel, frame.mag, frame.baro_alt, frame.dt, frame.gps_velocity)
         if frame.gps_fix is not None:
             self.gps_fix, self.gps_fix_t = frame.gps_fix, t
+        if frame.battery is not None:
+            self.battery, self.battery_t = frame.battery, t
 
     def gps_fix_now(self, t: float) -> GpsFix | None:
         """The plant's last GPS fix, unless it is older than GPS_TIMEOUT_S."""
         if self.gps_fix is None or t - self.gps_fix_t > GPS_TIMEOUT_S:
             return None
         return self.gps_fix
+
+    def battery_now(self, t: float) -> BatteryReading | None:
+        """The plant's last battery reading, unless it is older than BATTERY_TIMEOUT_S."""
+        if self.battery is None or t - self.battery_t > BATTERY_TIMEOUT_S:
+            return None
+        return self.battery
 
     def plant_alive(self, t: float) -> bool:
         return self.last_sensor_t is not None and t - self.last_sensor_t <= self.params["FS_SENS_TIMEOUT"]

@@ -17,6 +17,7 @@ class Failsafes:
     def _failsafes(self, t: float) -> None:
         self._sensor_failsafe(t)
         self._fence_failsafe(t)
+        self._battery_failsafe(t)
         if self.armed and self.mode in SETPOINT_MODES and self.setpoint_stream_seen:
             last = max(s.t for s in (self.attitude_target, self.altitude_target) if s is not None)
             if t - last > self.params["FS_SP_TIMEOUT"]:
@@ -28,6 +29,33 @@ class Failsafes:
             and t - self.gcs_heartbeat_t > self.params["FS_GCS_TIMEOUT"]
         ):
             self._set_mode(LAND, t, f"failsafe: no GCS heartbeat for {self.params['FS_GCS_TIMEOUT']:g} s")
+
+    def _battery_failsafe(self, t: float) -> None:
+        """ArduPilot's low-battery failsafe: the voltage below BATT_LOW_VOLT, or the capacity left
+        below BATT_LOW_MAH (0: that check off), for BATT_LOW_TIMER seconds on end while armed (a
+        sag under a climb is not a low battery): said as a CRITICAL STATUSTEXT, and BATT_FS_LOW_ACT
+        1 lands. Once per flight, as ArduPilot's."""
+        b = self.battery_now(t)
+        if not self.armed or b is None:
+            self.battery_low_since = None
+            if not self.armed:
+                self.battery_failsafe = False
+            return
+        volt, mah = self.params["BATT_LOW_VOLT"], self.params["BATT_LOW_MAH"]
+        capacity = self.params["BATT_CAPACITY"]
+        left = capacity - b.drawn_mah
+        low = (volt > 0 and b.voltage_v < volt) or (mah > 0 and left < mah)
+        if not low:
+            self.battery_low_since = None
+            return
+        if self.battery_low_since is None:
+            self.battery_low_since = t
+        if self.battery_failsafe or t - self.battery_low_since < self.params["BATT_LOW_TIMER"]:
+            return
+        self.battery_failsafe = True
+        self._event(f"battery low: {b.voltage_v:.2f} V, {max(left, 0.0):.0f} mAh left", mavlink.MAV_SEVERITY_CRITICAL)
+        if int(self.params["BATT_FS_LOW_ACT"]) == 1 and self.mode != LAND:
+            self._set_mode(LAND, t, "failsafe: battery low (BATT_FS_LOW_ACT)")
 
     def _fence_failsafe(self, t: float) -> None:
         """Above FENCE_ALT_MAX while armed: said, and FENCE_ACTION's mode brings the vehicle back

@@ -13,6 +13,7 @@ from fc.process.autopilot.base import (
 )
 from fc.process.dialects import Dialect
 from fc.process.position import global_position_int, gps_raw_int
+from fc.process.power import battery_status, sys_status_battery
 
 
 class Streams:
@@ -66,12 +67,20 @@ class Streams:
             comm = min(self.refusals.total("RJ_FRAME") + self.refusals.total("RJ_SIGN"), 65535)
             refused = min(self.refusals.total(), 65535)
             overruns = min(self.health.overruns, 65535)
-            # voltage UINT16_MAX and current/remaining -1: "no battery" (a simulated vehicle has none);
+            battery = self.battery_now(t)
+            if battery is not None:  # the plant's power module: a battery sensor, healthy while it reports
+                sensors |= mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+                if not self.battery_failsafe:
+                    healthy |= mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+            volts, amps, remaining = sys_status_battery(battery)  # "no battery" without a reading
             # errors_comm: datagrams that were not MAVLink for us; errors_count1: every refused input;
             # errors_count2: loop overruns
             return mavlink.MAVLink_sys_status_message(
-                sensors, sensors, healthy, load, 65535, -1, -1, 0, comm, refused, overruns, 0, 0, 0, 0, 0
+                sensors, sensors, healthy, load, volts, amps, remaining, 0, comm, refused, overruns, 0, 0, 0, 0, 0
             )
+        if name == "BATTERY_STATUS":
+            battery = self.battery_now(t)
+            return None if battery is None else battery_status(battery)
         if name == "NAMED_VALUE_INT":
             counts = {"GCS_RX": self.gcs_datagrams, **self.refusals.counters()}
             if self.params.law is not None:
