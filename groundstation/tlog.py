@@ -311,3 +311,69 @@ def _armed_window(messages: list, t: np.ndarray) -> tuple[float, float]:
     if not armed_at:
         return float(t[0]), float(t[-1])
     return armed_at[0], armed_at[-1]
+
+
+ANSWERS: dict[str, tuple[str, ...]] = {
+    "COMMAND_LONG": ("COMMAND_ACK",),
+    "COMMAND_INT": ("COMMAND_ACK",),
+    "PARAM_REQUEST_LIST": ("PARAM_VALUE",),
+    "PARAM_REQUEST_READ": ("PARAM_VALUE",),
+    "PARAM_SET": ("PARAM_VALUE",),
+    "MISSION_REQUEST_LIST": ("MISSION_COUNT",),
+    "MISSION_COUNT": ("MISSION_ACK",),
+    "MISSION_REQUEST_INT": ("MISSION_ACK", "MISSION_ITEM_INT"),
+    "MISSION_REQUEST": ("MISSION_ACK", "MISSION_ITEM"),
+    "MISSION_CLEAR_ALL": ("MISSION_ACK",),
+    "TIMESYNC": ("TIMESYNC",),
+    "FILE_TRANSFER_PROTOCOL": ("FILE_TRANSFER_PROTOCOL",),
+}
+"""A ground station's request -> the messages that answer it (MAVLink's microservices)."""
+NO_ANSWER_IN_THE_PROTOCOL = frozenset({"REQUEST_DATA_STREAM"})
+"""Requests MAVLink gives no reply to (ArduPilot's legacy stream rates): listed, not judged."""
+
+
+@dataclass
+class Request:
+    kind: str  # "COMMAND_LONG 511", "PARAM_REQUEST_LIST", ...
+    count: int = 0
+    answered: int = 0
+    answers: set[str] = field(default_factory=set)  # e.g. "COMMAND_ACK UNSUPPORTED"
+    slowest_s: float = 0.0
+
+
+def requests_answered(messages: list, vehicle: int = 1, within_s: float = 1.0) -> dict[str, Request]:
+    """What ground stations asked the vehicle (system ``vehicle``) in a tlog, and whether each was
+    answered within ``within_s``: a COMMAND_LONG by the COMMAND_ACK of its command, a parameter
+    request by PARAM_VALUE, a mission request by MISSION_COUNT or MISSION_ACK, a TIMESYNC by the
+    echo of its ts1."""
+    out: dict[str, Request] = {}
+    for i, (t, m) in enumerate(messages):
+        kind = m.get_type()
+        if m.get_srcSystem() == vehicle or kind not in ANSWERS.keys() | NO_ANSWER_IN_THE_PROTOCOL:
+            continue
+        if getattr(m, "target_system", vehicle) not in (0, vehicle) or (kind == "TIMESYNC" and m.tc1 != 0):
+            continue
+        name = f"{kind} {m.command}" if kind in ("COMMAND_LONG", "COMMAND_INT") else kind
+        row = out.setdefault(name, Request(name))
+        row.count += 1
+        for t2, reply in messages[i + 1 :]:
+            if t2 - t > within_s:
+                break
+            if reply.get_srcSystem() != vehicle or reply.get_type() not in ANSWERS.get(kind, ()):
+                continue
+            r = reply.get_type()
+            if r == "COMMAND_ACK" and reply.command != m.command:
+                continue
+            if r == "TIMESYNC" and reply.ts1 != m.ts1:
+                continue
+            if kind == "PARAM_SET" and reply.param_id != m.param_id:
+                continue
+            row.answered += 1
+            row.slowest_s = max(row.slowest_s, t2 - t)
+            if r == "COMMAND_ACK":
+                r += " " + mavlink.enums["MAV_RESULT"][reply.result].name.removeprefix("MAV_RESULT_")
+            elif r == "MISSION_ACK":
+                r += " " + mavlink.enums["MAV_MISSION_RESULT"][reply.type].name.removeprefix("MAV_MISSION_")
+            row.answers.add(r)
+            break
+    return out

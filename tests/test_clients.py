@@ -15,6 +15,7 @@ from pathlib import Path
 from gcs_script import fc_process, free_udp_port
 
 from fc.process.params import SPECS
+from groundstation.tlog import ANSWERS, read_tlog, requests_answered
 
 HERE = Path(__file__).resolve().parent
 
@@ -52,8 +53,21 @@ def _client(cmd: list[str], cwd: Path, env: dict | None = None):
         proc.stdout.close()
 
 
+def _all_answered(tlog) -> dict:
+    """What the client asked fc (the tlog of fc's GCS link), each request's row; every one that
+    MAVLink answers was answered within 1 s."""
+    rows = requests_answered(read_tlog(tlog).messages)
+    for row in rows.values():
+        if row.kind.split()[0] in ANSWERS:
+            assert row.answered == row.count, row
+    if os.environ.get("QUADSITL_PRINT_REQUESTS"):  # docs/sitl.md's table of what each client asks
+        for row in rows.values():
+            print(f"REQUEST {row.kind} x{row.count}: {', '.join(sorted(row.answers)) or 'no answer'}")
+    return rows
+
+
 def test_mavproxy_lists_the_parameters_switches_to_guided_arms_disarms_and_reads_statustext(tmp_path):
-    with fc_process("--profile", "ideal") as (fc, port):
+    with fc_process("--profile", "ideal", "--tlog", str(tmp_path / "fc.tlog")) as (fc, port):
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
         cmd = [
             sys.executable,
@@ -81,10 +95,12 @@ def test_mavproxy_lists_the_parameters_switches_to_guided_arms_disarms_and_reads
     assert "fence breach" not in text  # the altitude fence is reported present, enabled and healthy
     assert "Flight battery:   100%" in text  # MAVProxy's battery module, from fc's BATTERY_STATUS
     assert "Traceback" not in fc.output
+    asked = _all_answered(tmp_path / "fc.tlog")
+    assert "PARAM_REQUEST_LIST" in asked and "COMMAND_LONG 400" in asked  # the list, and the arm
 
 
 def test_mavsdk_connects_reads_telemetry_and_a_parameter_arms_disarms_and_fc_survives_every_action(tmp_path):
-    with fc_process("--profile", "ideal") as (fc, port):
+    with fc_process("--profile", "ideal", "--tlog", str(tmp_path / "fc.tlog")) as (fc, port):
         cmd = [sys.executable, str(HERE / "mavsdk_probe.py"), str(port), str(free_udp_port())]
         with _client(cmd, tmp_path) as probe:
             lines = _lines_until(probe, '"done"', timeout=150)
@@ -101,3 +117,5 @@ def test_mavsdk_connects_reads_telemetry_and_a_parameter_arms_disarms_and_fc_sur
     assert actions["reboot"] == "UNSUPPORTED" and actions["goto_location"] == "UNSUPPORTED"
     assert "timeout" not in actions.values()  # every command was answered
     assert "alive" in steps
+    asked = _all_answered(tmp_path / "fc.tlog")
+    assert "PARAM_REQUEST_READ" in asked and "COMMAND_LONG 512" in asked  # a parameter; REQUEST_MESSAGE
