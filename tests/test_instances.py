@@ -1,12 +1,14 @@
 """Several vehicles on one host (issue 18, item 6), as PX4's ``-i N`` and ArduPilot's ``-I N``:
 ``fc --instance N`` is system id N + 1 with a plant of its own, the GCS port shared. One
-pymavlink script flies all three at once, and ``gcs --sysid`` picks one of them."""
+pymavlink script flies all three at once, and ``gcs --sysid`` picks one of them; MAVSDK's
+several-drones pattern flies three on their offboard API ports."""
 
 import contextlib
 import json
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from gcs_script import fc_process, free_udp_port
@@ -14,6 +16,7 @@ from pymavlink import mavutil
 
 mavlink = mavutil.mavlink
 VEHICLES = 3
+HERE = Path(__file__).resolve().parent
 
 
 def _gcs(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
@@ -80,3 +83,33 @@ def test_three_instances_fly_at_once_from_one_pymavlink_script_and_gcs_picks_one
     for n, out in enumerate(outputs):
         assert f"system id {n + 1}" in out and "Traceback" not in out
     assert "mode LAND" in outputs[2] and "mode LAND" not in outputs[1]
+
+
+def test_mavsdks_multiple_drones_pattern_flies_three_instances_on_their_offboard_api_ports(tmp_path):
+    gcs, api = free_udp_port(), [free_udp_port() for _ in range(VEHICLES)]
+    with contextlib.ExitStack() as stack:
+        fcs = []
+        for n in range(VEHICLES):
+            params = tmp_path / f"fc{n}.params"  # MAVSDK's set_takeoff_altitude is a PARAM_SET: saved here
+            params.write_text("LAND_SPEED 2.0\n")
+            fcs.append(
+                stack.enter_context(
+                    fc_process("--instance", str(n), "--api", str(api[n]), port=gcs, params=str(params))
+                )[0]
+            )
+        probe = subprocess.run(
+            [sys.executable, str(HERE / "mavsdk_swarm_probe.py"), str(free_udp_port()), *map(str, api)],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
+        assert all(fc.poll() is None for fc in fcs)
+    events = [json.loads(x) for x in probe.stdout.splitlines() if x.startswith("{")]
+    assert events and events[-1]["step"] == "done", probe.stdout + probe.stderr
+    up = {e["vehicle"]: e for e in events if e["step"] == "up"}
+    assert {i: round(e["rel_alt"]) for i, e in up.items()} == {0: 2, 1: 3, 2: 4}  # each its own takeoff altitude
+    assert {e["mode"] for e in up.values()} <= {"TAKEOFF", "HOLD"}  # PX4's names, from the API link
+    assert sorted(e["vehicle"] for e in events if e["step"] == "landed") == [0, 1, 2]
+    for n in range(VEHICLES):
+        assert "MIS_TAKEOFF_ALT" in (tmp_path / f"fc{n}.params").read_text()
