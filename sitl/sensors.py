@@ -85,6 +85,7 @@ class SensorFrame:
     temperature: float
     fields_updated: int
     gps_velocity: np.ndarray | None = None  # NED, m/s, on the frames a GPS sample is due
+    gps_position_error: np.ndarray | None = None  # NED, m: the fix's error on those frames
 
 
 class SensorModel:
@@ -96,6 +97,13 @@ class SensorModel:
         self._last_pressure = pressure_hpa(FIELD_ALTITUDE_MSL_M)
         self._last_alt = FIELD_ALTITUDE_MSL_M
         self._figures = imu_figures(profile)
+        # the fix's wander draws from a stream of its own, so that adding it left every other
+        # sample (and so every flight) as it was
+        self._gps_rng = np.random.default_rng([seed, 1])
+        self._gps_error = np.zeros(3)
+        self._gps_sigma = profile.gps_position_noise * np.array([1.0, 1.0, 1.5])
+        if profile.gps_every:
+            self._gps_error = self._gps_sigma * self._gps_rng.standard_normal(3)  # stationary from the start
 
     def measure(self, state: np.ndarray, accel_world: np.ndarray) -> SensorFrame:
         """One IMU frame (and a baro sample every ``profile.baro_every`` frames)."""
@@ -110,8 +118,20 @@ class SensorModel:
             self._last_alt = alt
             self._last_pressure = pressure_hpa(alt)
             fields |= BARO_BITS
-        gps = None
+        gps = error = None
         if p.gps_every and self.frame % p.gps_every == 0:
             gps = state[3:6] + p.gps_velocity_noise * noise[10:13]
+            error = self._gps_wander(p.gps_every / p.imu_rate_hz)
         self.frame += 1
-        return SensorFrame(gyro, accel, mag, self._last_pressure, self._last_alt, 20.0, fields, gps)
+        return SensorFrame(gyro, accel, mag, self._last_pressure, self._last_alt, 20.0, fields, gps, error)
+
+    def _gps_wander(self, dt: float) -> np.ndarray:
+        """The fix's error, a first-order Gauss-Markov process: ``e_k+1 = a e_k + sqrt(1 - a^2) sigma w``
+        with ``a = exp(-dt / tau)``, stationary at ``sigma`` (1.5 sigma vertically)."""
+        if self.profile.gps_position_noise <= 0.0:
+            return np.zeros(3)
+        a = np.exp(-dt / self.profile.gps_position_tau)
+        self._gps_error = a * self._gps_error + np.sqrt(1.0 - a * a) * self._gps_sigma * self._gps_rng.standard_normal(
+            3
+        )
+        return self._gps_error.copy()

@@ -134,7 +134,7 @@ class PlantServer:
         )
         frame: tuple = (sensor,)
         if s.gps_velocity is not None:
-            frame = (self._hil_gps(time_usec, x, s.gps_velocity), *frame)
+            frame = (self._hil_gps(time_usec, x[0:3] + s.gps_position_error, s.gps_velocity), *frame)
         if self.frame % self.battery_every == 0:
             frame = (battery_message(self.battery), *frame)
         # The truth goes every frame when the controller flies on it (ideal), else with the baro.
@@ -143,19 +143,20 @@ class PlantServer:
         return frame
 
     @staticmethod
-    def _hil_gps(time_usec: int, x: np.ndarray, velocity: np.ndarray):
-        """HIL_GPS: a 3D fix at the local position (about GPS_ORIGIN) and the measured velocity."""
+    def _hil_gps(time_usec: int, position: np.ndarray, velocity: np.ndarray):
+        """HIL_GPS: a 3D fix at ``position`` (NED about GPS_ORIGIN: the truth and the fix's error) and the
+        measured velocity. eph and epv are dilutions of precision (HDOP and VDOP x 100) of a good fix."""
         lat0, lon0, alt0 = GPS_ORIGIN
-        lat = lat0 + math.degrees(x[0] / EARTH_RADIUS_M)
-        lon = lon0 + math.degrees(x[1] / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
+        lat = lat0 + math.degrees(position[0] / EARTH_RADIUS_M)
+        lon = lon0 + math.degrees(position[1] / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
         vn, ve, vd = (round(float(v) * 100.0) for v in velocity)
         return mavlink.MAVLink_hil_gps_message(
             time_usec,
             3,  # 3D fix
             round(lat * 1e7),
             round(lon * 1e7),
-            round((alt0 - x[2]) * 1000.0),
-            80,  # eph, epv (cm): a good fix
+            round((alt0 - position[2]) * 1000.0),
+            80,  # eph, epv: HDOP 0.8, VDOP 1.2
             120,
             round(math.hypot(vn, ve)),
             vn,

@@ -34,6 +34,8 @@ class Profile:
     actuator_latency_frames: int
     gps_rate_hz: float = 0.0  # GPS velocity (HIL_GPS); 0: no GPS
     gps_velocity_noise: float = 0.0  # m/s
+    gps_position_noise: float = 0.0  # m, 1 sigma, horizontal (vertical 1.5 times): the fix's wander
+    gps_position_tau: float = 10.0  # s: that wander's correlation time (a first-order Gauss-Markov error)
 
     @property
     def baro_every(self) -> int:
@@ -61,7 +63,7 @@ def load_profile(name_or_path: str) -> Profile:
             )
     data = read_toml(path, "profile")
     names = {f.name for f in fields(Profile)} - {"name"}
-    optional = {"gps_rate_hz", "gps_velocity_noise"}
+    optional = {"gps_rate_hz", "gps_velocity_noise", "gps_position_noise", "gps_position_tau"}
     unknown = sorted(set(data) - names)
     missing = sorted(names - optional - set(data))
     if unknown or missing:
@@ -82,4 +84,6 @@ def load_profile(name_or_path: str) -> Profile:
     for key in optional & set(data):
         if not (isinstance(data[key], (int, float)) and data[key] >= 0 and math.isfinite(data[key])):
             raise ValueError(f"{path}: {key} must be a number, 0 or more")
+    if "gps_position_tau" in data and not data["gps_position_tau"] > 0:
+        raise ValueError(f"{path}: gps_position_tau must be above 0 s")
     return Profile(name=path.stem, **data)
