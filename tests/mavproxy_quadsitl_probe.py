@@ -4,7 +4,8 @@ Loaded with ``mavproxy.py --non-interactive --cmd "module load mavproxy_quadsitl
 folder on PYTHONPATH). It types MAVProxy's own commands, as a user would, one step at a time, and
 prints one ``PROBE`` line per step for the test to read: the parameters listed (and how long
 after the first heartbeat), ``param show FC_CTRL``, ``bat`` (its battery module's report, once a
-BATTERY_STATUS came), ``mode GUIDED``, ``arm throttle``,
+BATTERY_STATUS came), ``status GLOBAL_POSITION_INT`` (the position its map draws, once one came:
+a profile with a GPS), ``mode GUIDED``, ``arm throttle``,
 ``disarm``, then ``PROBE done``. With ``QUADSITL_PROBE_SET="NAME VALUE"`` in the environment, it
 types ``param set NAME VALUE`` while armed and waits for fc's PARAM_VALUE before it disarms.
 """
@@ -32,6 +33,8 @@ class QuadsitlProbe(mp_module.MPModule):
         self.to_set = os.environ.get("QUADSITL_PROBE_SET", "").split()
         self.param_values: dict[str, float] = {}
         self.battery_seen = False
+        self.position_seen = False
+        self.arm_tried = 0.0
 
     def say(self, text: str) -> None:
         print(f"PROBE {text}", flush=True)
@@ -57,6 +60,8 @@ class QuadsitlProbe(mp_module.MPModule):
             self.say(f"statustext {m.text}")
         elif kind == "BATTERY_STATUS":
             self.battery_seen = True
+        elif kind == "GLOBAL_POSITION_INT":
+            self.position_seen = True
 
     def idle_task(self) -> None:
         now = time.monotonic()
@@ -71,6 +76,10 @@ class QuadsitlProbe(mp_module.MPModule):
                 self.next("battery")
         elif self.step == "battery" and self.battery_seen:
             self.command("bat")
+            self.next("position")
+        elif self.step == "position" and (self.position_seen or now - self.step_t > 3.0):
+            if self.position_seen:
+                self.command("status GLOBAL_POSITION_INT")
             self.next("guided")
         elif self.step == "guided" and now - self.step_t > 0.5:
             self.command("mode GUIDED")
@@ -78,7 +87,11 @@ class QuadsitlProbe(mp_module.MPModule):
         elif self.step == "wait guided" and self.mode == 4:
             self.say("mode GUIDED")
             self.command("arm throttle")
+            self.arm_tried = now
             self.next("wait armed")
+        elif self.step == "wait armed" and not self.armed and now - self.arm_tried > 2.0:
+            self.command("arm throttle")  # a pre-arm check may still fail while the estimator settles
+            self.arm_tried = now
         elif self.step == "wait armed" and self.armed:
             self.say("armed")
             if self.to_set:

@@ -6,14 +6,17 @@ A client we wrote would agree with our own mistakes; these do not. Both are test
 import contextlib
 import json
 import os
+import re
 import select
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import pytest
 from gcs_script import fc_process, free_udp_port
 
+from fc.model.frames import GPS_ORIGIN
 from fc.process.params import SPECS
 from groundstation.tlog import ANSWERS, read_tlog, requests_answered
 
@@ -67,7 +70,7 @@ def _all_answered(tlog) -> dict:
 
 
 def test_mavproxy_lists_the_parameters_switches_to_guided_arms_disarms_and_reads_statustext(tmp_path):
-    with fc_process("--profile", "ideal", "--tlog", str(tmp_path / "fc.tlog")) as (fc, port):
+    with fc_process("--tlog", str(tmp_path / "fc.tlog")) as (fc, port):  # realistic: a GPS, for the map
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
         cmd = [
             sys.executable,
@@ -94,6 +97,9 @@ def test_mavproxy_lists_the_parameters_switches_to_guided_arms_disarms_and_reads
     assert "statustext armed" in probe and "statustext disarmed" in probe
     assert "fence breach" not in text  # the altitude fence is reported present, enabled and healthy
     assert "Flight battery:   100%" in text  # MAVProxy's battery module, from fc's BATTERY_STATUS
+    (position,) = [line for line in lines if "GLOBAL_POSITION_INT {" in line]  # what its map draws
+    lat, lon = (int(re.search(rf"\b{k} : (-?\d+)", position).group(1)) for k in ("lat", "lon"))
+    assert lat == pytest.approx(GPS_ORIGIN[0] * 1e7, abs=300) and lon == pytest.approx(GPS_ORIGIN[1] * 1e7, abs=500)
     assert "Traceback" not in fc.output
     asked = _all_answered(tmp_path / "fc.tlog")
     assert "PARAM_REQUEST_LIST" in asked and "COMMAND_LONG 400" in asked  # the list, and the arm
