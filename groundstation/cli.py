@@ -231,7 +231,7 @@ station has sent a heartbeat for FS_GCS_TIMEOUT (5 s), so chain them quickly or 
 
 
 def _vehicle_commands(sub) -> None:
-    from groundstation.client import DEFAULT_CONNECT
+    from groundstation.link.client import DEFAULT_CONNECT
 
     def add(name: str, help_text: str, handler) -> argparse.ArgumentParser:
         p = sub.add_parser(
@@ -379,14 +379,14 @@ def _log_commands(sub) -> None:
 
 
 def _vehicle(args: argparse.Namespace):
-    from groundstation.client import Vehicle
+    from groundstation.link.client import Vehicle
 
     return Vehicle(args.connect, args.timeout, args.signing_key, args.sysid)
 
 
 def _cmd_status(args: argparse.Namespace) -> int:
     if args.watch:
-        from groundstation.watch import watch
+        from groundstation.link.watch import watch
 
         return watch(_vehicle(args))
     state = _vehicle(args).state()
@@ -432,7 +432,7 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
 
 
 def _cmd_land(args: argparse.Namespace) -> int:
-    from groundstation.client import land_and_wait
+    from groundstation.link.client import land_and_wait
 
     v = _vehicle(args)
     if args.wait:
@@ -478,7 +478,7 @@ def _cmd_altitude(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from groundstation.client import demo
+    from groundstation.link.client import demo
 
     if not (math.isfinite(args.roll) and abs(args.roll) < 90):
         raise ValueError("--roll must be between -90 and 90 degrees")
@@ -505,7 +505,7 @@ def _cmd_param(args: argparse.Namespace) -> int:
 
 
 def _cmd_fly(args: argparse.Namespace) -> int:
-    from groundstation.fly import fly_scenario
+    from groundstation.link.fly import fly_scenario
     from groundstation.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
@@ -536,7 +536,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
-    from groundstation.tlog import record
+    from groundstation.link.tlog import record
 
     _check_writable(args.file)
     print(f"recording {args.connect} to {args.file} (Ctrl-C stops)", file=sys.stderr)
@@ -546,7 +546,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from groundstation.tlog import read_tlog, replay
+    from groundstation.link.tlog import read_tlog, replay
 
     log = read_tlog(args.file)
     if args.refly:
@@ -560,8 +560,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _refly(args: argparse.Namespace, log) -> int:
-    from groundstation.client import DEFAULT_CONNECT, Vehicle
-    from groundstation.refly import recorded_setpoints, refly
+    from groundstation.link.client import DEFAULT_CONNECT, Vehicle
+    from groundstation.link.refly import recorded_setpoints, refly
     from groundstation.report import side_by_side
 
     recorded_setpoints(log.messages, args.file)  # a log with nothing to fly is an error before connecting
@@ -576,7 +576,7 @@ def _refly(args: argparse.Namespace, log) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from groundstation.tlog import flight_report, read_tlog
+    from groundstation.link.tlog import flight_report, read_tlog
 
     log = read_tlog(args.file)
     window = None
@@ -606,9 +606,9 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from fc.control.law_loader import load_law
-    from groundstation.paper import SCENARIO_DIR
-    from groundstation.paper_document import write_reproduction
-    from groundstation.reproduction import plan, run_all
+    from groundstation.paper.document import write_reproduction
+    from groundstation.paper.numbers import SCENARIO_DIR
+    from groundstation.paper.reproduction import plan, run_all
 
     if args.jobs is not None and args.jobs < 1:
         raise ValueError(f"--jobs {args.jobs} must be at least 1")
@@ -618,7 +618,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     _check_writable(str(out / ".write-test"))
     (out / ".write-test").unlink()
     start = time.perf_counter()
-    from groundstation.paper import CONTROLLERS
+    from groundstation.paper.numbers import CONTROLLERS
 
     extra = [load_law(c).spec for c in args.controller]  # a law that cannot fly: one line, exit 2, now
     outcomes = run_all(plan(controllers=(*CONTROLLERS, *extra)), jobs=args.jobs)
@@ -634,7 +634,7 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    from groundstation.calibrate import calibrate
+    from groundstation.paper.calibrate import calibrate
 
     calibrate()
     return EXIT_OK

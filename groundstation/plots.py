@@ -47,7 +47,7 @@ def plot_telemetry(messages: list, path: str, title: str = "") -> None:
     """A recorded flight (tlog records, or ``gcs fly``'s recording): attitude and altitude
     against the targets the vehicle reported, the rotor outputs, and the modes (shaded) and
     events (marked) on the vehicle's time axis."""
-    from groundstation.tlog import _held, telemetry_series
+    from groundstation.link.tlog import _held, telemetry_series
 
     s = telemetry_series(messages)
     if len(s["t"]) < 2:

@@ -214,8 +214,8 @@ def simulate_fc(scenario: Scenario, config: FcSimConfig, say=lambda line: None) 
     """Fly ``scenario`` as ``gcs fly`` flies it against ``fc --lockstep --profile P --seed S
     --params F``: the same autopilot, plant, sensors, messages and judging, with no wire."""
     from fc.model.frames import quats_to_euler
-    from groundstation.fly import fly_scenario
-    from groundstation.simulated_vehicle import SimulatedVehicle
+    from groundstation.link.fly import fly_scenario
+    from groundstation.link.simulated_vehicle import SimulatedVehicle
     from sitl.inprocess import InProcessVehicle
 
     table = fc_parameters(config)

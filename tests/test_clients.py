@@ -18,7 +18,7 @@ from gcs_script import fc_process, free_udp_port
 
 from fc.model.frames import GPS_ORIGIN
 from fc.process.params import SPECS
-from groundstation.tlog import ANSWERS, read_tlog, requests_answered
+from groundstation.link.tlog import ANSWERS, read_tlog, requests_answered
 
 HERE = Path(__file__).resolve().parent
 

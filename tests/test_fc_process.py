@@ -442,7 +442,7 @@ def _wait_for_line(proc, text: str, timeout: float = 10.0) -> str:
 
 
 def test_with_a_signing_key_fc_signs_everything_and_obeys_only_signed_commands():
-    from groundstation.client import Vehicle, VehicleError, arm_when_ready
+    from groundstation.link.client import Vehicle, VehicleError, arm_when_ready
 
     key = signing_key("correct horse battery staple")
     with fc_process("--signing-key", "correct horse battery staple") as (proc, port):

@@ -11,7 +11,7 @@ import sys
 import pytest
 from gcs_script import fc_process
 
-from groundstation.tlog import TlogError, flight_report, read_tlog
+from groundstation.link.tlog import TlogError, flight_report, read_tlog
 
 SCENARIO = """\
 name = "roll-20-step"

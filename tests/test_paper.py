@@ -4,10 +4,10 @@ import json
 
 import pytest
 
-from groundstation.paper import CASES, CHANNELS, CONTROLLERS, PAPER_CONTROLLERS, PAPER_NUMBERS, TABLES
-from groundstation.paper_document import write_reproduction
-from groundstation.paper_report import Results, table_markdown, verdicts
-from groundstation.reproduction import RunOutcome, RunSpec, run_all
+from groundstation.paper.document import write_reproduction
+from groundstation.paper.numbers import CASES, CHANNELS, CONTROLLERS, PAPER_CONTROLLERS, PAPER_NUMBERS, TABLES
+from groundstation.paper.report import Results, table_markdown, verdicts
+from groundstation.paper.reproduction import RunOutcome, RunSpec, run_all
 
 
 def _fake(values):

@@ -13,8 +13,8 @@ from fc.control.gain_sets import GAIN_SETS, gain_set
 from fc.control.gains import GainError
 from fc.model.signals import setpoints_from_euler
 from fc.model.vehicle import VehicleParams
-from groundstation.calibrate import fit_parameter
-from groundstation.paper import CONTROLLERS, PAPER_NUMBERS, SCENARIO_DIR
+from groundstation.paper.calibrate import fit_parameter
+from groundstation.paper.numbers import CONTROLLERS, PAPER_NUMBERS, SCENARIO_DIR
 from groundstation.scenario import load_scenario, parse_scenario
 from groundstation.sim import SimConfig, simulate
 

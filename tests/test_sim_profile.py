@@ -117,8 +117,8 @@ def test_bad_fc_mode_input_is_one_line_before_anything_flies(files, extra, messa
 def test_a_refused_retry_still_says_why():
     """fc says a refusal's reason at most once a second; an arming retry inside that second is
     refused with no new STATUSTEXT, and the ground station repeats the reason it was given."""
-    from groundstation.client import arm_when_ready
-    from groundstation.simulated_vehicle import SimulatedVehicle
+    from groundstation.link.client import arm_when_ready
+    from groundstation.link.simulated_vehicle import SimulatedVehicle
     from sitl.inprocess import InProcessVehicle
 
     v = SimulatedVehicle(InProcessVehicle(profile="realistic", seed=1, gcs_socket=False))

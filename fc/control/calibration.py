@@ -1,6 +1,6 @@
 """The fitted values of the reference controllers, in one place: ``fc/data/calibration.toml``.
 
-That file is written by ``gcs calibrate`` (``groundstation/calibrate.py``), which fits
+That file is written by ``gcs calibrate`` (``groundstation/paper/calibrate.py``), which fits
 Nonlinear1's two LQR weights and Nonlinear3's gamma to the paper's Table 2 settling times, and
 records the targets it fitted and what it reached. Nothing else in the project writes it.
 """

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from groundstation.paper import (
+from groundstation.paper.numbers import (
     BORROWED_ALTITUDE,
     CASES,
     CHANNELS,
@@ -17,7 +17,7 @@ from groundstation.paper import (
     PAPER_NUMBERS,
     TABLES,
 )
-from groundstation.reproduction import RATE_STUDY_LAGS, RATE_STUDY_RATES, RunOutcome
+from groundstation.paper.reproduction import RATE_STUDY_LAGS, RATE_STUDY_RATES, RunOutcome
 
 COMMANDED = {1: ("roll",), 2: ("yaw",), 3: ("altitude",), 4: ("roll", "yaw", "altitude")}
 """The channels each case moves (PAPER_NOTES section 5)."""

@@ -20,7 +20,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mavlink  # every dialect: QGroundControl's tlogs, ArduPilot's
 
 from fc.process.link import tlog_record
-from groundstation.client import is_armed, is_vehicle_heartbeat, mode_name
+from groundstation.link.client import is_armed, is_vehicle_heartbeat, mode_name
 from groundstation.metrics import FIXED_BAND, channel_metrics
 
 STX_V1, STX_V2 = 0xFE, 0xFD

@@ -13,7 +13,7 @@ import threading
 import time
 from collections import deque
 
-from groundstation.client import Vehicle, is_armed, is_vehicle_heartbeat, mode_name
+from groundstation.link.client import Vehicle, is_armed, is_vehicle_heartbeat, mode_name
 
 REFRESH_HZ = 10.0
 TEXT_LINES = 6

@@ -15,11 +15,11 @@ from collections import deque
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.process.autopilot import COMPONENT_ID, SYSTEM_ID
-from groundstation.client import Vehicle, VehicleError, is_vehicle_heartbeat
+from groundstation.link.client import Vehicle, VehicleError, is_vehicle_heartbeat
 from sitl.inprocess import InProcessVehicle
 
 GCS_SYSTEM, GCS_COMPONENT = 255, 190
-"""The ids ``groundstation.client.Vehicle`` sends with."""
+"""The ids ``groundstation.link.client.Vehicle`` sends with."""
 HEARTBEAT_PERIOD_S = 0.5
 BOOT_LIMIT_S = 10.0
 """Vehicle seconds to wait for the autopilot's first ready heartbeat."""

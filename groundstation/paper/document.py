@@ -7,9 +7,9 @@ import json
 from pathlib import Path
 
 from fc.control.calibration import CALIBRATION_FILE
-from groundstation.paper import TABLES
-from groundstation.paper_figures import write_figures
-from groundstation.paper_report import (
+from groundstation.paper.figures import write_figures
+from groundstation.paper.numbers import TABLES
+from groundstation.paper.report import (
     Results,
     convergence_markdown,
     corner_markdown,
@@ -19,7 +19,7 @@ from groundstation.paper_report import (
     verdicts,
     verdicts_markdown,
 )
-from groundstation.reproduction import RunOutcome
+from groundstation.paper.reproduction import RunOutcome
 
 FIGURES = "paper-figures"
 

@@ -18,7 +18,7 @@ import numpy as np
 from fc.control.gain_sets import gain_set
 from fc.model.vehicle import VehicleParams
 from groundstation.metrics import attitude_error_deg, response_channels
-from groundstation.paper import CASES, CONTROLLERS, CORNERS, PAPER_SCENARIOS, SCENARIO_DIR
+from groundstation.paper.numbers import CASES, CONTROLLERS, CORNERS, PAPER_SCENARIOS, SCENARIO_DIR
 from groundstation.scenario import load_scenario
 from groundstation.sim import DEFAULT_RATE_HZ, SimConfig, simulate
 

@@ -6,7 +6,7 @@ streams the scenario's references as SET_ATTITUDE_TARGET (quaternion and Omega_d
 SET_POSITION_TARGET_LOCAL_NED (z, vz, afz), 50 pairs a second of the vehicle's own clock
 (``time_boot_ms``), so it works at ``fc --speedup N`` and ``--lockstep`` too. Meanwhile it asks
 for the judged streams at the loop rate. It then lands. The metrics come from the vehicle's
-telemetry through ``groundstation.tlog.flight_report``: what was flown is judged against what
+telemetry through ``groundstation.link.tlog.flight_report``: what was flown is judged against what
 the vehicle said it was tracking.
 """
 
@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable
 
 from fc.process.autopilot import ATT_IGNORE_THRUST, POS_VERTICAL_ONLY
-from groundstation.client import (
+from groundstation.link.client import (
     Vehicle,
     arm_when_ready,
     is_armed,
@@ -27,8 +27,8 @@ from groundstation.client import (
     mode_name,
     take_off,
 )
+from groundstation.link.tlog import flight_report
 from groundstation.scenario import Scenario
-from groundstation.tlog import flight_report
 
 SETPOINT_TABLE_HZ = 250.0
 SETPOINT_SEND_HZ = 50.0

@@ -14,7 +14,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-SCENARIO_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 PAPER_CONTROLLERS = ("proposed", "nonlinear1", "nonlinear2", "nonlinear3")
 """The paper's four, in its order; ``nonlinear2-derived`` is flown beside them as a fifth."""
 CONTROLLERS = (*PAPER_CONTROLLERS, "nonlinear2-derived")
@@ -53,7 +53,7 @@ class PaperNumbers:
 
     @classmethod
     def load(cls, path: Path | None = None) -> PaperNumbers:
-        path = path or Path(__file__).resolve().parent / "data" / "paper_numbers.toml"
+        path = path or Path(__file__).resolve().parents[1] / "data" / "paper_numbers.toml"
         return cls(tomllib.loads(path.read_text(encoding="utf-8")))
 
     def title(self, table: str) -> str:

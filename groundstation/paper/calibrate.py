@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from fc.control.calibration import CALIBRATION_FILE
-from groundstation.paper import PAPER_NUMBERS, SCENARIO_DIR
+from groundstation.paper.numbers import PAPER_NUMBERS, SCENARIO_DIR
 from groundstation.scenario import load_scenario
 from groundstation.sim import DEFAULT_RATE_HZ, SimConfig, simulate
 

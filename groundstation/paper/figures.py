@@ -10,9 +10,9 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 
-from groundstation.paper import CASES, CHANNELS, CORNERS
-from groundstation.paper_report import Results
-from groundstation.reproduction import RATE_STUDY_LAGS, RATE_STUDY_RATES
+from groundstation.paper.numbers import CASES, CHANNELS, CORNERS
+from groundstation.paper.report import Results
+from groundstation.paper.reproduction import RATE_STUDY_LAGS, RATE_STUDY_RATES
 
 STYLE = {
     "proposed": {"color": "C0", "lw": 1.8},

@@ -3,9 +3,9 @@
 
 The setpoints are the ground station's own SET_ATTITUDE_TARGET and SET_POSITION_TARGET_LOCAL_NED
 in the log (``gcs fly --tlog`` and ``fc --tlog`` both keep them), held between messages, at the
-recorded pace. They are flown through ``groundstation.fly`` as a scenario would be: arm, take
+recorded pace. They are flown through ``groundstation.link.fly`` as a scenario would be: arm, take
 off to the first altitude target, settle, stream them, land. Both flights are judged by
-``groundstation.tlog.flight_report`` over their setpoint windows.
+``groundstation.link.tlog.flight_report`` over their setpoint windows.
 """
 
 from __future__ import annotations
@@ -24,12 +24,12 @@ from fc.process.autopilot import (
     POS_IGNORE_VZ,
     POS_IGNORE_Z,
 )
-from groundstation.tlog import flight_report
+from groundstation.link.tlog import flight_report
 
 
 @dataclass(frozen=True)
 class RecordedSetpoints:
-    """A tlog's setpoints as ``groundstation.fly`` flies a scenario: ``setpoints(rate)`` is the
+    """A tlog's setpoints as ``groundstation.link.fly`` flies a scenario: ``setpoints(rate)`` is the
     (n, 13) table of what was held at each tick, from the first setpoint on."""
 
     name: str
@@ -97,7 +97,7 @@ def recorded_setpoints(messages: list, name: str) -> RecordedSetpoints:
 
 def refly(v, messages: list, name: str, say=print) -> tuple[dict, dict]:
     """Fly a tlog's setpoints again on vehicle ``v``; the (recorded, new) flight reports."""
-    from groundstation.fly import fly_scenario
+    from groundstation.link.fly import fly_scenario
 
     recorded = recorded_setpoints(messages, name)
     before = flight_report(messages, recorded.window)
