@@ -42,7 +42,9 @@ two links, two dialects (docs/sitl.md, "Dialects"), as PX4's SITL:
 several vehicles: fc --instance N: system id N + 1, offboard API port 14540 + N, the GCS port
 shared (14550); `gcs --sysid N+1 ...` picks one.
 failsafes: setpoints silent for FS_SP_TIMEOUT (1 s) -> ALT_HOLD; GCS heartbeats silent for
-FS_GCS_TIMEOUT (5 s) while armed -> LAND. Timeouts count vehicle time.
+FS_GCS_TIMEOUT (5 s) while armed -> LAND; above FENCE_ALT_MAX (100 m) -> LAND (FENCE_ACTION);
+the battery below BATT_LOW_VOLT (10.5 V) for BATT_LOW_TIMER (10 s) -> LAND (BATT_FS_LOW_ACT).
+Timeouts count vehicle time.
 """
 
 

@@ -233,16 +233,20 @@ def test_fc_refuses_to_start_with_a_law_it_cannot_fly(tmp_path):
     assert "controller" not in done.stdout  # it never said what it flies: it flies nothing
 
 
-BREAKING = PD.replace(
-    "    out[0] = mass(vehicle)", "    memory[0] += dt\n    out[0] = mass(vehicle)"
-).replace('"""A quaternion PD law."""', '"""A quaternion PD law, broken after 2 s."""\nimport math\nMEMORY = 1')
-BROKEN_AFTER_2_S = {
-    "nan": "\n    if memory[0] >= 2.0:\n        out[0] = math.nan\n",
-    "tumble": "\n    if memory[0] >= 2.0:\n        out[1] = 1.0\n",
-}
+# One law, one compile, broken after 2 s in the way its FAULT gain says: 0 a NaN thrust, 1 a
+# torque that tumbles it. The same text serves every test below, so numba compiles it once.
+BREAKING = (
+    PD.replace("    out[0] = mass(vehicle)", "    memory[0] += dt\n    out[0] = mass(vehicle)")
+    .replace('"""A quaternion PD law."""', '"""A quaternion PD law, broken after 2 s."""\nimport math\nMEMORY = 1')
+    .replace('    "kd": Gain(', '    "fault": Gain(0.0, "", 0.0, 1.0, "0: NaN thrust, 1: tumble"),\n    "kd": Gain(')
+    .format(name="pd-breaking")
+    + "\n    if memory[0] >= 2.0:\n        if gains[G.fault] < 0.5:\n            out[0] = math.nan\n"
+    + "        else:\n            out[1] = 1.0\n"
+)
+FAULTS = {"nan": 0.0, "tumble": 1.0}
 
 
-@pytest.mark.parametrize("kind", sorted(BROKEN_AFTER_2_S))
+@pytest.mark.parametrize("kind", sorted(FAULTS))
 def test_the_engines_guard_flies_as_fcs_guard_in_process(tmp_path, kind):
     """A campaign's guard (the batched engine, no time budget) trips when fc's GuardedController
     does, and the fallback's flight that follows is the same flight to 1e-9."""
@@ -259,13 +263,14 @@ def test_the_engines_guard_flies_as_fcs_guard_in_process(tmp_path, kind):
     from sitl.lockstep import fly as fly_lockstep
     from sitl.plant import Plant
 
-    law = tmp_path / f"pd_{kind}.py"
-    law.write_text(BREAKING.format(name=f"pd-{kind}") + BROKEN_AFTER_2_S[kind])
+    law = tmp_path / "pd_breaking.py"
+    law.write_text(BREAKING)
     s = load_scenario(SCENARIOS / "roll-45-step.toml")
     v, rate = VehicleParams(), 4000.0
-    batch = fly(s, str(law), v, [v, v], rate, guard=Envelope())
+    fault = {"fault": FAULTS[kind]}
+    batch = fly(s, str(law), v, [v, v], rate, guard=Envelope(), gains=fault)
     guarded = GuardedController(
-        make_controller(str(law), v, rate), fallback_controller(v, rate), Envelope(), math.inf, rate
+        make_controller(str(law), v, rate, **fault), fallback_controller(v, rate), Envelope(), math.inf, rate
     )
     record = fly_lockstep(
         Plant(v, rate, ground=False, state=hover_state(s.initial_altitude)),
@@ -290,7 +295,7 @@ def test_a_campaigns_rows_say_when_the_guard_rescued_a_users_law(tmp_path):
     from groundstation.campaign.runner import batches, run_batch
     from groundstation.campaign.spec import load_campaign
 
-    (tmp_path / "pd_nan.py").write_text(BREAKING.format(name="pd-nan") + BROKEN_AFTER_2_S["nan"])
+    (tmp_path / "pd_nan.py").write_text(BREAKING)  # FAULT 0, its default: a NaN thrust after 2 s
     (tmp_path / "c.toml").write_text(
         f'name = "rescue"\nscenarios = ["{SCENARIOS / "roll-45-step.toml"}"]\n'
         'controllers = ["proposed", "pd_nan.py"]\nlevels = [0.0]\nsamples = 2\nseed = 4\nrate_hz = 4000\n'
@@ -298,7 +303,7 @@ def test_a_campaigns_rows_say_when_the_guard_rescued_a_users_law(tmp_path):
     campaign = load_campaign(tmp_path / "c.toml")
     rows = [row for b in batches(campaign) for row in run_batch(campaign, b)]
     paper = [r for r in rows if r["controller"] == "proposed"]
-    mine = [r for r in rows if r["controller"] == "pd-nan"]
+    mine = [r for r in rows if r["controller"] == "pd-breaking"]
     assert all(not r["guard_tripped"] and r["guard_reason"] is None and r["success"] for r in paper)
     assert all(r["guard_tripped"] and r["guard_reason"] == "tick returned a non-finite wrench" for r in mine)
     assert all(r["guard_at_s"] == pytest.approx(2.0, abs=1e-3) for r in mine)
