@@ -265,9 +265,10 @@ class FlightControllerProcess:
         if not messages:
             return
         for link, dialect in self.links:
+            out = messages
             if dialect is not self.gcs_dialect:  # the same streams; the heartbeat in the link's dialect
-                messages = [self.autopilot.heartbeat(dialect) if m.get_type() == "HEARTBEAT" else m for m in messages]
-            link.send(*messages)
+                out = [self.autopilot.heartbeat(dialect) if m.get_type() == "HEARTBEAT" else m for m in messages]
+            link.send(*out)
 
     # ---- loops -----------------------------------------------------------------------------
     def run(self) -> int:

@@ -26,6 +26,7 @@ from fc.process.modes import ALT_HOLD, GUIDED, GUIDED_NOGPS, LAND
 # PX4's custom modes (PX4's src/modules/commander/px4_custom_mode.h)
 PX4_MANUAL, PX4_ALTCTL, PX4_POSCTL, PX4_AUTO, PX4_ACRO, PX4_OFFBOARD, PX4_STABILIZED, PX4_RATTITUDE = range(1, 9)
 PX4_AUTO_READY, PX4_AUTO_TAKEOFF, PX4_AUTO_LOITER, PX4_AUTO_MISSION, PX4_AUTO_RTL, PX4_AUTO_LAND = range(1, 7)
+PX4_AUTO_RTGS = 7  # return to ground station
 PX4_MAIN_NAMES = {
     PX4_MANUAL: "MANUAL",
     PX4_ALTCTL: "ALTCTL",
@@ -43,7 +44,7 @@ PX4_AUTO_NAMES = {
     PX4_AUTO_MISSION: "MISSION",
     PX4_AUTO_RTL: "RTL",
     PX4_AUTO_LAND: "LAND",
-    7: "RTGS",
+    PX4_AUTO_RTGS: "RTGS",
     8: "FOLLOW_TARGET",
     9: "PRECLAND",
 }
@@ -108,7 +109,7 @@ def px4_request(main: int, sub: int) -> ModeRequest:
         return ModeRequest(LAND)
     if main == PX4_AUTO and sub == PX4_AUTO_TAKEOFF:
         return ModeRequest(None, takeoff=True)
-    if main == PX4_AUTO and sub in (PX4_AUTO_RTL, 7):
+    if main == PX4_AUTO and sub in (PX4_AUTO_RTL, PX4_AUTO_RTGS):
         return ModeRequest(None, f"{name} refused: {NO_POSITION} to return with; use AUTO.LAND")
     if main == PX4_AUTO and sub == PX4_AUTO_MISSION:
         return ModeRequest(None, f"{name} refused: no missions ({NO_POSITION})")

@@ -120,9 +120,9 @@ class Commands:
             self._set_mode(mode, t, keep_setpoints=True)
         elif mode != self.mode or request.hold != self.hold_label:
             self._set_mode(mode, t, hold_label=request.hold)
-        if request.text:
+        if request.text:  # how it is flown, said once here (an ACCEPTED ack's text would say it again)
             self._event(request.text)
-        return ACCEPTED, request.text
+        return ACCEPTED, ""
 
     def _takeoff(self, altitude: float, t: float) -> tuple[int, str]:
         if not self.armed:
