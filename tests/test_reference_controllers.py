@@ -20,7 +20,10 @@ from groundstation.sim import SimConfig, simulate
 
 
 def test_every_controller_is_selectable_by_name():
-    assert set(controller_names()) == {"proposed", "nonlinear1", "nonlinear2", "nonlinear2-derived", "nonlinear3"}
+    assert set(controller_names()) == {
+        *("proposed", "nonlinear1", "nonlinear2", "nonlinear2-derived", "nonlinear3"),
+        *("indi", "proposed-robust", "cascade"),
+    }
     with pytest.raises(ValueError, match="unknown controller 'pid'"):
         make_controller("pid", VehicleParams())
 

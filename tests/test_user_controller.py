@@ -168,7 +168,7 @@ def test_a_user_laws_gains_are_fc_parameters_set_in_flight(tmp_path):
         finally:
             g.close()
     values = {m.param_id: m.param_value for _, m in g.log if m.get_type() == "PARAM_VALUE"}
-    assert values["FC_CTRL"] == 5 and values["GRD_FALLBACK"] == 0
+    assert values["FC_CTRL"] == 8 and values["GRD_FALLBACK"] == 0  # after the eight built-ins
     assert {"U_ATT_P", "U_RATE_I", "U_VZ_I", "GRD_TILT_MAX", "GRD_BUDGET_MS", "GRD_REARM"} <= set(values)
     assert values["U_RATE_P"] == 30.0  # the second, out of its declared bounds [0, 400], was refused
     assert any("U_RATE_P refused" in s and "400" in s for s in g.statustexts), g.statustexts

@@ -47,8 +47,12 @@ BUILTIN_LAWS: dict[str, str] = {
     "nonlinear2": "fc.control.controllers.nonlinear2:LAW",
     "nonlinear3": "fc.control.controllers.nonlinear3:LAW",
     "nonlinear2-derived": "fc.control.controllers.nonlinear2:LAW_DERIVED",
+    "indi": "fc.control.controllers.indi:LAW",
+    "proposed-robust": "fc.control.controllers.proposed_robust:LAW",
+    "cascade": "fc.control.controllers.cascade:LAW",
 }
-"""The paper's four, plus Nonlinear2 as derived (its printed law is not the derivation)."""
+"""The paper's four, plus Nonlinear2 as derived (its printed law is not the derivation), then the
+robust laws of docs/findings.md ("Robust laws"). FC_CTRL numbers them in this order: append only."""
 MAX_MEMORY = 4096
 USER_PARAMETER_PREFIX = "U_"
 MAX_PARAMETER = 16  # MAVLink's param_id

@@ -67,8 +67,9 @@ SPECS: tuple[ParamSpec, ...] = (
         0,
         0,
         len(CONTROLLER_BY_INDEX) - 1,
-        "controller: 0 proposed, 1 nonlinear1, 2 nonlinear2, 3 nonlinear3, 4 nonlinear2-derived"
-        " (in flight only while the guard's envelope holds)",
+        "controller: "
+        + ", ".join(f"{i} {name}" for i, name in enumerate(CONTROLLER_BY_INDEX))
+        + " (in flight only while the guard's envelope holds)",
         integer=True,
     ),
     ParamSpec("FC_RATE_HZ", DEFAULT_RATE_HZ, 50, 2000, "control loop rate (Hz)", disarmed_only=True),

@@ -58,7 +58,7 @@ class ProposedGains:
 @njit
 def proposed_torque(x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2: float, vp: np.ndarray) -> np.ndarray:
     """Body torque ``M_B`` of Eq. (21), corrected, for state ``x`` and setpoint ``sp``."""
-    t0, t1, t2 = proposed_torque_xyz(x, sp, w_r, k1, k2, vp)
+    t0, t1, t2 = proposed_torque_xyz(x, sp, w_r, k1, k2, k2, k2, vp)
     out = np.empty(3)
     out[0] = t0
     out[1] = t1
@@ -68,9 +68,10 @@ def proposed_torque(x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2: fl
 
 @njit(inline=True)
 def proposed_torque_xyz(
-    x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2: float, vp: np.ndarray
+    x: np.ndarray, sp: np.ndarray, w_r: float, k1: float, k2x: float, k2y: float, k2z: float, vp: np.ndarray
 ) -> tuple[float, float, float]:
-    """``proposed_torque``'s three components, allocating nothing.
+    """``proposed_torque``'s three components, allocating nothing; ``k2`` per axis (the paper's
+    one k2 on every axis; ``proposed-robust`` gives each axis ``J_i`` times one rate).
 
     Written out in scalars: the vector form (quaternion products, R_e^T products, crosses)
     allocated some 35 small arrays a tick, 1 us of the ~1.4 us the tick took."""
@@ -100,9 +101,9 @@ def proposed_torque_xyz(
     ff2 = -(w0 * d1 - w1 * d0) + f2
     jr = vp[P_JR]
     # Eq. (21): -k1 J dq_ve - k2 x_e + J ff + Omega x J Omega + J_r Omega x [0, 0, w_r] + k_r Omega
-    t0 = -k1 * jx * dq0 - k2 * xe0 + jx * ff0 + (w1 * jz * w2 - w2 * jy * w1) + jr * w1 * w_r + vp[P_KRX] * w0
-    t1 = -k1 * jy * dq1 - k2 * xe1 + jy * ff1 + (w2 * jx * w0 - w0 * jz * w2) - jr * w0 * w_r + vp[P_KRY] * w1
-    t2 = -k1 * jz * dq2 - k2 * xe2 + jz * ff2 + (w0 * jy * w1 - w1 * jx * w0) + vp[P_KRZ] * w2
+    t0 = -k1 * jx * dq0 - k2x * xe0 + jx * ff0 + (w1 * jz * w2 - w2 * jy * w1) + jr * w1 * w_r + vp[P_KRX] * w0
+    t1 = -k1 * jy * dq1 - k2y * xe1 + jy * ff1 + (w2 * jx * w0 - w0 * jz * w2) - jr * w0 * w_r + vp[P_KRY] * w1
+    t2 = -k1 * jz * dq2 - k2z * xe2 + jz * ff2 + (w0 * jy * w1 - w1 * jx * w0) + vp[P_KRZ] * w2
     return t0, t1, t2
 
 
@@ -113,7 +114,7 @@ def proposed_wrench_into(
     """``[T, M_B]`` of the proposed controller into ``out`` (4), allocating nothing;
     ``gains = [k1, k2, k3, k4, feedforward]``."""
     w_r = rotor_speeds[0] - rotor_speeds[1] + rotor_speeds[2] - rotor_speeds[3]
-    out[1], out[2], out[3] = proposed_torque_xyz(x, sp, w_r, gains[0], gains[1], vp)
+    out[1], out[2], out[3] = proposed_torque_xyz(x, sp, w_r, gains[0], gains[1], gains[1], gains[1], vp)
     r33 = 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8])  # R(q)[2, 2]
     out[0] = altitude_thrust(x, sp, r33, gains[2], gains[3], gains[4] != 0.0, vp)
 
@@ -143,9 +144,7 @@ def proposed_tick(
 
 
 def _gains(values: dict[str, float]) -> ProposedGains:
-    return ProposedGains(
-        values["k1"], values["k2"], values["k3"], values["k4"], bool(values["altitude_feedforward"])
-    )
+    return ProposedGains(values["k1"], values["k2"], values["k3"], values["k4"], bool(values["altitude_feedforward"]))
 
 
 def sampled_modes(values: dict[str, float], vehicle: VehicleParams) -> list[FirstOrderMode]:
