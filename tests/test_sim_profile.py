@@ -129,3 +129,28 @@ def test_a_refused_retry_still_says_why():
     assert all("estimate not valid yet" in line for line in waits), waits
     assert not any("no reason given" in line for line in said), said
     assert said[-1] == "armed"
+
+
+@pytest.mark.parametrize("law", ["indi", "proposed-robust", "cascade"])
+def test_fc_flies_the_robust_laws_as_gcs_sim_does(files, law):
+    """``fc --controller LAW`` over MAVLink with fc's default (realistic) profile: the roll step and
+    the climb, flown by ``gcs fly`` against ``fc --lockstep``, give ``gcs sim --profile realistic``'s
+    metrics for the same law and seed within the paper's laws' 5 %."""
+    clock = ("--lockstep", "--seed", "5", "--controller", law)
+    with fc_process(*clock) as (_, port):
+        wire = gcs("fly", str(files / "scenario.toml"), "--connect", f"udpin:127.0.0.1:{port}", "--json")
+    assert wire.returncode == 0, wire.stderr + wire.stdout
+    wire = json.loads(wire.stdout)
+    local = gcs(
+        "sim", str(files / "scenario.toml"), "--controller", law, "--profile", "realistic", "--seed", "5", "--json"
+    )
+    assert local.returncode == 0, local.stderr + local.stdout
+    local = json.loads(local.stdout)
+    for flight in (wire, local):
+        assert not flight["diverged"], flight["diverged_reason"]
+        assert flight["controller"] == law and flight["rate_hz"] == 250
+    for channel in COMMANDED:
+        for metric in METRICS:
+            a, b = local["channels"][channel][metric], wire["channels"][channel][metric]
+            assert a is not None and b is not None, (channel, metric)
+            assert a == pytest.approx(b, rel=0.05), (channel, metric, a, b)

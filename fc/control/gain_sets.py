@@ -11,7 +11,11 @@
 from __future__ import annotations
 
 GAIN_SETS: dict[str, dict[str, dict[str, float]]] = {
-    "paper": {"proposed": {}, "nonlinear1": {}, "nonlinear2": {}, "nonlinear2-derived": {}, "nonlinear3": {}},
+    "paper": {
+        **{"proposed": {}, "nonlinear1": {}, "nonlinear2": {}, "nonlinear2-derived": {}, "nonlinear3": {}},
+        # not the paper's: their defaults (docs/findings.md, "Robust laws") fly at 4 kHz and 250 Hz alike
+        **{"indi": {}, "proposed-robust": {}, "cascade": {}},
+    },
     "realtime": {
         # k2 dt / Jz = 0.62 at 250 Hz: no ringing; k1 = 4 keeps the paper's 2 s roll response.
         "proposed": {"k2": 0.2},
@@ -22,6 +26,8 @@ GAIN_SETS: dict[str, dict[str, dict[str, float]]] = {
         "nonlinear2-derived": {},
         # a1 = a2 = 30 is a stiff proportional torque that a 20 ms motor lag turns into ringing.
         "nonlinear3": {"a1": 3.0, "a2": 3.0},
+        # derived for fc's 250 Hz, its 20 ms motor lag and a frame of latency (fc.control.margins)
+        **{"indi": {}, "proposed-robust": {}, "cascade": {}},
     },
 }
 

@@ -146,17 +146,30 @@ def figures(campaign: Campaign, table, groups: list[dict], out: Path) -> list[st
         for ax, scenario in zip(axes[0], campaign.scenarios, strict=True):
             channel = (commanded_channels(scenario) or ["attitude"])[0]
             values = np.array(cols[f"{channel}_{metric}"], dtype=float)
-            data, ticks = [], []
-            for controller in campaign.controllers:
-                for lv in campaign.levels:
+            # one group of boxes per controller, a colour per level: one label per group, not per
+            # box (35 labels of "controller level" piled up into an unreadable strip)
+            n_levels = len(campaign.levels)
+            colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.85, n_levels))
+            for j, lv in enumerate(campaign.levels):
+                data, positions = [], []
+                for i, controller in enumerate(campaign.controllers):
                     mask = (scen == scenario.name) & (ctrl == controller) & (level == lv)
                     v = values[mask]
                     data.append(v[~np.isnan(v)])
-                    ticks.append(f"{controller}\n{100 * lv:g}%")
-            ax.boxplot(data, showfliers=False)
-            ax.set_xticks(range(1, len(ticks) + 1), ticks, rotation=90, fontsize=6)
+                    positions.append(i * (n_levels + 1) + j)
+                parts = ax.boxplot(
+                    data, positions=positions, widths=0.8, showfliers=False, patch_artist=True, manage_ticks=False
+                )
+                for box in parts["boxes"]:
+                    box.set_facecolor(colours[j])
+                    box.set_alpha(0.8)
+                ax.plot([], [], "s", color=colours[j], label=f"level {100 * lv:g}%")
+            centres = [i * (n_levels + 1) + (n_levels - 1) / 2 for i in range(len(campaign.controllers))]
+            ax.set_xticks(centres, list(campaign.controllers), rotation=30, ha="right", fontsize=8)
+            ax.set_ylabel(label)
             ax.set_title(f"{scenario.name}: {channel} {label}")
             ax.grid(alpha=0.3)
+        axes[0][0].legend(fontsize=7)
         fig.tight_layout()
         name = f"{metric.replace('_', '-')}-box.png"
         fig.savefig(out / name, dpi=110)
