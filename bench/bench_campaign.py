@@ -7,10 +7,12 @@
    paper's 4 kHz: batched (one call, many vehicles) and through the gcs sim path (sitl.lockstep.fly
    with fc.control.flight_controller, one flight per call). Vehicle-steps per second on one core, and
    their ratio. The engine's figure is the median of five runs.
-2. The same law written as a user would (``bench/user_proposed.py``, on the controller contract
+2. fc's realistic profile (sensor noise, fc's estimator in the loop) at fc's 250 Hz control and
+   1 kHz plant, against the same flights on the truth (target, issue 17: 2 M vehicle-steps/s).
+3. The same law written as a user would (``bench/user_proposed.py``, on the controller contract
    with its views) against the built-in one, in the engine at 4 kHz: the user's law's speed as a
    fraction of the built-in's (target: at least 80 %).
-3. gcs campaign end to end (Dask workers, draws, metrics, Parquet, summary, report) on a campaign
+4. gcs campaign end to end (Dask workers, draws, metrics, Parquet, summary, report) on a campaign
    of the proposed law at 4 kHz: vehicle-steps per second per worker.
 
 Targets (issue 10): 2 M vehicle-steps/s per core in the engine, 1.5 M per core end to end;
@@ -48,16 +50,25 @@ REPEATS = 5
 one minute to the next."""
 
 
-def engine_rate(rate: float, gains: dict, flights: int, law: str = "proposed") -> float:
+def engine_rate(
+    rate: float,
+    gains: dict,
+    flights: int,
+    law: str = "proposed",
+    profile: str = "ideal",
+    plant_rate: float | None = None,
+) -> float:
     s = load_scenario(SCENARIO)
     v = VehicleParams(motor_tau=0.02)
     air = np.zeros((flights, AIR_SIZE))
     air[:, A_MEAN_N] = WIND_MPS
-    fly(s, law, v, [v], rate, gains=gains, air=air[:1])  # compiled (or loaded) before timing
+    seeds = np.arange(flights, dtype=np.int64)
+    options = {"gains": gains, "profile": profile, "plant_rate_hz": plant_rate}
+    fly(s, law, v, [v], rate, air=air[:1], noise_seeds=seeds[:1], **options)  # compiled (or loaded) first
     rates = []
     for _ in range(REPEATS):
         start = time.perf_counter()
-        result = fly(s, law, v, [v] * flights, rate, gains=gains, air=air)
+        result = fly(s, law, v, [v] * flights, rate, air=air, noise_seeds=seeds, **options)
         rates.append(result.vehicle_steps / (time.perf_counter() - start))
     return float(np.median(rates))
 
@@ -147,6 +158,13 @@ def main() -> None:
         print(
             f"| {rate:g} Hz | {batched / 1e6:.2f} M vehicle-steps/s | {single / 1e6:.3f} M | {batched / single:.1f}x |"
         )
+    realistic = engine_rate(250.0, {"k2": 0.2}, args.flights, profile="realistic", plant_rate=1000.0)
+    ideal = engine_rate(250.0, {"k2": 0.2}, args.flights, plant_rate=1000.0)
+    print(
+        f"\nfc's realistic profile in the engine (noisy IMU, baro, GPS velocity, fc's estimator in the loop;"
+        f" 250 Hz control, 1 kHz plant): {realistic / 1e6:.2f} M vehicle-steps/s; the same flights on the truth:"
+        f" {ideal / 1e6:.2f} M; sensing at {100 * realistic / ideal:.0f} % of the ideal speed (target: 2 M)"
+    )
     built_in, user = user_law_ratio(args.flights)
     print(
         f"\nthe proposed law at 4 kHz, built in: {built_in / 1e6:.2f} M vehicle-steps/s; written as a user's file"

@@ -100,7 +100,7 @@ least 0.3 s (``groundstation.campaign.draws.dryden``), so 1 kHz resolves them a 
 over, and at 4 kHz the three normal draws a tick were a sixth of the engine's time."""
 
 
-# the rows of the flight loop's scratch, which fly_batch allocates (the ideal loop cannot: no reference counting)
+# the rows of the flight loop's scratch, which fly_batch allocates (the loop cannot: no reference counting)
 (
     W_STATE,
     W_LAST,
@@ -176,7 +176,7 @@ def _wind(air: np.ndarray, turb: np.ndarray, t: float, c: float, s: float, out: 
         out[1] += g * air[A_GUST_E]
 
 
-@njit
+@njit(inline=True)
 def _sense(
     state: np.ndarray,
     vp: np.ndarray,
@@ -266,8 +266,8 @@ def fly_batch(
     cold (it has no memory to keep warm), so it flies as fc's warm one does.
 
     Allocates what the flight loop needs and flies it: the law's loop (``flight_loop``), compiled
-    without numba's reference counting (``fc.kernels.jit.njit``), or, with ``sense[SENSE_ON]``,
-    with it (fc's estimator allocates)."""
+    without numba's reference counting (``fc.kernels.jit.njit``), the sensing loop too (fc's
+    estimator allocates nothing)."""
     guarding = guard is not None and guard[G_ON] != 0.0
     fallback_tick, fallback_gains = fallback if guarding and fallback is not None else (tick, gains)
     loop = flight_loop(tick, sense[SENSE_ON] != 0.0, fallback_tick if guarding else None)
@@ -316,8 +316,8 @@ def flight_loop(tick: Callable, sensing: bool, fallback: Callable | None = None)
     estimator in it, guarded by the law of ``fallback`` or not; made once a process for each.
 
     ``tick``, ``sensing`` and ``fallback`` are constants of the compiled kernel: numba inlines the
-    laws' ticks into the loop, and prunes the estimator's branches from the ideal loop, which can
-    then be compiled without reference counting, and the guard's from an unguarded one. numba's
+    laws' ticks into the loop, and prunes the estimator's branches from the ideal loop and the
+    guard's from an unguarded one. numba's
     on-disk cache keys the loop by all three (a tick by its module and name:
     ``fc.control.law_loader`` names a file's module by its text's hash)."""
     key = (tick, sensing, fallback)
@@ -330,7 +330,7 @@ def _flight_loop(tick: Callable, sensing: bool, fallback: Callable | None) -> Ca
     guarding = fallback is not None
     fallback_tick = fallback if guarding else tick
 
-    @njit(refcounted=sensing)
+    @njit(refcounted=False)
     def fly_vehicles(
         gains: np.ndarray,
         nominal_vp: np.ndarray,

@@ -79,3 +79,90 @@ def test_a_lost_gps_stops_compensating():
     errors, est = fly("realistic", tilt_then_level(10.0, level_at=6.0), 16.0, gps_until=5.0)
     assert est.memory[E_GPS_AGE] > GPS_TIMEOUT_S
     assert errors[-1][1] < 1.5
+
+
+def _reference_update(e, gyro, accel, mag, baro_alt, has_baro, gps_velocity, has_gps, dt, baro_dt, g) -> None:
+    """The estimator as it was written before it was written in scalars (vectors, numpy), kept
+    here as the oracle: ``estimator_update`` must fly the same estimate, frame for frame."""
+    from fc.control import estimator as est
+    from fc.model.frames import quat_multiply, quat_normalize, quat_to_rotation
+
+    def cross(a, b):
+        return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+    if e[est.E_STARTED] == 0.0:
+        down = -accel / np.sqrt(accel @ accel)
+        roll, pitch = math.atan2(down[1], down[2]), math.asin(max(-1.0, min(1.0, -down[0])))
+        m = quat_to_rotation(euler_to_quat(roll, pitch, 0.0)) @ mag
+        e[est.E_Q : est.E_Q + 4] = euler_to_quat(roll, pitch, -math.atan2(m[1], m[0]))
+        e[est.E_F_W : est.E_F_W + 3] = quat_to_rotation(e[est.E_Q : est.E_Q + 4]) @ accel
+        e[est.E_STARTED] = 1.0
+    e[est.E_ELAPSED] += dt
+    q = e[est.E_Q : est.E_Q + 4].copy()
+    R = quat_to_rotation(q)
+    alpha = dt / (est.ACCEL_COMP_TAU_S + dt)
+    e[est.E_F_W : est.E_F_W + 3] += alpha * (R @ accel - e[est.E_F_W : est.E_F_W + 3])
+    e[est.E_GPS_AGE] += dt
+    a_gps, v_gps = slice(est.E_A_GPS, est.E_A_GPS + 3), slice(est.E_GPS_V, est.E_GPS_V + 3)
+    if has_gps:
+        if e[est.E_GPS_SAMPLES] > 0.0:
+            interval = e[est.E_GPS_AGE]
+            raw = (gps_velocity - e[v_gps]) / interval
+            e[a_gps] += interval / (est.ACCEL_COMP_TAU_S + interval) * (raw - e[a_gps])
+        e[v_gps] = gps_velocity
+        e[est.E_GPS_SAMPLES] = min(e[est.E_GPS_SAMPLES] + 1.0, 1e6)
+        e[est.E_GPS_AGE] = 0.0
+    if e[est.E_GPS_SAMPLES] >= 2.0 and e[est.E_GPS_AGE] < est.GPS_TIMEOUT_S:
+        down, gate = R.T @ (e[a_gps] - e[est.E_F_W : est.E_F_W + 3]), est.ACCEL_GATE_AIDED
+    else:
+        down, gate = -accel, est.ACCEL_GATE
+    error = np.zeros(3)
+    norm = math.sqrt(down @ down)
+    vertical = R.T @ np.array([0.0, 0.0, 1.0])
+    if abs(norm - g) < gate * g:
+        error += est.KP_ACCEL * cross(down / norm, vertical)
+    m_body = mag / math.sqrt(mag @ mag)
+    h = R @ m_body
+    expected = R.T @ np.array([math.hypot(h[0], h[1]), 0.0, h[2]])
+    error += est.KP_MAG * (cross(m_body, expected) @ vertical) * vertical
+    bias = e[est.E_BIAS : est.E_BIAS + 3] - est.KI_BIAS * error * dt
+    e[est.E_BIAS : est.E_BIAS + 3] = bias
+    omega = gyro - bias + error
+    angle = math.sqrt(omega @ omega) * dt
+    axis, s = omega * (dt / angle), math.sin(0.5 * angle)
+    q = quat_normalize(quat_multiply(q, np.array([math.cos(0.5 * angle), s * axis[0], s * axis[1], s * axis[2]])))
+    e[est.E_Q : est.E_Q + 4] = q
+    e[est.E_RATE : est.E_RATE + 3] = gyro - bias
+    up = -(quat_to_rotation(q) @ accel)[2] - g
+    e[est.E_H] += e[est.E_DH] * dt + 0.5 * up * dt * dt
+    e[est.E_DH] += up * dt
+    if has_baro:
+        if e[est.E_HAS_H0] == 0.0:
+            e[est.E_H0], e[est.E_HAS_H0], e[est.E_H], e[est.E_DH] = baro_alt, 1.0, 0.0, 0.0
+        w = 2.0 * math.pi * est.ALT_FILTER_HZ
+        err = (baro_alt - e[est.E_H0]) - e[est.E_H]
+        e[est.E_H] += 2.0 * 0.7 * w * err * baro_dt
+        e[est.E_DH] += w * w * err * baro_dt
+
+
+def test_the_scalar_estimator_is_the_vector_one_frame_for_frame():
+    """``estimator_update`` allocates nothing (the batched engine's sensing loop compiles without
+    reference counting); it must still be the estimator it was: over 5,000 frames of tumbling,
+    noisy, GPS-aided and unaided data, the two memories agree to rounding (1e-12 relative)."""
+    from fc.control.estimator import ESTIMATOR_SIZE, estimator_update
+
+    rng = np.random.default_rng(7)
+    ours, theirs = np.zeros(ESTIMATOR_SIZE), np.zeros(ESTIMATOR_SIZE)
+    ours[0] = theirs[0] = 1.0
+    worst = 0.0
+    for k in range(5000):
+        gyro = rng.normal(0.0, 0.5, 3)
+        accel = np.array([0.0, 0.0, -G]) + rng.normal(0.0, 0.2 if k < 2500 else 3.0, 3)  # then the gate shuts
+        mag = np.array([0.21, 0.02, 0.43]) + rng.normal(0.0, 0.003, 3)
+        frame = (k % 5 == 0, 100.0 + rng.normal(0.0, 0.05), rng.normal(0.0, 0.3, 3), k % 25 == 0 and k < 4000)
+        has_baro, baro, gps, has_gps = frame
+        estimator_update(ours, gyro, accel, mag, baro, has_baro, gps, has_gps, 0.004, 0.02, G)
+        _reference_update(theirs, gyro, accel, mag, baro, has_baro, gps, has_gps, 0.004, 0.02, G)
+        worst = max(worst, float(np.max(np.abs(ours - theirs) / np.maximum(1.0, np.abs(theirs)))))
+    assert worst < 1e-12
+    assert np.abs(theirs[4:7]).max() > 1e-4  # the data moved the bias: the comparison exercised it

@@ -89,16 +89,21 @@ def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 @njit(export="f8[::1](f8, f8, f8)")
 def euler_to_quat(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """ZYX Euler angles (rad) -> unit quaternion ``qz(yaw) * qy(pitch) * qx(roll)``."""
+    w, x, y, z = euler_to_quat_of(roll, pitch, yaw)
+    return np.array([w, x, y, z])
+
+
+@njit(inline=True)
+def euler_to_quat_of(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """``euler_to_quat`` as four scalars (for the kernels that allocate nothing)."""
     cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
     cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
     cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return np.array(
-        [
-            cy * cp * cr + sy * sp * sr,
-            cy * cp * sr - sy * sp * cr,
-            cy * sp * cr + sy * cp * sr,
-            sy * cp * cr - cy * sp * sr,
-        ]
+    return (
+        cy * cp * cr + sy * sp * sr,
+        cy * cp * sr - sy * sp * cr,
+        cy * sp * cr + sy * cp * sr,
+        sy * cp * cr - cy * sp * sr,
     )
 
 

@@ -124,9 +124,7 @@ def figures(campaign: Campaign, table, groups: list[dict], out: Path) -> list[st
             y = [100 * (g["success_rate"] or 0.0) for g in gs]
             lo = [100 * (g["success_rate"] - g["ci95"][0]) for g in gs]
             hi = [100 * (g["ci95"][1] - g["success_rate"]) for g in gs]
-            ax.errorbar(
-                x, y, yerr=[lo, hi], marker=markers[i % 6], ls=styles[i % 6], capsize=3, label=controller, ms=5
-            )
+            ax.errorbar(x, y, yerr=[lo, hi], marker=markers[i % 6], ls=styles[i % 6], capsize=3, label=controller, ms=5)
         ax.set_title(scenario.name)
         ax.set_xlabel("uncertainty level (%)")
         ax.set_ylabel("success rate (%)")
