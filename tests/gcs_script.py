@@ -57,11 +57,18 @@ def fc_process(*args: str, port: int | None = None, params: str | None = None):
             proc.stdout.close()
 
 
+RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
+
+
 class ScriptedGcs:
     """Connects on ``udpin:127.0.0.1:PORT``; records every message; drives a synced lockstep flight."""
 
     def __init__(self, port: int) -> None:
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+        # room for a few seconds of sped-up telemetry: a test process that a busy machine (or the
+        # other test worker) starves for a moment must not lose the one STATUSTEXT it waits for
+        with contextlib.suppress(OSError):
+            self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
         self.t = 0.0
         self.log: list = []  # (vehicle time, message)
         self.statustexts: list[str] = []

@@ -94,3 +94,52 @@ def test_without_gps_a_sustained_bank_corrupts_the_estimate_and_the_flight_shows
     aided, unaided = _roll_step("realistic", [4]), _roll_step("realistic-nogps", [4])
     assert unaided.channel(0, "roll")["iae"] > 1.1 * aided.channel(0, "roll")["iae"]
     assert unaided.channel(0, "roll")["overshoot_pct"] > 3.0 > aided.channel(0, "roll")["overshoot_pct"]
+
+
+def test_the_realistic_engine_flies_what_gcs_sim_profile_realistic_flies():
+    """The engine's sensing loop (fc's estimator on the truth's sensors, allocating nothing) against
+    ``gcs sim --profile realistic`` (fc's autopilot in process, sitl's sensors, its motor lag and
+    latency), both at fc's 250 Hz with fc's gains, the roll step judged on the truth over seeds of
+    the sensor noise: the median IAE agrees within 5 %. Both fly the bank 0.8-0.9 deg off on the
+    truth (the estimate's bias in a sustained bank, at the 2 % band's edge); the engine's is about
+    10 % larger, because its estimator has learned the gyro bias for 1 s where fc's has had its
+    ground time and takeoff (docs/campaigns.md). gcs sim's own report judges fc's reported
+    (estimated) attitude, so its numbers are not these: the truth is compared here."""
+    from fc.control.gain_sets import gain_set
+    from fc.model.frames import quats_to_euler
+    from fc.process.profiles import load_profile
+    from groundstation.sim import TRACE_COLUMNS, FcSimConfig, simulate_fc
+
+    s = load_scenario(SCENARIOS / "roll-45-step.toml")
+    n, rate = 10, 250.0
+    col = {name: i for i, name in enumerate(TRACE_COLUMNS)}
+    in_fc = []
+    for seed in range(n):
+        trace = simulate_fc(s, FcSimConfig(profile="realistic", seed=seed)).trace
+        t, ref = trace[:, col["t"]], trace[:, col["roll_ref_deg"]]
+        error = np.abs(trace[:, col["roll_deg"]] - ref)
+        start = t[np.argmax(ref > 1.0)]  # the step: the scenario's t = 0
+        window = (t >= start) & (t <= start + s.duration)
+        in_fc.append((np.trapezoid(error[window], t[window]), error[window][-int(2 * rate) :].mean()))
+    profile = load_profile("realistic")
+    truth = replace(VehicleParams(), motor_tau=profile.motor_tau)
+    latency = np.full(n, profile.actuator_latency_frames / profile.imu_rate_hz)
+    batch = fly(
+        s,
+        "proposed",
+        VehicleParams(),
+        [truth] * n,
+        rate,
+        plant_rate_hz=profile.physics_rate_hz,
+        delays_s=latency,
+        noise_seeds=np.arange(1000, 1000 + n),
+        profile="realistic",
+        gains=gain_set("realtime", "proposed"),
+        trace=True,
+    )
+    roll = np.degrees(quats_to_euler(np.ascontiguousarray(batch.trace[:, 6:10])))[:, 0]
+    engine_iae = np.median([batch.channel(b, "roll")["iae"] for b in range(n)])
+    fc_iae, fc_tail = np.median(in_fc, axis=0)
+    assert engine_iae == pytest.approx(fc_iae, rel=0.05)
+    engine_tail = np.abs(roll[-int(2 * rate) :] - 45.0).mean()
+    assert 0.5 < fc_tail < engine_tail < 1.0  # the bias, in both: a flight on the truth shows none

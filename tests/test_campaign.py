@@ -189,6 +189,9 @@ def test_a_directory_with_another_campaigns_results_is_refused(one_worker, tmp_p
         ({"rate_hz = 4000": "rate_hz = 500"}, "rate_hz: proposed: ATT_K2 = 4 at 500 Hz breaks the sampled-data bound"),
         ({'turbulence = "dryden"': 'turbulence = "karman"'}, "wind.turbulence: 'karman' is not one of"),
         ({"rate_hz = 4000": 'rate_hz = 4000\nprofile = "windy"'}, "profile: 'windy': choose one of ideal, realistic"),
+        ({"rate_hz = 4000": 'rate_hz = 4000\ngain_set = "fast"'}, "gain_set: 'fast': choose one of paper, realtime"),
+        ({"rate_hz = 4000": "rate_hz = 4000\nprofile_timing = true"}, "profile_timing: the ideal profile has no lag"),
+        ({"rate_hz = 4000": 'rate_hz = 4000\nprofile_timing = "yes"'}, "profile_timing: expected true or false"),
     ],
 )
 def test_a_bad_campaign_file_is_a_one_line_error_naming_the_file_and_key(tmp_path, change, expected):
@@ -200,6 +203,28 @@ def test_a_bad_campaign_file_is_a_one_line_error_naming_the_file_and_key(tmp_pat
     assert len(run.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out" / "batches").exists()  # before any flight
     assert time.monotonic() - start < 60
+
+
+def test_fcs_gain_set_and_its_profiles_timing_are_what_the_flights_fly(tmp_path):
+    """gain_set = "realtime" flies fc's gains (the paper's k2 = 4 cannot fly at 250 Hz; fc's 0.2
+    can), profile_timing puts the realistic profile's 20 ms of motor lag and its frame of latency
+    under every draw, and a campaign that sets neither keeps its fingerprint."""
+    from groundstation.campaign.draws import draw
+    from groundstation.campaign.spec import CampaignError, load_campaign
+
+    plain = load_campaign(_write(tmp_path))
+    explicit = load_campaign(_write(tmp_path, **{"rate_hz = 4000": 'rate_hz = 4000\ngain_set = "paper"'}))
+    assert plain.fingerprint() == explicit.fingerprint()
+    with pytest.raises(CampaignError, match="ATT_K2 = 4 at 250 Hz"):
+        load_campaign(_write(tmp_path, **{"rate_hz = 4000": "rate_hz = 250"}))
+    fc_like = 'rate_hz = 250\ngain_set = "realtime"\nprofile = "realistic"\nprofile_timing = true'
+    c = load_campaign(_write(tmp_path, **{"rate_hz = 4000": fc_like}))
+    assert c.gains("proposed") == {"k2": 0.2} and c.fingerprint() != plain.fingerprint()
+    level0 = draw(c, c.flight(0))
+    assert level0.vehicle.motor_tau == pytest.approx(0.02) and level0.delay_s == pytest.approx(0.004)
+    top = [draw(c, c.flight(i)) for i in range(c.flight_count) if c.flight(i).level == max(c.levels)]
+    assert all(t.delay_s >= 0.004 and t.vehicle.motor_tau >= 0.02 for t in top)
+    assert max(t.vehicle.motor_tau for t in top) > 0.021  # the draws add to the profile's
 
 
 def test_a_flight_flown_again_alone_gives_its_rows_numbers(one_worker, tmp_path):

@@ -151,7 +151,7 @@ def test_a_refused_parameter_keeps_its_old_value_and_says_why(synced_flight):
             g.sent = True
             g.mav.param_set_send(1, 1, b"ATT_K2", 100.0, mavlink.MAV_PARAM_TYPE_REAL32)
             g.mav.param_set_send(1, 1, b"FS_SP_TIMEOUT", 2.5, mavlink.MAV_PARAM_TYPE_REAL32)
-            g.mav.param_set_send(1, 1, b"FC_CTRL", 7, mavlink.MAV_PARAM_TYPE_REAL32)
+            g.mav.param_set_send(1, 1, b"FC_CTRL", 99, mavlink.MAV_PARAM_TYPE_REAL32)  # no such law
 
     g, _ = synced_flight(0.5, step)
     values = {}

@@ -58,7 +58,25 @@ NOISE = np.random.default_rng(3).standard_normal(13)
 N3_STARTED = np.array([1.0, 0.1, 0.0, 0.0, 0.2, 0.1, 0.0, 0.0, 1.0])  # Nonlinear3's memory mid-flight
 FLIP = _state(0.0, math.pi / 2, 0.0)  # Euler laws divide by cos(pitch) here
 
+
+
+def _flown_memory(name: str) -> np.ndarray:
+    """A robust law's memory after a few ticks of a roll step: its filters and observers started."""
+    controller = make_controller(name, VEHICLE, 250.0)
+    for _ in range(5):
+        controller.update(_state(), _setpoint(), ROTORS)
+    return controller.memory.copy()
+
+
 CASES = {
+    **{
+        f"fc__control__controllers__{module}__{module}_tick": [
+            (x, _setpoint(), ROTORS, _gains(name), memory.copy(), 0.004, VP, np.zeros(4))
+            for x in (_state(), FLIP)
+            for memory in (np.zeros(make_controller(name, VEHICLE).memory.size), _flown_memory(name))
+        ]
+        for module, name in (("indi", "indi"), ("proposed_robust", "proposed-robust"), ("cascade", "cascade"))
+    },
     **{
         f"fc__control__controllers__{module}__{module}{variant}_tick": [
             (x, _setpoint(), ROTORS, _gains(name), memory.copy(), 0.004, VP, np.zeros(4))

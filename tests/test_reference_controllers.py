@@ -115,8 +115,10 @@ def test_paper_gains_of_nonlinear2_as_printed_are_refused_at_250_hz():
 
 
 def test_gain_sets_name_every_controller():
+    from fc.control.law_loader import builtin_names
+
     for name, sets in GAIN_SETS.items():
-        assert set(sets) == set(CONTROLLERS), name
+        assert set(sets) == set(builtin_names()), name
 
 
 def test_fit_parameter_finds_the_value_that_reaches_the_target():

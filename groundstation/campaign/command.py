@@ -13,11 +13,11 @@ import numpy as np
 
 from groundstation.campaign import report
 from groundstation.campaign.draws import draw
-from groundstation.campaign.engine import fly
 from groundstation.campaign.runner import (
     MANIFEST,
     batch_path,
     batches,
+    fly_truths,
     prepare_directory,
     read_rows,
     run,
@@ -92,23 +92,7 @@ def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bo
     f = campaign.flight(index)
     scenario = campaign.scenarios[f.scenario]
     truth = draw(campaign, f)
-    from groundstation.campaign.runner import campaign_guard
-
-    law = campaign.law(f.controller)
-    result = fly(
-        scenario,
-        law,
-        campaign.vehicle,
-        [truth.vehicle],
-        campaign.rate_hz,
-        campaign.plant_rate_hz,
-        delays_s=np.array([truth.delay_s]),
-        air=truth.air[None, :],
-        noise_seeds=np.array([truth.noise_seed]),
-        trace=True,
-        profile=campaign.profile,
-        guard=campaign_guard(law),
-    )
+    result = fly_truths(campaign, scenario, f.controller, [truth], trace=True)
     channels = {name: result.channel(0, name) for name in ("roll", "pitch", "yaw", "altitude", "attitude")}
     doc = {
         "flight": index,

@@ -81,8 +81,11 @@ def draw(campaign: Campaign, flight: Flight) -> Truth:
         for name in names:
             u = rng.uniform(-1.0, 1.0)
             values[name] = getattr(nominal, name) * (1.0 + level * width * u)
+    # on top of the profile's own lag and latency when the campaign flies its timing (0 otherwise)
     tau = rng.uniform(0.0, 1.0) * level * campaign.uncertainty.get("motor_time_constant_s", 0.0)
+    tau += campaign.base_motor_tau_s
     delay = rng.uniform(0.0, 1.0) * level * campaign.uncertainty.get("delay_s", 0.0)
+    delay += campaign.base_delay_s
     heading = rng.uniform(0.0, 2.0 * math.pi)
     scenario = campaign.scenarios[flight.scenario]
     gust_t0 = rng.uniform(0.0, max(scenario.duration - GUST_S, 0.0))

@@ -162,6 +162,9 @@ def figures(campaign: Campaign, table, groups: list[dict], out: Path) -> list[st
                     box.set_facecolor(colours[j])
                     box.set_alpha(0.8)
                 ax.plot([], [], "s", color=colours[j], label=f"level {100 * lv:g}%")
+            finite = values[np.isfinite(values) & (values > 0) & (scen == scenario.name)]
+            if metric == "iae" and finite.size and finite.max() > 20.0 * np.median(finite):
+                ax.set_yscale("log")  # one law's errors 100 times the others' would flatten them all
             centres = [i * (n_levels + 1) + (n_levels - 1) / 2 for i in range(len(campaign.controllers))]
             ax.set_xticks(centres, list(campaign.controllers), rotation=30, ha="right", fontsize=8)
             ax.set_ylabel(label)
@@ -206,6 +209,13 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
         if campaign.profile == "ideal"
         else f"flying on fc's estimator fed with the {campaign.profile} profile's sensor noise and biases"
     )
+    if campaign.base_motor_tau_s or campaign.base_delay_s:
+        flown_on += (
+            f", on top of the profile's own {campaign.base_motor_tau_s * 1e3:g} ms of motor lag and"
+            f" {campaign.base_delay_s * 1e3:g} ms of actuator latency (profile_timing)"
+        )
+    if campaign.gain_set != "paper":
+        flown_on += f", the built-in laws with the {campaign.gain_set} gain set (fc/control/gain_sets.py)"
     lines = [
         f"# Robustness campaign: {campaign.name}",
         "",
@@ -301,11 +311,13 @@ def _delay_table(campaign: Campaign, table) -> list[str]:
     bins = [(0, 0, "0"), (1, 1, "1"), (2, 2, "2"), (3, 10**9, "3+")]
     if not campaign.uncertainty.get("delay_s"):
         return []
+    base = campaign.base_delay_s
     header = ["scenario", "controller", *[f"delay {b[2]} ticks" for b in bins]]
     lines = [
         "## Success by actuator delay",
         "",
-        f"Levels above 0 pooled; the delay is drawn in [0, level x {campaign.uncertainty['delay_s']:g} s] and flown"
+        f"Levels above 0 pooled; the delay is drawn in [{base:g}, {f'{base:g} + ' if base else ''}level x"
+        f" {campaign.uncertainty['delay_s']:g} s] and flown"
         f" in whole control ticks of {1e3 / campaign.rate_hz:g} ms. Success rate (flights):",
         "",
         "| " + " | ".join(header) + " |",

@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from fc.control.guard import Envelope
-from groundstation.campaign.draws import draw
+from groundstation.campaign.draws import Truth, draw
 from groundstation.campaign.engine import channel_judging, fly
 from groundstation.campaign.spec import Campaign, CampaignError
-from sitl.batch import CHANNELS, METRICS
+from sitl.batch import AIR_SIZE, CHANNELS, METRICS
 
 TASK_VEHICLE_STEPS = 4_000_000
 """About 4-8 s of work per task on one core: Dask's overhead per task stays small."""
@@ -67,14 +67,11 @@ def campaign_guard(law) -> Envelope | None:
     return None if law.builtin else Envelope()
 
 
-def run_batch(campaign: Campaign, batch: Batch) -> list[dict]:
-    """Fly one batch; one row per flight (the columns of DIR/flights.parquet)."""
-    first = campaign.flight(batch.flights[0])
-    scenario = campaign.scenarios[first.scenario]
-    flights = [campaign.flight(i) for i in batch.flights]
-    truths = [draw(campaign, f) for f in flights]
-    law = campaign.law(first.controller)
-    result = fly(
+def fly_truths(campaign: Campaign, scenario, controller: str, truths: list, trace: bool = False):
+    """The engine's flights of ``controller`` through ``scenario``, one per drawn truth, as the
+    campaign flies them: its rates, profile and gain set, and fc's guard over a user's law."""
+    law = campaign.law(controller)
+    return fly(
         scenario,
         law,
         campaign.vehicle,
@@ -84,9 +81,20 @@ def run_batch(campaign: Campaign, batch: Batch) -> list[dict]:
         delays_s=np.array([t.delay_s for t in truths]),
         air=np.stack([t.air for t in truths]),
         noise_seeds=np.array([t.noise_seed for t in truths]),
+        trace=trace,
         profile=campaign.profile,
         guard=campaign_guard(law),
+        gains=campaign.gains(controller),
     )
+
+
+def run_batch(campaign: Campaign, batch: Batch) -> list[dict]:
+    """Fly one batch; one row per flight (the columns of DIR/flights.parquet)."""
+    first = campaign.flight(batch.flights[0])
+    scenario = campaign.scenarios[first.scenario]
+    flights = [campaign.flight(i) for i in batch.flights]
+    truths = [draw(campaign, f) for f in flights]
+    result = fly_truths(campaign, scenario, first.controller, truths)
     must_settle = commanded_channels(scenario)
     rows = []
     for b, (f, truth) in enumerate(zip(flights, truths, strict=True)):
@@ -227,17 +235,9 @@ def warm_up(campaign: Campaign) -> None:
     from dataclasses import replace
 
     scenario = replace(campaign.scenarios[0], duration=0.01)
-    for law in campaign.laws:
-        fly(
-            scenario,
-            law,
-            campaign.vehicle,
-            [campaign.vehicle],
-            campaign.rate_hz,
-            campaign.plant_rate_hz,
-            profile=campaign.profile,
-            guard=campaign_guard(law),
-        )
+    nominal = Truth(campaign.vehicle, 0.0, np.zeros(AIR_SIZE), 0, {})
+    for controller in campaign.controllers:
+        fly_truths(campaign, scenario, controller, [nominal])
 
 
 def stderr_progress() -> Callable[[int, int], None]:

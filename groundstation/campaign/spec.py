@@ -18,10 +18,12 @@ from typing import Any
 
 from fc.control.contract import ControlLaw
 from fc.control.controllers import controller_names, make_controller
+from fc.control.gain_sets import GAIN_SETS, gain_set
 from fc.control.gains import GainError
 from fc.control.law_loader import LawError, load_law
 from fc.model.vehicle import VehicleParams
 from fc.process.inputs import read_toml
+from fc.process.profiles import load_profile
 from groundstation.scenario import Scenario, ScenarioError, load_scenario
 
 
@@ -54,6 +56,8 @@ TOP_LEVEL = {
     "plant_rate_hz": (int, float),
     "vehicle": str,
     "profile": str,
+    "profile_timing": bool,
+    "gain_set": str,
     "uncertainty": dict,
     "wind": dict,
 }
@@ -98,9 +102,17 @@ class Campaign:
     uncertainty: dict[str, float]
     wind: Wind
     laws: tuple[ControlLaw, ...] = ()  # in the order of controllers (a file's law pickles as its text)
+    gain_set: str = "paper"  # fc.control.gain_sets: the built-in laws' gains ("realtime": fc's own)
+    base_motor_tau_s: float = 0.0  # profile_timing: the profile's motor lag, under every draw
+    base_delay_s: float = 0.0  # profile_timing: the profile's actuator latency, under every draw
 
     def law(self, controller: str) -> ControlLaw:
         return self.laws[self.controllers.index(controller)]
+
+    def gains(self, controller: str) -> dict[str, float]:
+        """The gain set's values for a built-in law (a user's law flies its own defaults)."""
+        law = self.law(controller)
+        return gain_set(self.gain_set, law.name) if law.builtin else {}
 
     @property
     def flight_count(self) -> int:
@@ -133,6 +145,11 @@ class Campaign:
             "uncertainty": self.uncertainty,
             "wind": [self.wind.mean_mps, self.wind.turbulence, self.wind.gust_mps],
         }
+        # only when set, so that the campaigns written before these keys keep their fingerprints
+        if self.gain_set != "paper":
+            doc["gain_set"] = self.gain_set
+        if self.base_motor_tau_s or self.base_delay_s:
+            doc["profile_timing"] = [self.base_motor_tau_s, self.base_delay_s]
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -150,7 +167,10 @@ def load_campaign(path: str | Path) -> Campaign:
         if key not in TOP_LEVEL:
             raise fail(key, f"unknown key; expected one of {', '.join(TOP_LEVEL)}")
         expected = TOP_LEVEL[key]
-        if not isinstance(value, expected) or isinstance(value, bool):
+        if expected is bool:
+            if not isinstance(value, bool):
+                raise fail(key, f"expected true or false, got {type(value).__name__}")
+        elif not isinstance(value, expected) or isinstance(value, bool):
             raise fail(key, f"expected {_type_name(expected)}, got {type(value).__name__}")
     for key in ("scenarios", "controllers", "levels", "samples", "seed"):
         if key not in data:
@@ -208,6 +228,16 @@ def load_campaign(path: str | Path) -> Campaign:
             "profile",
             f"{profile!r}: choose one of {', '.join(PROFILES)}",
         )
+    chosen_set = data.get("gain_set", "paper")
+    if chosen_set not in GAIN_SETS:
+        raise fail("gain_set", f"{chosen_set!r}: choose one of {', '.join(GAIN_SETS)}")
+    base_tau = base_delay = 0.0
+    if data.get("profile_timing", False):
+        if profile == "ideal":
+            raise fail("profile_timing", 'the ideal profile has no lag or latency to fly; set profile = "realistic"')
+        timing = load_profile(profile)
+        base_tau = timing.motor_tau
+        base_delay = timing.actuator_latency_frames / timing.imu_rate_hz
     uncertainty = _table(data.get("uncertainty", {}), UNCERTAINTY_KEYS, "uncertainty", fail)
     top = max(levels)
     for key, width in uncertainty.items():
@@ -236,7 +266,8 @@ def load_campaign(path: str | Path) -> Campaign:
         raise fail("wind.turbulence", f"{wind.turbulence!r} is not one of {', '.join(TURBULENCE)}")
     for law in laws:
         try:
-            make_controller(law, vehicle, rate).check_rate(rate)
+            gains = gain_set(chosen_set, law.name) if law.builtin else {}
+            make_controller(law, vehicle, rate, **gains).check_rate(rate)
         except LawError as exc:
             raise fail("controllers", str(exc)) from None
         except (GainError, ValueError) as exc:
@@ -257,6 +288,9 @@ def load_campaign(path: str | Path) -> Campaign:
         uncertainty=uncertainty,
         wind=wind,
         laws=tuple(laws),
+        gain_set=chosen_set,
+        base_motor_tau_s=base_tau,
+        base_delay_s=base_delay,
     )
 
 
