@@ -19,7 +19,13 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
 
-@pytest.mark.parametrize("controller", ["proposed", "nonlinear1", "nonlinear2", "nonlinear3", "nonlinear2-derived"])
+@pytest.mark.parametrize(
+    "controller",
+    [
+        *("proposed", "nonlinear1", "nonlinear2", "nonlinear3", "nonlinear2-derived"),
+        *("indi", "proposed-robust", "cascade"),  # the robust laws, with their filters and observers
+    ],
+)
 @pytest.mark.parametrize("scenario", ["roll-45-step.toml", "step-3.toml", "step-4.toml"])
 def test_one_nominal_vehicle_in_still_air_gives_gcs_sims_metrics(controller, scenario):
     s = load_scenario(SCENARIOS / scenario)
