@@ -317,9 +317,8 @@ def flight_loop(tick: Callable, sensing: bool, fallback: Callable | None = None)
 
     ``tick``, ``sensing`` and ``fallback`` are constants of the compiled kernel: numba inlines the
     laws' ticks into the loop, and prunes the estimator's branches from the ideal loop and the
-    guard's from an unguarded one. numba's
-    on-disk cache keys the loop by all three (a tick by its module and name:
-    ``fc.control.law_loader`` names a file's module by its text's hash)."""
+    guard's from an unguarded one. numba's on-disk cache keys the loop by all three (a tick by its
+    module and name: ``fc.control.law_loader`` names a file's module by its text's hash)."""
     key = (tick, sensing, fallback)
     if key not in _LOOPS:
         _LOOPS[key] = _flight_loop(tick, sensing, fallback)

@@ -23,8 +23,9 @@ import numpy as np
 
 from fc.control.guard import Envelope
 from groundstation.campaign.draws import Truth, draw
-from groundstation.campaign.engine import channel_judging, fly
+from groundstation.campaign.engine import BatchResult, channel_judging, fly
 from groundstation.campaign.spec import Campaign, CampaignError
+from groundstation.scenario import Scenario
 from sitl.batch import AIR_SIZE, CHANNELS, METRICS
 
 TASK_VEHICLE_STEPS = 4_000_000
@@ -67,7 +68,9 @@ def campaign_guard(law) -> Envelope | None:
     return None if law.builtin else Envelope()
 
 
-def fly_truths(campaign: Campaign, scenario, controller: str, truths: list, trace: bool = False):
+def fly_truths(
+    campaign: Campaign, scenario: Scenario, controller: str, truths: list[Truth], trace: bool = False
+) -> BatchResult:
     """The engine's flights of ``controller`` through ``scenario``, one per drawn truth, as the
     campaign flies them: its rates, profile and gain set, and fc's guard over a user's law."""
     law = campaign.law(controller)
