@@ -1,0 +1,281 @@
+"""The commands that talk to a vehicle over MAVLink: status, arm, mode, takeoff, attitude, fly..."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+from fc.process.inputs import positive_number, signing_key, system_id
+from groundstation.cli.common import EXIT_DIVERGED, EXIT_OK, check_writable
+from groundstation.cli.logs import cmd_record
+
+VEHICLE_EPILOG = """\
+A first flight (fc in one terminal, gcs in another; `env` because bash's own `fc` builtin
+would answer a bare `fc`):
+  env fc --udp 14550
+  gcs demo                 # arm, take off to 2 m, hold roll 20 deg for 5 s, land
+Or step by step: gcs status, gcs arm, gcs takeoff 2, gcs attitude --roll 20, gcs land --wait.
+Each gcs command is a ground station that comes and goes: while armed, fc lands when no ground
+station has sent a heartbeat for FS_GCS_TIMEOUT (5 s), so chain them quickly or raise it first
+(gcs param set FS_GCS_TIMEOUT 60).
+"""
+
+
+def add_commands(sub) -> None:
+    from groundstation.link.client import DEFAULT_CONNECT
+
+    def add(name: str, help_text: str, handler) -> argparse.ArgumentParser:
+        p = sub.add_parser(
+            name,
+            help=help_text,
+            description=help_text.capitalize() + ".",
+            epilog=VEHICLE_EPILOG,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+        p.add_argument(
+            "--connect",
+            default=DEFAULT_CONNECT,
+            metavar="URL",
+            help=f"where to listen for the vehicle (default {DEFAULT_CONNECT}, as QGroundControl)",
+        )
+        p.add_argument(
+            "--timeout", type=positive_number, default=10.0, metavar="S", help="how long to wait for the vehicle"
+        )
+        p.add_argument(
+            "--sysid",
+            type=system_id,
+            default=None,
+            metavar="N",
+            help="the vehicle's MAVLink system id, of several on one port (fc --instance K is K + 1;"
+            " default: the first heard)",
+        )
+        if name != "record":
+            p.add_argument(
+                "--signing-key",
+                type=signing_key,
+                default=None,
+                metavar="KEY",
+                help="MAVLink 2 signing, as fc --signing-key (64 hex digits, a passphrase, or @FILE)",
+            )
+        p.set_defaults(handler=handler)
+        return p
+
+    p = add("status", "print the vehicle's mode, arming state, attitude and altitude", _cmd_status)
+    p.add_argument("--json", action="store_true")
+    p.add_argument(
+        "--watch",
+        action="store_true",
+        help="a live view at 10 Hz: mode, attitude and altitude against targets, loop, link, STATUSTEXT (Ctrl-C quits)",
+    )
+    p = add("arm", "arm the vehicle (pre-arm checks apply)", _cmd_arm)
+    p.add_argument("--force", action="store_true", help="skip the pre-arm checks (param2 = 21196)")
+    p = add("disarm", "disarm the vehicle (refused in the air unless --force)", _cmd_disarm)
+    p.add_argument("--force", action="store_true")
+    p = add("mode", "switch mode: ALT_HOLD, GUIDED, GUIDED_NOGPS, LAND (or their numbers)", _cmd_mode)
+    p.add_argument("name")
+    p = add("takeoff", "climb to an altitude (m) in GUIDED", _cmd_takeoff)
+    p.add_argument("altitude", type=float)
+    p = add("land", "land, and disarm on touchdown", _cmd_land)
+    p.add_argument("--wait", action="store_true", help="wait until the vehicle has disarmed")
+    p = add(
+        "attitude",
+        "stream an attitude target (deg) in GUIDED for a while; ALT_HOLD follows when it stops",
+        _cmd_attitude,
+    )
+    for axis in ("roll", "pitch", "yaw"):
+        p.add_argument(f"--{axis}", type=float, default=0.0, metavar="DEG")
+    p.add_argument("--duration", type=positive_number, default=5.0, metavar="S")
+    p.add_argument("--altitude", type=float, default=None, metavar="M", help="also hold this altitude")
+    p = add("altitude", "stream an altitude setpoint (m) in GUIDED for a while", _cmd_altitude)
+    p.add_argument("metres", type=float)
+    p.add_argument("--duration", type=positive_number, default=5.0, metavar="S")
+    p = add("demo", "a first flight in one session: arm, take off, hold a roll target, land", _cmd_demo)
+    p.add_argument("--altitude", type=positive_number, default=2.0, metavar="M")
+    p.add_argument("--roll", type=float, default=20.0, metavar="DEG")
+    p.add_argument("--hold", type=positive_number, default=5.0, metavar="S")
+    p = add("param", "list parameters, or get or set one", _cmd_param)
+    p.add_argument("action", choices=("list", "get", "set"))
+    p.add_argument("name", nargs="?")
+    p.add_argument("value", nargs="?", type=float)
+    p = add(
+        "fly",
+        "fly a scenario file over MAVLink (arm, take off, GUIDED setpoints, land) and print its metrics",
+        _cmd_fly,
+    )
+    p.add_argument("scenario", help="scenario TOML file, as for gcs sim (see scenarios/)")
+    p.add_argument(
+        "--start-altitude",
+        type=positive_number,
+        default=None,
+        metavar="M",
+        help="where the scenario starts when its initial_altitude is 0, which is the ground here (default 2 m)",
+    )
+    p.add_argument("--no-land", action="store_true", help="stay in the air (ALT_HOLD takes over) after the scenario")
+    p.add_argument("--tlog", metavar="FILE", help="also write everything sent and received to this tlog")
+    p.add_argument(
+        "--plot", metavar="PNG", help="draw the flight: attitude and altitude against targets, rotors, modes"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object (the names of gcs sim --json)")
+    p = add("record", "write every packet the vehicle sends to a tlog, until Ctrl-C or --duration", cmd_record)
+    p.add_argument("file", help="tlog to append to")
+    p.add_argument("--duration", type=positive_number, default=None, metavar="S")
+
+
+def _vehicle(args: argparse.Namespace):
+    from groundstation.link.client import Vehicle
+
+    return Vehicle(args.connect, args.timeout, args.signing_key, args.sysid)
+
+
+def _cmd_status(args: argparse.Namespace) -> int:
+    if args.watch:
+        from groundstation.link.watch import watch
+
+        return watch(_vehicle(args))
+    state = _vehicle(args).state()
+    if args.json:
+        print(json.dumps(state))
+    else:
+
+        def f(v, unit):
+            return "?" if v is None else f"{v:.1f}{unit}"
+
+        print(
+            f"{state['mode']}, {'ARMED' if state['armed'] else 'disarmed'}, altitude {f(state['altitude_m'], ' m')}"
+            f" (climb {f(state['climb_mps'], ' m/s')}), roll {f(state['roll_deg'], ' deg')},"
+            f" pitch {f(state['pitch_deg'], ' deg')}, yaw {f(state['yaw_deg'], ' deg')}"
+        )
+    return EXIT_OK
+
+
+def _cmd_arm(args: argparse.Namespace) -> int:
+    v = _vehicle(args)
+    v.command(400, 1, 21196 if args.force else 0)
+    print("armed")
+    return EXIT_OK
+
+
+def _cmd_disarm(args: argparse.Namespace) -> int:
+    _vehicle(args).command(400, 0, 21196 if args.force else 0)
+    print("disarmed")
+    return EXIT_OK
+
+
+def _cmd_mode(args: argparse.Namespace) -> int:
+    _vehicle(args).set_mode(args.name)
+    print(f"mode {args.name.upper()}")
+    return EXIT_OK
+
+
+def _cmd_takeoff(args: argparse.Namespace) -> int:
+    v = _vehicle(args)
+    v.command(22, 0, 0, 0, 0, 0, 0, args.altitude)
+    print(f"taking off to {args.altitude:g} m")
+    return EXIT_OK
+
+
+def _cmd_land(args: argparse.Namespace) -> int:
+    from groundstation.link.client import land_and_wait
+
+    v = _vehicle(args)
+    if args.wait:
+        land_and_wait(v)  # a vehicle still armed after 120 s: exit status 1, with the reason
+    else:
+        v.command(21)
+        print("landing")
+    return EXIT_OK
+
+
+def _guided(v) -> None:
+    state = v.state()
+    if state["mode"] not in ("GUIDED", "GUIDED_NOGPS"):
+        v.set_mode("GUIDED")
+
+
+def _cmd_attitude(args: argparse.Namespace) -> int:
+    for axis in ("roll", "pitch", "yaw"):
+        if not math.isfinite(getattr(args, axis)):
+            raise ValueError(f"--{axis} must be a finite number of degrees")
+    v = _vehicle(args)
+    _guided(v)
+    v.stream_attitude(args.roll, args.pitch, args.yaw, args.duration, altitude=args.altitude)
+    state = v.state()
+    print(
+        f"streamed roll {args.roll:g}, pitch {args.pitch:g}, yaw {args.yaw:g} deg for {args.duration:g} s;"
+        f" now roll {state['roll_deg']:.1f}, pitch {state['pitch_deg']:.1f} deg ({state['mode']} follows)"
+    )
+    return EXIT_OK
+
+
+def _cmd_altitude(args: argparse.Namespace) -> int:
+    if not math.isfinite(args.metres):
+        raise ValueError("altitude must be a finite number of metres")
+    v = _vehicle(args)
+    _guided(v)
+    end = time.monotonic() + args.duration
+    while time.monotonic() < end:
+        v.send_altitude(args.metres)
+        v.pump(0.05)
+    print(f"altitude now {v.state()['altitude_m']:.2f} m (setpoint {args.metres:g} m)")
+    return EXIT_OK
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from groundstation.link.client import demo
+
+    if not (math.isfinite(args.roll) and abs(args.roll) < 90):
+        raise ValueError("--roll must be between -90 and 90 degrees")
+    result = demo(_vehicle(args), args.altitude, args.roll, args.hold)
+    print(f"flew to {result['altitude_m']:.2f} m and held roll {result['roll_deg']:.1f} deg")
+    return EXIT_OK
+
+
+def _cmd_param(args: argparse.Namespace) -> int:
+    v = _vehicle(args)
+    if args.action == "list":
+        for name, value in v.params().items():
+            print(f"{name:<16} {value:g}")
+    elif args.name is None or (args.action == "set" and args.value is None):
+        raise ValueError(f"param {args.action} needs a NAME" + (" and a VALUE" if args.action == "set" else ""))
+    elif args.action == "get":
+        values = v.params()
+        if args.name not in values:
+            raise ValueError(f"unknown parameter {args.name}")
+        print(f"{args.name} {values[args.name]:g}")
+    else:
+        print(f"{args.name} {v.set_param(args.name, args.value):g}")
+    return EXIT_OK
+
+
+def _cmd_fly(args: argparse.Namespace) -> int:
+    from groundstation.link.fly import fly_scenario
+    from groundstation.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    for path in (args.tlog, args.plot):
+        if path:
+            check_writable(path)
+    v = _vehicle(args)
+    say = (lambda line: print(line, file=sys.stderr)) if args.json else print
+    try:
+        data = fly_scenario(v, scenario, args.start_altitude, land=not args.no_land, say=say)
+    finally:
+        if args.tlog and v.recording:
+            from fc.process.link import tlog_record
+
+            with open(args.tlog, "ab") as f:
+                f.writelines(tlog_record(m.get_msgbuf(), stamp) for stamp, m in v.recording)
+    if args.plot:
+        from groundstation.plots import plot_telemetry
+
+        plot_telemetry(v.recording, args.plot, title=f"{scenario.name} over MAVLink ({data.get('controller')})")
+    if args.json:
+        print(json.dumps(data))
+    else:
+        from groundstation.report import flight_summary
+
+        print(flight_summary(data))
+    return EXIT_DIVERGED if data["diverged"] else EXIT_OK
