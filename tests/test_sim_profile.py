@@ -49,33 +49,28 @@ def files(tmp_path_factory):
     return d
 
 
-def _fly_over_the_wire(files, profile: str, seed: int) -> dict:
-    params = files / f"wire-{profile}.params"  # fc writes its file: a copy of its own
-    params.write_text(PARAMS)
-    clock = ("--lockstep", "--profile", profile, "--seed", str(seed))
-    with fc_process(*clock, params=str(params)) as (_, port):
+def _fly_over_the_wire(files, *fc_args: str, params: str | None = None) -> dict:
+    """``gcs fly`` against ``fc --lockstep FC_ARGS`` (with a copy of ``params``: fc writes its file)."""
+    copy = None
+    if params is not None:
+        copy = files / ("wire" + "".join(fc_args).replace("-", "_") + ".params")
+        copy.write_text(params)
+    with fc_process("--lockstep", *fc_args, params=None if copy is None else str(copy)) as (_, port):
         out = gcs("fly", str(files / "scenario.toml"), "--connect", f"udpin:127.0.0.1:{port}", "--json")
     assert out.returncode == 0, out.stderr + out.stdout
     return json.loads(out.stdout)
 
 
-def _fly_in_process(files, profile: str, seed: int) -> dict:
-    before = (files / "fc.params").read_bytes()
-    args = ("--profile", profile, "--seed", str(seed), "--params", str(files / "fc.params"), "--json")
-    out = gcs("sim", str(files / "scenario.toml"), *args)
+def _fly_in_process(files, *sim_args: str) -> dict:
+    out = gcs("sim", str(files / "scenario.toml"), *sim_args, "--json")
     assert out.returncode == 0, out.stderr + out.stdout
-    assert (files / "fc.params").read_bytes() == before  # read, never written
     return json.loads(out.stdout)
 
 
-@pytest.mark.parametrize(("profile", "tolerance"), [("ideal", 0.01), ("realistic", 0.05)])
-def test_gcs_sim_with_a_profile_gives_the_metrics_of_gcs_fly_against_fc_lockstep(files, profile, tolerance):
-    wire = _fly_over_the_wire(files, profile, seed=3)
-    local = _fly_in_process(files, profile, seed=3)
+def _assert_same_flight(local: dict, wire: dict, controller: str, tolerance: float) -> None:
     for flight in (wire, local):
         assert not flight["diverged"], flight["diverged_reason"]
-        assert flight["controller"] == "proposed" and flight["rate_hz"] == 250
-    assert local["path"] == "fc" and local["profile"] == profile and local["seed"] == 3
+        assert flight["controller"] == controller and flight["rate_hz"] == 250
     for channel in COMMANDED:
         for metric in METRICS:
             a, b = local["channels"][channel][metric], wire["channels"][channel][metric]
@@ -83,10 +78,20 @@ def test_gcs_sim_with_a_profile_gives_the_metrics_of_gcs_fly_against_fc_lockstep
             assert a == pytest.approx(b, rel=tolerance), (channel, metric, a, b)
 
 
+@pytest.mark.parametrize(("profile", "tolerance"), [("ideal", 0.01), ("realistic", 0.05)])
+def test_gcs_sim_with_a_profile_gives_the_metrics_of_gcs_fly_against_fc_lockstep(files, profile, tolerance):
+    wire = _fly_over_the_wire(files, "--profile", profile, "--seed", "3", params=PARAMS)
+    before = (files / "fc.params").read_bytes()
+    local = _fly_in_process(files, "--profile", profile, "--seed", "3", "--params", str(files / "fc.params"))
+    assert (files / "fc.params").read_bytes() == before  # read, never written
+    assert local["path"] == "fc" and local["profile"] == profile and local["seed"] == 3
+    _assert_same_flight(local, wire, "proposed", tolerance)
+
+
 def test_the_parameter_file_is_what_flies(files):
     """ATT_K1 3 is a slower roll than fc's default 4: the file changes the flight, in process."""
-    with_file = _fly_in_process(files, "ideal", seed=0)
-    without = json.loads(gcs("sim", str(files / "scenario.toml"), "--profile", "ideal", "--json").stdout)
+    with_file = _fly_in_process(files, "--profile", "ideal", "--seed", "0", "--params", str(files / "fc.params"))
+    without = _fly_in_process(files, "--profile", "ideal")
     slow, fast = with_file["channels"]["roll"]["settling_time"], without["channels"]["roll"]["settling_time"]
     assert slow > fast * 1.15
     # --gain names the controller's gain and sets the parameter, over the file's value (the
@@ -136,21 +141,6 @@ def test_fc_flies_the_robust_laws_as_gcs_sim_does(files, law):
     """``fc --controller LAW`` over MAVLink with fc's default (realistic) profile: the roll step and
     the climb, flown by ``gcs fly`` against ``fc --lockstep``, give ``gcs sim --profile realistic``'s
     metrics for the same law and seed within the paper's laws' 5 %."""
-    clock = ("--lockstep", "--seed", "5", "--controller", law)
-    with fc_process(*clock) as (_, port):
-        wire = gcs("fly", str(files / "scenario.toml"), "--connect", f"udpin:127.0.0.1:{port}", "--json")
-    assert wire.returncode == 0, wire.stderr + wire.stdout
-    wire = json.loads(wire.stdout)
-    local = gcs(
-        "sim", str(files / "scenario.toml"), "--controller", law, "--profile", "realistic", "--seed", "5", "--json"
-    )
-    assert local.returncode == 0, local.stderr + local.stdout
-    local = json.loads(local.stdout)
-    for flight in (wire, local):
-        assert not flight["diverged"], flight["diverged_reason"]
-        assert flight["controller"] == law and flight["rate_hz"] == 250
-    for channel in COMMANDED:
-        for metric in METRICS:
-            a, b = local["channels"][channel][metric], wire["channels"][channel][metric]
-            assert a is not None and b is not None, (channel, metric)
-            assert a == pytest.approx(b, rel=0.05), (channel, metric, a, b)
+    wire = _fly_over_the_wire(files, "--seed", "5", "--controller", law)
+    local = _fly_in_process(files, "--controller", law, "--profile", "realistic", "--seed", "5")
+    _assert_same_flight(local, wire, law, 0.05)

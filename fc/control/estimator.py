@@ -134,9 +134,9 @@ def estimator_update(
         h1 = r10 * b0 + r11 * b1 + r12 * b2
         h2 = r20 * b0 + r21 * b1 + r22 * b2
         w0 = math.hypot(h0, h1)  # the field as expected: [|h_horizontal|, 0, h_z], back in the body
-        x0 = r00 * w0 + r10 * 0.0 + r20 * h2
-        x1 = r01 * w0 + r11 * 0.0 + r21 * h2
-        x2 = r02 * w0 + r12 * 0.0 + r22 * h2
+        x0 = r00 * w0 + r20 * h2
+        x1 = r01 * w0 + r21 * h2
+        x2 = r02 * w0 + r22 * h2
         # heading only: keep the part of the error about the world vertical (in body axes)
         c0, c1, c2 = b1 * x2 - b2 * x1, b2 * x0 - b0 * x2, b0 * x1 - b1 * x0
         k = KP_MAG * (c0 * r20 + c1 * r21 + c2 * r22)

@@ -264,15 +264,7 @@ def load_campaign(path: str | Path) -> Campaign:
             raise fail(f"wind.{key}", f"{value} must be a number, 0 or more")
     if wind.turbulence not in TURBULENCE:
         raise fail("wind.turbulence", f"{wind.turbulence!r} is not one of {', '.join(TURBULENCE)}")
-    for law in laws:
-        try:
-            gains = gain_set(chosen_set, law.name) if law.builtin else {}
-            make_controller(law, vehicle, rate, **gains).check_rate(rate)
-        except LawError as exc:
-            raise fail("controllers", str(exc)) from None
-        except (GainError, ValueError) as exc:
-            raise fail("rate_hz", f"{law.name}: {exc}") from None
-    return Campaign(
+    campaign = Campaign(
         path=path,
         name=data.get("name", path.stem),
         scenario_paths=tuple(scenario_paths),
@@ -292,6 +284,14 @@ def load_campaign(path: str | Path) -> Campaign:
         base_motor_tau_s=base_tau,
         base_delay_s=base_delay,
     )
+    for law in laws:  # with the gains the flights will fly (the gain set's, for a built-in law)
+        try:
+            make_controller(law, vehicle, rate, **campaign.gains(law.name)).check_rate(rate)
+        except LawError as exc:
+            raise fail("controllers", str(exc)) from None
+        except (GainError, ValueError) as exc:
+            raise fail("rate_hz", f"{law.name}: {exc}") from None
+    return campaign
 
 
 def _table(table: dict[str, Any], keys: tuple[str, ...], name: str, fail) -> dict[str, float]:
