@@ -26,9 +26,9 @@ from collections.abc import Callable
 import numpy as np
 
 from fc.control.envelope import carrot
-from fc.control.estimator import E_DH, E_H, E_H0, E_HAS_H0, E_Q, E_RATE, ESTIMATOR_SIZE, estimator_update
 from fc.control.guard import ENVELOPE_ALTITUDE, ENVELOPE_OK, ENVELOPE_RATE, ENVELOPE_TILT, envelope_violation
 from fc.control.mixer import mix_into
+from fc.estimation.mahony import E_DH, E_H, E_H0, E_HAS_H0, E_Q, E_RATE, ESTIMATOR_SIZE, estimator_update
 from fc.kernels.jit import njit
 from fc.model.frames import quat_to_euler_of
 from fc.model.signals import STATE_SIZE
@@ -190,7 +190,7 @@ def _sense(
     d_work: np.ndarray,
 ) -> None:
     """One frame of the truth's sensors (sitl.sensors: IMU every tick, the baro and the GPS
-    velocity every so many) into fc's estimator (fc.control.estimator.estimator_update)."""
+    velocity every so many) into fc's estimator (fc.estimation.mahony.estimator_update)."""
     x = state[:STATE_SIZE]
     derivative_into(x, state[STATE_SIZE:], vp, d_work)
     for i in range(3):

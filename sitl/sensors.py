@@ -85,7 +85,7 @@ class SensorFrame:
     temperature: float
     fields_updated: int
     gps_velocity: np.ndarray | None = None  # NED, m/s, on the frames a GPS sample is due
-    gps_position_error: np.ndarray | None = None  # NED, m: the fix's error on those frames
+    gps_position: np.ndarray | None = None  # NED about the origin, m: the fix (its error included) on those frames
 
 
 class SensorModel:
@@ -104,6 +104,9 @@ class SensorModel:
         self._gps_sigma = profile.gps_position_noise * np.array([1.0, 1.0, 1.5])
         if profile.gps_every:
             self._gps_error = self._gps_sigma * self._gps_rng.standard_normal(3)  # stationary from the start
+        # the truth's position and velocity of the last frames: a fix arrives gps_delay_s after its time
+        self._history = np.zeros((max(profile.gps_delay_frames, 1), 6))
+        self._history_filled = False
 
     def measure(self, state: np.ndarray, accel_world: np.ndarray) -> SensorFrame:
         """One IMU frame (and a baro sample every ``profile.baro_every`` frames)."""
@@ -118,12 +121,28 @@ class SensorModel:
             self._last_alt = alt
             self._last_pressure = pressure_hpa(alt)
             fields |= BARO_BITS
-        gps = error = None
-        if p.gps_every and self.frame % p.gps_every == 0:
-            gps = state[3:6] + p.gps_velocity_noise * noise[10:13]
-            error = self._gps_wander(p.gps_every / p.imu_rate_hz)
+        gps = position = None
+        if p.gps_every:
+            then = self._delayed(state)
+            if self.frame % p.gps_every == 0:
+                gps = then[3:6] + p.gps_velocity_noise * noise[10:13]
+                position = then[0:3] + self._gps_wander(p.gps_every / p.imu_rate_hz)
         self.frame += 1
-        return SensorFrame(gyro, accel, mag, self._last_pressure, self._last_alt, 20.0, fields, gps, error)
+        return SensorFrame(gyro, accel, mag, self._last_pressure, self._last_alt, 20.0, fields, gps, position)
+
+    def _delayed(self, state: np.ndarray) -> np.ndarray:
+        """The truth's position and velocity ``gps_delay_frames`` frames ago (the first frame's
+        before that: the vehicle was there, at rest or not, as it was at the start)."""
+        if self.profile.gps_delay_frames == 0:
+            return np.array(state[0:6], dtype=float)
+        h = self._history
+        if not self._history_filled:
+            h[:] = state[0:6]
+            self._history_filled = True
+        slot = self.frame % h.shape[0]
+        then = h[slot].copy()  # written gps_delay_frames frames ago (or the start)
+        h[slot] = state[0:6]
+        return then
 
     def _gps_wander(self, dt: float) -> np.ndarray:
         """The fix's error, a first-order Gauss-Markov process: ``e_k+1 = a e_k + sqrt(1 - a^2) sigma w``

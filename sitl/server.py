@@ -23,7 +23,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.battery import Battery, BatteryParams
-from fc.model.frames import GPS_ORIGIN
+from fc.model.frames import ned_to_geodetic
 from fc.model.signals import hover_state
 from fc.model.vehicle import VehicleParams
 from fc.process.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
@@ -37,9 +37,6 @@ RESEND_S = 0.05
 FC_SILENT_EXIT_S = 10.0
 LOCKSTEP_FLAG = 1  # HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-
-
-EARTH_RADIUS_M = 6_371_000.0
 
 
 BATTERY_RATE_HZ = 10.0
@@ -134,7 +131,7 @@ class PlantServer:
         )
         frame: tuple = (sensor,)
         if s.gps_velocity is not None:
-            frame = (self._hil_gps(time_usec, x[0:3] + s.gps_position_error, s.gps_velocity), *frame)
+            frame = (self._hil_gps(time_usec, s.gps_position, s.gps_velocity), *frame)
         if self.frame % self.battery_every == 0:
             frame = (battery_message(self.battery), *frame)
         # The truth goes every frame when the controller flies on it (ideal), else with the baro.
@@ -144,18 +141,16 @@ class PlantServer:
 
     @staticmethod
     def _hil_gps(time_usec: int, position: np.ndarray, velocity: np.ndarray):
-        """HIL_GPS: a 3D fix at ``position`` (NED about GPS_ORIGIN: the truth and the fix's error) and the
+        """HIL_GPS: a 3D fix at ``position`` (NED about GPS_ORIGIN: the truth of the fix's time and its error) and the
         measured velocity. eph and epv are dilutions of precision (HDOP and VDOP x 100) of a good fix."""
-        lat0, lon0, alt0 = GPS_ORIGIN
-        lat = lat0 + math.degrees(position[0] / EARTH_RADIUS_M)
-        lon = lon0 + math.degrees(position[1] / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
+        lat, lon, alt = ned_to_geodetic(float(position[0]), float(position[1]), float(position[2]))
         vn, ve, vd = (round(float(v) * 100.0) for v in velocity)
         return mavlink.MAVLink_hil_gps_message(
             time_usec,
             3,  # 3D fix
             round(lat * 1e7),
             round(lon * 1e7),
-            round((alt0 - position[2]) * 1000.0),
+            round(alt * 1000.0),
             80,  # eph, epv: HDOP 0.8, VDOP 1.2
             120,
             round(math.hypot(vn, ve)),

@@ -96,7 +96,7 @@ def test_the_realistic_profile_flies_the_controller_on_fcs_estimate_of_the_truth
 
 
 def test_without_gps_a_sustained_bank_corrupts_the_estimate_and_the_flight_shows_it():
-    """fc.control.estimator without GPS velocity cannot tell the bank's sideways acceleration from gravity."""
+    """fc.estimation.mahony without GPS velocity cannot tell the bank's sideways acceleration from gravity."""
     aided, unaided = _roll_step("realistic", [4]), _roll_step("realistic-nogps", [4])
     assert unaided.channel(0, "roll")["iae"] > 1.1 * aided.channel(0, "roll")["iae"]
     assert unaided.channel(0, "roll")["overshoot_pct"] > 3.0 > aided.channel(0, "roll")["overshoot_pct"]

@@ -1,4 +1,5 @@
-"""The realistic profile's estimator, fed by the plant's own sensor models along known motions."""
+"""The complementary filter (EST_TYPE 0), fed by the plant's own sensor models along known motions
+(the EKF, the default, has tests/test_ekf.py)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from fc.control.estimator import E_GPS_AGE, GPS_TIMEOUT_S, Estimator
+from fc.estimation.estimator import EST_MAHONY, Estimator, SensorFigures
+from fc.estimation.mahony import E_GPS_AGE, GPS_TIMEOUT_S
 from fc.model.atmosphere import pressure_altitude_m
 from fc.model.frames import attitude_angle, euler_to_quat
 from fc.model.signals import hover_state
@@ -40,7 +42,7 @@ def fly(profile_name: str, roll: Callable, seconds: float, gps_until: float = ma
     second, and the estimator."""
     profile = load_profile(profile_name)
     sensors = SensorModel(profile, G, seed=3)
-    est = Estimator(G, 1.0 / profile.baro_rate_hz)
+    est = Estimator(G, SensorFigures.of(profile), EST_MAHONY)
     dt = 1.0 / profile.imu_rate_hz
     x = hover_state(2.0)
     out = []
@@ -84,7 +86,7 @@ def test_a_lost_gps_stops_compensating():
 def _reference_update(e, gyro, accel, mag, baro_alt, has_baro, gps_velocity, has_gps, dt, baro_dt, g) -> None:
     """The estimator as it was written before it was written in scalars (vectors, numpy), kept
     here as the oracle: ``estimator_update`` must fly the same estimate, frame for frame."""
-    from fc.control import estimator as est
+    from fc.estimation import mahony as est
     from fc.model.frames import quat_multiply, quat_normalize, quat_to_rotation
 
     def cross(a, b):
@@ -149,7 +151,7 @@ def test_the_scalar_estimator_is_the_vector_one_frame_for_frame():
     """``estimator_update`` allocates nothing (the batched engine's sensing loop compiles without
     reference counting); it must still be the estimator it was: over 5,000 frames of tumbling,
     noisy, GPS-aided and unaided data, the two memories agree to rounding (1e-12 relative)."""
-    from fc.control.estimator import ESTIMATOR_SIZE, estimator_update
+    from fc.estimation.mahony import ESTIMATOR_SIZE, estimator_update
 
     rng = np.random.default_rng(7)
     ours, theirs = np.zeros(ESTIMATOR_SIZE), np.zeros(ESTIMATOR_SIZE)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from fc.control.controllers import make_controller
-from fc.control.estimator import E_A_GPS, E_F_W, E_GPS_AGE, E_GPS_SAMPLES, E_Q, E_STARTED, ESTIMATOR_SIZE
 from fc.control.mixer import SATURATION_POLICIES
+from fc.estimation.mahony import E_A_GPS, E_F_W, E_GPS_AGE, E_GPS_SAMPLES, E_Q, E_STARTED, ESTIMATOR_SIZE
 from fc.kernels import jit
 from fc.model.frames import euler_to_quat
 from fc.model.signals import hover_state, level_setpoint
@@ -43,6 +43,19 @@ def _gains(name: str) -> np.ndarray:
     return make_controller(name, VEHICLE).gain_array
 
 
+def _ekf_memory(frames: int) -> np.ndarray:
+    """The EKF of the realistic profile after ``frames`` IMU frames of a hover with GPS (0: fresh)."""
+    from fc.estimation.estimator import SensorFigures, configured_ekf
+    from fc.estimation.ekf import ekf_update
+
+    m = configured_ekf(SensorFigures.of(load_profile("realistic")), 9.81)
+    for k in range(frames):
+        gps = k % 25 == 0
+        ekf_update(m, NOISE[0:3] * 0.01, np.array([0.0, 0.0, -9.81]) + NOISE[3:6] * 0.03, np.array([0.2, 0.0, 0.4]),
+                   100.0 + 0.05 * NOISE[9], k % 5 == 0, NOISE[10:13] * 0.1, NOISE[7:10] * 0.05, gps, 0.004)  # fmt: skip
+    return m
+
+
 def _aided_memory() -> np.ndarray:
     """An estimator that has run for a while with GPS: the GPS-compensated branch."""
     e = np.zeros(ESTIMATOR_SIZE)
@@ -57,7 +70,6 @@ ROTORS = np.array([300.0, 310.0, 290.0, 305.0])
 NOISE = np.random.default_rng(3).standard_normal(13)
 N3_STARTED = np.array([1.0, 0.1, 0.0, 0.0, 0.2, 0.1, 0.0, 0.0, 1.0])  # Nonlinear3's memory mid-flight
 FLIP = _state(0.0, math.pi / 2, 0.0)  # Euler laws divide by cos(pitch) here
-
 
 
 def _flown_memory(name: str) -> np.ndarray:
@@ -96,7 +108,7 @@ CASES = {
         for w in (3.0, 6.4, 30.0)
         for policy in SATURATION_POLICIES.values()
     ],
-    "fc__control__estimator__estimator_update": [
+    "fc__estimation__mahony__estimator_update": [
         (
             memory.copy(),
             np.array([0.01, -0.02, 0.03]),
@@ -129,6 +141,23 @@ CASES = {
             9.81,
         )
     ],  # 0/0
+    "fc__estimation__ekf__ekf_update": [
+        (
+            memory.copy(),
+            gyro,
+            np.array([0.1, 0.2, -9.8]),
+            np.array([0.2, 0.0, 0.4]),
+            100.2,
+            has_baro,
+            np.array([0.5, -0.2, 0.1]),
+            np.array([0.1, 0.0, -0.05]),
+            has_gps,
+            0.004,
+        )
+        for memory in (_ekf_memory(0), _ekf_memory(400))
+        for has_baro, has_gps in ((True, True), (False, False))
+        for gyro in (np.array([0.01, -0.02, 0.03]), np.array([math.nan, 0.0, math.inf]))
+    ],
     "fc__model__frames__quat_to_euler": [(_state()[6:10],), (FLIP[6:10],)],
     "fc__model__frames__euler_to_quat": [(0.3, -1.2, 2.9)],
     "fc__model__frames__quat_to_rotation": [(_state()[6:10],)],

@@ -20,6 +20,25 @@ from fc.kernels.jit import njit
 GPS_ORIGIN = (47.397742, 8.545594, 488.0)
 """Latitude, longitude (deg) and altitude AMSL (m) of the local NED origin, which is also home:
 PX4 SITL's default home. The plant's HIL_GPS and fc's HOME_POSITION both use it."""
+EARTH_RADIUS_M = 6_371_000.0
+"""The sphere of the flat-earth conversion between NED about GPS_ORIGIN and latitude/longitude."""
+
+
+def ned_to_geodetic(north: float, east: float, down: float) -> tuple[float, float, float]:
+    """Latitude, longitude (deg) and altitude AMSL (m) of a NED position about GPS_ORIGIN (flat
+    earth: good to millimetres over the kilometres a multicopter flies)."""
+    lat0, lon0, alt0 = GPS_ORIGIN
+    lat = lat0 + math.degrees(north / EARTH_RADIUS_M)
+    lon = lon0 + math.degrees(east / (EARTH_RADIUS_M * math.cos(math.radians(lat0))))
+    return lat, lon, alt0 - down
+
+
+def geodetic_to_ned(lat: float, lon: float, alt: float) -> tuple[float, float, float]:
+    """``ned_to_geodetic``'s inverse."""
+    lat0, lon0, alt0 = GPS_ORIGIN
+    north = math.radians(lat - lat0) * EARTH_RADIUS_M
+    east = math.radians(lon - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0))
+    return north, east, alt0 - alt
 
 
 @njit

@@ -106,6 +106,15 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("BATT_LOW_TIMER", 10.0, 0.0, 120.0, "low-battery failsafe: how long below a threshold first (s)"),
     ParamSpec("BATT_FS_LOW_ACT", 1, 0, 1, "low-battery failsafe action: 0 warn only, 1 LAND", integer=True),
     ParamSpec("MIS_TAKEOFF_ALT", 2.5, 0.5, 100.0, "PX4's: takeoff altitude when a takeoff names none (m)"),
+    ParamSpec(
+        "EST_TYPE",
+        1,
+        0,
+        1,
+        "estimator of the sensing profiles: 0 complementary filter (Mahony), 1 error-state EKF (fc.estimation)",
+        disarmed_only=True,
+        integer=True,
+    ),
     *_gain_specs(),
 )
 BY_NAME = {s.name: s for s in SPECS}

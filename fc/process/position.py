@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.model.frames import GPS_ORIGIN
+from fc.model.frames import GPS_ORIGIN, geodetic_to_ned
 
 GPS_TIMEOUT_S = 1.0
 """A fix older than this is stale: SYS_STATUS says the GPS is unhealthy, and no position goes out."""
@@ -38,15 +38,17 @@ class GpsFix:
     satellites: int
     fix_type: int
 
+    def ned(self) -> np.ndarray:
+        """The fix's position, NED about GPS_ORIGIN (m)."""
+        return np.array(geodetic_to_ned(self.lat_e7 * 1e-7, self.lon_e7 * 1e-7, self.alt_mm * 1e-3))
+
     @classmethod
     def of(cls, msg) -> GpsFix | None:
         """The fix of a HIL_GPS message, or None when it has none (fix type below 3D)."""
         if msg.fix_type < 3:
             return None
         v = np.array([msg.vn, msg.ve, msg.vd], dtype=float) * 0.01
-        return cls(
-            msg.lat, msg.lon, msg.alt, msg.eph, msg.epv, v, msg.cog, msg.satellites_visible, msg.fix_type
-        )
+        return cls(msg.lat, msg.lon, msg.alt, msg.eph, msg.epv, v, msg.cog, msg.satellites_visible, msg.fix_type)
 
 
 def gps_raw_int(fix: GpsFix, time_usec: int) -> mavlink.MAVLink_gps_raw_int_message:

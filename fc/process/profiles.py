@@ -36,11 +36,17 @@ class Profile:
     gps_velocity_noise: float = 0.0  # m/s
     gps_position_noise: float = 0.0  # m, 1 sigma, horizontal (vertical 1.5 times): the fix's wander
     gps_position_tau: float = 10.0  # s: that wander's correlation time (a first-order Gauss-Markov error)
+    gps_delay_s: float = 0.0  # s: the fix reaches fc this late (a u-blox M8 reports 0.12 s; PX4's EKF2_GPS_DELAY 0.11)
 
     @property
     def baro_every(self) -> int:
         """IMU frames per baro sample."""
         return max(1, round(self.imu_rate_hz / self.baro_rate_hz))
+
+    @property
+    def gps_delay_frames(self) -> int:
+        """IMU frames between a fix's measurement and its arrival."""
+        return round(self.gps_delay_s * self.imu_rate_hz)
 
     @property
     def gps_every(self) -> int:
@@ -63,7 +69,7 @@ def load_profile(name_or_path: str) -> Profile:
             )
     data = read_toml(path, "profile")
     names = {f.name for f in fields(Profile)} - {"name"}
-    optional = {"gps_rate_hz", "gps_velocity_noise", "gps_position_noise", "gps_position_tau"}
+    optional = {"gps_rate_hz", "gps_velocity_noise", "gps_position_noise", "gps_position_tau", "gps_delay_s"}
     unknown = sorted(set(data) - names)
     missing = sorted(names - optional - set(data))
     if unknown or missing:
@@ -86,4 +92,6 @@ def load_profile(name_or_path: str) -> Profile:
             raise ValueError(f"{path}: {key} must be a number, 0 or more")
     if "gps_position_tau" in data and not data["gps_position_tau"] > 0:
         raise ValueError(f"{path}: gps_position_tau must be above 0 s")
+    if data.get("gps_delay_s", 0.0) > 0.5:
+        raise ValueError(f"{path}: gps_delay_s must be at most 0.5 s, got {data['gps_delay_s']:g}")
     return Profile(name=path.stem, **data)

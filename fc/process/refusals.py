@@ -31,6 +31,7 @@ REASONS: dict[str, str] = {
     "RJ_CMD": "COMMAND_LONG refused",
     "RJ_PARAM": "PARAM_SET refused",
     "RJ_PLIST": "PARAM_REQUEST_LIST within 1 s of the last",
+    "RJ_SENSOR": "plant samples not finite (truth, GPS), ignored",
     "RJ_ERROR": "messages that raised an error in fc (a bug: please report it)",
 }
 """Reason -> what it counts. The reason is the NAMED_VALUE_INT name (at most 10 characters)."""

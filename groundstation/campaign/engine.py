@@ -16,10 +16,10 @@ import numpy as np
 from fc.control.contract import ControlLaw
 from fc.control.controllers import make_controller
 from fc.control.envelope import CLIMB_RATE_MAX_MPS, carrot_reach
-from fc.control.estimator import SETTLE_S
 from fc.control.guard import Envelope
 from fc.control.law_loader import engine_tick
 from fc.control.mixer import SATURATION_POLICIES
+from fc.estimation.mahony import SETTLE_S
 from fc.model.signals import hover_state
 from fc.model.vehicle import VehicleParams
 from fc.process.profiles import load_profile
@@ -122,7 +122,7 @@ def sensing(profile_name: str, rate_hz: float) -> np.ndarray:
     The estimator runs every control tick on sensors sampled every tick, with the profile's noise
     densities (its per-frame noise scaled by sqrt(rate / IMU rate): an IMU read at the loop rate,
     as real ones are at 1-8 kHz), the baro and GPS velocity at the profile's own rates, and one
-    second (fc.control.estimator.SETTLE_S) of the start hover before the flight begins, as fc has on the
+    second (fc.estimation.mahony.SETTLE_S) of the start hover before the flight begins, as fc has on the
     ground before it arms. The profile's motor lag and latency are not applied: they are the
     campaign's own uncertainties."""
     profile = load_profile(profile_name)

@@ -17,10 +17,10 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.control.controllers import make_controller
-from fc.control.estimator import Estimator
 from fc.control.flight_controller import FlightController
 from fc.control.gains import GainError
 from fc.control.guard import Envelope, GuardedController, GuardState
+from fc.estimation.estimator import Estimator, SensorFigures
 from fc.model.frames import quat_to_euler, quat_to_rotation
 from fc.model.signals import SETPOINT_SIZE
 from fc.model.vehicle import VehicleParams
@@ -86,8 +86,8 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=COMPONENT_ID)
         self.armed = False
         self.mode = ALT_HOLD
-        self.estimator = Estimator(vehicle.g)
-        self.estimator.set_baro_period(1.0 / profile.baro_rate_hz)
+        self.estimator = Estimator(vehicle.g, SensorFigures.of(profile), int(params["EST_TYPE"]))
+        self.bad_truth = 0  # plant truth samples (ODOMETRY) that were not finite, ignored
         self.truth: np.ndarray | None = None
         self.gps_fix: GpsFix | None = None
         self.gps_fix_t = -math.inf
@@ -159,6 +159,8 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         gain set in flight does not empty an integrator."""
         old = self.fc
         self.fc = self._flight_controller(self.params.values)
+        if int(self.params["EST_TYPE"]) != self.estimator.kind:  # disarmed only: it starts again
+            self.estimator = Estimator(self.vehicle.g, SensorFigures.of(self.profile), int(self.params["EST_TYPE"]))
         self.health.period = 1.0 / self.rate_hz
         if old.rate_hz == self.fc.rate_hz:
             pairs = [(old.controller, self.fc.controller)]
@@ -213,8 +215,22 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
             self.statustext(mavlink.MAV_SEVERITY_INFO, "plant connected")
         self.last_sensor_t = t
         if frame.truth is not None:
-            self.truth = frame.truth
-        self.estimator.update(frame.gyro, frame.accel, frame.mag, frame.baro_alt, frame.dt, frame.gps_velocity)
+            if np.all(np.isfinite(frame.truth)):
+                self.truth = frame.truth
+            else:  # no field of the plant link may reach the law: the last good truth flies on
+                self.bad_truth += 1
+                self.refusals.refuse("RJ_SENSOR", "plant truth (ODOMETRY) not finite: ignored", t)
+        if self.profile.truth_to_controller:
+            return self._on_plant_extras(frame, t)
+        position = None if frame.gps_fix is None else frame.gps_fix.ned()
+        self.estimator.update(
+            frame.gyro, frame.accel, frame.mag, frame.baro_alt, frame.dt, frame.gps_velocity, position
+        )
+        for text, warning in self.estimator.drain_events():
+            self._event(text, mavlink.MAV_SEVERITY_WARNING if warning else mavlink.MAV_SEVERITY_INFO)
+        self._on_plant_extras(frame, t)
+
+    def _on_plant_extras(self, frame: SensorInput, t: float) -> None:
         if frame.gps_fix is not None:
             self.gps_fix, self.gps_fix_t = frame.gps_fix, t
         if frame.battery is not None:
@@ -279,12 +295,12 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
             if not self.plant_alive(t):
                 return TEMPORARILY_REJECTED, "pre-arm: no data from the plant"
             x = self.state()
-            if (
-                x is None
-                or not np.all(np.isfinite(x))
-                or (not self.profile.truth_to_controller and not self.estimator.valid)
-            ):
+            if x is None or not np.all(np.isfinite(x)):
                 return TEMPORARILY_REJECTED, "pre-arm: attitude/altitude estimate not valid yet"
+            if not self.profile.truth_to_controller:
+                why = self.estimator.not_converged()
+                if why:
+                    return TEMPORARILY_REJECTED, f"pre-arm: {why}"
             tilt = math.degrees(math.acos(max(-1.0, min(1.0, quat_to_rotation(x[6:10])[2, 2]))))
             if tilt > PREARM_MAX_TILT_DEG or abs(x[5]) > PREARM_MAX_CLIMB_MPS:
                 return TEMPORARILY_REJECTED, (

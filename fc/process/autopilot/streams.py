@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from pymavlink.dialects.v20 import ardupilotmega
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import GPS_ORIGIN, attitude_angle, quat_to_euler
@@ -30,6 +31,33 @@ class Streams:
                     out.extend(built if isinstance(built, list) else [built])
         return out
 
+    def _estimator_status(self, name: str, t: float):
+        """ESTIMATOR_STATUS (MAVLink's) or EKF_STATUS_REPORT (ArduPilot's) of fc's estimator."""
+        s = self.estimator.status()
+        bits = (
+            (s.attitude, mavlink.ESTIMATOR_ATTITUDE),
+            (s.velocity_horizontal, mavlink.ESTIMATOR_VELOCITY_HORIZ),
+            (s.velocity_vertical, mavlink.ESTIMATOR_VELOCITY_VERT),
+            (s.position_horizontal, mavlink.ESTIMATOR_POS_HORIZ_REL | mavlink.ESTIMATOR_POS_HORIZ_ABS),
+            (s.position_vertical, mavlink.ESTIMATOR_POS_VERT_ABS),
+            (s.gps_glitch, mavlink.ESTIMATOR_GPS_GLITCH),
+        )
+        flags = sum(bit for on, bit in bits if on)
+        if not self.estimator.started:
+            flags = ardupilotmega.EKF_UNINITIALIZED if name == "EKF_STATUS_REPORT" else 0
+        if name == "ESTIMATOR_STATUS":
+            return mavlink.MAVLink_estimator_status_message(
+                int(t * 1e6), flags, s.velocity_ratio, s.position_ratio, s.height_ratio, s.mag_ratio, 0.0, 0.0,
+                _finite(s.position_sigma_m), _finite(s.height_sigma_m),
+            )  # fmt: skip
+        if s.gps_glitch:  # ArduPilot's bit for it is not MAVLink's
+            flags = (flags & ~mavlink.ESTIMATOR_GPS_GLITCH) | ardupilotmega.EKF_GPS_GLITCHING
+        # ArduPilot's "variances" are the square roots of the test ratios (MAVProxy colours them at 0.5, 0.8)
+        return ardupilotmega.MAVLink_ekf_status_report_message(
+            flags, *(math.sqrt(max(r, 0.0)) for r in (s.velocity_ratio, s.position_ratio, s.height_ratio, s.mag_ratio)),
+            0.0, 0.0,
+        )  # fmt: skip
+
     def heartbeat(self, dialect: Dialect) -> mavlink.MAVLink_heartbeat_message:
         """HEARTBEAT in a link's dialect (``fc.process.dialects``): its autopilot and mode numbers."""
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
@@ -55,6 +83,9 @@ class Streams:
                 | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
             )
             healthy = sensors if self.plant_alive(t) else 0
+            sensors |= mavlink.MAV_SYS_STATUS_AHRS  # the estimate is a sensor too: healthy once converged
+            if self.profile.truth_to_controller or self.estimator.not_converged() is None:
+                healthy |= mavlink.MAV_SYS_STATUS_AHRS
             # the altitude fence is a sensor in MAVLink's sense: MAVProxy says "fence breach" unless healthy
             sensors |= mavlink.MAV_SYS_STATUS_GEOFENCE
             if self.altitude() <= self.params["FENCE_ALT_MAX"]:
@@ -78,6 +109,8 @@ class Streams:
             return mavlink.MAVLink_sys_status_message(
                 sensors, sensors, healthy, load, volts, amps, remaining, 0, comm, refused, overruns, 0, 0, 0, 0, 0
             )
+        if name in ("ESTIMATOR_STATUS", "EKF_STATUS_REPORT"):
+            return None if self.profile.truth_to_controller else self._estimator_status(name, t)
         if name == "BATTERY_STATUS":
             battery = self.battery_now(t)
             return None if battery is None else battery_status(battery)
@@ -162,3 +195,7 @@ class Streams:
                 ms, mavlink.MAV_FRAME_LOCAL_NED, POS_VERTICAL_ONLY, 0, 0, -sp[10], 0, 0, -sp[11], 0, 0, -sp[12], 0, 0
             )
         return None
+
+
+def _finite(value: float) -> float:
+    return value if math.isfinite(value) else 0.0

@@ -1,4 +1,5 @@
-"""State estimation for the ``realistic`` profile: attitude and altitude from raw sensors.
+"""The complementary filter (EST_TYPE 0): attitude and altitude from raw sensors, kept beside the
+EKF (``fc.estimation.ekf``) for comparison and for the campaigns that ask for it.
 
 - Attitude: a Mahony complementary filter. Gyro rates are integrated; the accelerometer's
   gravity direction and the magnetometer (heading only) pull the estimate back, and an integral
@@ -22,9 +23,9 @@ import math
 
 import numpy as np
 
+from fc.estimation.alignment import initial_attitude
 from fc.kernels.jit import njit
-from fc.model.frames import euler_to_quat_of, quat_product, rotation_entries
-from fc.model.signals import STATE_SIZE
+from fc.model.frames import quat_product, rotation_entries
 
 KP_ACCEL = 0.3  # rad/s per unit of direction error
 KP_MAG = 0.3
@@ -41,22 +42,6 @@ SETTLE_S = 1.0  # estimate valid after this much data
 E_Q, E_BIAS, E_H, E_DH, E_H0, E_HAS_H0, E_STARTED, E_ELAPSED, E_RATE = 0, 4, 7, 8, 9, 10, 11, 12, 13
 E_GPS_V, E_A_GPS, E_F_W, E_GPS_SAMPLES, E_GPS_AGE = 16, 19, 22, 25, 26
 ESTIMATOR_SIZE = 27
-
-
-@njit(inline=True)
-def _initial_attitude(
-    a0: float, a1: float, a2: float, m0: float, m1: float, m2: float
-) -> tuple[float, float, float, float]:
-    """The attitude of a vehicle at rest from its accelerometer and magnetometer."""
-    n = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-    d0, d1, d2 = -a0 / n, -a1 / n, -a2 / n  # at rest: R^T e3 = [-sin p, sin r cos p, cos r cos p]
-    roll = math.atan2(d1, d2)
-    pitch = math.asin(max(-1.0, min(1.0, -d0)))
-    qw, qx, qy, qz = euler_to_quat_of(roll, pitch, 0.0)
-    r00, r01, r02, r10, r11, r12, _, _, _ = rotation_entries(qw, qx, qy, qz)
-    h0 = r00 * m0 + r01 * m1 + r02 * m2
-    h1 = r10 * m0 + r11 * m1 + r12 * m2
-    return euler_to_quat_of(roll, pitch, -math.atan2(h1, h0))
 
 
 @njit(export="void(f8[:], f8[:], f8[:], f8[:], f8, b1, f8[:], b1, f8, f8, f8)", inline=True)
@@ -83,7 +68,7 @@ def estimator_update(
     level (1e-16 relative) and nothing else."""
     a0, a1, a2 = accel[0], accel[1], accel[2]
     if e[E_STARTED] == 0.0:
-        qw, qx, qy, qz = _initial_attitude(a0, a1, a2, mag[0], mag[1], mag[2])
+        qw, qx, qy, qz = initial_attitude(a0, a1, a2, mag[0], mag[1], mag[2])
         e[E_Q], e[E_Q + 1], e[E_Q + 2], e[E_Q + 3] = qw, qx, qy, qz
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(qw, qx, qy, qz)
         e[E_F_W] = r00 * a0 + r01 * a1 + r02 * a2
@@ -174,96 +159,3 @@ def estimator_update(
         err = (baro_alt - e[E_H0]) - e[E_H]
         e[E_H] += 2.0 * 0.7 * w * err * baro_dt
         e[E_DH] += w * w * err * baro_dt
-
-
-_NO_GPS = np.zeros(3)
-
-
-class Estimator:
-    """The estimator's memory and its update; ``state()`` is what the controller flies on."""
-
-    def __init__(self, g: float, baro_period_s: float = 0.02) -> None:
-        self.g = g
-        self.baro_dt = baro_period_s
-        self.memory = np.zeros(ESTIMATOR_SIZE)
-        # compile (or load) the kernel now, not in the first tick of a flight
-        estimator_update(
-            self.memory.copy(),
-            np.zeros(3),
-            np.array([0.0, 0.0, -g]),
-            np.ones(3),
-            0.0,
-            True,
-            np.zeros(3),
-            True,
-            0.004,
-            baro_period_s,
-            g,
-        )
-        self.memory[E_Q] = 1.0
-
-    def reset(self) -> None:
-        self.memory[:] = 0.0
-        self.memory[E_Q] = 1.0
-
-    def set_baro_period(self, period_s: float) -> None:
-        self.baro_dt = period_s
-
-    @property
-    def started(self) -> bool:
-        return self.memory[E_STARTED] != 0.0
-
-    @property
-    def q(self) -> np.ndarray:
-        return self.memory[E_Q : E_Q + 4]
-
-    @property
-    def bias(self) -> np.ndarray:
-        return self.memory[E_BIAS : E_BIAS + 3]
-
-    @property
-    def h(self) -> float:
-        return float(self.memory[E_H])
-
-    @property
-    def dh(self) -> float:
-        return float(self.memory[E_DH])
-
-    @property
-    def valid(self) -> bool:
-        """Enough data has come in, and nothing is NaN."""
-        return self.started and self.memory[E_ELAPSED] >= SETTLE_S and bool(np.all(np.isfinite(self.memory)))
-
-    def update(
-        self,
-        gyro: np.ndarray,
-        accel: np.ndarray,
-        mag: np.ndarray,
-        baro_alt: float | None,
-        dt: float,
-        gps_velocity: np.ndarray | None = None,
-    ) -> None:
-        """One IMU frame; ``baro_alt`` (m above sea level) and ``gps_velocity`` (NED, m/s) when a new
-        sample of them came with it."""
-        estimator_update(
-            self.memory,
-            gyro,
-            accel,
-            mag,
-            0.0 if baro_alt is None else baro_alt,
-            baro_alt is not None,
-            _NO_GPS if gps_velocity is None else gps_velocity,
-            gps_velocity is not None,
-            dt,
-            self.baro_dt,
-            self.g,
-        )
-
-    def state(self) -> np.ndarray:
-        """The estimate as a 13-element ``fc.model.signals`` state (no horizontal position or velocity)."""
-        x = np.zeros(STATE_SIZE)
-        x[2] = -self.memory[E_H]
-        x[5] = -self.memory[E_DH]
-        x[6:10] = self.memory[E_Q : E_Q + 4]
-        x[10:13] = self.memory[E_RATE : E_RATE + 3]
-        return x
