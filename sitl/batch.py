@@ -28,7 +28,9 @@ import numpy as np
 from fc.control.envelope import carrot
 from fc.control.guard import ENVELOPE_ALTITUDE, ENVELOPE_OK, ENVELOPE_RATE, ENVELOPE_TILT, envelope_violation
 from fc.control.mixer import mix_into
-from fc.estimation.mahony import E_DH, E_H, E_H0, E_HAS_H0, E_Q, E_RATE, ESTIMATOR_SIZE, estimator_update
+from fc.estimation import ekf, mahony
+from fc.estimation.ekf import ekf_update
+from fc.estimation.mahony import estimator_update
 from fc.kernels.jit import njit
 from fc.model.frames import quat_to_euler_of
 from fc.model.signals import STATE_SIZE
@@ -81,17 +83,26 @@ A_MEAN_N, A_MEAN_E, A_MEAN_D, A_GUST_N, A_GUST_E, A_GUST_AMP, A_GUST_T0, A_GUST_
 A_SIGMA_U, A_SIGMA_V, A_SIGMA_W, A_TAU_U, A_TAU_V, A_TAU_W, A_HEADING = range(8, 15)
 AIR_SIZE = 15
 
-# the sensors of a realistic profile (sitl.sensors), sampled every tick: the IMU figures
-# (sitl.sensors.imu_figures, its noise scaled to the tick), then the baro and GPS velocity
+# the sensors of a realistic profile (sitl.sensors), sampled every tick: which estimator (SENSE_ON:
+# 0 none, the truth; SENSE_MAHONY; SENSE_EKF), the IMU figures (sitl.sensors.imu_figures, its noise
+# scaled to the tick), the baro, the GPS (velocity noise, the fix's wander and its correlation, its
+# delay in ticks), then the estimator's memory as it starts every flight (SENSE_MEMORY on)
 SENSE_ON, SENSE_IMU = 0, 1
-SENSE_BARO_NOISE, SENSE_BARO_EVERY, SENSE_GPS_EVERY, SENSE_GPS_NOISE = (
-    1 + IMU_SIZE,
-    2 + IMU_SIZE,
-    3 + IMU_SIZE,
-    4 + IMU_SIZE,
-)
-SENSE_BARO_DT, SENSE_SETTLE_TICKS = 5 + IMU_SIZE, 6 + IMU_SIZE
-SENSE_SIZE = 7 + IMU_SIZE
+SENSE_MAHONY, SENSE_EKF = 1, 2
+(
+    SENSE_BARO_NOISE,
+    SENSE_BARO_EVERY,
+    SENSE_GPS_EVERY,
+    SENSE_GPS_NOISE,
+    SENSE_BARO_DT,
+    SENSE_SETTLE_TICKS,
+    SENSE_GPS_WANDER,
+    SENSE_GPS_WANDER_A,
+    SENSE_GPS_DELAY,
+    SENSE_MEMORY_SIZE,
+) = range(1 + IMU_SIZE, 11 + IMU_SIZE)
+SENSE_MEMORY = 11 + IMU_SIZE
+SENSE_SIZE = SENSE_MEMORY  # and the memory after it
 
 TURBULENCE_RATE_HZ = 1000.0
 """The Dryden filters advance, on fresh white noise, at most this often (every
@@ -117,13 +128,12 @@ over, and at 4 kHz the three normal draws a tick were a sixth of the engine's ti
     W_OVER,
     W_IAE,
     W_MAX_E,
-    W_ESTIMATE,
     W_X_EST,
     W_D,
     W_SENSOR_NOISE,
-) = range(19)
+) = range(18)
 WORK_ROWS = W_SENSOR_NOISE + 1
-WORK_COLS = max(PLANT_STATE_SIZE, ESTIMATOR_SIZE, 13)
+WORK_COLS = max(PLANT_STATE_SIZE, mahony.ESTIMATOR_SIZE, 13)
 
 
 @njit
@@ -188,9 +198,13 @@ def _sense(
     sensed: np.ndarray,
     noise: np.ndarray,
     d_work: np.ndarray,
+    kind: int,
 ) -> None:
-    """One frame of the truth's sensors (sitl.sensors: IMU every tick, the baro and the GPS
-    velocity every so many) into fc's estimator (fc.estimation.mahony.estimator_update)."""
+    """One frame of the truth's sensors (sitl.sensors: IMU every tick, the baro and the GPS every
+    so many, the fix ``SENSE_GPS_DELAY`` ticks late and wandering as sitl's) into fc's estimator
+    (``kind``: fc.estimation.mahony's or fc.estimation.ekf's). ``estimate`` holds the estimator's
+    memory, then the truth's recent position and velocity (a ring of the delay's length), then the
+    fix's wander."""
     x = state[:STATE_SIZE]
     derivative_into(x, state[STATE_SIZE:], vp, d_work)
     for i in range(3):
@@ -202,21 +216,78 @@ def _sense(
     baro = FIELD_ALTITUDE_MSL_M - x[2] + sense[SENSE_BARO_NOISE] * noise[9]
     every = int(sense[SENSE_GPS_EVERY])
     has_gps = every > 0 and frame % every == 0
+    # the fix of the truth SENSE_GPS_DELAY ticks ago: the ring's slot of this frame holds it
+    size = int(sense[SENSE_MEMORY_SIZE])
+    delay = int(sense[SENSE_GPS_DELAY])
+    ring = size
+    wander = size + 6 * max(delay, 1)
+    slot = ring + 6 * (frame % max(delay, 1))
     for i in range(3):
-        sensed[3, i] = x[3 + i] + sense[SENSE_GPS_NOISE] * noise[10 + i]
-    estimator_update(
-        estimate,
-        sensed[0],
-        sensed[1],
-        sensed[2],
-        baro,
-        has_baro,
-        sensed[3],
-        has_gps,
-        dt,
-        sense[SENSE_BARO_DT],
-        g_nominal,
-    )
+        then_p, then_v = x[i], x[3 + i]
+        if delay > 0:
+            then_p, then_v = estimate[slot + i], estimate[slot + 3 + i]
+            estimate[slot + i], estimate[slot + 3 + i] = x[i], x[3 + i]
+        sensed[3, i] = then_v + sense[SENSE_GPS_NOISE] * noise[10 + i]
+        sensed[5, i] = then_p + estimate[wander + i]
+    if has_gps and sense[SENSE_GPS_WANDER] > 0.0:  # sitl.sensors.SensorModel._gps_wander
+        a = sense[SENSE_GPS_WANDER_A]
+        for i in range(3):
+            sigma = sense[SENSE_GPS_WANDER] * (1.5 if i == 2 else 1.0)
+            estimate[wander + i] = (
+                a * estimate[wander + i] + math.sqrt(1.0 - a * a) * sigma * np.random.standard_normal()
+            )
+    if kind == SENSE_EKF:
+        ekf_update(estimate, sensed[0], sensed[1], sensed[2], baro, has_baro, sensed[5], sensed[3], has_gps, dt)
+    else:
+        estimator_update(
+            estimate, sensed[0], sensed[1], sensed[2], baro, has_baro, sensed[3], has_gps, dt, sense[SENSE_BARO_DT],
+            g_nominal,
+        )  # fmt: skip
+
+
+@njit(inline=True)
+def _start_sensing(state: np.ndarray, sense: np.ndarray, estimate: np.ndarray, kind: int) -> None:
+    """The estimator's memory as ``sense`` gives it, the GPS ring full of the start (at rest: the
+    truth's position and velocity), the fix's wander drawn stationary."""
+    size = int(sense[SENSE_MEMORY_SIZE])
+    for i in range(size):
+        estimate[i] = sense[SENSE_MEMORY + i]
+    if kind == SENSE_MAHONY:
+        estimate[mahony.E_H] = -state[2]
+    delay = max(int(sense[SENSE_GPS_DELAY]), 1)
+    for k in range(delay):
+        for i in range(6):
+            estimate[size + 6 * k + i] = state[i]
+    wander = size + 6 * delay
+    for i in range(3):
+        sigma = sense[SENSE_GPS_WANDER] * (1.5 if i == 2 else 1.0)
+        estimate[wander + i] = sigma * np.random.standard_normal() if sigma > 0.0 else 0.0
+
+
+@njit(inline=True)
+def _estimated_state(estimate: np.ndarray, kind: int, x_est: np.ndarray) -> None:
+    """What the controller flies on, from the estimator's memory (fc.estimation.estimator.Estimator.state)."""
+    if kind == SENSE_EKF:
+        for i in range(3):
+            x_est[i] = estimate[ekf.O_P + i]
+            x_est[3 + i] = estimate[ekf.O_V + i]
+            x_est[10 + i] = estimate[ekf.K_RATE + i]
+        for i in range(4):
+            x_est[6 + i] = estimate[ekf.O_Q + i]
+    else:
+        x_est[2] = -estimate[mahony.E_H]
+        x_est[5] = -estimate[mahony.E_DH]
+        for i in range(4):
+            x_est[6 + i] = estimate[mahony.E_Q + i]
+        for i in range(3):
+            x_est[10 + i] = estimate[mahony.E_RATE + i]
+
+
+def sensing_scratch(sense: np.ndarray) -> int:
+    """Floats of a flight's estimator scratch: its memory, the GPS ring, the fix's wander."""
+    if sense[SENSE_ON] == 0.0:
+        return 0
+    return int(sense[SENSE_MEMORY_SIZE]) + 6 * max(int(sense[SENSE_GPS_DELAY]), 1) + 3
 
 
 def fly_batch(
@@ -270,7 +341,7 @@ def fly_batch(
     estimator allocates nothing)."""
     guarding = guard is not None and guard[G_ON] != 0.0
     fallback_tick, fallback_gains = fallback if guarding and fallback is not None else (tick, gains)
-    loop = flight_loop(tick, sense[SENSE_ON] != 0.0, fallback_tick if guarding else None)
+    loop = flight_loop(tick, int(sense[SENSE_ON]), fallback_tick if guarding else None)
     memory_size = max(1, memory_size)
     with warnings.catch_warnings():
         if guarding:
@@ -304,16 +375,18 @@ def fly_batch(
             np.empty(5, dtype=np.int64),
             np.empty((1 + int(delay_ticks.max(initial=0)), 4)),
             np.empty(truth_vp.shape[1]),
-            np.empty((5, 3)),  # C-contiguous rows for the estimator's matrix products
+            np.empty((6, 3)),  # C-contiguous rows of the sensors: gyro, accel, mag, GPS velocity, acceleration, fix
+            np.zeros(max(1, sensing_scratch(sense))),
         )
 
 
 _LOOPS: dict[tuple[Callable, bool, Callable | None], Callable] = {}
 
 
-def flight_loop(tick: Callable, sensing: bool, fallback: Callable | None = None) -> Callable:
-    """fly_batch's flight loop for the law of ``tick``, with (``sensing``) or without fc's
-    estimator in it, guarded by the law of ``fallback`` or not; made once a process for each.
+def flight_loop(tick: Callable, sensing: int, fallback: Callable | None = None) -> Callable:
+    """fly_batch's flight loop for the law of ``tick``, with fc's estimator in it (``sensing``:
+    SENSE_MAHONY or SENSE_EKF) or on the truth (0), guarded by the law of ``fallback`` or not;
+    made once a process for each.
 
     ``tick``, ``sensing`` and ``fallback`` are constants of the compiled kernel: numba inlines the
     laws' ticks into the loop, and prunes the estimator's branches from the ideal loop and the
@@ -325,7 +398,8 @@ def flight_loop(tick: Callable, sensing: bool, fallback: Callable | None = None)
     return _LOOPS[key]
 
 
-def _flight_loop(tick: Callable, sensing: bool, fallback: Callable | None) -> Callable:
+def _flight_loop(tick: Callable, kind: int, fallback: Callable | None) -> Callable:
+    sensing = kind != 0
     guarding = fallback is not None
     fallback_tick = fallback if guarding else tick
 
@@ -358,10 +432,12 @@ def _flight_loop(tick: Callable, sensing: bool, fallback: Callable | None) -> Ca
         queue: np.ndarray,
         vp: np.ndarray,
         sensed: np.ndarray,
+        estimate: np.ndarray,
     ) -> int:
         """The vehicles of ``fly_batch``, in its scratch: ``work`` (WORK_ROWS, WORK_COLS), ``last_out``
-        (5, int), ``queue`` (the longest delay + 1, 4), ``vp`` (P,) and ``sensed`` (5, 3: gyro,
-        accel, mag, GPS velocity, the truth's acceleration)."""
+        (5, int), ``queue`` (the longest delay + 1, 4), ``vp`` (P,), ``sensed`` (6, 3: gyro,
+        accel, mag, GPS velocity, the truth's acceleration, the GPS fix) and ``estimate`` (the
+        estimator's scratch, ``sensing_scratch``)."""
         n = setpoints.shape[0]
         n_vehicles = truth_vp.shape[0]
         dt = 1.0 / rate_hz
@@ -380,7 +456,7 @@ def _flight_loop(tick: Callable, sensing: bool, fallback: Callable | None) -> Ca
         wrench, applied, command = work[W_WRENCH, :4], work[W_APPLIED, :4], work[W_COMMAND, :4]
         abs_e, prev_abs = work[W_ABS_E, :5], work[W_PREV_ABS, :5]
         over, iae, max_e = work[W_OVER, :5], work[W_IAE, :5], work[W_MAX_E, :5]
-        estimate, x_est, d_work = work[W_ESTIMATE, :ESTIMATOR_SIZE], work[W_X_EST, :STATE_SIZE], work[W_D, :STATE_SIZE]
+        x_est, d_work = work[W_X_EST, :STATE_SIZE], work[W_D, :STATE_SIZE]
         sensor_noise = work[W_SENSOR_NOISE, :13]
         for b in range(n_vehicles):
             for i in range(vp.shape[0]):
@@ -410,14 +486,9 @@ def _flight_loop(tick: Callable, sensing: bool, fallback: Callable | None) -> Ca
             slot = 0
             turbulence_tick = 0
             if sensing:  # fc's estimator has had SETTLE_TICKS of the hover before the flight starts
-                for i in range(ESTIMATOR_SIZE):
-                    estimate[i] = 0.0
-                estimate[E_Q] = 1.0
-                estimate[E_H0] = FIELD_ALTITUDE_MSL_M  # the baro at the origin: h is altitude, as fc's
-                estimate[E_HAS_H0] = 1.0
-                estimate[E_H] = -state[2]
+                _start_sensing(state, sense, estimate, kind)
                 for _ in range(int(sense[SENSE_SETTLE_TICKS])):
-                    _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work)
+                    _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work, kind)
                     frame += 1
             # metrics, channel by channel: last sample outside the band, overshoot, IAE, max |e|
             for i in range(5):
@@ -441,14 +512,9 @@ def _flight_loop(tick: Callable, sensing: bool, fallback: Callable | None) -> Ca
                 x = state
                 xc = x  # what the controller flies on: the truth, or fc's estimate of it
                 if sensing:
-                    _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work)
+                    _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work, kind)
                     frame += 1
-                    x_est[2] = -estimate[E_H]
-                    x_est[5] = -estimate[E_DH]
-                    for i in range(4):
-                        x_est[6 + i] = estimate[E_Q + i]
-                    for i in range(3):
-                        x_est[10 + i] = estimate[E_RATE + i]
+                    _estimated_state(estimate, kind, x_est)
                     xc = x_est
                 # the response, as groundstation.metrics.response_channels reads a trace
                 roll, pitch, yaw = quat_to_euler_of(x[6], x[7], x[8], x[9])

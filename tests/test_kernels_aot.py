@@ -45,8 +45,8 @@ def _gains(name: str) -> np.ndarray:
 
 def _ekf_memory(frames: int) -> np.ndarray:
     """The EKF of the realistic profile after ``frames`` IMU frames of a hover with GPS (0: fresh)."""
-    from fc.estimation.estimator import SensorFigures, configured_ekf
     from fc.estimation.ekf import ekf_update
+    from fc.estimation.estimator import SensorFigures, configured_ekf
 
     m = configured_ekf(SensorFigures.of(load_profile("realistic")), 9.81)
     for k in range(frames):

@@ -162,7 +162,7 @@ def ekf_configure(
     # white noise on a rate sampled every `frame`: its integral's variance grows by sigma^2 frame per second
     m[K_VAR_GYRO] = max(gyro_noise, 1e-4) ** 2 * frame
     m[K_VAR_ACCEL] = max(accel_noise, 5e-3) ** 2 * frame
-    m[K_VAR_BG] = 1e-4**2  # the biases' random walk, (rad/s)^2 and (m/s^2)^2 per second (EKF2_GYR_B_NOISE, ACC_B)
+    m[K_VAR_BG] = 1e-5**2  # the biases' random walk, (rad/s)^2 and (m/s^2)^2 per second (EKF2_GYR_B_NOISE, ACC_B)
     m[K_VAR_BA] = 3e-3**2
     m[K_R_GPS_VEL] = max(gps_velocity_noise, 0.01) ** 2
     # the fix wanders slowly (a Gauss-Markov error of some seconds), not as white noise: fused with
