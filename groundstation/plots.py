@@ -43,6 +43,31 @@ def plot_flight(result, path: str) -> None:
     plt.close(fig)
 
 
+LABEL_SPACING = 0.025
+"""Events closer than this fraction of the time axis share one label (a dozen at boot piled up)."""
+
+
+def event_labels(events: list[tuple[float, str]], span_s: float, longest: int = 60) -> list[tuple[float, str]]:
+    """``events`` (time, text) as labels that do not overlap: those within ``LABEL_SPACING`` of the
+    axis of the first of a group become one label, its first text and how many more."""
+    gap = LABEL_SPACING * max(span_s, 1e-9)
+    labels: list[tuple[float, str]] = []
+    group: list[tuple[float, str]] = []
+    for t, text in sorted(events, key=lambda e: e[0]):
+        if group and t - group[0][0] > gap:
+            labels.append(_label(group, longest))
+            group = []
+        group.append((t, text))
+    if group:
+        labels.append(_label(group, longest))
+    return labels
+
+
+def _label(group: list[tuple[float, str]], longest: int) -> tuple[float, str]:
+    first = group[0][1][:longest]
+    return group[0][0], first + (f" (+{len(group) - 1} more)" if len(group) > 1 else "")
+
+
 def plot_telemetry(messages: list, path: str, title: str = "") -> None:
     """A recorded flight (tlog records, or ``gcs fly``'s recording): attitude and altitude
     against the targets the vehicle reported, the rotor outputs, and the modes (shaded) and
@@ -64,13 +89,18 @@ def plot_telemetry(messages: list, path: str, title: str = "") -> None:
                 where="post",
                 label="target",
             )
-        ax.plot(s["t"], s["attitude"][:, i], lw=1.3, label="vehicle")
+        estimate = "vehicle (its estimate)" if len(s["t_truth"]) else "vehicle"
+        ax.plot(s["t"], s["attitude"][:, i], lw=1.3, label=estimate)
+        if len(s["t_truth"]):
+            ax.plot(s["t_truth"], s["truth_attitude"][:, i], lw=1.0, color="C3", alpha=0.8, label="truth (simulator)")
         ax.set_ylabel(f"{name} (deg)")
     ax = axes[3]
     if len(s["t_position_target"]):
         target = _held(s["t_position_target"], s["altitude_target"], s["t_position"])
         ax.step(s["t_position"], target, "k--", lw=1, where="post", label="target")
     ax.plot(s["t_position"], s["altitude"], lw=1.3, label="vehicle")
+    if len(s["t_truth"]):
+        ax.plot(s["t_truth"], s["truth_altitude"], lw=1.0, color="C3", alpha=0.8, label="truth (simulator)")
     ax.set_ylabel("altitude (m)")
     ax = axes[4]
     for i in range(s["rotors"].shape[1]):
@@ -86,10 +116,10 @@ def plot_telemetry(messages: list, path: str, title: str = "") -> None:
         for ax in axes:
             ax.axvspan(t0, t1, color=f"C{k % 10}", alpha=0.06, lw=0)
         axes[0].annotate(mode, (t0, 1.0), xycoords=("data", "axes fraction"), fontsize=7, rotation=90, va="top")
-    for t_event, text in s["events"]:
+    for t_event, text in event_labels(s["events"], t_end - float(s["t"][0])):
         for ax in axes:
             ax.axvline(t_event, color="grey", lw=0.5, ls=":")
-        axes[4].annotate(text[:40], (t_event, 0.02), xycoords=("data", "axes fraction"), fontsize=6, rotation=90)
+        axes[4].annotate(text, (t_event, 0.02), xycoords=("data", "axes fraction"), fontsize=6, rotation=90)
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle(title or "recorded flight")

@@ -72,10 +72,13 @@ def test_a_steady_wind_carries_a_level_hovering_vehicle_at_the_winds_speed():
     assert abs(state[5]) < 1e-9  # the vertical balance is untouched by a horizontal wind
 
 
-def _roll_step(profile: str, seeds: list[int], trace: bool = False):
+def _roll_step(profile: str, seeds: list[int], trace: bool = False, estimator: str = "ekf"):
     s = load_scenario(ROOT / "scenarios" / "roll-45-step.toml")
     v = VehicleParams()
-    return fly(s, "proposed", v, [v] * len(seeds), 4000.0, noise_seeds=np.array(seeds), profile=profile, trace=trace)
+    return fly(
+        s, "proposed", v, [v] * len(seeds), 4000.0, noise_seeds=np.array(seeds), profile=profile, trace=trace,
+        estimator=estimator,
+    )  # fmt: skip
 
 
 def test_the_realistic_profile_flies_the_controller_on_fcs_estimate_of_the_truth():
@@ -95,21 +98,30 @@ def test_the_realistic_profile_flies_the_controller_on_fcs_estimate_of_the_truth
     assert np.abs(roll - 45.0).max() < 2.5  # the last 2 s: held within the estimate's error
 
 
-def test_without_gps_a_sustained_bank_corrupts_the_estimate_and_the_flight_shows_it():
-    """fc.estimation.mahony without GPS velocity cannot tell the bank's sideways acceleration from gravity."""
-    aided, unaided = _roll_step("realistic", [4]), _roll_step("realistic-nogps", [4])
-    assert unaided.channel(0, "roll")["iae"] > 1.1 * aided.channel(0, "roll")["iae"]
-    assert unaided.channel(0, "roll")["overshoot_pct"] > 3.0 > aided.channel(0, "roll")["overshoot_pct"]
+@pytest.mark.parametrize("estimator", ["ekf", "mahony"])
+def test_without_gps_a_sustained_bank_corrupts_the_estimate_and_the_flight_shows_it(estimator):
+    """Without GPS neither estimator can tell the bank's sideways acceleration from gravity: over
+    three seeds the roll step's median IAE grows. The complementary filter's estimate is pulled so
+    far that the truth overshoots by 9 % (3 % with GPS); the EKF reads gravity more weakly (within
+    5 % of 1 g, against its own covariance), and 10 s of bank pull it less far."""
+    seeds = [4, 5, 6]
+    aided = _roll_step("realistic", seeds, estimator=estimator)
+    unaided = _roll_step("realistic-nogps", seeds, estimator=estimator)
+
+    def median(batch, metric):
+        return np.median([batch.channel(b, "roll")[metric] for b in range(len(seeds))])
+
+    assert median(unaided, "iae") > 1.05 * median(aided, "iae")
+    if estimator == "mahony":
+        assert median(unaided, "overshoot_pct") > 3.0 > median(aided, "overshoot_pct")
 
 
 def test_the_realistic_engine_flies_what_gcs_sim_profile_realistic_flies():
     """The engine's sensing loop (fc's estimator on the truth's sensors, allocating nothing) against
     ``gcs sim --profile realistic`` (fc's autopilot in process, sitl's sensors, its motor lag and
     latency), both at fc's 250 Hz with fc's gains, the roll step judged on the truth over seeds of
-    the sensor noise: the median IAE agrees within 5 %. Both fly the bank 0.8-0.9 deg off on the
-    truth (the estimate's bias in a sustained bank, at the 2 % band's edge); the engine's is about
-    10 % larger, because its estimator has learned the gyro bias for 1 s where fc's has had its
-    ground time and takeoff (docs/campaigns.md). gcs sim's own report judges fc's reported
+    the sensor noise: the median IAE agrees within 5 %, and both hold the bank within 0.3 deg of
+    the target on the truth (fc's complementary filter left 0.8-0.9 deg there). gcs sim's own report judges fc's reported
     (estimated) attitude, so its numbers are not these: the truth is compared here."""
     from fc.control.gain_sets import gain_set
     from fc.model.frames import quats_to_euler
@@ -148,4 +160,6 @@ def test_the_realistic_engine_flies_what_gcs_sim_profile_realistic_flies():
     fc_iae, fc_tail = np.median(in_fc, axis=0)
     assert engine_iae == pytest.approx(fc_iae, rel=0.05)
     engine_tail = np.abs(roll[-int(2 * rate) :] - 45.0).mean()
-    assert 0.5 < fc_tail < engine_tail < 1.0  # the bias, in both: a flight on the truth shows none
+    # the bank's bias that fc's complementary filter left (0.8-0.9 deg) is gone in both: the EKF holds
+    # the truth within issue 25's 0.3 deg of the target
+    assert fc_tail < 0.3 and engine_tail < 0.3

@@ -70,14 +70,18 @@ BARO_ORIGIN_SAMPLES = 50  # the height origin averages this many baro samples (o
 BARO_STUCK_SAMPLES = 25  # the same baro value this many times in a row: stuck (a real baro is noisy)
 SETTLE_S = 1.0  # the estimate is not valid before this much data
 TILT_ALIGNED_RAD = math.radians(3.0)  # EKF2's tilt alignment: the tilt's standard deviation below 3 deg
-CONVERGED_TILT_RAD = math.radians(1.0)  # fc's pre-arm: tilt and heading known to 1 deg and 3 deg
-CONVERGED_HEADING_RAD = math.radians(3.0)
+# fc's pre-arm: tilt and heading known to 0.4 and 0.6 deg (one sigma): on the ground that is the
+# gyro bias learned to about 0.2 deg/s, 2-3 s after the start (a looser test armed a vehicle whose
+# estimate was still a degree off, and it took off with it)
+CONVERGED_TILT_RAD = math.radians(0.4)
+CONVERGED_HEADING_RAD = math.radians(0.6)
 MAX_DELAY_S = 0.5
 
-# initial standard deviations (EKF2's EKF2_GBIAS_INIT 0.1 rad/s is for uncalibrated gyros; these
+# initial standard deviations: the attitude a vehicle at rest aligns to (its accelerometer to a
+# tenth of a degree or two, its compass to a degree); EKF2_GBIAS_INIT 0.1 rad/s is for uncalibrated gyros, these
 # are for an IMU calibrated on the bench)
-INIT_ANGLE = 0.05
-INIT_HEADING = 0.2
+INIT_ANGLE = 0.01
+INIT_HEADING = 0.05
 INIT_VELOCITY = 0.5
 INIT_POSITION = 0.5
 INIT_GYRO_BIAS = 0.01

@@ -4,6 +4,8 @@ link). Each is changed at run time by MAV_CMD_SET_MESSAGE_INTERVAL."""
 STREAM_RATES_HZ: dict[str, float] = {
     "HEARTBEAT": 1.0,
     "ATTITUDE": 50.0,
+    "SIM_STATE": 25.0,  # the plant's truth (a simulator's privilege, as ArduPilot's SITL sends it), with a
+    # sensing profile: ground stations and `gcs report --plot` draw it beside the estimate
     "ATTITUDE_QUATERNION": 50.0,
     "ATTITUDE_TARGET": 50.0,
     "LOCAL_POSITION_NED": 50.0,

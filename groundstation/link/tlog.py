@@ -19,6 +19,7 @@ import numpy as np
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mavlink  # every dialect: QGroundControl's tlogs, ArduPilot's
 
+from fc.model.frames import GPS_ORIGIN
 from fc.process.link import tlog_record
 from groundstation.link.client import is_armed, is_vehicle_heartbeat, mode_name
 from groundstation.metrics import FIXED_BAND, channel_metrics
@@ -208,6 +209,7 @@ def telemetry_series(messages: list) -> dict:
     servo = _vehicle_messages(messages, "SERVO_OUTPUT_RAW")
     events: list[tuple[float, str]] = []
     changes: list[tuple[float, str]] = []
+    truth: list[tuple[float, float, float, float, float]] = []  # SIM_STATE: t, roll, pitch, yaw (deg), altitude
     vehicle_t = 0.0
     last = None
     for _, m in messages:
@@ -216,7 +218,9 @@ def telemetry_series(messages: list) -> dict:
         stamp = getattr(m, "time_boot_ms", None)
         if stamp is not None:
             vehicle_t = stamp * 1e-3
-        if m.get_type() == "STATUSTEXT":
+        if m.get_type() == "SIM_STATE":
+            truth.append((vehicle_t, *np.degrees([m.roll, m.pitch, m.yaw]), m.alt - GPS_ORIGIN[2]))
+        elif m.get_type() == "STATUSTEXT":
             events.append((round(vehicle_t, 3), m.text))
         elif is_vehicle_heartbeat(m):
             armed = is_armed(m)
@@ -240,6 +244,10 @@ def telemetry_series(messages: list) -> dict:
         else np.zeros((0, 4)),
         "modes": changes,
         "events": events,
+        # the simulator's truth where fc sent it (SIM_STATE, sensing profiles): beside the estimate
+        "t_truth": np.array([row[0] for row in truth]),
+        "truth_attitude": np.array([row[1:4] for row in truth]) if truth else empty,
+        "truth_altitude": np.array([row[4] for row in truth]),
     }
 
 

@@ -7,7 +7,7 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.model.frames import GPS_ORIGIN, attitude_angle, quat_to_euler
+from fc.model.frames import GPS_ORIGIN, attitude_angle, ned_to_geodetic, quat_to_euler
 from fc.process.autopilot.base import (
     ON_GROUND_ALTITUDE_M,
     POS_VERTICAL_ONLY,
@@ -30,6 +30,16 @@ class Streams:
                 if built is not None:
                     out.extend(built if isinstance(built, list) else [built])
         return out
+
+    def _sim_state(self) -> mavlink.MAVLink_sim_state_message:
+        """SIM_STATE: the plant's truth (attitude, position about GPS_ORIGIN, velocity)."""
+        x = self.truth
+        r, p, y = quat_to_euler(x[6:10])
+        lat, lon, alt = ned_to_geodetic(float(x[0]), float(x[1]), float(x[2]))
+        return mavlink.MAVLink_sim_state_message(
+            *(float(v) for v in x[6:10]), r, p, y, 0.0, 0.0, 0.0, *(float(v) for v in x[10:13]),
+            lat, lon, alt, 0.0, 0.0, *(float(v) for v in x[3:6]), round(lat * 1e7), round(lon * 1e7),
+        )  # fmt: skip
 
     def _estimator_status(self, name: str, t: float):
         """ESTIMATOR_STATUS (MAVLink's) or EKF_STATUS_REPORT (ArduPilot's) of fc's estimator."""
@@ -109,6 +119,8 @@ class Streams:
             return mavlink.MAVLink_sys_status_message(
                 sensors, sensors, healthy, load, volts, amps, remaining, 0, comm, refused, overruns, 0, 0, 0, 0, 0
             )
+        if name == "SIM_STATE":
+            return None if self.truth is None or self.profile.truth_to_controller else self._sim_state()
         if name in ("ESTIMATOR_STATUS", "EKF_STATUS_REPORT"):
             return None if self.profile.truth_to_controller else self._estimator_status(name, t)
         if name == "BATTERY_STATUS":
