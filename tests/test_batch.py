@@ -121,8 +121,9 @@ def test_the_realistic_engine_flies_what_gcs_sim_profile_realistic_flies():
     ``gcs sim --profile realistic`` (fc's autopilot in process, sitl's sensors, its motor lag and
     latency), both at fc's 250 Hz with fc's gains, the roll step judged on the truth over seeds of
     the sensor noise: the median IAE agrees within 5 %, and both hold the bank within 0.3 deg of
-    the target on the truth (fc's complementary filter left 0.8-0.9 deg there). gcs sim's own report judges fc's reported
-    (estimated) attitude, so its numbers are not these: the truth is compared here."""
+    the target on the truth (fc's complementary filter left 0.8-0.9 deg there). gcs sim's own
+    report judges fc's reported (estimated) attitude, so its numbers are not these: the truth is
+    compared here."""
     from fc.control.gain_sets import gain_set
     from fc.model.frames import quats_to_euler
     from fc.process.profiles import load_profile

@@ -13,7 +13,7 @@ import pytest
 from fc.estimation import ekf
 from fc.estimation.estimator import Estimator, SensorFigures
 from fc.model.atmosphere import pressure_altitude_m
-from fc.model.frames import attitude_angle, euler_to_quat
+from fc.model.frames import attitude_angle, euler_to_quat, quat_to_euler
 from fc.model.signals import hover_state
 from fc.process.profiles import load_profile
 from sitl.sensors import ABS_PRESSURE_BIT, SensorModel
@@ -88,6 +88,16 @@ def test_a_held_bank_with_perfect_sensors_and_gps_at_10_hz_is_known_to_a_twentie
         assert rms(attitude) <= 0.05, delay
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_a_held_bank_on_the_realistic_profile_is_known_to_three_tenths_of_a_degree(seed):
+    """EKF2: the same 40 deg bank on the realistic profile (noise, biases, the fix's wander, its
+    110 ms delay): attitude error RMS <= 0.3 deg, and the altitude within 5 cm (the bank tilts
+    the accelerometer's vertical bias out of the axis that learns it)."""
+    attitude, altitude, _ = bank(load_profile("realistic"), 40.0, 25.0, seed=seed)
+    assert rms(attitude) <= 0.3
+    assert rms(altitude) <= 0.05
+
+
 def test_an_uncompensated_gps_delay_is_what_the_horizon_removes():
     """The same bank, the GPS 110 ms late but the filter fusing each fix as if it were of the
     horizon's time: the fix's velocity is 0.9 m/s behind the vehicle's, and the attitude error is
@@ -112,9 +122,15 @@ def test_hovering_on_the_realistic_profile_the_altitude_is_known_to_about_a_cent
     horizontal accelerometer bias makes unobservable in a hover (0.02 and 0.03 m/s^2 read as
     0.1-0.2 deg of tilt, and the field's 63 deg dip turns that into twice as much heading):
     docs/estimator.md."""
-    attitude, altitude, _ = bank(load_profile("realistic"), 0.0, 30.0, seed=seed)
+    profile = load_profile("realistic")
+    attitude, altitude, est = bank(profile, 0.0, 30.0, seed=seed)
     assert rms(altitude) <= 0.02
-    assert rms(attitude) <= 0.6
+    # tilt: within 0.3 deg; what is left is the accelerometer's horizontal bias read as tilt
+    roll, pitch = (math.degrees(a) for a in quat_to_euler(est.q)[:2])
+    assert math.hypot(roll, pitch) <= 0.3
+    bias_tilt = math.degrees(math.hypot(*profile.accel_bias[:2]) / G)
+    assert abs(math.hypot(roll, pitch) - bias_tilt) <= 0.15
+    assert rms(attitude) <= 0.6  # heading included: the field's dip doubles the tilt's error there
 
 
 def test_a_gyro_bias_is_learned_within_thirty_seconds():

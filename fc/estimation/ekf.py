@@ -84,7 +84,7 @@ INIT_ANGLE = 0.01
 INIT_HEADING = 0.05
 INIT_VELOCITY = 0.5
 INIT_POSITION = 0.5
-INIT_GYRO_BIAS = 0.01
+INIT_GYRO_BIAS = 0.003
 INIT_ACCEL_BIAS = 0.2
 
 # events (m[K_EVENTS]: set by the filter, cleared by whoever reads them) and faults (m[K_FAULTS])
@@ -165,7 +165,10 @@ def ekf_configure(
     m[K_PERIOD] = max(1, round(EKF_PERIOD_S / frame)) * frame
     # white noise on a rate sampled every `frame`: its integral's variance grows by sigma^2 frame per second
     m[K_VAR_GYRO] = max(gyro_noise, 1e-4) ** 2 * frame
-    m[K_VAR_ACCEL] = max(accel_noise, 5e-3) ** 2 * frame
+    # the accelerometer's white noise, or what the filter does not model if that is more: the bias of
+    # an axis whose bias is not being learned, the integration's own error (1e-4 m^2/s^3 is 0.16
+    # m/s^2 a frame at 250 Hz; EKF2's EKF2_ACC_NOISE 0.35 m/s^2 a 100 Hz step is for real vibration)
+    m[K_VAR_ACCEL] = max(accel_noise**2 * frame, 1e-4)
     m[K_VAR_BG] = 1e-5**2  # the biases' random walk, (rad/s)^2 and (m/s^2)^2 per second (EKF2_GYR_B_NOISE, ACC_B)
     m[K_VAR_BA] = 3e-3**2
     m[K_R_GPS_VEL] = max(gps_velocity_noise, 0.01) ** 2
