@@ -65,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
             log=lambda line: print(line, file=sys.stderr, flush=True),
             faults=LinkFaults(args.drop, args.duplicate, args.reorder, args.delay_ms / 1000.0, args.fault_seed),
             battery=BatteryParams(capacity_mah=args.battery_mah),
+            sensor_faults=args.sensor_faults,
         )
     except (ValueError, OSError) as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)

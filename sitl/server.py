@@ -31,6 +31,7 @@ from fc.process.power import BatteryReading, battery_status
 from fc.process.profiles import Profile
 from sitl.faults import FaultyLink, LinkFaults
 from sitl.plant import Plant, body_derivative
+from sitl.sensor_faults import SensorFaults
 from sitl.sensors import BARO_BITS, SensorModel
 
 RESEND_S = 0.05
@@ -62,6 +63,7 @@ class PlantServer:
         vehicle: VehicleParams | None = None,
         faults: LinkFaults | None = None,
         battery: BatteryParams | None = None,
+        sensor_faults: list | None = None,
     ) -> None:
         self.profile = profile
         self.lockstep = lockstep
@@ -81,6 +83,7 @@ class PlantServer:
         if on_ground:
             self.plant.reset(self.plant.body.copy(), rotor_speed=0.0)
         self.sensors = SensorModel(profile, self.vehicle.g, seed)
+        self.sensor_faults = SensorFaults(sensor_faults or [])  # bad data on demand (--sensor-fault)
         self.battery = Battery(battery)  # drawn by the rotors (fc.model.battery); BATTERY_STATUS at 10 Hz
         self.battery_every = max(1, round(profile.imu_rate_hz / BATTERY_RATE_HZ))
         link = UdpLink(("127.0.0.1", 0), [fc_address], system=1, component=51, learn_peers=False)
@@ -97,6 +100,7 @@ class PlantServer:
         if self.plant.ground and x[2] >= 0.0 and accel[2] > 0.0:
             accel = np.zeros(3)  # resting on the ground: the ground pushes back
         s = self.sensors.measure(x, accel)
+        s, x = self.sensor_faults.apply(self.frame * self.frame_dt, s, x)
         odometry = mavlink.MAVLink_odometry_message(
             time_usec,
             mavlink.MAV_FRAME_LOCAL_NED,

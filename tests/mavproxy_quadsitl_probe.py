@@ -5,7 +5,8 @@ folder on PYTHONPATH). It types MAVProxy's own commands, as a user would, one st
 prints one ``PROBE`` line per step for the test to read: the parameters listed (and how long
 after the first heartbeat), ``param show FC_CTRL``, ``bat`` (its battery module's report, once a
 BATTERY_STATUS came), ``status GLOBAL_POSITION_INT`` (the position its map draws, once one came:
-a profile with a GPS), ``mode GUIDED``, ``arm throttle``,
+a profile with a GPS), ``status EKF_STATUS_REPORT`` (fc's EKF as ArduPilot reports it, once one
+came: a sensing profile), ``mode GUIDED``, ``arm throttle``,
 ``disarm``, then ``PROBE done``. With ``QUADSITL_PROBE_SET="NAME VALUE"`` in the environment, it
 types ``param set NAME VALUE`` while armed and waits for fc's PARAM_VALUE before it disarms.
 """
@@ -34,6 +35,7 @@ class QuadsitlProbe(mp_module.MPModule):
         self.param_values: dict[str, float] = {}
         self.battery_seen = False
         self.position_seen = False
+        self.ekf_seen = False
         self.arm_tried = 0.0
 
     def say(self, text: str) -> None:
@@ -62,6 +64,8 @@ class QuadsitlProbe(mp_module.MPModule):
             self.battery_seen = True
         elif kind == "GLOBAL_POSITION_INT":
             self.position_seen = True
+        elif kind == "EKF_STATUS_REPORT":
+            self.ekf_seen = True
 
     def idle_task(self) -> None:
         now = time.monotonic()
@@ -80,6 +84,10 @@ class QuadsitlProbe(mp_module.MPModule):
         elif self.step == "position" and (self.position_seen or now - self.step_t > 3.0):
             if self.position_seen:
                 self.command("status GLOBAL_POSITION_INT")
+            self.next("ekf")
+        elif self.step == "ekf" and (self.ekf_seen or now - self.step_t > 3.0):
+            if self.ekf_seen:
+                self.command("status EKF_STATUS_REPORT")
             self.next("guided")
         elif self.step == "guided" and now - self.step_t > 0.5:
             self.command("mode GUIDED")

@@ -100,6 +100,12 @@ def test_mavproxy_lists_the_parameters_switches_to_guided_arms_disarms_and_reads
     (position,) = [line for line in lines if "GLOBAL_POSITION_INT {" in line]  # what its map draws
     lat, lon = (int(re.search(rf"\b{k} : (-?\d+)", position).group(1)) for k in ("lat", "lon"))
     assert lat == pytest.approx(GPS_ORIGIN[0] * 1e7, abs=300) and lon == pytest.approx(GPS_ORIGIN[1] * 1e7, abs=500)
+    # fc's EKF as MAVProxy shows ArduPilot's: attitude, velocity and position flags; the test ratios' roots below 1
+    (ekf,) = [line for line in lines if "EKF_STATUS_REPORT {" in line]
+    flags = int(re.search(r"\bflags : (\d+)", ekf).group(1))
+    assert flags & 0b111 == 0b111 and not flags & 1024  # attitude, horizontal and vertical velocity; initialised
+    ratios = [float(re.search(rf"\b{k} : ([0-9.e-]+)", ekf).group(1)) for k in ("velocity_variance", "compass_variance")]
+    assert all(0.0 <= r < 1.0 for r in ratios), ekf
     assert "Traceback" not in fc.output
     asked = _all_answered(tmp_path / "fc.tlog")
     assert "PARAM_REQUEST_LIST" in asked and "COMMAND_LONG 400" in asked  # the list, and the arm

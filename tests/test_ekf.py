@@ -16,54 +16,17 @@ from fc.model.atmosphere import pressure_altitude_m
 from fc.model.frames import attitude_angle, euler_to_quat, quat_to_euler
 from fc.model.signals import hover_state
 from fc.process.profiles import load_profile
+from sitl.estimator_flight import fly_estimator, perfect
 from sitl.sensors import ABS_PRESSURE_BIT, SensorModel
 
 G = 9.81
 
 
-def perfect(profile):
-    """``profile`` with every noise, bias and wander zero (its rates and delay kept)."""
-    return replace(
-        profile,
-        gyro_noise=0.0,
-        gyro_bias=(0.0, 0.0, 0.0),
-        accel_noise=0.0,
-        accel_bias=(0.0, 0.0, 0.0),
-        mag_noise=0.0,
-        baro_noise_m=0.0,
-        gps_velocity_noise=0.0,
-        gps_position_noise=0.0,
-    )
-
-
 def bank(profile, roll_deg: float, seconds: float, seed: int = 3, after=None):
-    """The EKF along a flight that holds 2 m at ``roll_deg`` of bank from t = 1 s (reached in
-    0.5 s), accelerating sideways at g tan(roll) as a multicopter does. Returns the attitude and
-    altitude errors sampled from t = 5 s (deg, m) and the estimator. ``after(est, t)``, if given,
-    runs after each frame."""
-    sensors = SensorModel(profile, G, seed=seed)
-    est = Estimator(G, SensorFigures.of(profile))
-    dt = 1.0 / profile.imu_rate_hz
-    x = hover_state(2.0)
-    top = math.radians(roll_deg)
-    attitude, altitude = [], []
-    for k in range(round(seconds / dt)):
-        t = k * dt
-        angle, rate = (0.0, 0.0) if t < 1.0 else ((top * (t - 1.0) / 0.5, top / 0.5) if t < 1.5 else (top, 0.0))
-        accel_world = np.array([0.0, G * math.tan(angle), 0.0])
-        x[6:10] = euler_to_quat(angle, 0.0, 0.0)
-        x[10] = rate
-        frame = sensors.measure(x, accel_world)
-        baro = pressure_altitude_m(frame.abs_pressure) if frame.fields_updated & ABS_PRESSURE_BIT else None
-        est.update(frame.gyro, frame.accel, frame.mag, baro, dt, frame.gps_velocity, frame.gps_position)
-        if after is not None:
-            after(est, t)
-        x[3:6] += accel_world * dt
-        x[0:3] += x[3:6] * dt
-        if t >= 5.0:
-            attitude.append(math.degrees(attitude_angle(est.q, x[6:10])))
-            altitude.append(est.h - (-x[2] - 2.0))  # the origin is where the filter started
-    return np.array(attitude), np.array(altitude), est
+    """sitl.estimator_flight's bank: the attitude and altitude errors from t = 5 s, the estimator."""
+    flight = fly_estimator(profile, roll_deg, seconds, seed=seed, after=after)
+    late = flight.t >= 5.0
+    return flight.attitude_error[late], flight.altitude_error[late], flight.estimator
 
 
 def rms(values: np.ndarray) -> float:

@@ -12,6 +12,8 @@ import time
 import pytest
 from gcs_script import SYNC_S, LiveGcs, ScriptedGcs, fc_process, free_udp_port, mavlink
 
+from fc.model.frames import GPS_ORIGIN
+
 ALT_HOLD, GUIDED, LAND = 2, 4, 9
 FAULTS = ("--drop", "0.05", "--duplicate", "0.1", "--reorder", "0.1", "--delay", "2", "--fault-seed", "3")
 
@@ -182,3 +184,107 @@ def _no_stray_children():
     yield
     with contextlib.suppress(FileNotFoundError):
         assert not _children(os.getpid()) or all(not _alive(p) for p in _children(os.getpid()))
+
+
+def _hover_with_sensor_faults(*extra: str, until: float = 40.0, takeoff_m: float = 3.0):
+    """A synced lockstep flight that arms, takes off to ``takeoff_m`` and holds it, with fc's
+    plant spoiling its samples as ``extra`` says (``--sensor-fault``); returns the ground station
+    and fc's process (its output read after it stopped)."""
+    with fc_process("--lockstep", "--gcs-sync", str(SYNC_S), *extra) as (proc, port):
+        g = ScriptedGcs(port)
+        state = {}
+
+        def step(g, t):
+            armed = any(a.result == mavlink.MAV_RESULT_ACCEPTED for a in g.acks(400))
+            if not armed and t - state.get("arm_t", -1.0) >= 0.2:  # pre-arm waits for the estimator
+                g.command(400, 1)
+                state["arm_t"] = t
+            elif armed and "takeoff" not in state:
+                g.command(22, 0, 0, 0, 0, 0, 0, takeoff_m)
+                state["takeoff"] = t
+
+        try:
+            g.fly(until, step, timeout=240)
+            alive = proc.poll() is None
+        finally:
+            g.close()
+    return g, proc, alive
+
+
+def test_bad_sensor_data_never_ends_fc_nor_reaches_the_law_and_fc_says_what_happened():
+    """Issue 25's bad data, in flight at 3 m (sitl's --sensor-fault, through the real plant link):
+    a second of NaN accelerometer, an inf gyro, NaN compass and baro, a 50 m GPS jump, the GPS lost
+    for 10 s and back, a stuck baro. fc flies on; the truth (SIM_STATE) stays level and near 3 m;
+    STATUSTEXT says each, as ArduPilot's "GPS Glitch" does."""
+    faults = [
+        "nan-accel:8:1",
+        "inf-gyro:10:0.5",
+        "nan-mag:11:0.5",
+        "nan-baro:12:0.5",
+        "gps-jump:14:3",
+        "gps-loss:20:10",
+        "baro-stuck:33:4",
+    ]
+    g, proc, alive = _hover_with_sensor_faults(*(w for f in faults for w in ("--sensor-fault", f)), until=42.0)
+    assert alive, proc.output[-2000:]
+    assert "Traceback" not in proc.output and "error" not in proc.output.lower(), proc.output[-2000:]
+    truth = [m for t, m in g.log if m.get_type() == "SIM_STATE" and t > 7.0]
+    assert truth, "no SIM_STATE"
+    assert max(abs(m.roll) + abs(m.pitch) for m in truth) < 0.05  # level within 3 deg throughout
+    heights = [m.alt - GPS_ORIGIN[2] for m in truth]
+    assert min(heights) > 2.0 and max(heights) < 4.0
+    said = "\n".join(g.statustexts)
+    for expected in (
+        "IMU sample not finite",
+        "compass sample not finite",
+        "baro sample not finite",
+        "GPS Glitch, position rejected",
+        "GPS Glitch cleared",
+        "GPS lost",
+        "GPS aiding started",
+    ):
+        assert expected in said, said
+
+
+def test_a_nan_truth_on_the_ideal_profile_is_ignored_and_counted():
+    """The ideal profile flies on the truth the plant sends (ODOMETRY): a second of NaN in it
+    must not reach the law; fc counts it (NAMED_VALUE_INT RJ_SENSOR) and hovers on."""
+    g, proc, alive = _hover_with_sensor_faults("--profile", "ideal", "--sensor-fault", "nan-truth:8:1", until=14.0)
+    assert alive, proc.output[-2000:]
+    counts = [m.value for _, m in g.log if m.get_type() == "NAMED_VALUE_INT" and m.name == "RJ_SENSOR"]
+    assert counts and counts[-1] >= 200  # a second of frames at 250 Hz
+    pos = [m for _, m in g.log if m.get_type() == "LOCAL_POSITION_NED"]
+    assert -pos[-1].z == pytest.approx(3.0, abs=0.1)
+
+
+def test_fc_reports_its_estimator_as_estimator_status_and_refuses_to_arm_before_it_converges():
+    """ESTIMATOR_STATUS from a real fc, read by pymavlink: the EKF's flags and test ratios; and the
+    first arming attempt, at once, refused with the reason."""
+    with fc_process("--lockstep", "--gcs-sync", str(SYNC_S)) as (_proc, port):
+        g = ScriptedGcs(port)
+        state = {}
+
+        def step(g, t):
+            if "first" not in state and g.t > 0.1:
+                g.command(400, 1)
+                state["first"] = t
+
+        g.fly(6.0, step, timeout=120)
+        g.close()
+    (first,) = g.acks(400)
+    assert first.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    assert any("pre-arm:" in text and ("EKF" in text or "estimate" in text) for text in g.statustexts), g.statustexts
+    status = [m for t, m in g.log if m.get_type() == "ESTIMATOR_STATUS" and t > 4.0]
+    assert status
+    last = status[-1]
+    wanted = (
+        mavlink.ESTIMATOR_ATTITUDE
+        | mavlink.ESTIMATOR_VELOCITY_HORIZ
+        | mavlink.ESTIMATOR_VELOCITY_VERT
+        | mavlink.ESTIMATOR_POS_HORIZ_ABS
+        | mavlink.ESTIMATOR_POS_VERT_ABS
+    )
+    assert last.flags & wanted == wanted and not last.flags & mavlink.ESTIMATOR_GPS_GLITCH
+    assert 0.0 <= last.vel_ratio < 1.0 and 0.0 <= last.mag_ratio < 1.0 and 0.0 <= last.pos_vert_ratio < 1.0
+    assert 0.0 < last.pos_vert_accuracy < 0.1  # the baro's height, known to centimetres
+    assert any(m.get_type() == "EKF_STATUS_REPORT" for _, m in g.log)

@@ -131,3 +131,48 @@ def test_a_flood_in_real_time_neither_moves_the_vehicle_nor_floods_the_ground_st
     assert len(texts) <= len(REASONS) * (flooded + 2.0) and len(texts) < rate * seconds / 500
     counters = {m.name: m.value for _, m in during if m.get_type() == "NAMED_VALUE_INT"}
     assert counters["RJ_FRAME"] > 1000 and "RJ_ERROR" not in counters
+
+
+def test_the_plant_links_samples_fuzzed_never_end_the_autopilot_nor_put_a_nan_in_its_estimate():
+    """Issue 25: no field of any plant-link message may end fc or reach the law. For 20 s on the
+    ground, a third of the frames have one field of one of their messages (HIL_SENSOR, HIL_GPS,
+    ODOMETRY, BATTERY_STATUS) replaced by a bad value (NaN, inf, 3.4e38... for a float; the
+    extremes of 32 bits for an integer, a fix's latitude say), seeded. The
+    autopilot's handlers never raise, its telemetry still goes out, the estimator never holds a
+    NaN, and 8 s after the fuzz stops it has converged again (the pre-arm check passes)."""
+    import numpy as np
+
+    from groundstation.fuzz import BAD_FLOATS
+    from sitl.inprocess import InProcessVehicle
+
+    v = InProcessVehicle(profile="realistic", seed=4, gcs_socket=False)
+    rng = np.random.default_rng(25)
+    real = v.plant.frame_messages
+    spoilt: Counter = Counter()
+
+    def fuzzed(stamp):
+        messages = list(real(stamp))
+        if v.t < 20.0 and rng.random() < 1 / 3:
+            msg = messages[rng.integers(len(messages))]
+            fields = [f for f in msg.fieldnames if isinstance(getattr(msg, f), (float, int))]
+            if fields:
+                name = fields[rng.integers(len(fields))]
+                if isinstance(getattr(msg, name), float):
+                    bad = float(BAD_FLOATS[rng.integers(len(BAD_FLOATS))])
+                else:
+                    bad = int(rng.choice([2**31 - 1, -(2**31), 32767, -32768, 0]))
+                setattr(msg, name, bad)
+                spoilt[f"{msg.get_type()}.{name}"] += 1
+        return tuple(messages)
+
+    v.plant.frame_messages = fuzzed
+    worst = 0
+    while v.t < 28.0:
+        v.run(0.5)
+        assert np.all(np.isfinite(v.autopilot.estimator.memory)), v.t
+        worst = max(worst, len(v.sent))
+    assert len(spoilt) > 20 and sum(spoilt.values()) > 1000  # many fields, every message kind
+    assert {k.split(".")[0] for k in spoilt} >= {"HIL_SENSOR", "HIL_GPS", "ODOMETRY"}
+    assert v.autopilot.refusals.total("RJ_ERROR") == 0
+    assert v.autopilot.estimator.not_converged() is None
+    assert v.messages("ATTITUDE")[-1].time_boot_ms > 27_000  # telemetry to the end

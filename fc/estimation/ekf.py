@@ -642,9 +642,20 @@ def _output_step(m: np.ndarray, gyro: np.ndarray, accel: np.ndarray, dt: float) 
     m[K_OUT_NEXT] = (k + 1) % frames
 
 
+# what a sensor can read at all: beyond it a sample is as bad as a NaN (the ranges of an
+# MPU-6000-class IMU, 2000 deg/s and 16 g, a compass, a baro on this planet, a GPS fix near home)
+GYRO_RANGE = 35.0  # rad/s
+ACCEL_RANGE = 160.0  # m/s^2
+MAG_RANGE = 10.0  # gauss
+BARO_RANGE = (-1000.0, 20000.0)  # m above sea level
+GPS_POSITION_RANGE = 1e6  # m from the origin
+GPS_VELOCITY_RANGE = 500.0  # m/s
+
+
 @njit(inline=True)
-def _finite3(v: np.ndarray) -> bool:
-    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+def _finite3(v: np.ndarray, limit: float = math.inf) -> bool:
+    """Each of the three is finite and within +-limit."""
+    return abs(v[0]) <= limit and abs(v[1]) <= limit and abs(v[2]) <= limit
 
 
 @njit(export="void(f8[:], f8[:], f8[:], f8[:], f8, b1, f8[:], f8[:], b1, f8)")
@@ -666,28 +677,31 @@ def ekf_update(
     origin, m, and velocity, m/s), as the receiver delivers it now, when ``has_gps``."""
     if not (dt > 0.0 and dt < 1.0):
         return
+    if m[K_STARTED] != 0.0 and not _healthy(m):  # never fly on a NaN: start again from this frame
+        m[K_STARTED] = 0.0
+        m[K_EVENTS] = int(m[K_EVENTS]) | EV_FILTER_RESET
     events = int(m[K_EVENTS])
-    if not _finite3(gyro):
+    if not _finite3(gyro, GYRO_RANGE):
         events |= EV_BAD_IMU
         gyro = m[K_LAST_GYRO : K_LAST_GYRO + 3]
-    if not _finite3(accel):
+    if not _finite3(accel, ACCEL_RANGE):
         events |= EV_BAD_IMU
         accel = m[K_LAST_ACCEL : K_LAST_ACCEL + 3]
-    has_mag = _finite3(mag) and mag[0] * mag[0] + mag[1] * mag[1] + mag[2] * mag[2] > 0.0
+    has_mag = _finite3(mag, MAG_RANGE) and mag[0] * mag[0] + mag[1] * mag[1] + mag[2] * mag[2] > 1e-12
     if not has_mag:
         events |= EV_BAD_MAG
-    if has_baro and not math.isfinite(baro_alt):
+    if has_baro and not BARO_RANGE[0] <= baro_alt <= BARO_RANGE[1]:
         has_baro = False
         events |= EV_BAD_BARO
-    if has_gps and not (_finite3(gps_position) and _finite3(gps_velocity)):
+    if has_gps and not (_finite3(gps_position, GPS_POSITION_RANGE) and _finite3(gps_velocity, GPS_VELOCITY_RANGE)):
         has_gps = False
         events |= EV_BAD_GPS
     m[K_EVENTS] = events
     if m[K_STARTED] == 0.0:
-        if not (has_mag and _finite3(gyro) and _finite3(accel)):
+        if not (has_mag and _finite3(gyro, GYRO_RANGE) and _finite3(accel, ACCEL_RANGE)):
             return  # nothing good yet to start from
         an = accel[0] * accel[0] + accel[1] * accel[1] + accel[2] * accel[2]
-        if not an > 0.0:
+        if not an > 1.0:
             return
         _initialise(m, accel, mag, baro_alt, has_baro)
     for i in range(3):
@@ -762,7 +776,7 @@ def ekf_update(
 
 @njit
 def _healthy(m: np.ndarray) -> bool:
-    """Every state and covariance entry is finite (a loop: numba compiles it without allocating)."""
+    """Every state, covariance and output entry is finite (a loop: numba compiles it without allocating)."""
     for i in range(X_Q, P0 + N * N):  # noqa: SIM110
         if not math.isfinite(m[i]):
             return False

@@ -8,6 +8,7 @@ import hashlib
 import math
 import re
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -107,7 +108,41 @@ def milliseconds(text: str) -> float:
     return value
 
 
-FAULT_OPTIONS = ("drop", "duplicate", "reorder", "delay_ms", "fault_seed")
+SENSOR_FAULT_KINDS = ("nan-accel", "inf-gyro", "nan-mag", "nan-baro", "nan-truth", "gps-jump", "gps-loss", "baro-stuck")
+"""Bad sensor data the plant can send on demand (``sitl.sensor_faults``)."""
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    """One kind of bad data from vehicle time ``start_s`` for ``seconds``."""
+
+    kind: str
+    start_s: float
+    seconds: float
+
+    def active(self, t: float) -> bool:
+        return self.start_s <= t < self.start_s + self.seconds
+
+    def argument(self) -> str:
+        return f"{self.kind}:{self.start_s:g}:{self.seconds:g}"
+
+
+def sensor_fault(text: str) -> SensorFault:
+    """argparse type: ``KIND:START:SECONDS``."""
+    parts = text.split(":")
+    try:
+        kind, start, seconds = parts[0], float(parts[1]), float(parts[2])
+    except (IndexError, ValueError):
+        kind, start, seconds = "", math.nan, math.nan
+    if len(parts) != 3 or kind not in SENSOR_FAULT_KINDS or not (start >= 0 and seconds > 0):
+        raise argparse.ArgumentTypeError(
+            f"expected KIND:START:SECONDS with KIND one of {', '.join(SENSOR_FAULT_KINDS)} and times in"
+            f" seconds, got '{text}'"
+        )
+    return SensorFault(kind, start, seconds)
+
+
+FAULT_OPTIONS = ("drop", "duplicate", "reorder", "delay_ms", "fault_seed", "sensor_faults")
 
 
 def add_fault_options(p: argparse.ArgumentParser) -> None:
@@ -120,13 +155,27 @@ def add_fault_options(p: argparse.ArgumentParser) -> None:
         "--delay", dest="delay_ms", type=milliseconds, default=0.0, metavar="MS", help="deliver each MS ms late"
     )
     g.add_argument("--fault-seed", type=int, default=0, metavar="N", help="seed of the fault draws (default 0)")
+    g.add_argument(
+        "--sensor-fault",
+        dest="sensor_faults",
+        type=sensor_fault,
+        action="append",
+        default=[],
+        metavar="KIND:START:S",
+        help="spoil the plant's samples from vehicle time START for S seconds (repeatable):"
+        f" {', '.join(SENSOR_FAULT_KINDS)}",
+    )
 
 
-def fault_arguments(values: dict[str, float]) -> list[str]:
+def fault_arguments(values: dict) -> list[str]:
     """The command-line words that give a plant process the same faults (only those set)."""
     words = []
+    for fault in values.get("sensor_faults", []):
+        words += ["--sensor-fault", fault.argument()]
     for name in FAULT_OPTIONS:
         value = values.get(name, 0)
+        if name == "sensor_faults":
+            continue
         if value:
             flag = "--delay" if name == "delay_ms" else "--" + name.replace("_", "-")
             words += [flag, repr(value)]

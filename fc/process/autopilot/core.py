@@ -66,6 +66,19 @@ def guard_envelope(values: dict[str, float]) -> Envelope:
     )
 
 
+def plausible_state(x: np.ndarray) -> bool:
+    """A state a vehicle can be in: finite, within 1000 km and 500 m/s of home, a unit quaternion
+    (to 10 %), body rates within an IMU's 2000 deg/s."""
+    if not np.all(np.isfinite(x)):
+        return False
+    return bool(
+        np.all(np.abs(x[0:3]) <= 1e6)
+        and np.all(np.abs(x[3:6]) <= 500.0)
+        and abs(float(np.linalg.norm(x[6:10])) - 1.0) <= 0.1
+        and np.all(np.abs(x[10:13]) <= 35.0)
+    )
+
+
 class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
     def __init__(
         self,
@@ -215,11 +228,11 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
             self.statustext(mavlink.MAV_SEVERITY_INFO, "plant connected")
         self.last_sensor_t = t
         if frame.truth is not None:
-            if np.all(np.isfinite(frame.truth)):
+            if plausible_state(frame.truth):
                 self.truth = frame.truth
             else:  # no field of the plant link may reach the law: the last good truth flies on
                 self.bad_truth += 1
-                self.refusals.refuse("RJ_SENSOR", "plant truth (ODOMETRY) not finite: ignored", t)
+                self.refusals.refuse("RJ_SENSOR", "plant truth (ODOMETRY) not finite or absurd: ignored", t)
         if self.profile.truth_to_controller:
             return self._on_plant_extras(frame, t)
         position = None if frame.gps_fix is None else frame.gps_fix.ned()
