@@ -104,7 +104,8 @@ def test_mavproxy_lists_the_parameters_switches_to_guided_arms_disarms_and_reads
     (ekf,) = [line for line in lines if "EKF_STATUS_REPORT {" in line]
     flags = int(re.search(r"\bflags : (\d+)", ekf).group(1))
     assert flags & 0b111 == 0b111 and not flags & 1024  # attitude, horizontal and vertical velocity; initialised
-    ratios = [float(re.search(rf"\b{k} : ([0-9.e-]+)", ekf).group(1)) for k in ("velocity_variance", "compass_variance")]
+    names = ("velocity_variance", "compass_variance")
+    ratios = [float(re.search(rf"\b{k} : ([0-9.e-]+)", ekf).group(1)) for k in names]
     assert all(0.0 <= r < 1.0 for r in ratios), ekf
     assert "Traceback" not in fc.output
     asked = _all_answered(tmp_path / "fc.tlog")
