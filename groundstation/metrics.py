@@ -50,8 +50,10 @@ class Judging:
     step: float  # |final - start|, what overshoot is a percentage of
 
 
-def judging(t: np.ndarray, r: np.ndarray, y0: float, fixed_band: float) -> Judging:
-    """The judging of a channel whose reference is ``r`` at times ``t`` and whose response starts at ``y0``."""
+def judging(t: np.ndarray, r: np.ndarray, y0: float, fixed_band: float, floor: float = 0.0) -> Judging:
+    """The judging of a channel whose reference is ``r`` at times ``t`` and whose response starts at
+    ``y0``; its band is at least ``floor`` (a campaign on fc's estimator: its error's,
+    ``groundstation.campaign.bands``)."""
     change = max(abs(r[-1] - y0), float(r.max() - r.min()))
     # a change smaller than the fixed band is no command to judge at 2 % of itself: telemetry
     # noise about a held zero, or a hold that starts a few tenths of a degree off
@@ -66,7 +68,7 @@ def judging(t: np.ndarray, r: np.ndarray, y0: float, fixed_band: float) -> Judgi
     step = abs(r[-1] - y0)
     return Judging(
         moving=bool(moving),
-        band=float(band),
+        band=float(max(band, floor)),
         t_move=float(t_move),
         overshoot=bool(moving and step > _MOVE_EPS),
         direction=math.copysign(1.0, r[-1] - y0),

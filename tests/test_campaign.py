@@ -192,6 +192,11 @@ def test_a_directory_with_another_campaigns_results_is_refused(one_worker, tmp_p
         ({"rate_hz = 4000": 'rate_hz = 4000\ngain_set = "fast"'}, "gain_set: 'fast': choose one of paper, realtime"),
         ({"rate_hz = 4000": "rate_hz = 4000\nprofile_timing = true"}, "profile_timing: the ideal profile has no lag"),
         ({"rate_hz = 4000": 'rate_hz = 4000\nprofile_timing = "yes"'}, "profile_timing: expected true or false"),
+        ({"rate_hz = 4000": 'rate_hz = 4000\nestimator = "ekf"'}, "estimator: the ideal profile flies on the truth"),
+        (
+            {"rate_hz = 4000": 'rate_hz = 250\ngain_set = "realtime"\nprofile = "realistic"\nestimator = "ukf"'},
+            "estimator: 'ukf': choose one of mahony, ekf",
+        ),
     ],
 )
 def test_a_bad_campaign_file_is_a_one_line_error_naming_the_file_and_key(tmp_path, change, expected):
@@ -225,6 +230,32 @@ def test_fcs_gain_set_and_its_profiles_timing_are_what_the_flights_fly(tmp_path)
     top = [draw(c, c.flight(i)) for i in range(c.flight_count) if c.flight(i).level == max(c.levels)]
     assert all(t.delay_s >= 0.004 and t.vehicle.motor_tau >= 0.02 for t in top)
     assert max(t.vehicle.motor_tau for t in top) > 0.021  # the draws add to the profile's
+
+
+def test_a_campaign_on_fcs_estimator_judges_within_a_band_its_sensors_allow(tmp_path):
+    """On a sensing profile no band is tighter than 3x the estimator's steady error at hover,
+    derived from the estimator alone (groundstation.campaign.bands): the EKF's, on the realistic
+    profile, is under the roll step's 2 % (0.9 deg) but over the altitude's 2 cm; the
+    complementary filter's is wider; the truth's is none. The estimator and its floor are in the
+    fingerprint: a directory of one does not resume as the other."""
+    from groundstation.campaign.bands import estimator_band_floor
+    from groundstation.campaign.engine import channel_judging
+    from groundstation.campaign.spec import load_campaign
+    from groundstation.scenario import load_scenario
+
+    ekf, mahony = estimator_band_floor("realistic", "ekf"), estimator_band_floor("realistic", "mahony")
+    assert 0.0 < ekf["roll"] < 0.9 and ekf["altitude"] > 0.02
+    assert mahony["attitude"] > ekf["attitude"] and mahony["altitude"] > ekf["altitude"]
+    assert set(estimator_band_floor("ideal").values()) == {0.0}
+    fc_like = 'rate_hz = 250\ngain_set = "realtime"\nprofile = "realistic"'
+    c = load_campaign(_write(tmp_path, **{"rate_hz = 4000": fc_like}))
+    other = load_campaign(_write(tmp_path, **{"rate_hz = 4000": fc_like + '\nestimator = "mahony"'}))
+    assert c.estimator == "ekf" and c.band_floor == ekf and c.fingerprint() != other.fingerprint()
+    scenario = load_scenario(ROOT / "scenarios" / "altitude-step-15s.toml")
+    plain = channel_judging(scenario, 250.0)[1]
+    floored = channel_judging(scenario, 250.0, band_floor=c.band_floor)[1]
+    assert floored["altitude"].band == max(plain["altitude"].band, ekf["altitude"])
+    assert floored["yaw"].band == max(plain["yaw"].band, ekf["yaw"])
 
 
 def test_a_flight_flown_again_alone_gives_its_rows_numbers(one_worker, tmp_path):

@@ -59,10 +59,14 @@ from sitl.sensors import FIELD_ALTITUDE_MSL_M, IMU_SIZE, imu_figures
 
 
 def channel_judging(
-    scenario: Scenario, rate_hz: float, setpoints: np.ndarray | None = None
+    scenario: Scenario,
+    rate_hz: float,
+    setpoints: np.ndarray | None = None,
+    band_floor: dict[str, float] | None = None,
 ) -> tuple[np.ndarray, dict[str, Judging]]:
     """Each channel's reference (``CHANNELS`` order, (5, n): deg, m; the geodesic attitude error's
-    is 0) and its judging, for a flight that starts hovering at the scenario's altitude."""
+    is 0) and its judging, for a flight that starts hovering at the scenario's altitude; each band
+    at least ``band_floor``'s (``groundstation.campaign.bands``)."""
     setpoints = scenario.setpoints(rate_hz) if setpoints is None else setpoints
     n = setpoints.shape[0]
     refs = scenario.references(rate_hz)
@@ -75,7 +79,8 @@ def channel_judging(
     for i, name in enumerate(CHANNELS):
         if name != "attitude":
             references[i] = refs[name][0]
-        judgings[name] = judging(t, references[i], y0[name], FIXED_BAND[name])
+        floor = (band_floor or {}).get(name, 0.0)
+        judgings[name] = judging(t, references[i], y0[name], FIXED_BAND[name], floor)
     return references, judgings
 
 
@@ -195,11 +200,13 @@ def fly(
     profile: str = "ideal",
     guard: Envelope | None = None,
     estimator: str = "ekf",
+    band_floor: dict[str, float] | None = None,
 ) -> BatchResult:
     """Fly ``scenario`` once per truth; the controller flies on ``nominal`` (with ``gains``), on
     the truth (``ideal``) or on fc's ``estimator`` fed by the profile's sensors (``sensing``). With
     ``guard``, under fc's guard with that envelope (``fc.control.guard``; no time budget), the
-    ``fallback_controller`` taking over when it trips."""
+    ``fallback_controller`` taking over when it trips. ``band_floor``: each channel's smallest
+    band (``groundstation.campaign.bands``)."""
     b = len(truths)
     plant_rate_hz = plant_rate_hz or rate_hz
     steps = substeps(rate_hz, plant_rate_hz)
@@ -207,7 +214,7 @@ def fly(
     controller.check_rate(rate_hz)
     setpoints = np.ascontiguousarray(scenario.setpoints(rate_hz))
     x0 = hover_state(scenario.initial_altitude)
-    references, judgings = channel_judging(scenario, rate_hz, setpoints)
+    references, judgings = channel_judging(scenario, rate_hz, setpoints, band_floor)
     judge = np.zeros((len(CHANNELS), JUDGE_SIZE))
     for i, j in enumerate(judgings.values()):
         judge[i] = [j.band, j.t_move, 1.0 if j.overshoot else 0.0, j.direction, j.final, j.step]

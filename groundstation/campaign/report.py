@@ -207,7 +207,7 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
     flown_on = (
         "flying on the truth (profile ideal)"
         if campaign.profile == "ideal"
-        else f"flying on fc's estimator fed with the {campaign.profile} profile's sensor noise and biases"
+        else f"flying on fc's estimator ({campaign.estimator}) fed with the {campaign.profile} profile's sensors"
     )
     if campaign.base_motor_tau_s or campaign.base_delay_s:
         flown_on += (
@@ -235,6 +235,22 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
         " All controllers fly the same drawn vehicles and air (paired).",
         "",
     ]
+    floor = campaign.band_floor
+    if any(floor.values()):
+        from groundstation.campaign.bands import FLOOR_FACTOR, SEEDS
+
+        units = {"altitude": "m"}
+        lines += [
+            "**The band on fc's estimator.** The truth cannot be held closer to the target than the estimate"
+            " is to the truth, so no band is tighter than what the sensors let any law resolve:"
+            f" {FLOOR_FACTOR:g} x the {campaign.estimator} estimator's steady error RMS at hover on the nominal"
+            f" vehicle (sitl's {campaign.profile} sensors along a known hover, no controller, the worst of"
+            f" {len(SEEDS)} seeds; groundstation/campaign/bands.py), derived from the estimator alone and not from"
+            " any law's flights: "
+            + ", ".join(f"{name} {value:g} {units.get(name, 'deg')}" for name, value in floor.items())
+            + ". A channel's band is the larger of its 2 % and that floor.",
+            "",
+        ]
     for scenario in campaign.scenarios:
         channels = commanded_channels(scenario)
         lines += [f"## {scenario.name}", "", "Success rate (95 % Clopper-Pearson interval):", ""]

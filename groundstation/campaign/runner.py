@@ -88,6 +88,8 @@ def fly_truths(
         profile=campaign.profile,
         guard=campaign_guard(law),
         gains=campaign.gains(controller),
+        estimator=campaign.estimator,
+        band_floor=campaign.band_floor,
     )
 
 

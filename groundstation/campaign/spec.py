@@ -21,6 +21,7 @@ from fc.control.controllers import controller_names, make_controller
 from fc.control.gain_sets import GAIN_SETS, gain_set
 from fc.control.gains import GainError
 from fc.control.law_loader import LawError, load_law
+from fc.estimation.estimator import ESTIMATOR_NAMES
 from fc.model.vehicle import VehicleParams
 from fc.process.inputs import read_toml
 from fc.process.profiles import load_profile
@@ -58,6 +59,7 @@ TOP_LEVEL = {
     "profile": str,
     "profile_timing": bool,
     "gain_set": str,
+    "estimator": str,
     "uncertainty": dict,
     "wind": dict,
 }
@@ -105,6 +107,15 @@ class Campaign:
     gain_set: str = "paper"  # fc.control.gain_sets: the built-in laws' gains ("realtime": fc's own)
     base_motor_tau_s: float = 0.0  # profile_timing: the profile's motor lag, under every draw
     base_delay_s: float = 0.0  # profile_timing: the profile's actuator latency, under every draw
+    estimator: str = "ekf"  # what a sensing profile flies on: fc's EST_TYPE ("ekf" or "mahony")
+
+    @property
+    def band_floor(self) -> dict[str, float]:
+        """Each channel's smallest success band: 3x fc's estimator's error at hover (0 on the truth;
+        groundstation.campaign.bands)."""
+        from groundstation.campaign.bands import estimator_band_floor
+
+        return estimator_band_floor(self.profile, self.estimator)
 
     def law(self, controller: str) -> ControlLaw:
         return self.laws[self.controllers.index(controller)]
@@ -150,6 +161,9 @@ class Campaign:
             doc["gain_set"] = self.gain_set
         if self.base_motor_tau_s or self.base_delay_s:
             doc["profile_timing"] = [self.base_motor_tau_s, self.base_delay_s]
+        if self.profile != "ideal":  # what it flies on, and the bands that estimator allows, change its rows
+            doc["estimator"] = self.estimator
+            doc["band_floor"] = self.band_floor
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -231,6 +245,11 @@ def load_campaign(path: str | Path) -> Campaign:
     chosen_set = data.get("gain_set", "paper")
     if chosen_set not in GAIN_SETS:
         raise fail("gain_set", f"{chosen_set!r}: choose one of {', '.join(GAIN_SETS)}")
+    estimator = data.get("estimator", "ekf")
+    if estimator not in ESTIMATOR_NAMES:
+        raise fail("estimator", f"{estimator!r}: choose one of {', '.join(ESTIMATOR_NAMES)} (fc's EST_TYPE)")
+    if "estimator" in data and profile == "ideal":
+        raise fail("estimator", 'the ideal profile flies on the truth, not an estimator; set profile = "realistic"')
     base_tau = base_delay = 0.0
     if data.get("profile_timing", False):
         if profile == "ideal":
@@ -283,6 +302,7 @@ def load_campaign(path: str | Path) -> Campaign:
         gain_set=chosen_set,
         base_motor_tau_s=base_tau,
         base_delay_s=base_delay,
+        estimator=estimator,
     )
     for law in laws:  # with the gains the flights will fly (the gain set's, for a built-in law)
         try:
