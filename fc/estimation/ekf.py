@@ -32,6 +32,9 @@ One step of the filter (EKF2's ``Ekf::update`` in one function, ``ekf_update``):
    corrected to the horizon by the time between them; the baro's height; the magnetometer's
    heading. Without GPS the accelerometer is read as gravity while it reads close to 1 g (the
    complementary filter's gate), weakly: in a sustained bank nothing can tell thrust from gravity.
+   While the caller says the vehicle is at rest (``K_AT_REST``: fc, disarmed), its velocity is
+   fused as zero (EKF2's zero velocity update), which aligns the tilt and the gyro bias on the
+   ground before the flight.
 4. The output predictor is corrected toward the horizon's state: the attitude by a delta-angle
    correction of gain ``dt / (2 x delay)``, velocity and position by EKF2's third-order
    complementary filter of time constant ``TAU_VEL_S`` / ``TAU_POS_S`` (0.25 s, EKF2_TAU_VEL/POS).
@@ -65,6 +68,7 @@ TAU_POS_S = 0.25  # EKF2_TAU_POS
 GPS_TIMEOUT_S = 1.0  # no GPS for this long: no longer aided
 RESET_S = 5.0  # a measurement rejected for this long resets the state to it (EKF2_NOAID_TOUT's 5 s)
 ACCEL_BIAS_AXIS = 0.8  # EKF2: a body axis learns its accelerometer bias when |R[2, i]| is above this
+ZERO_VELOCITY_R = 0.02**2  # (m/s)^2: at rest, the velocity is known this well
 GRAVITY_GATE = 0.05  # unaided, the accelerometer is gravity only within 5 % of 1 g
 BARO_ORIGIN_SAMPLES = 50  # the height origin averages this many baro samples (one would carry its noise)
 BARO_STUCK_SAMPLES = 25  # the same baro value this many times in a row: stuck (a real baro is noisy)
@@ -107,9 +111,11 @@ K_DANG_CORR, K_VEL_INTEG, K_POS_INTEG, K_RATE = 46, 49, 52, 55
 K_ACC_DA, K_ACC_DV, K_ACC_MAG, K_ACC_HAS_MAG, K_ACC_BARO, K_ACC_BARO_AGE, K_ACC_HAS_BARO = 58, 61, 64, 67, 68, 69, 70
 K_LAST_GYRO, K_LAST_ACCEL, K_EXPECT_GPS, K_DT_IMU = 71, 74, 77, 78
 K_PHT = 79  # scratch of a fusion: P H^T (15)
-K_INNOV_VEL, K_INNOV_POS, K_INNOV_HGT, K_INNOV_MAG = 94, 97, 100, 101  # latest innovations (z - h)
+K_INNOV_VEL, K_INNOV_POS, K_INNOV_MAG = 94, 97, 101  # latest innovations (z - h)
+K_INNOV_HGT = 100
 K_BARO_NOISY = 102  # the baro is declared noisy: a run of identical samples means it is stuck
 K_BARO_N = 129  # baro samples averaged into the height origin so far
+K_AT_REST = 99  # set by the caller: the vehicle is at rest (disarmed on the ground), its velocity zero
 # the nominal state at the horizon, the output (present), the covariance
 X_Q, X_V, X_P, X_BG, X_BA = 103, 107, 110, 113, 116
 O_Q, O_V, O_P = 119, 123, 126
@@ -482,6 +488,9 @@ def _fuse_step(m: np.ndarray, e: int, an: float, ae: float, ad: float) -> None:
     if m[K_AIDING] != 0.0 and t - m[K_GPS_T] > GPS_TIMEOUT_S:
         m[K_AIDING] = 0.0
         m[K_EVENTS] = int(m[K_EVENTS]) | EV_GPS_LOST
+    if m[K_AT_REST] != 0.0:  # at rest its velocity is zero, whatever the GPS says (EKF2's zero velocity update)
+        for i in range(3):
+            _fuse(m, 3 + i, 1.0, -1, 0.0, -m[X_V + i], ZERO_VELOCITY_R, True)
     qw, qx, qy, qz = m[X_Q], m[X_Q + 1], m[X_Q + 2], m[X_Q + 3]
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(qw, qx, qy, qz)
     g = m[K_G]

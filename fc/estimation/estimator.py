@@ -183,6 +183,11 @@ class Estimator:
         """Enough data has come in, and nothing is NaN."""
         return self.started and self.elapsed >= ekf.SETTLE_S and bool(np.all(np.isfinite(self.memory)))
 
+    def set_at_rest(self, at_rest: bool) -> None:
+        """The vehicle is at rest (disarmed on the ground): the EKF fuses its velocity as zero."""
+        if self.kind == EST_EKF:
+            self.memory[ekf.K_AT_REST] = 1.0 if at_rest else 0.0
+
     def not_converged(self) -> str | None:
         """Why the estimate is not yet good enough to arm on (fc's pre-arm check), or None."""
         if not self.valid:

@@ -236,6 +236,7 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         if self.profile.truth_to_controller:
             return self._on_plant_extras(frame, t)
         position = None if frame.gps_fix is None else frame.gps_fix.ned()
+        self.estimator.set_at_rest(not self.armed)  # disarmed: on the ground, motors stopped
         self.estimator.update(
             frame.gyro, frame.accel, frame.mag, frame.baro_alt, frame.dt, frame.gps_velocity, position
         )
