@@ -2,6 +2,7 @@
 and still air gives the same metrics to 1e-9, for every controller; and its truths and air do
 what they say."""
 
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -164,3 +165,62 @@ def test_the_realistic_engine_flies_what_gcs_sim_profile_realistic_flies():
     # the bank's bias that fc's complementary filter left (0.8-0.9 deg) is gone in both: the EKF holds
     # the truth within issue 25's 0.3 deg of the target
     assert fc_tail < 0.3 and engine_tail < 0.3
+
+
+def test_the_engines_estimator_is_fcs_frame_for_frame():
+    """The batched engine's sensing (sitl.batch._sense: the truth's sensors into fc's EKF) against
+    fc's own Estimator fed the very samples the engine drew, every frame for 10 s of a roll step's
+    motion: the two filters' memories agree to 1e-9 (relative), the delayed horizon, the rings
+    and the output predictor included. One source, compiled once, flies both."""
+    from fc.estimation import ekf
+    from fc.estimation.estimator import Estimator, SensorFigures
+    from fc.model.frames import euler_to_quat
+    from fc.model.signals import hover_state
+    from fc.process.profiles import load_profile
+    from groundstation.campaign.engine import sensing
+    from sitl.batch import SENSE_BARO_EVERY, SENSE_ON, _sense, _start_sensing, sensing_scratch
+    from sitl.plant import PLANT_STATE_SIZE
+    from sitl.sensors import FIELD_ALTITUDE_MSL_M
+
+    profile = load_profile("realistic")
+    rate = profile.imu_rate_hz
+    sense = sensing("realistic", rate)
+    kind = int(sense[SENSE_ON])
+    v = VehicleParams()
+    vp = v.as_array()
+    state = np.zeros(PLANT_STATE_SIZE)
+    state[:13] = hover_state(2.0)
+    state[13:] = v.hover_rotor_speed
+    scratch = np.zeros(sensing_scratch(sense))
+    sensed, noise, d = np.zeros((6, 3)), np.zeros(13), np.zeros(13)
+    np.random.seed(7)
+    _start_sensing(state, sense, scratch, kind)
+    fc_side = Estimator(v.g, SensorFigures.of(profile))
+    fc_side.memory[ekf.K_H0], fc_side.memory[ekf.K_HAS_H0] = FIELD_ALTITUDE_MSL_M, 1.0  # as the engine's
+    fc_side.memory[ekf.K_BARO_N] = ekf.BARO_ORIGIN_SAMPLES
+    size = fc_side.memory.size
+    worst = 0.0
+    for k in range(round(10.0 * rate)):
+        t = k / rate
+        roll = math.radians(min(max(t - 2.0, 0.0), 1.0) * 30.0)
+        state[6:10] = euler_to_quat(roll, 0.0, 0.0)
+        state[10] = math.radians(30.0) if 2.0 <= t < 3.0 else 0.0
+        _sense(state, vp, v.g, sense, k, 1.0 / rate, scratch, sensed, noise, d, kind)
+        has_baro = k % int(sense[SENSE_BARO_EVERY]) == 0
+        baro = FIELD_ALTITUDE_MSL_M - state[2] + profile.baro_noise_m * noise[9]
+        gps = k % round(rate / profile.gps_rate_hz) == 0
+        fc_side.update(
+            sensed[0].copy(),
+            sensed[1].copy(),
+            sensed[2].copy(),
+            baro if has_baro else None,
+            1.0 / rate,
+            sensed[3].copy() if gps else None,
+            sensed[5].copy() if gps else None,
+        )
+        fc_side.drain_events()
+        scratch[ekf.K_EVENTS] = 0.0
+        ours, theirs = scratch[:size], fc_side.memory
+        worst = max(worst, float(np.max(np.abs(ours - theirs) / np.maximum(1.0, np.abs(theirs)))))
+    assert worst < 1e-9
+    assert fc_side.memory[ekf.K_AIDING] == 1.0 and abs(math.degrees(fc_side.q[1]) * 2) > 20  # it flew the roll

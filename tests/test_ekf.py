@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from fc.estimation import ekf
-from fc.estimation.estimator import Estimator, SensorFigures
+from fc.estimation.estimator import BAD_DATA_EVENTS, EVENT_TEXT, Estimator, SensorFigures
 from fc.model.atmosphere import pressure_altitude_m
 from fc.model.frames import attitude_angle, euler_to_quat, quat_to_euler
 from fc.model.signals import hover_state
@@ -192,16 +192,9 @@ def test_no_bad_sample_reaches_the_filters_state():
         if t > 3.0:
             worst = max(worst, math.degrees(attitude_angle(est.q, x[6:10])))
     assert worst < 1.0
-    for expected in (
-        "IMU sample not finite",
-        "compass sample not finite",
-        "baro sample not finite",
-        "GPS Glitch, position rejected",
-        "GPS Glitch cleared",
-        "GPS lost",
-        "baro stuck",
-    ):
-        assert any(expected in text for text in said), expected
+    for bit, text in EVENT_TEXT.items():
+        if bit & BAD_DATA_EVENTS:
+            assert text in said, text
     assert said.count("EKF: GPS aiding started") == 2  # at the start, and when the GPS came back
     assert abs(est.state()[0] - x[0]) < 3.0  # the 50 m jump never moved the position
 

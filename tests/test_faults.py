@@ -12,6 +12,8 @@ import time
 import pytest
 from gcs_script import SYNC_S, LiveGcs, ScriptedGcs, fc_process, free_udp_port, mavlink
 
+from fc.estimation import ekf
+from fc.estimation.estimator import BAD_DATA_EVENTS, EVENT_TEXT
 from fc.model.frames import GPS_ORIGIN
 
 ALT_HOLD, GUIDED, LAND = 2, 4, 9
@@ -49,21 +51,27 @@ def _mode(g) -> int | None:
     return None if hb is None else hb.custom_mode
 
 
+def _arm_then_take_off(altitude: float):
+    """A synced flight's step(): arm (again every 0.2 s while a pre-arm check waits for the
+    estimator), then take off to ``altitude``."""
+    state = {}
+
+    def step(g, t):
+        armed = any(a.result == mavlink.MAV_RESULT_ACCEPTED for a in g.acks(400))
+        if not armed and t - state.get("arm_t", -1.0) >= 0.2:
+            g.command(400, 1)
+            state["arm_t"] = t
+        elif armed and "takeoff" not in state:
+            g.command(22, 0, 0, 0, 0, 0, 0, altitude)
+            state["takeoff"] = t
+
+    return step
+
+
 def test_lockstep_over_a_lossy_reordering_link_flies_to_the_end_without_deadlock():
     with fc_process("--lockstep", "--gcs-sync", str(SYNC_S), *FAULTS) as (_proc, port):
         g = ScriptedGcs(port)
-        state = {}
-
-        def step(g, t):
-            armed = any(a.result == mavlink.MAV_RESULT_ACCEPTED for a in g.acks(400))
-            if not armed and t - state.get("arm_t", -1.0) >= 0.2:  # pre-arm waits for the estimator
-                g.command(400, 1)
-                state["arm_t"] = t
-            elif armed and "takeoff" not in state:
-                g.command(22, 0, 0, 0, 0, 0, 0, 2.0)
-                state["takeoff"] = t
-
-        g.fly(8.0, step, timeout=120)
+        g.fly(8.0, _arm_then_take_off(2.0), timeout=120)
         g.close()
     pos = [m for _, m in g.log if m.get_type() == "LOCAL_POSITION_NED"]
     assert pos and -pos[-1].z == pytest.approx(2.0, abs=0.1)
@@ -192,19 +200,8 @@ def _hover_with_sensor_faults(*extra: str, until: float = 40.0, takeoff_m: float
     and fc's process (its output read after it stopped)."""
     with fc_process("--lockstep", "--gcs-sync", str(SYNC_S), *extra) as (proc, port):
         g = ScriptedGcs(port)
-        state = {}
-
-        def step(g, t):
-            armed = any(a.result == mavlink.MAV_RESULT_ACCEPTED for a in g.acks(400))
-            if not armed and t - state.get("arm_t", -1.0) >= 0.2:  # pre-arm waits for the estimator
-                g.command(400, 1)
-                state["arm_t"] = t
-            elif armed and "takeoff" not in state:
-                g.command(22, 0, 0, 0, 0, 0, 0, takeoff_m)
-                state["takeoff"] = t
-
         try:
-            g.fly(until, step, timeout=240)
+            g.fly(until, _arm_then_take_off(takeoff_m), timeout=240)
             alive = proc.poll() is None
         finally:
             g.close()
@@ -234,16 +231,9 @@ def test_bad_sensor_data_never_ends_fc_nor_reaches_the_law_and_fc_says_what_happ
     heights = [m.alt - GPS_ORIGIN[2] for m in truth]
     assert min(heights) > 2.0 and max(heights) < 4.0
     said = "\n".join(g.statustexts)
-    for expected in (
-        "IMU sample not finite",
-        "compass sample not finite",
-        "baro sample not finite",
-        "GPS Glitch, position rejected",
-        "GPS Glitch cleared",
-        "GPS lost",
-        "GPS aiding started",
-    ):
-        assert expected in said, said
+    for bit, text in EVENT_TEXT.items():
+        if bit & (BAD_DATA_EVENTS | ekf.EV_GPS_START):
+            assert text in said, said
 
 
 def test_a_nan_truth_on_the_ideal_profile_is_ignored_and_counted():

@@ -4,6 +4,7 @@ and parameters, gives the same metrics (1 % with the ideal profile, 5 % with the
 
 from __future__ import annotations
 
+import itertools
 import json
 import subprocess
 import sys
@@ -144,3 +145,35 @@ def test_fc_flies_the_robust_laws_as_gcs_sim_does(files, law):
     wire = _fly_over_the_wire(files, "--seed", "5", "--controller", law)
     local = _fly_in_process(files, "--controller", law, "--profile", "realistic", "--seed", "5")
     _assert_same_flight(local, wire, law, 0.05)
+
+
+def test_a_sensing_flights_plot_draws_the_truth_beside_the_estimate_and_its_labels_do_not_pile_up(tmp_path):
+    """fc sends the plant's truth as SIM_STATE on a sensing profile: the telemetry series has it,
+    within centimetres and tenths of a degree of the estimate fc reports, and the plot draws it; the
+    dozen events of the first seconds (plant connected, pre-arm, GPS aiding, mode, armed...) are
+    grouped into labels that stand apart."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from groundstation.link.tlog import telemetry_series
+    from groundstation.plots import LABEL_SPACING, event_labels, plot_telemetry
+    from groundstation.scenario import load_scenario
+    from groundstation.sim import FcSimConfig, simulate_fc
+
+    root = Path(__file__).resolve().parents[1]
+
+    result = simulate_fc(load_scenario(root / "scenarios" / "hover.toml"), FcSimConfig(profile="realistic", seed=2))
+    s = telemetry_series(result.recording)
+    assert len(s["t_truth"]) > 100
+    late = s["t_truth"] > s["t_truth"][-1] - 5.0
+    estimate = np.interp(s["t_truth"][late], s["t_position"], s["altitude"])
+    assert np.max(np.abs(estimate - s["truth_altitude"][late])) < 0.1
+    assert np.max(np.abs(s["truth_attitude"][late, :2])) < 1.0  # the truth level, as the estimate says
+    span = float(s["t"][-1] - s["t"][0])
+    labels = event_labels(s["events"], span)
+    assert len(labels) < len(s["events"]) and any("more)" in text for _, text in labels)
+    times = [t for t, _ in labels]
+    assert all(b - a > LABEL_SPACING * span for a, b in itertools.pairwise(times))
+    plot_telemetry(result.recording, str(tmp_path / "flight.png"))
+    assert (tmp_path / "flight.png").stat().st_size > 20_000

@@ -333,6 +333,22 @@ def _shift_output(m: np.ndarray, base: int, dx: float, dy: float, dz: float) -> 
     m[o + 2] += dz
 
 
+@njit(inline=True)
+def _integrate(
+    m: np.ndarray, v_at: int, p_at: int, r00: float, r01: float, r02: float, r10: float, r11: float, r12: float,
+    r20: float, r21: float, r22: float, ux: float, uy: float, uz: float, g: float, dt: float,
+) -> None:  # fmt: skip
+    """Velocity and position (at ``m[v_at]``, ``m[p_at]``) over ``dt``: the body delta velocity ``u``
+    rotated by ``R`` plus gravity, the position by the step's mean velocity (trapezoidal)."""
+    dvn = r00 * ux + r01 * uy + r02 * uz
+    dve = r10 * ux + r11 * uy + r12 * uz
+    dvd = r20 * ux + r21 * uy + r22 * uz + g * dt
+    for i, d in ((0, dvn), (1, dve), (2, dvd)):
+        v = m[v_at + i]
+        m[v_at + i] = v + d
+        m[p_at + i] += (v + 0.5 * d) * dt
+
+
 @njit
 def _predict(m: np.ndarray, e: int) -> None:
     """One filter step at the horizon from the step's IMU entry at ``m[e]``: the nominal state and
@@ -352,13 +368,7 @@ def _predict(m: np.ndarray, e: int) -> None:
         m[K_VAR_GYRO] * dt, m[K_VAR_ACCEL] * dt, m[K_VAR_BG] * dt, m[K_VAR_BA] * dt,
     )  # fmt: skip
     # the step's delta velocity is in the body frame of the step's start (ekf_update rotates it there)
-    dvn = r00 * ux + r01 * uy + r02 * uz
-    dve = r10 * ux + r11 * uy + r12 * uz
-    dvd = r20 * ux + r21 * uy + r22 * uz + g * dt
-    for i, d in ((0, dvn), (1, dve), (2, dvd)):
-        v = m[X_V + i]
-        m[X_V + i] = v + d
-        m[X_P + i] += (v + 0.5 * d) * dt
+    _integrate(m, X_V, X_P, r00, r01, r02, r10, r11, r12, r20, r21, r22, ux, uy, uz, g, dt)
     angle = math.sqrt(ax * ax + ay * ay + az * az)
     if angle > 0.0:
         s = math.sin(0.5 * angle) / angle
@@ -630,13 +640,7 @@ def _output_step(m: np.ndarray, gyro: np.ndarray, accel: np.ndarray, dt: float) 
     ux = (accel[0] - m[X_BA]) * dt
     uy = (accel[1] - m[X_BA + 1]) * dt
     uz = (accel[2] - m[X_BA + 2]) * dt
-    dvn = r00 * ux + r01 * uy + r02 * uz
-    dve = r10 * ux + r11 * uy + r12 * uz
-    dvd = r20 * ux + r21 * uy + r22 * uz + g * dt
-    for i, d in ((0, dvn), (1, dve), (2, dvd)):
-        v = m[O_V + i]
-        m[O_V + i] = v + d
-        m[O_P + i] += (v + 0.5 * d) * dt
+    _integrate(m, O_V, O_P, r00, r01, r02, r10, r11, r12, r20, r21, r22, ux, uy, uz, g, dt)
     for i in range(3):
         m[K_RATE + i] = gyro[i] - m[X_BG + i]
     frames = int(m[K_L_OUT])

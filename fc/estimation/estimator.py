@@ -35,6 +35,11 @@ EVENT_TEXT = {
     ekf.EV_BARO_OK: "EKF: baro back, height from the baro",
     ekf.EV_FILTER_RESET: "EKF: filter restarted (its state was not finite)",
 }
+BAD_DATA_EVENTS = (
+    ekf.EV_BAD_IMU | ekf.EV_BAD_MAG | ekf.EV_BAD_BARO | ekf.EV_GPS_GLITCH | ekf.EV_GPS_GLITCH_CLEARED | ekf.EV_GPS_LOST
+    | ekf.EV_BARO_STUCK
+)  # fmt: skip
+"""What bad sensor data makes the EKF say (docs/estimator.md, "Bad sensor data")."""
 WARNINGS = ekf.EV_GPS_LOST | ekf.EV_GPS_GLITCH | ekf.EV_BARO_STUCK | ekf.EV_FILTER_RESET | ekf.EV_BAD_IMU
 
 
