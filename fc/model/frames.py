@@ -7,8 +7,9 @@
   theta_x, theta_y, theta_z are roll, pitch, yaw.
 - Radians inside; degrees only at the user's edge.
 
-Every function is a compiled kernel (see ``fc.kernels.jit``) that also runs as plain Python, but the
-last two, which are numpy over one value or many.
+Every function is a compiled kernel (see ``fc.kernels.jit``) that also runs as plain Python, but
+the conversions between NED and latitude/longitude (plain Python, for the links) and the last two,
+which are numpy over one value or many.
 """
 
 import math
