@@ -30,7 +30,7 @@ from fc.process.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
 from fc.process.power import BatteryReading, battery_status
 from fc.process.profiles import Profile
 from sitl.faults import FaultyLink, LinkFaults
-from sitl.plant import Plant, body_derivative
+from sitl.plant import EVENT_GROUND_CONTACT, Plant, body_derivative
 from sitl.sensor_faults import SensorFaults
 from sitl.sensors import BARO_BITS, SensorModel
 
@@ -40,6 +40,8 @@ LOCKSTEP_FLAG = 1  # HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
+IMPACT_MPS = 0.05
+"""A touchdown that stops more than this (m/s) within a frame is a shock the accelerometer reads."""
 BATTERY_RATE_HZ = 10.0
 """BATTERY_STATUS on the plant link, as a power module reports."""
 
@@ -93,12 +95,17 @@ class PlantServer:
         self.pending: deque[np.ndarray] = deque([np.zeros(4)] * profile.actuator_latency_frames)
         self.frame = 0
         self.stop = False
+        self.impact = np.zeros(3)  # the ground's shock of the last frame, for the next IMU sample
 
     def frame_messages(self, time_usec: int) -> tuple:
         x = self.plant.body
         accel = body_derivative(x, self.plant.rotor_speeds, self.vp)[3:6]
         if self.plant.ground and x[2] >= 0.0 and accel[2] > 0.0:
             accel = np.zeros(3)  # resting on the ground: the ground pushes back
+        # a touchdown: the ground took the vehicle's velocity away during the last frame, and an
+        # accelerometer feels that as the frame's mean acceleration (a shock a real IMU reads)
+        accel = accel + self.impact
+        self.impact = np.zeros(3)
         s = self.sensors.measure(x, accel)
         s, x = self.sensor_faults.apply(self.frame * self.frame_dt, s, x)
         odometry = mavlink.MAVLink_odometry_message(
@@ -177,7 +184,12 @@ class PlantServer:
         """One IMU frame of physics, under the command of ``actuator_latency_frames`` frames ago."""
         self.pending.append(self.latest)
         self.command = self.pending.popleft()
-        self.plant.step(self.command, self.steps)
+        before = self.plant.body[3:6].copy()
+        event = self.plant.step(self.command, self.steps)
+        if event & EVENT_GROUND_CONTACT:
+            stopped = self.plant.body[3:6] - before  # what the ground took (0 while it rests)
+            if np.abs(stopped).max() > IMPACT_MPS:
+                self.impact = stopped / self.frame_dt
         self.battery.step(self.plant.rotor_speeds, self.vehicle.kM, self.frame_dt)
         self.frame += 1
 

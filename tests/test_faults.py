@@ -278,3 +278,35 @@ def test_fc_reports_its_estimator_as_estimator_status_and_refuses_to_arm_before_
     assert 0.0 <= last.vel_ratio < 1.0 and 0.0 <= last.mag_ratio < 1.0 and 0.0 <= last.pos_vert_ratio < 1.0
     assert 0.0 < last.pos_vert_accuracy < 0.1  # the baro's height, known to centimetres
     assert any(m.get_type() == "EKF_STATUS_REPORT" for _, m in g.log)
+
+
+def test_a_touchdown_is_felt_by_the_accelerometer_and_the_estimate_lands_with_the_vehicle():
+    """LAND from 2 m: the ground stops the vehicle within a frame, the plant's accelerometer reads
+    that shock (clipped to its 16 g, as a real one), and fc's estimated altitude stays within 10 cm
+    of the truth through the touchdown, until fc disarms on its own."""
+    with fc_process("--lockstep", "--gcs-sync", str(SYNC_S)) as (_proc, port):
+        g = ScriptedGcs(port)
+        climb = _arm_then_take_off(2.0)
+        state = {}
+
+        def step(g, t):
+            if "land" not in state and any("takeoff complete" in s for s in g.statustexts):
+                state["complete"] = state.get("complete", t)
+                if t - state["complete"] > 3.0:
+                    g.command(21)  # MAV_CMD_NAV_LAND
+                    state["land"] = t
+            elif "land" not in state:
+                climb(g, t)
+
+        g.fly(lambda: "land" in state and g.t > state["land"] + 8.0, step, timeout=180)
+        g.close()
+    assert any("disarmed" in s for s in g.statustexts), g.statustexts
+    assert not any("IMU sample not finite" in s for s in g.statustexts), g.statustexts
+    estimated = {m.time_boot_ms: -m.z for _, m in g.log if m.get_type() == "LOCAL_POSITION_NED"}
+    worst, last_ms = 0.0, None
+    for _, m in g.log:
+        stamp = getattr(m, "time_boot_ms", None)
+        last_ms = stamp if stamp is not None else last_ms
+        if m.get_type() == "SIM_STATE" and last_ms in estimated and last_ms / 1000 > state["land"]:
+            worst = max(worst, abs(estimated[last_ms] - (m.alt - GPS_ORIGIN[2])))
+    assert 0.0 < worst < 0.1

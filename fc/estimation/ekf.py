@@ -67,6 +67,7 @@ TAU_VEL_S = 0.25  # EKF2_TAU_VEL
 TAU_POS_S = 0.25  # EKF2_TAU_POS
 GPS_TIMEOUT_S = 1.0  # no GPS for this long: no longer aided
 RESET_S = 5.0  # a measurement rejected for this long resets the state to it (EKF2_NOAID_TOUT's 5 s)
+HEIGHT_RESET_S = 1.0  # a moving baro rejected for this long resets the height to it
 ACCEL_BIAS_AXIS = 0.8  # EKF2: a body axis learns its accelerometer bias when |R[2, i]| is above this
 ZERO_VELOCITY_R = 0.02**2  # (m/s)^2: at rest, the velocity is known this well
 GRAVITY_GATE = 0.05  # unaided, the accelerometer is gravity only within 5 % of 1 g
@@ -95,6 +96,7 @@ INIT_ACCEL_BIAS = 0.2
 EV_BAD_IMU, EV_BAD_MAG, EV_BAD_BARO, EV_BAD_GPS = 1, 2, 4, 8
 EV_GPS_START, EV_GPS_LOST, EV_GPS_GLITCH, EV_GPS_GLITCH_CLEARED = 16, 32, 64, 128
 EV_VEL_RESET, EV_POS_RESET, EV_BARO_STUCK, EV_BARO_OK, EV_FILTER_RESET = 256, 512, 1024, 2048, 4096
+EV_HGT_RESET = 8192
 FAULT_GPS_GLITCH, FAULT_BARO, FAULT_VEL_REJECTED = 1, 2, 4
 
 # the header
@@ -119,7 +121,8 @@ K_AT_REST = 99  # set by the caller: the vehicle is at rest (disarmed on the gro
 # the nominal state at the horizon, the output (present), the covariance
 X_Q, X_V, X_P, X_BG, X_BA = 103, 107, 110, 113, 116
 O_Q, O_V, O_P = 119, 123, 126
-P0 = 130
+K_CLIPPED = 130  # a saturated gyro and accelerometer sample, clipped to the sensor's range (6)
+P0 = 136
 GPS0 = P0 + N * N  # ring of GPS fixes: time, position (3), velocity (3)
 GPS_RING, GPS_ENTRY = 8, 7
 IMU0 = GPS0 + GPS_RING * GPS_ENTRY  # ring of filter steps: dA, dV, dt, mag, has_mag, baro, baro age, has_baro
@@ -306,14 +309,20 @@ def _inject(m: np.ndarray, gain: float) -> None:
 
 
 @njit
+def _reset_state(m: np.ndarray, i: int, variance: float) -> None:
+    """State ``i`` set anew: its covariance row and column cleared, its variance ``variance`` (a
+    reset forgets what the filter knew of it)."""
+    for j in range(N):
+        m[P0 + i * N + j] = 0.0
+        m[P0 + j * N + i] = 0.0
+    m[P0 + i * N + i] = variance
+
+
+@njit
 def _reset_block(m: np.ndarray, first: int, variance: float) -> None:
-    """States ``first .. first + 2`` set anew: their covariance rows and columns cleared, their
-    variance ``variance`` (a reset forgets what the filter knew of them)."""
+    """States ``first .. first + 2`` set anew (``_reset_state``)."""
     for i in range(first, first + 3):
-        for j in range(N):
-            m[P0 + i * N + j] = 0.0
-            m[P0 + j * N + i] = 0.0
-        m[P0 + i * N + i] = variance
+        _reset_state(m, i, variance)
 
 
 @njit
@@ -564,9 +573,16 @@ def _fuse_step(m: np.ndarray, e: int, an: float, ae: float, ad: float) -> None:
             m[K_TR_HGT] = ratio
             if ratio <= 1.0:
                 m[K_HGT_PASS_T] = t
-            elif t - m[K_HGT_PASS_T] > RESET_S:  # rejected for long: the baro is wrong, not the filter
-                m[K_FAULTS] = faults | FAULT_BARO
-                m[K_EVENTS] = int(m[K_EVENTS]) | EV_BARO_STUCK
+            elif t - m[K_HGT_PASS_T] > HEIGHT_RESET_S:
+                # a baro that moves (not stuck) but disagrees for a second: the filter's height is
+                # what went wrong (a shock it did not feel, say); take the baro's, as EKF2 resets
+                height = baro - m[K_H0]
+                _shift_output(m, 8, 0.0, 0.0, -height - m[X_P + 2])
+                m[X_P + 2] = -height
+                _reset_state(m, 8, m[K_R_BARO])
+                m[P0 + 5 * N + 5] = max(m[P0 + 5 * N + 5], INIT_VELOCITY * INIT_VELOCITY)
+                m[K_HGT_PASS_T] = t
+                m[K_EVENTS] = int(m[K_EVENTS]) | EV_HGT_RESET
     # the magnetometer's heading: the field, levelled by the estimated tilt, points north
     if m[e + 10] != 0.0:
         bx, by, bz = m[e + 7], m[e + 8], m[e + 9]
@@ -663,6 +679,7 @@ MAG_RANGE = 10.0  # gauss
 BARO_RANGE = (-1000.0, 20000.0)  # m above sea level
 GPS_POSITION_RANGE = 1e6  # m from the origin
 GPS_VELOCITY_RANGE = 500.0  # m/s
+SATURATED = 10.0  # up to this many times an IMU's range a sample is a saturated reading; beyond, garbage
 
 
 @njit(inline=True)
@@ -694,12 +711,24 @@ def ekf_update(
         m[K_STARTED] = 0.0
         m[K_EVENTS] = int(m[K_EVENTS]) | EV_FILTER_RESET
     events = int(m[K_EVENTS])
+    # a sample past the sensor's range (a touchdown's shock) reads as the range, as the sensor
+    # clips; one far past it, or not finite, is no sample: the last good one stands in
     if not _finite3(gyro, GYRO_RANGE):
-        events |= EV_BAD_IMU
-        gyro = m[K_LAST_GYRO : K_LAST_GYRO + 3]
+        if _finite3(gyro, SATURATED * GYRO_RANGE):
+            for i in range(3):
+                m[K_CLIPPED + i] = min(max(gyro[i], -GYRO_RANGE), GYRO_RANGE)
+            gyro = m[K_CLIPPED : K_CLIPPED + 3]
+        else:
+            events |= EV_BAD_IMU
+            gyro = m[K_LAST_GYRO : K_LAST_GYRO + 3]
     if not _finite3(accel, ACCEL_RANGE):
-        events |= EV_BAD_IMU
-        accel = m[K_LAST_ACCEL : K_LAST_ACCEL + 3]
+        if _finite3(accel, SATURATED * ACCEL_RANGE):
+            for i in range(3):
+                m[K_CLIPPED + 3 + i] = min(max(accel[i], -ACCEL_RANGE), ACCEL_RANGE)
+            accel = m[K_CLIPPED + 3 : K_CLIPPED + 6]
+        else:
+            events |= EV_BAD_IMU
+            accel = m[K_LAST_ACCEL : K_LAST_ACCEL + 3]
     has_mag = _finite3(mag, MAG_RANGE) and mag[0] * mag[0] + mag[1] * mag[1] + mag[2] * mag[2] > 1e-12
     if not has_mag:
         events |= EV_BAD_MAG

@@ -31,7 +31,8 @@ EVENT_TEXT = {
     ekf.EV_GPS_GLITCH_CLEARED: "EKF: GPS Glitch cleared",
     ekf.EV_VEL_RESET: "EKF: velocity reset to GPS",
     ekf.EV_POS_RESET: "EKF: position reset to GPS",
-    ekf.EV_BARO_STUCK: "EKF: baro stuck or rejected, height from GPS",
+    ekf.EV_BARO_STUCK: "EKF: baro stuck, height from GPS",
+    ekf.EV_HGT_RESET: "EKF: height reset to the baro",
     ekf.EV_BARO_OK: "EKF: baro back, height from the baro",
     ekf.EV_FILTER_RESET: "EKF: filter restarted (its state was not finite)",
 }
