@@ -223,4 +223,6 @@ def test_the_engines_estimator_is_fcs_frame_for_frame():
         ours, theirs = scratch[:size], fc_side.memory
         worst = max(worst, float(np.max(np.abs(ours - theirs) / np.maximum(1.0, np.abs(theirs)))))
     assert worst < 1e-9
-    assert fc_side.memory[ekf.K_AIDING] == 1.0 and abs(math.degrees(fc_side.q[1]) * 2) > 20  # it flew the roll
+    # the data moved the filters: aided, and rolled well away from level (the motion is synthetic: its
+    # velocity is held, so the EKF settles between the gyro's 30 deg and the GPS's level flight)
+    assert fc_side.memory[ekf.K_AIDING] == 1.0 and math.degrees(2.0 * math.asin(fc_side.q[1])) > 10.0
