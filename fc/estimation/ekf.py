@@ -343,6 +343,20 @@ def _shift_output(m: np.ndarray, base: int, dx: float, dy: float, dz: float) -> 
 
 
 @njit(inline=True)
+def _turn(m: np.ndarray, q_at: int, ax: float, ay: float, az: float) -> None:
+    """The quaternion at ``m[q_at]`` turned by the body-frame rotation vector ``a``: ``q (x) Exp(a)``,
+    renormalised."""
+    angle = math.sqrt(ax * ax + ay * ay + az * az)
+    if angle > 0.0:
+        s = math.sin(0.5 * angle) / angle
+        qw, qx, qy, qz = quat_product(
+            m[q_at], m[q_at + 1], m[q_at + 2], m[q_at + 3], math.cos(0.5 * angle), s * ax, s * ay, s * az
+        )
+        n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        m[q_at], m[q_at + 1], m[q_at + 2], m[q_at + 3] = qw / n, qx / n, qy / n, qz / n
+
+
+@njit(inline=True)
 def _integrate(
     m: np.ndarray, v_at: int, p_at: int, r00: float, r01: float, r02: float, r10: float, r11: float, r12: float,
     r20: float, r21: float, r22: float, ux: float, uy: float, uz: float, g: float, dt: float,
@@ -378,12 +392,7 @@ def _predict(m: np.ndarray, e: int) -> None:
     )  # fmt: skip
     # the step's delta velocity is in the body frame of the step's start (ekf_update rotates it there)
     _integrate(m, X_V, X_P, r00, r01, r02, r10, r11, r12, r20, r21, r22, ux, uy, uz, g, dt)
-    angle = math.sqrt(ax * ax + ay * ay + az * az)
-    if angle > 0.0:
-        s = math.sin(0.5 * angle) / angle
-        qw, qx, qy, qz = quat_product(qw, qx, qy, qz, math.cos(0.5 * angle), s * ax, s * ay, s * az)
-        n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        m[X_Q], m[X_Q + 1], m[X_Q + 2], m[X_Q + 3] = qw / n, qx / n, qy / n, qz / n
+    _turn(m, X_Q, ax, ay, az)
     # variances within bounds (EKF2 constrains them too): a long unaided flight must not overflow
     for i in range(N):
         k = P0 + i * N + i
@@ -647,12 +656,7 @@ def _output_step(m: np.ndarray, gyro: np.ndarray, accel: np.ndarray, dt: float) 
     qw, qx, qy, qz = m[O_Q], m[O_Q + 1], m[O_Q + 2], m[O_Q + 3]
     # the frame's specific force in the attitude at the frame's start, as the filter's steps take it
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(qw, qx, qy, qz)
-    angle = math.sqrt(ax * ax + ay * ay + az * az)
-    if angle > 0.0:
-        s = math.sin(0.5 * angle) / angle
-        qw, qx, qy, qz = quat_product(qw, qx, qy, qz, math.cos(0.5 * angle), s * ax, s * ay, s * az)
-        n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        m[O_Q], m[O_Q + 1], m[O_Q + 2], m[O_Q + 3] = qw / n, qx / n, qy / n, qz / n
+    _turn(m, O_Q, ax, ay, az)
     ux = (accel[0] - m[X_BA]) * dt
     uy = (accel[1] - m[X_BA + 1]) * dt
     uz = (accel[2] - m[X_BA + 2]) * dt
