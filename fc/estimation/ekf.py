@@ -711,9 +711,6 @@ def ekf_update(
     origin, m, and velocity, m/s), as the receiver delivers it now, when ``has_gps``."""
     if not (dt > 0.0 and dt < 1.0):
         return
-    if m[K_STARTED] != 0.0 and not _healthy(m):  # never fly on a NaN: start again from this frame
-        m[K_STARTED] = 0.0
-        m[K_EVENTS] = int(m[K_EVENTS]) | EV_FILTER_RESET
     events = int(m[K_EVENTS])
     # a sample past the sensor's range (a touchdown's shock) reads as the range, as the sensor
     # clips; one far past it, or not finite, is no sample: the last good one stands in

@@ -134,10 +134,6 @@ class Estimator:
         self.reset()
         self._warm_up()
 
-    @property
-    def name(self) -> str:
-        return "EKF" if self.kind == EST_EKF else "complementary filter"
-
     def reset(self) -> None:
         if self.kind == EST_EKF:
             self.memory = configured_ekf(self.figures, self.g)
@@ -272,6 +268,8 @@ class Estimator:
             self.memory[ekf.K_EVENTS] = 0.0
         else:
             bits, self._mahony_events = self._mahony_events, 0
+        if not bits:  # every frame of fc's loop asks: nothing to build then
+            return []
         return [(text.replace("EKF: ", "estimator: ") if self.kind != EST_EKF else text, bool(bit & WARNINGS))
                 for bit, text in EVENT_TEXT.items() if bits & bit]  # fmt: skip
 

@@ -100,7 +100,6 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         self.armed = False
         self.mode = ALT_HOLD
         self.estimator = Estimator(vehicle.g, SensorFigures.of(profile), int(params["EST_TYPE"]))
-        self.bad_truth = 0  # plant truth samples (ODOMETRY) that were not finite, ignored
         self.truth: np.ndarray | None = None
         self.gps_fix: GpsFix | None = None
         self.gps_fix_t = -math.inf
@@ -231,7 +230,6 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
             if plausible_state(frame.truth):
                 self.truth = frame.truth
             else:  # no field of the plant link may reach the law: the last good truth flies on
-                self.bad_truth += 1
                 self.refusals.refuse("RJ_SENSOR", "plant truth (ODOMETRY) not finite or absurd: ignored", t)
         if self.profile.truth_to_controller:
             return self._on_plant_extras(frame, t)
