@@ -16,7 +16,7 @@ from pymavlink import mavutil
 from test_clients import _client, _lines_until
 
 from fc.process.dialects import DIALECTS
-from fc.process.modes import ALT_HOLD, GUIDED, GUIDED_NOGPS, LAND
+from fc.process.modes import ALT_HOLD, GUIDED, GUIDED_NOGPS, LAND, LOITER, POSHOLD, RTL
 from sitl.inprocess import InProcessVehicle
 
 mavlink = mavutil.mavlink
@@ -100,10 +100,10 @@ def test_each_link_names_the_mode_in_its_dialect_as_pymavlink_reads_it(px4):
     _arm(px4)
     px4.mav.command_long_send(1, 1, TAKEOFF, 0, 0, 0, 0, 0, 0, 0, NAN)  # PX4's: MIS_TAKEOFF_ALT
     px4.run(0.5, _heartbeats)
-    assert (_heartbeat_mode(px4, "ardupilot"), _heartbeat_mode(px4, "px4")) == ("ALT_HOLD", "TAKEOFF")
+    assert (_heartbeat_mode(px4, "ardupilot"), _heartbeat_mode(px4, "px4")) == ("LOITER", "TAKEOFF")
     px4.run(4.0, _heartbeats)
     assert -px4.state[2] == pytest.approx(px4.autopilot.params["MIS_TAKEOFF_ALT"], abs=0.05)
-    assert (_heartbeat_mode(px4, "ardupilot"), _heartbeat_mode(px4, "px4")) == ("ALT_HOLD", "LOITER")  # as PX4
+    assert (_heartbeat_mode(px4, "ardupilot"), _heartbeat_mode(px4, "px4")) == ("LOITER", "LOITER")  # as PX4
     px4.run(0.5, _stream(0.26))
     px4.mav.command_long_send(1, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)  # OFFBOARD, as MAVSDK sends it
     px4.run(0.2, _stream(0.26))
@@ -117,11 +117,11 @@ def test_each_link_names_the_mode_in_its_dialect_as_pymavlink_reads_it(px4):
     ("main", "sub", "result", "mode", "said"),
     [
         (2, 0, mavlink.MAV_RESULT_ACCEPTED, ALT_HOLD, None),  # ALTCTL
-        (3, 0, mavlink.MAV_RESULT_ACCEPTED, ALT_HOLD, "POSCTL flies as ALTCTL"),
-        (4, 3, mavlink.MAV_RESULT_ACCEPTED, ALT_HOLD, "AUTO.LOITER holds the altitude"),
-        (4, 5, mavlink.MAV_RESULT_DENIED, ALT_HOLD, "AUTO.RTL refused"),  # where the takeoff left it
-        (4, 4, mavlink.MAV_RESULT_DENIED, ALT_HOLD, "AUTO.MISSION refused"),
-        (1, 0, mavlink.MAV_RESULT_DENIED, ALT_HOLD, "MANUAL refused"),
+        (3, 0, mavlink.MAV_RESULT_ACCEPTED, POSHOLD, None),  # POSCTL: without sticks, a position hold
+        (4, 3, mavlink.MAV_RESULT_ACCEPTED, LOITER, None),
+        (4, 5, mavlink.MAV_RESULT_ACCEPTED, RTL, None),
+        (4, 4, mavlink.MAV_RESULT_DENIED, LOITER, "AUTO.MISSION refused: no mission"),  # where the takeoff left it
+        (1, 0, mavlink.MAV_RESULT_DENIED, LOITER, "MANUAL refused"),
         (4, 6, mavlink.MAV_RESULT_ACCEPTED, LAND, None),
     ],
 )
@@ -146,7 +146,7 @@ def test_offboard_needs_a_stream_first_then_flies_the_one_streamed_before_the_sw
     half = math.radians(20.0) / 2
     roll20 = [math.cos(half), math.sin(half), 0.0, 0.0]
     px4.run(0.5, _stream(0.3, roll20))  # kept, not flown, not refused: PX4 takes setpoints before OFFBOARD
-    assert px4.autopilot.mode == ALT_HOLD and px4.autopilot.attitude_target is not None
+    assert px4.autopilot.mode == LOITER and px4.autopilot.attitude_target is not None
     assert abs(math.degrees(px4.messages("ATTITUDE")[-1].roll)) < 0.5
     assert px4.autopilot.refusals.total() == 1  # the refused switch only
     px4.mav.command_long_send(1, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
@@ -159,11 +159,11 @@ def test_the_same_numbers_are_arducopter_modes_on_the_gcs_link_and_px4_set_mode_
     _hover(copter)
     copter.mav.command_long_send(1, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)  # ArduCopter's 6 is RTL, not OFFBOARD
     copter.run(0.2, _heartbeats)
-    assert _acks(copter) == [mavlink.MAV_RESULT_DENIED] and copter.autopilot.mode == GUIDED
-    assert any("RTL refused" in t for t in copter.statustexts())
+    assert _acks(copter) == [mavlink.MAV_RESULT_ACCEPTED] and copter.autopilot.mode == RTL
+    assert any("RTL: climbing" in t for t in copter.statustexts())
     copter.mav.command_long_send(1, 1, SET_MODE, 0, 1, 5, 0, 0, 0, 0, 0)  # LOITER: what MAVSDK asks for hold
     copter.run(0.2, _heartbeats)
-    assert copter.autopilot.mode == ALT_HOLD
+    assert copter.autopilot.mode == LOITER
     copter.mav.set_mode_send(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6 << 16)  # PX4's OFFBOARD in SET_MODE
     copter.run(0.2, _heartbeats)
     assert copter.autopilot.mode == GUIDED

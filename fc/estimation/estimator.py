@@ -185,6 +185,15 @@ class Estimator:
         """Enough data has come in, and nothing is NaN."""
         return self.started and self.elapsed >= ekf.SETTLE_S and bool(np.all(np.isfinite(self.memory)))
 
+    @property
+    def position_valid(self) -> bool:
+        """Whether the horizontal position and velocity are known: the EKF aided by a GPS that is
+        not glitching (the complementary filter has no horizontal position)."""
+        m = self.memory
+        if self.kind != EST_EKF or not self.started or self.elapsed < ekf.SETTLE_S:
+            return False
+        return m[ekf.K_AIDING] != 0.0 and not int(m[ekf.K_FAULTS]) & ekf.FAULT_GPS_GLITCH
+
     def set_at_rest(self, at_rest: bool) -> None:
         """The vehicle is at rest (disarmed on the ground): the EKF fuses its velocity as zero."""
         if self.kind == EST_EKF:

@@ -11,8 +11,8 @@ link, as PX4's SITL has two links (docs/sitl.md, "Dialects"):
   PX4's: MAV_AUTOPILOT_PX4, custom_mode = main mode << 16 | sub mode << 24, OFFBOARD thrust is the
   collective thrust over its maximum.
 
-A request for a mode this vehicle cannot fly as asked (no horizontal position loop, no RC sticks)
-is flown as the nearest mode it has, said in the answer, or refused with the reason.
+A request for a mode this vehicle cannot fly as asked (no RC sticks; a hold without a position
+estimate) is flown as the nearest mode it has, said in the answer, or refused with the reason.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.process.modes import ALT_HOLD, GUIDED, GUIDED_NOGPS, LAND
+from fc.process.modes import ALT_HOLD, AUTO, BRAKE, GUIDED, GUIDED_NOGPS, LAND, LOITER, MODE_NAMES, POSHOLD, RTL
 
 # PX4's custom modes (PX4's src/modules/commander/px4_custom_mode.h)
 PX4_MANUAL, PX4_ALTCTL, PX4_POSCTL, PX4_AUTO, PX4_ACRO, PX4_OFFBOARD, PX4_STABILIZED, PX4_RATTITUDE = range(1, 9)
@@ -49,20 +49,15 @@ PX4_AUTO_NAMES = {
     9: "PRECLAND",
 }
 
-# ArduCopter's modes that fc does not fly as such (ArduCopter's mode.h numbers)
+# ArduCopter's modes that fc does not fly (ArduCopter's mode.h numbers)
 COPTER_OTHER = {
     0: "STABILIZE",
     1: "ACRO",
-    3: "AUTO",
-    5: "LOITER",
-    6: "RTL",
     7: "CIRCLE",
     11: "DRIFT",
     13: "SPORT",
     14: "FLIP",
     15: "AUTOTUNE",
-    16: "POSHOLD",
-    17: "BRAKE",
     18: "THROW",
     21: "SMART_RTL",
 }
@@ -70,7 +65,7 @@ GUID_OPTIONS_THRUST = 8
 """GUID_OPTIONS bit 3, as ArduCopter's: SET_ATTITUDE_TARGET thrust is thrust, not a climb rate."""
 
 NO_STICKS = "needs a pilot's sticks, and fc has no RC input"
-NO_POSITION = "fc has no horizontal position loop"
+COPTER_FLOWN = (ALT_HOLD, AUTO, GUIDED, LOITER, RTL, LAND, POSHOLD, BRAKE, GUIDED_NOGPS)
 
 
 @dataclass(frozen=True)
@@ -81,6 +76,7 @@ class ModeRequest:
     text: str = ""  # the refusal's reason, or how a request is flown when not as asked
     takeoff: bool = False  # PX4's AUTO.TAKEOFF: a takeoff to MIS_TAKEOFF_ALT
     hold: bool = False  # ALT_HOLD asked for as a hold (PX4's AUTO.LOITER, ArduCopter's LOITER): PX4 names it so
+    name: str = ""  # the mode as it was asked for (PX4's AUTO.LOITER for fc's LOITER), for what fc says
 
 
 def px4_custom_mode(main: int, sub: int = 0) -> int:
@@ -99,20 +95,18 @@ def px4_request(main: int, sub: int) -> ModeRequest:
         return ModeRequest(GUIDED)
     if main == PX4_ALTCTL:
         return ModeRequest(ALT_HOLD)
-    if main == PX4_POSCTL:
-        return ModeRequest(ALT_HOLD, f"POSCTL flies as ALTCTL: {NO_POSITION}")
+    if main == PX4_POSCTL:  # with no sticks, a hold of the position
+        return ModeRequest(POSHOLD, name=name)
     if main == PX4_AUTO and sub == PX4_AUTO_LOITER:
-        return ModeRequest(
-            ALT_HOLD, f"AUTO.LOITER holds the altitude, level, not the position: {NO_POSITION}", hold=True
-        )
+        return ModeRequest(LOITER, name=name)
     if main == PX4_AUTO and sub == PX4_AUTO_LAND:
         return ModeRequest(LAND)
     if main == PX4_AUTO and sub == PX4_AUTO_TAKEOFF:
         return ModeRequest(None, takeoff=True)
-    if main == PX4_AUTO and sub in (PX4_AUTO_RTL, PX4_AUTO_RTGS):
-        return ModeRequest(None, f"{name} refused: {NO_POSITION} to return with; use AUTO.LAND")
+    if main == PX4_AUTO and sub == PX4_AUTO_RTL:
+        return ModeRequest(RTL, name=name)
     if main == PX4_AUTO and sub == PX4_AUTO_MISSION:
-        return ModeRequest(None, f"{name} refused: no missions ({NO_POSITION})")
+        return ModeRequest(AUTO, name=name)
     if main in (PX4_MANUAL, PX4_ACRO, PX4_STABILIZED, PX4_RATTITUDE):
         return ModeRequest(None, f"{name} refused: it {NO_STICKS}")
     return ModeRequest(None, f"PX4 mode {name} (main {main}, sub {sub}) is not flown here")
@@ -120,18 +114,17 @@ def px4_request(main: int, sub: int) -> ModeRequest:
 
 def copter_request(number: int) -> ModeRequest:
     """An ArduCopter mode number as fc flies it."""
-    if number in (ALT_HOLD, GUIDED, LAND, GUIDED_NOGPS):
+    if number in COPTER_FLOWN:
         return ModeRequest(number)
     name = COPTER_OTHER.get(number)
-    if name in ("LOITER", "POSHOLD", "BRAKE"):
-        return ModeRequest(ALT_HOLD, f"{name} flies as ALT_HOLD: {NO_POSITION}", hold=True)
-    if name in ("RTL", "SMART_RTL"):
-        return ModeRequest(None, f"{name} refused: {NO_POSITION} to return with; use LAND")
-    if name in ("AUTO", "CIRCLE"):
-        return ModeRequest(None, f"{name} refused: {NO_POSITION}")
+    if name == "SMART_RTL":  # ArduCopter's own fallback for it when it has no path: RTL
+        return ModeRequest(RTL, "SMART_RTL flies as RTL (fc keeps no path)", name=name)
+    if name == "CIRCLE":
+        return ModeRequest(None, f"{name} refused: not flown here")
     if name is not None:
         return ModeRequest(None, f"{name} refused: it {NO_STICKS}")
-    return ModeRequest(None, f"unknown mode {number}; modes: 2 ALT_HOLD, 4 GUIDED, 9 LAND, 20 GUIDED_NOGPS")
+    flown = ", ".join(f"{n} {MODE_NAMES[n]}" for n in COPTER_FLOWN)
+    return ModeRequest(None, f"unknown mode {number}; modes: {flown}")
 
 
 class Dialect:
@@ -186,6 +179,14 @@ class Px4(Dialect):
             return px4_custom_mode(PX4_AUTO, PX4_AUTO_LAND)
         if mode in (GUIDED, GUIDED_NOGPS):
             return px4_custom_mode(PX4_OFFBOARD)
+        if mode in (LOITER, BRAKE):
+            return px4_custom_mode(PX4_AUTO, PX4_AUTO_LOITER)
+        if mode == POSHOLD:
+            return px4_custom_mode(PX4_POSCTL)
+        if mode == RTL:
+            return px4_custom_mode(PX4_AUTO, PX4_AUTO_RTL)
+        if mode == AUTO:
+            return px4_custom_mode(PX4_AUTO, PX4_AUTO_MISSION)
         return px4_custom_mode(PX4_AUTO, PX4_AUTO_LOITER) if hold else px4_custom_mode(PX4_ALTCTL)
 
     def do_set_mode(self, param2: int, param3: int | None) -> ModeRequest:

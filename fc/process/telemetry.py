@@ -19,6 +19,7 @@ STREAM_RATES_HZ: dict[str, float] = {
     "EXTENDED_SYS_STATE": 1.0,  # the landed state
     "GPS_RAW_INT": 5.0,  # the plant's fix, with a profile that has a GPS (fc.process.position)
     "GLOBAL_POSITION_INT": 5.0,  # the vehicle on a map; MAVSDK's telemetry.position()
+    "MISSION_CURRENT": 1.0,  # the mission's current item (fc.process.missions), as ArduPilot streams it
     "HOME_POSITION": 0.5,  # as PX4's GCS link; also sent at arming and when asked (REQUEST_MESSAGE)
     "ESTIMATOR_STATUS": 1.0,  # the EKF's flags, test ratios and accuracies (a sensing profile only)
     "EKF_STATUS_REPORT": 1.0,  # ArduPilot's form of the same, which MAVProxy and QGroundControl show

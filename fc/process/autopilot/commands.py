@@ -7,6 +7,7 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from fc.navigation.targets import GLOBAL_FRAMES
 from fc.process.autopilot.base import (
     ACCEPTED,
     DENIED,
@@ -16,7 +17,18 @@ from fc.process.autopilot.base import (
     default_interval,
 )
 from fc.process.dialects import ModeRequest
-from fc.process.modes import ALT_HOLD, GUIDED, LAND, SETPOINT_MODES
+from fc.process.modes import (
+    ALT_HOLD,
+    AUTO,
+    GUIDED,
+    HOLD_MODES,
+    LAND,
+    LOITER,
+    MODE_NAMES,
+    POSITION_MODES,
+    RTL,
+    SETPOINT_MODES,
+)
 from fc.process.telemetry import STREAM_RATES_HZ
 
 
@@ -42,29 +54,72 @@ class Commands:
             self.refusals.refuse(reason, text or f"command {command} refused", t)
 
     def _on_command_int(self, msg, t: float) -> None:
-        if self._for_us(msg):
-            self._ack(msg.command, UNSUPPORTED)
+        """COMMAND_INT: as COMMAND_LONG, its x and y (degrees times 1e7 in the global frames) as
+        param5 and param6, its frame said (MAVSDK's goto_location and QGroundControl's Go to
+        location send DO_REPOSITION so)."""
+        if not self._for_us(msg):
+            return
+        scale = 1e-7 if msg.frame in GLOBAL_FRAMES else 1e-4
+        self._command(msg, msg.command, (msg.param1, msg.param2, msg.param3, msg.param4,
+                      msg.x * scale, msg.y * scale, msg.z), msg.frame, t)  # fmt: skip
 
     def _on_command_long(self, msg, t: float) -> None:
         if not self._for_us(msg):
             return
-        c = msg.command
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        # a COMMAND_LONG's place: above home on ArduCopter's link (ArduPilot converts it so), AMSL on PX4's
+        frame = mavlink.MAV_FRAME_GLOBAL if self.dialect.name == "px4" else mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+        self._command(msg, msg.command, params, frame, t)
+
+    def _command(self, msg, c: int, p: tuple, frame: int, t: float) -> None:
+        if c == mavlink.MAV_CMD_DO_REPOSITION:
+            north, east, altitude = self._place(p[4], p[5], p[6], frame)
+            self._ack(c, *self.go_to_command(north, east, altitude, t, p[0], p[3], "go to location"), t)
+        elif c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self._ack(c, *self.return_command(t), t)
+        elif c == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+            self._ack(c, *self.change_speed_command(p[1]), t)
+        elif c == mavlink.MAV_CMD_CONDITION_YAW:
+            self._ack(c, *self.condition_yaw_command(p[0], p[1], p[2], p[3]), t)
+        elif c in (mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, mavlink.MAV_CMD_MISSION_START):
+            self._ack(c, *self.mission_command(c, p, t), t)
+        else:
+            self._command_long(msg, c, p, t)
+
+    def mission_command(self, c: int, p: tuple, t: float) -> tuple[int, str]:
+        """DO_SET_MISSION_CURRENT (param1 the item) and MISSION_START (AUTO from param1)."""
+        plan, first = self.missions.flight_plan()
+        seq = whole_number(p[0])
+        if c == mavlink.MAV_CMD_MISSION_START:
+            seq = first if seq is None or seq == 0 else seq
+        if seq is None or not 0 <= seq < len(plan):
+            return DENIED, f"mission: no item {p[0]:g} (the mission has {len(plan)})"
+        self.missions.current = seq
+        self.missions.changed = True
+        if c == mavlink.MAV_CMD_MISSION_START and self.mode != AUTO:
+            return self._request_mode(ModeRequest(AUTO), t)
+        if self.mode == AUTO:
+            self._nav_on_mode(AUTO, t, False)
+        self._mission_events()
+        return ACCEPTED, ""
+
+    def _command_long(self, msg, c: int, p: tuple, t: float) -> None:
         if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            arm = whole_number(msg.param1)
+            arm = whole_number(p[0])
             if arm not in (0, 1):
-                self._ack(c, DENIED, f"arm/disarm: param1 {msg.param1:g} must be 1 (arm) or 0 (disarm)", t)
+                self._ack(c, DENIED, f"arm/disarm: param1 {p[0]:g} must be 1 (arm) or 0 (disarm)", t)
                 return
-            force = whole_number(msg.param2) == FORCE_MAGIC  # NaN (MAVSDK's "unused") is no force
+            force = whole_number(p[1]) == FORCE_MAGIC  # NaN (MAVSDK's "unused") is no force
             result, text = self.arm(t, force) if arm else self.disarm(t, force)
             self._ack(c, result, text if result != ACCEPTED else "", t)
         elif c == mavlink.MAV_CMD_DO_SET_MODE:
-            mode = whole_number(msg.param2)
+            mode = whole_number(p[1])
             if mode is None:
-                self._ack(c, DENIED, f"set mode: param2 {msg.param2:g} is not a mode number", t)
+                self._ack(c, DENIED, f"set mode: param2 {p[1]:g} is not a mode number", t)
             else:
-                self._ack(c, *self._request_mode(self.dialect.do_set_mode(mode, whole_number(msg.param3)), t), t)
+                self._ack(c, *self._request_mode(self.dialect.do_set_mode(mode, whole_number(p[2])), t), t)
         elif c == mavlink.MAV_CMD_NAV_TAKEOFF:
-            altitude = msg.param7
+            altitude = p[6]
             if math.isnan(altitude) and self.dialect.name == "px4":  # PX4's: NaN takes MIS_TAKEOFF_ALT
                 altitude = self.params["MIS_TAKEOFF_ALT"]
             self._ack(c, *self._takeoff(altitude, t), t)
@@ -76,16 +131,16 @@ class Commands:
                     self._set_mode(LAND, t)
                 self._ack(c, ACCEPTED)
         elif c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            msgid = whole_number(msg.param1)
-            if msgid is None or not math.isfinite(msg.param2):
+            msgid = whole_number(p[0])
+            if msgid is None or not math.isfinite(p[1]):
                 self._ack(c, DENIED, "set_message_interval: param1 and param2 must be numbers", t)
             else:
-                self._ack(c, *self._set_interval(msgid, msg.param2), t)
+                self._ack(c, *self._set_interval(msgid, p[1]), t)
         elif c == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            msgid = whole_number(msg.param1)
+            msgid = whole_number(p[0])
             built = None if msgid is None else self._build(self._name_of(msgid), t)
             if built is None:
-                self._ack(c, DENIED, f"request_message: cannot send message {msg.param1:g}", t)
+                self._ack(c, DENIED, f"request_message: cannot send message {p[0]:g}", t)
             else:
                 self._ack(c, ACCEPTED)
                 self.replies.extend(built if isinstance(built, list) else [built])
@@ -112,6 +167,18 @@ class Commands:
             return DENIED, request.text
         if mode == LAND and not self.armed:
             return TEMPORARILY_REJECTED, "LAND: not armed"
+        if mode in POSITION_MODES:
+            name = request.name or MODE_NAMES[mode]
+            why = self.position_refusal(name)
+            if why and mode in HOLD_MODES:  # held as the nearest mode that needs no position, said
+                request = ModeRequest(ALT_HOLD, f"{name} flies as ALT_HOLD: {why}", hold=True)
+                mode = ALT_HOLD
+            elif why:
+                return DENIED, f"{name} refused: {why}" + ("; use LAND" if mode != AUTO else "")
+            elif mode == AUTO and len(self.missions.flight_plan()[0]) <= self.missions.flight_plan()[1]:
+                return DENIED, f"{name} refused: no mission (upload one first)"
+            elif mode == RTL and not self.armed:
+                return TEMPORARILY_REJECTED, f"{name}: not armed"
         offboard = mode in SETPOINT_MODES and self.dialect.name == "px4"
         if offboard and not (self.mode in SETPOINT_MODES and self.setpoint_stream_seen):
             last = max((s.t for s in (self.attitude_target, self.altitude_target) if s is not None), default=-math.inf)
@@ -131,7 +198,10 @@ class Commands:
         if outside or altitude <= 0.0:
             return DENIED, f"takeoff refused: {outside or f'altitude {altitude:g} m is not above the ground'}"
         if self.dialect.name == "px4":  # PX4's takeoff climbs, then holds (AUTO.LOITER): no setpoints fly
-            self._set_mode(ALT_HOLD, t, hold_label=True)
+            if self.position_known():
+                self._set_mode(LOITER, t)
+            else:
+                self._set_mode(ALT_HOLD, t, hold_label=True)
         elif self.mode not in SETPOINT_MODES:  # ArduCopter's: GUIDED, which flies setpoints at once
             self._set_mode(GUIDED, t)
         self.climb = (self.altitude(), float(altitude), t)

@@ -39,14 +39,15 @@ from fc.process.autopilot.base import (
 )
 from fc.process.autopilot.commands import Commands
 from fc.process.autopilot.failsafes import Failsafes
+from fc.process.autopilot.navigation import Navigation
 from fc.process.autopilot.parameters import ParameterProtocol
 from fc.process.autopilot.setpoints import Setpoints
 from fc.process.autopilot.streams import Streams
 from fc.process.dialects import DIALECTS, Dialect
 from fc.process.loop_health import LoopHealth
 from fc.process.missions import MESSAGES as MISSION_MESSAGES
-from fc.process.missions import mission_reply
-from fc.process.modes import ALT_HOLD, LAND, MODE_NAMES
+from fc.process.missions import MissionStore
+from fc.process.modes import ALT_HOLD, AUTO, LAND, MODE_NAMES, RTL
 from fc.process.params import CONTROLLER_BY_INDEX, REARM_PARAMETER, ParamTable, gains_for
 from fc.process.position import GPS_TIMEOUT_S, GpsFix
 from fc.process.power import BATTERY_TIMEOUT_S, BatteryReading
@@ -79,7 +80,7 @@ def plausible_state(x: np.ndarray) -> bool:
     )
 
 
-class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
+class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Failsafes):
     def __init__(
         self,
         params: ParamTable,
@@ -138,6 +139,8 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         self.param_list_t = -math.inf  # when the last full parameter list went out
         self.boot_wall = time.time()
         self.fc = self._flight_controller(params.values)
+        self.missions = MissionStore()
+        self._navigation_init()
 
     def _flight_controller(self, values: dict[str, float]) -> FlightController:
         """FC_CTRL's law at FC_RATE_HZ; a user's law (``fc --controller FILE``) under the guard of
@@ -174,6 +177,7 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         if int(self.params["EST_TYPE"]) != self.estimator.kind:  # disarmed only: it starts again
             self.estimator = Estimator(self.vehicle.g, SensorFigures.of(self.profile), int(self.params["EST_TYPE"]))
         self.health.period = 1.0 / self.rate_hz
+        self._navigation_params()
         if old.rate_hz == self.fc.rate_hz:
             pairs = [(old.controller, self.fc.controller)]
             if isinstance(old.controller, GuardedController) and isinstance(self.fc.controller, GuardedController):
@@ -299,10 +303,13 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
             f"mode {MODE_NAMES[mode]}" + (f": {why}" if why else ""),
             mavlink.MAV_SEVERITY_WARNING if why else mavlink.MAV_SEVERITY_INFO,
         )
+        self._nav_on_mode(mode, t, keep_setpoints)
 
     def arm(self, t: float, force: bool = False) -> tuple[int, str]:
         if self.armed:
             return ACCEPTED, "already armed"
+        if self.mode == RTL:  # as ArduCopter: RTL is not armable
+            return DENIED, "arm: RTL is not an armable mode; choose another first"
         if not force:
             if not self.plant_alive(t):
                 return TEMPORARILY_REJECTED, "pre-arm: no data from the plant"
@@ -321,6 +328,7 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         self.fc.reset()
         self.guard.clock_s = 0.0
         self.armed = True
+        self.home = self.here()[0:2]
         self.outbox.append(self._build("HOME_POSITION", t))  # home is set at arming, as PX4 and ArduPilot say
         self._set_mode(self.mode, t)
         self._event("armed" + (" (forced)" if force else ""))
@@ -340,6 +348,9 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         """One control period: failsafes, the setpoint of the mode, the controller; rotor speeds."""
         self._failsafes(t)
         self.refusals.flush(t)
+        if self.missions.upload is not None:
+            self.outbox.extend(self.missions.service(t))
+            self._mission_events()
         x = self.state()
         if not self.armed or x is None:
             self.command = np.zeros(4)
@@ -350,7 +361,7 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
             text = self.guard.pending.pop(0)
             self.log(text)
             self.statustext(mavlink.MAV_SEVERITY_CRITICAL, text)
-        if self.mode == LAND:
+        if self.land_start is not None:  # LAND, or the landing of RTL and of a mission
             self._touchdown(t)
         return self.command
 
@@ -358,11 +369,9 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
         """A decoded message from a ground station, read in its link's ``dialect`` (default the
         GCS link's); answers go to ``replies`` (for that link), events to ``outbox``."""
         kind = msg.get_type()
-        if kind in MISSION_MESSAGES:  # no mission here: answered at once (fc.process.missions)
-            if self._for_us(msg):
-                self.replies.append(mission_reply(msg))
-            return
         handler = getattr(self, f"_on_{kind.lower()}", None)
+        if kind in MISSION_MESSAGES:
+            handler = self._on_mission_message
         if handler is None:
             return
         self.dialect = dialect or self.gcs_dialect
@@ -372,6 +381,28 @@ class Autopilot(Commands, Setpoints, ParameterProtocol, Streams, Failsafes):
             self.refusals.refuse("RJ_ERROR", f"{kind} ignored: {exc.__class__.__name__}: {exc}", t)
         finally:
             self.dialect = self.gcs_dialect
+
+    def _on_mission_message(self, msg, t: float) -> None:
+        """The mission protocol (``fc.process.missions``); a MISSION_ITEM with current = 2 is
+        ArduPilot's guided go-to (DroneKit's simple_goto), 3 a change of altitude."""
+        if not self._for_us(msg):
+            return
+        kind = msg.get_type()
+        if kind in ("MISSION_ITEM", "MISSION_ITEM_INT") and msg.current in (2, 3):
+            self._guided_item(msg, t)
+            return
+        self.replies.extend(self.missions.handle(msg, t, self.dialect.name == "ardupilot"))
+        if kind == "MISSION_SET_CURRENT" and self.missions.changed and self.mode == AUTO:
+            self._nav_on_mode(AUTO, t, False)  # fly from the new current item
+        self._mission_events()
+
+    def _mission_events(self) -> None:
+        for text in self.missions.events:
+            self._event(text)
+        self.missions.events = []
+        if self.missions.changed:
+            self.missions.changed = False
+            self.outbox.append(self._build("MISSION_CURRENT", 0.0))
 
     def _for_us(self, msg) -> bool:
         return getattr(msg, "target_system", self.system_id) in (0, self.system_id) and getattr(

@@ -6,23 +6,42 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from fc.control.envelope import BODY_RATE_MAX_RADPS, VERTICAL_ACCEL_MAX_MPS2, fence_violation
-from fc.model.frames import euler_to_quat
+from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_to_euler
 from fc.model.signals import SETPOINT_SIZE
+from fc.navigation.mission import MissionItem, check
+from fc.navigation.targets import (
+    GLOBAL_AMSL,
+    GLOBAL_FRAMES,
+    LOCAL_FRAMES,
+    POSITION_LIMIT_M,
+    Target,
+    local_to_ned,
+    velocity_to_ned,
+)
 from fc.process.autopilot.base import (
     ATT_IGNORE_ATTITUDE,
     ATT_IGNORE_PITCH_RATE,
     ATT_IGNORE_ROLL_RATE,
     ATT_IGNORE_THRUST,
     ATT_IGNORE_YAW_RATE,
+    POS_IGNORE_AX,
+    POS_IGNORE_AY,
     POS_IGNORE_AZ,
+    POS_IGNORE_VX,
+    POS_IGNORE_VY,
     POS_IGNORE_VZ,
+    POS_IGNORE_X,
+    POS_IGNORE_Y,
+    POS_IGNORE_YAW,
+    POS_IGNORE_YAW_RATE,
     POS_IGNORE_Z,
     AltitudeTarget,
     AttitudeTarget,
 )
-from fc.process.modes import MODE_NAMES, SETPOINT_MODES
+from fc.process.modes import GUIDED_NOGPS, MODE_NAMES, SETPOINT_MODES
 
 VERTICAL_TEXT = {
     "altitude": "altitude setpoints",
@@ -71,27 +90,134 @@ class Setpoints:
         self.setpoint_stream_seen = self.mode in SETPOINT_MODES
 
     def _on_set_position_target_local_ned(self, msg, t: float) -> None:
-        if not self._for_us(msg) or not self._setpoint_mode("SET_POSITION_TARGET_LOCAL_NED", t):
+        kind = "SET_POSITION_TARGET_LOCAL_NED"
+        if not self._for_us(msg) or not self._setpoint_mode(kind, t):
             return
+        frame = int(msg.coordinate_frame)
+        if frame not in LOCAL_FRAMES:
+            self.refusals.refuse("RJ_POS", f"{kind} ignored: frame {frame} is not a local frame", t)
+            return
+        here = self.state()
+        yaw = quat_to_euler(here[6:10])[2] if here is not None else 0.0
+        ned = (0.0, 0.0, 0.0) if here is None else (float(here[0]), float(here[1]), float(here[2]))
+        north, east, down = local_to_ned(frame, msg.x, msg.y, msg.z, ned, yaw)
+        vn, ve = velocity_to_ned(frame, msg.vx, msg.vy, yaw)
+        an, ae = velocity_to_ned(frame, msg.afx, msg.afy, yaw)
+        self._position_target(kind, msg, t, (north, east, down), (vn, ve, msg.vz), (an, ae, msg.afz))
+
+    def _on_set_position_target_global_int(self, msg, t: float) -> None:
+        kind = "SET_POSITION_TARGET_GLOBAL_INT"
+        if not self._for_us(msg) or not self._setpoint_mode(kind, t):
+            return
+        frame = int(msg.coordinate_frame)
+        if frame not in GLOBAL_FRAMES:
+            self.refusals.refuse("RJ_POS", f"{kind} ignored: frame {frame} is not a global frame", t)
+            return
+        lat, lon = msg.lat_int * 1e-7, msg.lon_int * 1e-7
+        if abs(lat) > 90.0 or abs(lon) > 180.0:
+            self.refusals.refuse("RJ_POS", f"{kind} ignored: latitude {lat:g}, longitude {lon:g} is no place", t)
+            return
+        north, east, _ = geodetic_to_ned(lat, lon, 0.0)
+        altitude = msg.alt - GPS_ORIGIN[2] if frame in GLOBAL_AMSL else msg.alt
+        self._position_target(kind, msg, t, (north, east, -altitude), (msg.vx, msg.vy, msg.vz),
+                              (msg.afx, msg.afy, msg.afz))  # fmt: skip
+
+    def _position_target(self, kind: str, msg, t: float, p: tuple, v: tuple, a: tuple) -> None:
+        """A position target in NED (the frame already applied): its vertical part as the altitude
+        setpoint it has always been, its horizontal part for the position loop (GUIDED, OFFBOARD)."""
         m = int(msg.type_mask)
         used = [not m & POS_IGNORE_Z, not m & POS_IGNORE_VZ, not m & POS_IGNORE_AZ]
         bounds = (math.inf, self.params["ALT_VEL_MAX"], VERTICAL_ACCEL_MAX_MPS2)
-        if any(u and not abs(v) <= b for u, v, b in zip(used, (msg.z, msg.vz, msg.afz), bounds, strict=True)):
+        if any(u and not abs(x) <= b for u, x, b in zip(used, (p[2], v[2], a[2]), bounds, strict=True)):
             self.refusals.refuse(
                 "RJ_ALT",
-                "SET_POSITION_TARGET_LOCAL_NED ignored: z, vz, afz must be finite, |vz| <= ALT_VEL_MAX"
+                f"{kind} ignored: z, vz, afz must be finite, |vz| <= ALT_VEL_MAX"
                 f" ({bounds[1]:g} m/s), |afz| <= {bounds[2]:g} m/s^2",
                 t,
             )
             return
-        outside = self._fence(-msg.z) if used[0] else None
+        horizontal = self._horizontal_of(kind, m, p, v, a, t, msg)
+        if horizontal is False:
+            return
+        outside = self._fence(-p[2]) if used[0] else None
         if outside:
             self.refusals.refuse("RJ_FENCE", f"altitude setpoint refused: {outside}", t)
             return
-        h = -msg.z if used[0] else (self.altitude_target.h if self.altitude_target else self.hold_altitude)
-        self.climb = None
-        self.altitude_target = AltitudeTarget(h, -msg.vz if used[1] else 0.0, -msg.afz if used[2] else 0.0, t)
-        self.setpoint_stream_seen = self.mode in SETPOINT_MODES
+        if any(used):
+            h = -p[2] if used[0] else (self.altitude_target.h if self.altitude_target else self.hold_altitude)
+            self.climb = None
+            self.altitude_target = AltitudeTarget(h, -v[2] if used[1] else 0.0, -a[2] if used[2] else 0.0, t)
+        if horizontal is not None:
+            self.horizontal_target = horizontal
+            self.attitude_target = None
+        # ArduCopter's horizontal targets hold until replaced (a velocity stops after GUID_TIMEOUT);
+        # a stream that stops is a failsafe only for attitude, vertical-only and PX4's offboard targets
+        one_shot = horizontal is not None and self.dialect.name == "ardupilot"
+        self.setpoint_stream_seen = self.mode in SETPOINT_MODES and not one_shot
+
+    def _horizontal_of(self, kind: str, m: int, p: tuple, v: tuple, a: tuple, t: float, msg):
+        """The horizontal target of a type mask: None (vertical only), False (refused, counted),
+        or a ``Target``. Yaw and yaw rate ride on it."""
+        pos = not m & (POS_IGNORE_X | POS_IGNORE_Y)
+        vel = not m & (POS_IGNORE_VX | POS_IGNORE_VY)
+        acc = not m & (POS_IGNORE_AX | POS_IGNORE_AY)
+        yaw = None if m & POS_IGNORE_YAW else float(msg.yaw)
+        yaw_rate = None if m & POS_IGNORE_YAW_RATE else float(msg.yaw_rate)
+        if not (pos or vel or acc):
+            if yaw is None and yaw_rate is None:
+                return None
+            if self.mode == GUIDED_NOGPS:
+                return None
+        if self.mode == GUIDED_NOGPS and (pos or vel or acc):
+            self.refusals.refuse("RJ_POS", f"{kind} ignored: GUIDED_NOGPS flies no horizontal target", t)
+            return False
+        why = self.position_refusal(kind)
+        if why:
+            self.refusals.refuse("RJ_POS", f"{kind} ignored: {why}", t)
+            return False
+        checks = (
+            (pos, p[0:2], POSITION_LIMIT_M, "x, y"),
+            (vel, v[0:2], self.params["MPC_XY_VEL_MAX"], "vx, vy"),
+            (acc, a[0:2], math.inf, "afx, afy"),
+        )
+        for on, values, bound, names in checks:
+            if on and not all(abs(x) <= bound for x in values):
+                self.refusals.refuse("RJ_POS", f"{kind} ignored: {names} must be finite and within {bound:g}", t)
+                return False
+        if acc and math.hypot(*a[0:2]) > self.position_loop.a_tilt_max:
+            limit = self.position_loop.a_tilt_max
+            self.refusals.refuse("RJ_POS", f"{kind} ignored: afx, afy above {limit:.1f} m/s^2 (MPC_TILTMAX_AIR)", t)
+            return False
+        if (yaw is not None and not abs(yaw) <= 2 * math.pi) or (yaw_rate is not None and not abs(yaw_rate) <= 10.0):
+            self.refusals.refuse("RJ_POS", f"{kind} ignored: yaw within 2 pi rad, yaw rate within 10 rad/s", t)
+            return False
+        if pos:
+            outside = self.place_refusal(p[0], p[1], self.altitude())
+            if outside and "fence" in outside and "FENCE_RADIUS" in outside:
+                self.refusals.refuse("RJ_FENCE", f"{kind} refused: {outside}", t)
+                return False
+        position = (p[0], p[1]) if pos else None
+        expires = self.params["GUID_TIMEOUT"] if self.dialect.name == "ardupilot" and not pos else math.inf
+        return Target(
+            position, tuple(v[0:2]) if vel else (0.0, 0.0), tuple(a[0:2]) if acc else (0.0, 0.0),
+            yaw=yaw, yaw_rate=yaw_rate, t=t, expires_s=expires, label=kind,
+        )  # fmt: skip
+
+    def _guided_item(self, msg, t: float) -> None:
+        """ArduPilot's guided MISSION_ITEM: current = 2 flies there, 3 changes the altitude only."""
+        item = MissionItem.of(msg)
+        north, east, altitude = item.ned()
+        to = (msg.get_srcSystem(), msg.get_srcComponent())
+        if msg.current == 3:
+            north, east = self.here()[0:2]
+        if item.frame not in GLOBAL_FRAMES + LOCAL_FRAMES or check(item) != mavlink.MAV_MISSION_ACCEPTED:
+            self.replies.append(mavlink.MAVLink_mission_ack_message(*to, mavlink.MAV_MISSION_INVALID, 0))
+            return
+        result, text = self.go_to_command(north, east, altitude, t, math.nan, math.nan, "guided go-to")
+        ok = result == mavlink.MAV_RESULT_ACCEPTED
+        self.replies.append(mavlink.MAVLink_mission_ack_message(*to, 0 if ok else mavlink.MAV_MISSION_ERROR, 0))
+        if not ok:
+            self.refusals.refuse("RJ_POS", text, t)
 
     def _fence(self, altitude: float) -> str | None:
         return fence_violation(altitude, self.params["FENCE_ALT_MIN"], self.params["FENCE_ALT_MAX"])
@@ -150,6 +276,7 @@ class Setpoints:
         self.thrust_command = None
         if self.mode in SETPOINT_MODES:
             self._vertical_setpoint(sp, t, x)
+        self._nav_setpoint(sp, t, x)
         if self.climb is not None:
             start, target, t0 = self.climb
             speed = self.params["TKOFF_SPEED"]
@@ -157,6 +284,8 @@ class Setpoints:
             if h >= target:
                 self.climb = None
                 self.hold_altitude = target
+                if self.nav.target is not None and self.nav.target.altitude is not None:
+                    self.nav.target.altitude = target  # the hold goes on up there
                 self._event(f"takeoff complete at {target:g} m")
                 sp[10] = target
             else:

@@ -7,12 +7,18 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.model.frames import GPS_ORIGIN, attitude_angle, ned_to_geodetic, quat_to_euler
+from fc.model.frames import attitude_angle, ned_to_geodetic, quat_to_euler
 from fc.process.autopilot.base import (
     ON_GROUND_ALTITUDE_M,
+    POS_IGNORE_AX,
+    POS_IGNORE_AY,
+    POS_IGNORE_X,
+    POS_IGNORE_Y,
+    POS_IGNORE_YAW_RATE,
     POS_VERTICAL_ONLY,
 )
 from fc.process.dialects import Dialect
+from fc.process.modes import AUTO
 from fc.process.position import global_position_int, gps_raw_int
 from fc.process.power import battery_status, sys_status_battery
 
@@ -164,18 +170,30 @@ class Streams:
                 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                # the mission protocol's INT messages are answered (fc.process.missions: an empty
-                # mission); without the bit MAVSDK refuses its mission calls before it asks
+                # the mission protocol's INT messages (fc.process.missions); without the bit MAVSDK
+                # refuses its mission calls before it asks
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                # fence and rally plans are stored (and shown), not flown: the bits say they are taken
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
             )
             return mavlink.MAVLink_autopilot_version_message(
                 caps, 0x00010000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18
             )
-        if name == "HOME_POSITION":  # asked for by MAVSDK and QGC; home is the local origin
-            lat, lon, alt = GPS_ORIGIN
+        if name == "HOME_POSITION":  # asked for by MAVSDK and QGC; where the vehicle armed, on the ground
+            north, east = self.home
+            lat, lon, alt = ned_to_geodetic(north, east, 0.0)
             return mavlink.MAVLink_home_position_message(
-                round(lat * 1e7), round(lon * 1e7), round(alt * 1000), 0, 0, 0, [1.0, 0, 0, 0], 0, 0, 0, 0
+                round(lat * 1e7), round(lon * 1e7), round(alt * 1000), north, east, 0, [1.0, 0, 0, 0], 0, 0, 0, 0
             )
+        if name == "MISSION_CURRENT":
+            plan = self.missions.plans[0]
+            state = mavlink.MISSION_STATE_NO_MISSION if not plan else (
+                mavlink.MISSION_STATE_ACTIVE if self.mode == AUTO else mavlink.MISSION_STATE_NOT_STARTED
+            )  # fmt: skip
+            return mavlink.MAVLink_mission_current_message(self.missions.current, len(plan), state)
         if name == "EXTENDED_SYS_STATE":  # the landed state, which MAVSDK and QGC show
             landed = (
                 mavlink.MAV_LANDED_STATE_IN_AIR
@@ -203,8 +221,20 @@ class Streams:
             return mavlink.MAVLink_local_position_ned_message(ms, x[0], x[1], x[2], x[3], x[4], x[5])
         if name == "POSITION_TARGET_LOCAL_NED":
             sp = self.setpoint
+            target = self.nav.target if self.flying_position() else None
+            if target is None:
+                return mavlink.MAVLink_position_target_local_ned_message(
+                    ms, mavlink.MAV_FRAME_LOCAL_NED, POS_VERTICAL_ONLY, 0, 0, -sp[10], 0, 0, -sp[11], 0, 0, -sp[12],
+                    0, 0,
+                )  # fmt: skip
+            mask = POS_IGNORE_YAW_RATE | POS_IGNORE_AX | POS_IGNORE_AY
+            north, east = target.position if target.position is not None else (0.0, 0.0)
+            if target.position is None:
+                mask |= POS_IGNORE_X | POS_IGNORE_Y
+            yaw = quat_to_euler(sp[0:4])[2]
+            vn, ve = self.position_loop.v_cmd
             return mavlink.MAVLink_position_target_local_ned_message(
-                ms, mavlink.MAV_FRAME_LOCAL_NED, POS_VERTICAL_ONLY, 0, 0, -sp[10], 0, 0, -sp[11], 0, 0, -sp[12], 0, 0
+                ms, mavlink.MAV_FRAME_LOCAL_NED, mask, north, east, -sp[10], vn, ve, -sp[11], 0, 0, -sp[12], yaw, 0
             )
         return None
 

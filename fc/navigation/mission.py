@@ -1,0 +1,136 @@
+"""A mission's items, as the MAVLink mission protocol carries them (MISSION_ITEM_INT), checked.
+
+What fc flies (the rest of MAVLink's NAV_ commands are refused at upload with
+MAV_MISSION_UNSUPPORTED; DO_ and CONDITION_ items are accepted and skipped in flight, said):
+
+- NAV_TAKEOFF (22): climb to z over where the vehicle is;
+- NAV_WAYPOINT (16): fly to x, y, z; param1 hold time (s), param2 acceptance radius (m; 0: WPNAV_RADIUS);
+- NAV_LOITER_TIME (19): fly there, hold param1 seconds;
+- NAV_LAND (21): fly there (0, 0: where the vehicle is), land, disarm;
+- NAV_RETURN_TO_LAUNCH (20): as RTL;
+- DO_CHANGE_SPEED (178): param2 the horizontal speed (m/s) from here on.
+
+Coordinates: the global frames (latitude, longitude in 1e-7 deg; altitude AMSL or above home),
+or LOCAL_NED (x, y in metres... as MISSION_ITEM_INT says: x, y times 1e4). Latitude and longitude
+0, 0 mean "where the vehicle is", as ArduPilot reads them for takeoff, loiter and land.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.model.frames import GPS_ORIGIN, geodetic_to_ned
+from fc.navigation.targets import GLOBAL_AMSL, GLOBAL_FRAMES, POSITION_LIMIT_M
+
+NAV_COMMANDS = {
+    mavlink.MAV_CMD_NAV_WAYPOINT: "WAYPOINT",
+    mavlink.MAV_CMD_NAV_LOITER_TIME: "LOITER_TIME",
+    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: "RETURN_TO_LAUNCH",
+    mavlink.MAV_CMD_NAV_LAND: "LAND",
+    mavlink.MAV_CMD_NAV_TAKEOFF: "TAKEOFF",
+}
+CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
+LOCATED = (
+    mavlink.MAV_CMD_NAV_WAYPOINT,
+    mavlink.MAV_CMD_NAV_LOITER_TIME,
+    mavlink.MAV_CMD_NAV_LAND,
+    mavlink.MAV_CMD_NAV_TAKEOFF,
+)
+"""The items that name a place (checked for it at upload)."""
+MISSION_FRAMES = (*GLOBAL_FRAMES, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_MISSION)
+ALTITUDE_LIMIT_M = 10000.0
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One item, in MISSION_ITEM_INT's fields (x, y: degrees times 1e7 in the global frames)."""
+
+    seq: int
+    frame: int
+    command: int
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    x: int = 0
+    y: int = 0
+    z: float = 0.0
+    autocontinue: int = 1
+    mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION
+
+    @classmethod
+    def of(cls, msg) -> MissionItem:
+        """A MISSION_ITEM_INT, or a legacy MISSION_ITEM (float degrees), as one item."""
+        x, y = msg.x, msg.y
+        if msg.get_type() == "MISSION_ITEM":
+            x, y = _e7(x), _e7(y)
+        fields = (msg.param1, msg.param2, msg.param3, msg.param4)
+        return cls(msg.seq, msg.frame, msg.command, *fields, x, y, msg.z, msg.autocontinue,
+                   getattr(msg, "mission_type", 0))  # fmt: skip
+
+    @property
+    def name(self) -> str:
+        return NAV_COMMANDS.get(self.command, str(self.command))
+
+    @property
+    def here(self) -> bool:
+        """Latitude and longitude 0, 0: the vehicle's own position."""
+        return self.x == 0 and self.y == 0
+
+    def ned(self, home_altitude_amsl: float = GPS_ORIGIN[2]) -> tuple[float, float, float]:
+        """North, east (m about the local origin) and altitude (m, up, about home)."""
+        if self.frame == mavlink.MAV_FRAME_LOCAL_NED:
+            return self.x * 1e-4, self.y * 1e-4, -self.z
+        north, east, _ = geodetic_to_ned(self.x * 1e-7, self.y * 1e-7, 0.0)
+        altitude = self.z - home_altitude_amsl if self.frame in GLOBAL_AMSL else self.z
+        return north, east, altitude
+
+    def message(self, target: tuple[int, int], current: bool = False) -> mavlink.MAVLink_mission_item_int_message:
+        return mavlink.MAVLink_mission_item_int_message(
+            *target, self.seq, self.frame, self.command, int(current), self.autocontinue,
+            self.param1, self.param2, self.param3, self.param4, self.x, self.y, self.z, self.mission_type,
+        )  # fmt: skip
+
+
+def _e7(degrees: float) -> int:
+    if not math.isfinite(degrees) or abs(degrees) > 214.0:
+        return 2**31 - 1  # out of range: refused by check()
+    return round(degrees * 1e7)
+
+
+def check(item: MissionItem) -> int:
+    """MAV_MISSION_ACCEPTED, or the protocol's error code for what is wrong with ``item``."""
+    c = item.command
+    if not all(math.isfinite(v) for v in (item.param1, item.param2, item.param3, item.param4, item.z)):
+        return mavlink.MAV_MISSION_INVALID
+    if c not in NAV_COMMANDS and not _skippable(c):
+        return mavlink.MAV_MISSION_UNSUPPORTED
+    if item.frame not in MISSION_FRAMES:
+        return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    if c not in LOCATED:
+        return mavlink.MAV_MISSION_ACCEPTED
+    if item.frame == mavlink.MAV_FRAME_MISSION:
+        return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    if item.frame != mavlink.MAV_FRAME_LOCAL_NED:
+        if abs(item.x) > 900_000_000:
+            return mavlink.MAV_MISSION_INVALID_PARAM5_X
+        if abs(item.y) > 1_800_000_000:
+            return mavlink.MAV_MISSION_INVALID_PARAM6_Y
+    north, east, altitude = item.ned()
+    if not item.here and math.hypot(north, east) > POSITION_LIMIT_M:
+        return mavlink.MAV_MISSION_INVALID_PARAM5_X
+    if abs(altitude) > ALTITUDE_LIMIT_M:
+        return mavlink.MAV_MISSION_INVALID_PARAM7
+    if c == mavlink.MAV_CMD_NAV_WAYPOINT and (item.param1 < 0 or item.param2 < 0):
+        return mavlink.MAV_MISSION_INVALID_PARAM1 if item.param1 < 0 else mavlink.MAV_MISSION_INVALID_PARAM2
+    if c == mavlink.MAV_CMD_NAV_LOITER_TIME and item.param1 < 0:
+        return mavlink.MAV_MISSION_INVALID_PARAM1
+    return mavlink.MAV_MISSION_ACCEPTED
+
+
+def _skippable(command: int) -> bool:
+    """A DO_ or CONDITION_ command (MAVLink's numbers 112-159 and 176-252): accepted, skipped in flight."""
+    return 112 <= command <= 159 or 176 <= command <= 252 or command == CHANGE_SPEED

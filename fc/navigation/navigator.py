@@ -1,0 +1,212 @@
+"""The navigator: holds, go-to, return-to-launch and missions, as one ``Target`` per tick.
+
+Tasks, each what the anchors' flight modes do with a place:
+
+- ``hold``: hold the point where a brake at the loop's acceleration stops the vehicle
+  (ArduCopter's LOITER, POSHOLD and BRAKE without sticks, PX4's Hold and POSCTL);
+- ``go_to``: fly to a position and altitude at a speed, then hold there (GUIDED's position
+  target, DO_REPOSITION, a MISSION_ITEM with current = 2);
+- ``follow``: a ground station's own target (velocity, acceleration, position), flown as sent;
+- ``return_to_launch``: climb to the RTL altitude (unless higher), fly home, descend, land
+  (ArduCopter's RTL, PX4's AUTO.RTL);
+- ``fly_mission``: the items of ``fc.navigation.mission`` in order, from a current one.
+
+No I/O: ``step`` takes the time and the estimate and gives the target, and what happened goes to
+``events`` (sentences) and ``reached`` (mission items), which the autopilot sends on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.navigation.mission import CHANGE_SPEED, NAV_COMMANDS, MissionItem
+from fc.navigation.targets import Target
+
+ARRIVED_SPEED_MPS = 0.5
+"""Slower than this over the target (horizontally) is there: a return lands, a stop is held."""
+ALTITUDE_REACHED_M = 0.3
+"""A climb within this of its altitude is complete (a takeoff item, RTL's climb)."""
+HOME_REACHED_M = 0.5
+"""RTL descends once within this of home."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The navigator's speeds and radius (ArduCopter's WPNAV_*, RTL_ALT; fc keeps them in m)."""
+
+    speed: float = 10.0  # WPNAV_SPEED (m/s)
+    accel: float = 2.5  # WPNAV_ACCEL (m/s^2)
+    radius: float = 2.0  # WPNAV_RADIUS (m)
+    rtl_altitude: float = 15.0  # RTL_ALT (m)
+
+
+class Navigator:
+    """One vehicle's navigation state (see the module docstring)."""
+
+    def __init__(self, limits: Limits) -> None:
+        self.limits = limits
+        self.task = ""
+        self.target: Target | None = None
+        self.speed = limits.speed  # DO_CHANGE_SPEED changes it
+        self.events: list[str] = []
+        self.reached: list[int] = []
+        self.home = (0.0, 0.0)
+        self.plan: list[MissionItem] = []
+        self.index = 0  # the current mission item
+        self.phase = ""
+        self.phase_t = 0.0
+        self.stopping_point = lambda position, _velocity: tuple(position)
+        """Where the vehicle stops from a position and velocity (the position loop's, set by its owner)."""
+
+    # -- what the autopilot asks for ---------------------------------------------------------
+
+    def clear(self) -> None:
+        self.task, self.target, self.phase = "", None, ""
+
+    def hold(self, altitude: float, yaw: float | None, t: float) -> None:
+        """Brake, then hold where the vehicle stops, at ``altitude``."""
+        self.task, self.phase = "hold", "brake"
+        self.target = Target(None, altitude=altitude, yaw=yaw, t=t, label="hold")
+
+    def go_to(
+        self,
+        north_east: tuple[float, float],
+        altitude: float,
+        t: float,
+        speed: float | None = None,
+        yaw: float | None = None,
+        label: str = "go-to",
+    ) -> None:
+        self.task, self.phase = "goto", ""
+        self.target = Target(tuple(north_east), altitude=altitude, yaw=yaw, t=t, label=label,
+                             speed=self.speed if speed is None else speed)  # fmt: skip
+
+    def follow(self, target: Target) -> None:
+        self.task, self.phase, self.target = "follow", "", target
+
+    def return_to_launch(self, here: tuple[float, float, float], t: float) -> None:
+        """Climb to RTL_ALT (or stay higher), then home, then land."""
+        self.task = "rtl"
+        self._rtl_start(here, t)
+
+    def fly_mission(self, plan: list[MissionItem], index: int, here: tuple[float, float, float], t: float) -> None:
+        self.task, self.plan, self.index = "mission", plan, index
+        self._start_item(here, t)
+
+    def set_speed(self, speed: float) -> None:
+        """DO_CHANGE_SPEED: the cruise speed from now on (and of the target being flown)."""
+        self.speed = speed
+        if self.target is not None and self.target.position is not None and self.task != "follow":
+            self.target = replace(self.target, speed=speed)
+
+    # -- each tick ---------------------------------------------------------------------------
+
+    def step(
+        self, t: float, position: tuple[float, float, float], velocity: tuple[float, float, float]
+    ) -> Target | None:
+        """The target this tick, for the vehicle at ``position`` (north, east, altitude up) and
+        ``velocity`` (NE, climb)."""
+        if self.task == "hold" and self.phase == "brake":  # hold where a brake at the loop's limit stops
+            self.phase = "hold"
+            self.target = replace(self.target, position=self.stopping_point(position[0:2], velocity[0:2]))
+        elif self.task == "rtl":
+            self._rtl_step(t, position, velocity)
+        elif self.task == "mission":
+            self._mission_step(t, position, velocity)
+        return self.target
+
+    # -- return to launch --------------------------------------------------------------------
+
+    def _rtl_start(self, here: tuple[float, float, float], t: float) -> None:
+        altitude = max(self.limits.rtl_altitude, here[2])
+        self.phase, self.phase_t = "climb", t
+        self.target = Target((here[0], here[1]), altitude=altitude, t=t, label="RTL: climb")
+        self.events.append(f"RTL: climbing to {altitude:.1f} m, then home")
+
+    def _rtl_step(self, t: float, p: tuple[float, float, float], v: tuple[float, float, float]) -> bool:
+        """One tick of RTL; True when it has landed (the autopilot disarms)."""
+        target = self.target
+        if self.phase == "climb" and p[2] >= target.altitude - ALTITUDE_REACHED_M:
+            self.phase = "return"
+            self.target = replace(target, position=self.home, speed=self.speed, label="RTL: return")
+        elif self.phase == "return":
+            away = math.hypot(p[0] - self.home[0], p[1] - self.home[1])
+            if away <= HOME_REACHED_M and math.hypot(v[0], v[1]) <= ARRIVED_SPEED_MPS:
+                self.phase = "land"
+                self.target = replace(target, land=True, label="RTL: land")
+                self.events.append("RTL: home, landing")
+        return False
+
+    # -- missions ----------------------------------------------------------------------------
+
+    def _start_item(self, here: tuple[float, float, float], t: float) -> None:
+        """Begin item ``index``: its target; DO_ items are done (or skipped) at once."""
+        while self.index < len(self.plan):
+            item = self.plan[self.index]
+            self.phase, self.phase_t = "go", t
+            if item.command == CHANGE_SPEED:
+                if item.param2 > 0:
+                    self.set_speed(item.param2)
+                    self.events.append(f"mission: item {item.seq}: speed {item.param2:g} m/s")
+                self.reached.append(item.seq)
+                self.index += 1
+                continue
+            if item.command not in NAV_COMMANDS:
+                self.events.append(f"mission: item {item.seq} (command {item.command}) skipped: not flown here")
+                self.index += 1
+                continue
+            north, east, altitude = item.ned()
+            if item.here:
+                north, east = here[0], here[1]
+            if item.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+                self._rtl_start(here, t)
+            elif item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
+                self.target = Target((here[0], here[1]), altitude=max(altitude, here[2]), t=t, label="takeoff")
+            else:
+                if item.command == mavlink.MAV_CMD_NAV_LAND and item.here:
+                    altitude = here[2]
+                self.target = Target((north, east), altitude=altitude, speed=self.speed, t=t, label=item.name)
+            self.events.append(f"mission: item {item.seq} {item.name}")
+            return
+        self._finish(here, t)
+
+    def _finish(self, here: tuple[float, float, float], t: float) -> None:
+        self.events.append("mission complete: holding")
+        position = (here[0], here[1]) if self.target is None else self.target.position
+        altitude = here[2] if self.target is None or self.target.altitude is None else self.target.altitude
+        self.task, self.phase = "hold", "hold"
+        self.target = Target(position, altitude=altitude, t=t, label="hold")
+
+    def _mission_step(self, t: float, p: tuple[float, float, float], v: tuple[float, float, float]) -> None:
+        item = self.plan[self.index]
+        target = self.target
+        c = item.command
+        done = False
+        if c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self._rtl_step(t, p, v)
+            return  # ends with the landing
+        if c == mavlink.MAV_CMD_NAV_TAKEOFF:
+            done = p[2] >= target.altitude - ALTITUDE_REACHED_M
+        elif self.phase == "go":
+            radius = item.param2 if c == mavlink.MAV_CMD_NAV_WAYPOINT and item.param2 > 0 else self.limits.radius
+            if c == mavlink.MAV_CMD_NAV_LAND:
+                radius = HOME_REACHED_M
+            away = math.hypot(p[0] - target.position[0], p[1] - target.position[1])
+            if away <= radius and abs(p[2] - target.altitude) <= 1.0:
+                self.reached.append(item.seq)
+                if c == mavlink.MAV_CMD_NAV_LAND:
+                    self.phase = "land"
+                    self.target = replace(target, land=True, label="mission: land")
+                    return
+                self.phase, self.phase_t = "wait", t
+        if self.phase == "wait":
+            wait = item.param1 if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) else 0.0
+            done = t - self.phase_t >= wait
+        if done:
+            if c == mavlink.MAV_CMD_NAV_TAKEOFF:
+                self.reached.append(item.seq)
+            self.index += 1
+            self._start_item(p, t)

@@ -1,0 +1,228 @@
+"""The autopilot's navigation: the position loop and the navigator (``fc.navigation``) on the
+estimate, the modes that fly them, and the commands that name a place (DO_REPOSITION, RTL,
+DO_CHANGE_SPEED, CONDITION_YAW, a MISSION_ITEM with current = 2).
+
+The state lives in its own objects: ``PositionController`` (the loop's integrals), ``Navigator``
+(the task and its target) and ``MissionStore`` (the plans, ``fc.process.missions``). This part
+asks them and writes the attitude and altitude of the setpoint the law below flies.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_to_euler, wrap_angle
+from fc.navigation.navigator import Limits, Navigator
+from fc.navigation.position_control import PositionController, PositionGains
+from fc.navigation.targets import GLOBAL_AMSL, POSITION_LIMIT_M, Target
+from fc.process.autopilot.base import ACCEPTED, DENIED, TEMPORARILY_REJECTED
+from fc.process.modes import AUTO, GUIDED, HOLD_MODES, LAND, LOITER, POSITION_MODES, RTL
+
+NAV_FLOWN = (*POSITION_MODES, GUIDED, LAND)
+"""The modes in which the position loop flies (when the position is known)."""
+
+
+def navigator_limits(values: dict[str, float]) -> Limits:
+    """The navigator's limits of a parameter set (ArduCopter's centimetres to metres)."""
+    return Limits(
+        values["WPNAV_SPEED"] / 100.0,
+        values["WPNAV_ACCEL"] / 100.0,
+        values["WPNAV_RADIUS"] / 100.0,
+        values["RTL_ALT"] / 100.0,
+    )
+
+
+class Navigation:
+    """A part of ``Autopilot`` (fc.process.autopilot.core)."""
+
+    def _navigation_init(self) -> None:
+        self.position_loop = PositionController(PositionGains.of(self.params.values), self.vehicle.g)
+        self.nav = Navigator(navigator_limits(self.params.values))
+        self.nav.stopping_point = self.position_loop.stopping_point
+        self.home = (0.0, 0.0)  # NE at arming (HOME_POSITION)
+        self.horizontal_target: Target | None = None  # GUIDED's own target, from SET_POSITION_TARGET_*
+
+    def _navigation_params(self) -> None:
+        """Parameters changed: the loop's gains and the navigator's limits, keeping their state."""
+        self.position_loop.gains = PositionGains.of(self.params.values)
+        limits = navigator_limits(self.params.values)
+        if limits.speed != self.nav.limits.speed:
+            self.nav.speed = limits.speed
+        self.nav.limits = limits
+
+    def position_known(self) -> bool:
+        """Whether the controller knows where the vehicle is horizontally: the truth (ideal
+        profile), or an EKF aided by a GPS that is not glitching."""
+        return self.profile.truth_to_controller or self.estimator.position_valid
+
+    def here(self) -> tuple[float, float, float]:
+        """North, east (m) and altitude (m, up) of what the controller flies on."""
+        x = self.state()
+        return (0.0, 0.0, 0.0) if x is None else (float(x[0]), float(x[1]), float(-x[2]))
+
+    def position_refusal(self, name: str) -> str | None:
+        """Why ``name`` cannot fly now for want of a position, or None."""
+        if self.position_known():
+            return None
+        why = "this profile has no GPS" if self.profile.gps_rate_hz <= 0 else "the estimate has no GPS position yet"
+        return f"{name} needs a horizontal position estimate ({why})"
+
+    def _nav_on_mode(self, mode: int, t: float, keep_setpoints: bool) -> None:
+        """A mode starts: the navigator's task for it."""
+        x = self.state()
+        self.position_loop.reset((0.0, 0.0) if x is None else (float(x[3]), float(x[4])))
+        if not keep_setpoints:
+            self.horizontal_target = None
+        if mode == RTL:
+            self.nav.return_to_launch(self.here(), t)
+        elif mode == AUTO:
+            plan, first = self.missions.flight_plan()
+            self.nav.fly_mission(plan, max(self.missions.current, first), self.here(), t)
+        elif mode in (*HOLD_MODES, GUIDED, LAND):
+            self.nav.hold(self.hold_altitude, None, t)
+        else:
+            self.nav.clear()
+
+    def flying_position(self) -> bool:
+        """Whether the position loop flies now (a mode that flies it, a position, and in GUIDED no
+        attitude target newer than the position's)."""
+        if self.mode not in NAV_FLOWN or not self.position_known() or self.nav.target is None:
+            return False
+        return self.mode != GUIDED or self._horizontal_source() != "attitude"
+
+    def _horizontal_source(self) -> str:
+        """What flies the horizontal in GUIDED: the newest of an attitude target and a position
+        target, or the navigator (a hold, a go-to)."""
+        att, hor = self.attitude_target, self.horizontal_target
+        if att is not None and (hor is None or att.t > hor.t):
+            return "attitude"
+        return "target" if hor is not None else "navigator"
+
+    def _nav_setpoint(self, sp, t: float, x) -> None:
+        """The position loop's attitude and altitude in ``sp``, in the modes that fly it."""
+        if self.mode not in NAV_FLOWN or not self.position_known():
+            return
+        if self.mode == GUIDED:
+            source = self._horizontal_source()
+            if source == "attitude":
+                return
+            if source == "target" and self.nav.target is not self.horizontal_target:
+                self.nav.follow(self.horizontal_target)
+        target = self.nav.step(t, self.here(), (float(x[3]), float(x[4]), float(-x[5])))
+        self._nav_events()
+        if target is None:
+            return
+        dt = 1.0 / self.rate_hz
+        if target.moving and t - target.t > target.expires_s:  # ArduCopter's GUID_TIMEOUT: a silent velocity stops
+            self._event(f"GUIDED: no new velocity target for {target.expires_s:g} s (GUID_TIMEOUT): stopping")
+            self.horizontal_target = None
+            self.nav.hold(self.altitude(), None, t)
+            target = self.nav.target
+        if target.yaw is not None:
+            self.hold_yaw = target.yaw
+        if target.yaw_rate is not None:
+            self.hold_yaw = float(wrap_angle(self.hold_yaw + target.yaw_rate * dt))
+            sp[6] = target.yaw_rate
+        roll, pitch = self.position_loop.update(
+            (float(x[0]), float(x[1])),
+            (float(x[3]), float(x[4])),
+            quat_to_euler(x[6:10])[2],
+            target.position,
+            target.velocity,
+            target.accel,
+            target.speed,
+            self.nav.limits.accel if self.nav.task in ("goto", "rtl", "mission") else None,
+            dt,
+        )
+        sp[0:4] = euler_to_quat(roll, pitch, self.hold_yaw)
+        streamed_vertical = self.mode == GUIDED and self.vertical in ("altitude", "climb", "thrust")
+        if target.altitude is not None and self.climb is None and not streamed_vertical:
+            sp[10], sp[11] = target.altitude, target.climb
+            self.hold_altitude = target.altitude
+        if target.land and self.land_start is None:
+            self.land_start = (self.altitude(), t)
+
+    def _nav_events(self) -> None:
+        for text in self.nav.events:
+            self._event(text)
+        self.nav.events = []
+        for seq in self.nav.reached:
+            self.outbox.append(mavlink.MAVLink_mission_item_reached_message(seq))
+            self.missions.current = seq + 1
+        self.nav.reached = []
+        if self.mode == AUTO and self.nav.task == "mission":
+            self.missions.current = self.nav.plan[self.nav.index].seq if self.nav.index < len(self.nav.plan) else 0
+
+    # -- commands that name a place -------------------------------------------------------------
+
+    def _place(self, lat: float, lon: float, alt: float, frame: int) -> tuple[float, float, float]:
+        """A global position (deg, deg, m in ``frame``) as north, east, altitude above home; NaN
+        keeps the vehicle's own coordinate (MAVSDK sends NaN for "unchanged")."""
+        north, east, altitude = self.here()
+        if math.isfinite(lat) and math.isfinite(lon):
+            north, east, _ = geodetic_to_ned(lat, lon, 0.0)
+        if math.isfinite(alt):
+            altitude = alt - GPS_ORIGIN[2] if frame in GLOBAL_AMSL else alt
+        return north, east, altitude
+
+    def place_refusal(self, north: float, east: float, altitude: float) -> str | None:
+        """Why a place is no target (beyond the fences, or nowhere), or None."""
+        if not all(math.isfinite(v) for v in (north, east, altitude)):
+            return "the position is not finite"
+        distance = math.hypot(north - self.home[0], east - self.home[1])
+        if distance > min(self.params["FENCE_RADIUS"], POSITION_LIMIT_M):
+            return f"{distance:.0f} m from home is beyond the fence (FENCE_RADIUS {self.params['FENCE_RADIUS']:g} m)"
+        return self._fence(altitude)
+
+    def go_to_command(self, north: float, east: float, altitude: float, t: float, speed: float, yaw_deg: float,
+                      what: str) -> tuple[int, str]:  # fmt: skip
+        """DO_REPOSITION and a guided MISSION_ITEM: fly there in GUIDED (ArduCopter) or Hold (PX4)."""
+        if not self.armed:
+            return TEMPORARILY_REJECTED, f"{what}: not armed"
+        why = self.position_refusal(what) or self.place_refusal(north, east, altitude)
+        if why:
+            return DENIED, f"{what} refused: {why}"
+        mode = LOITER if self.dialect.name == "px4" else GUIDED
+        if self.mode != mode:
+            self._set_mode(mode, t)
+        self.horizontal_target = None
+        self.attitude_target = None
+        self.altitude_target = None
+        self.setpoint_stream_seen = False
+        yaw = math.radians(yaw_deg) if math.isfinite(yaw_deg) else None
+        speed = speed if math.isfinite(speed) and speed > 0 else None
+        self.nav.go_to((north, east), altitude, t, speed, yaw, label=what)
+        self._event(f"{what}: to {north:.1f} m N, {east:.1f} m E, {altitude:.1f} m up")
+        return ACCEPTED, ""
+
+    def return_command(self, t: float) -> tuple[int, str]:
+        if not self.armed:
+            return TEMPORARILY_REJECTED, "RTL: not armed"
+        why = self.position_refusal("RTL")
+        if why:
+            return DENIED, f"RTL refused: {why}; use LAND"
+        if self.mode != RTL:
+            self._set_mode(RTL, t)
+        return ACCEPTED, ""
+
+    def change_speed_command(self, speed: float) -> tuple[int, str]:
+        if not (math.isfinite(speed) and 0.0 < speed <= self.params["MPC_XY_VEL_MAX"]):
+            return DENIED, f"change speed: {speed:g} m/s is not within (0, MPC_XY_VEL_MAX]"
+        self.nav.set_speed(speed)
+        self._event(f"speed {speed:g} m/s")
+        return ACCEPTED, ""
+
+    def condition_yaw_command(self, angle: float, rate: float, direction: float, relative: float) -> tuple[int, str]:
+        """CONDITION_YAW: a heading (deg; relative: from the current one, ``direction`` -1 counter-clockwise)."""
+        if not math.isfinite(angle) or abs(angle) > 360.0:
+            return DENIED, f"condition yaw: angle {angle:g} deg is not within [-360, 360]"
+        if relative:
+            sign = -1.0 if direction < 0 else 1.0
+            self.hold_yaw = float(wrap_angle(self.hold_yaw + sign * math.radians(angle)))
+        else:
+            self.hold_yaw = float(wrap_angle(math.radians(angle)))
+        if self.nav.target is not None:
+            self.nav.target.yaw = self.hold_yaw
+        return ACCEPTED, ""

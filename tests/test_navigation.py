@@ -1,0 +1,290 @@
+"""The position loop and the navigator (fc.navigation) flown by the autopilot on the plant, in
+lockstep in process: position steps, holds, GUIDED targets in their frames, go-to, RTL, missions
+by the mission protocol, and what is refused."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.model.frames import ned_to_geodetic
+from fc.navigation.position_control import sqrt_controller, tilt_of
+from fc.process.modes import ALT_HOLD, AUTO, GUIDED, LOITER, RTL
+from sitl.inprocess import InProcessVehicle
+
+POSITION_ONLY = 0b110111111000  # x, y, z
+VELOCITY_ONLY = 0b110111000111  # vx, vy, vz
+NAN = math.nan
+
+
+def _command(v: InProcessVehicle, command: int, *params: float) -> int:
+    p = list(params) + [0.0] * (7 - len(params))
+    v.autopilot.handle(mavlink.MAVLink_command_long_message(1, 1, command, 0, *p), v.t)
+    return v.autopilot.replies.pop().result
+
+
+def _airborne(profile: str = "ideal", altitude: float = 5.0, dialect: str = "ardupilot") -> InProcessVehicle:
+    v = InProcessVehicle(profile, gcs_socket=False, seed=1, dialect=dialect)
+    v.run(3.0)  # the EKF converges (ideal: the truth)
+    assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED) == mavlink.MAV_RESULT_ACCEPTED
+    assert _command(v, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    assert _command(v, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude) == mavlink.MAV_RESULT_ACCEPTED
+    v.run(altitude / v.autopilot.params["TKOFF_SPEED"] + 2.0)
+    return v
+
+
+def _target(v: InProcessVehicle, frame: int, mask: int, x=0.0, y=0.0, z=0.0, vx=0.0, vy=0.0, vz=0.0, yaw=0.0):
+    v.autopilot.handle(
+        mavlink.MAVLink_set_position_target_local_ned_message(0, 1, 1, frame, mask, x, y, z, vx, vy, vz, 0, 0, 0,
+                                                              yaw, 0),
+        v.t,
+    )  # fmt: skip
+
+
+def _track(v: InProcessVehicle, seconds: float) -> np.ndarray:
+    """[t, north, east, altitude] of the truth at each tick."""
+    rows: list = []
+    v.on_tick = lambda t: rows.append((t, v.state[0], v.state[1], -v.state[2]))
+    v.run(seconds)
+    v.on_tick = None
+    return np.array(rows)
+
+
+def test_the_sqrt_controller_meets_the_line_and_the_tilt_gives_the_acceleration():
+    p, a = 0.95, 3.0
+    edge = a / p**2
+    assert sqrt_controller(edge, p, a) == pytest.approx(p * edge)
+    assert sqrt_controller(edge * 1.0001, p, a) == pytest.approx(p * edge, rel=1e-3)  # continuous
+    assert sqrt_controller(-50.0, p, a) == pytest.approx(-math.sqrt(2 * a * (50.0 - edge / 2)))
+    g = 9.81
+    roll, pitch = tilt_of(2.0, 0.0, 0.0, g)  # forward at heading north: nose down
+    assert pitch == pytest.approx(-math.atan(2.0 / g)) and roll == pytest.approx(0.0)
+    roll, pitch = tilt_of(0.0, 2.0, 0.0, g)  # east at heading north: roll right
+    assert roll == pytest.approx(math.atan(2.0 / g)) and pitch == pytest.approx(0.0, abs=1e-12)
+    roll, pitch = tilt_of(0.0, 2.0, math.pi / 2, g)  # east at heading east: nose down
+    assert pitch == pytest.approx(-math.atan(2.0 / g)) and roll == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_10_m_position_step_rises_in_2_s_overshoots_under_5_percent_and_settles_in_8_s():
+    v = _airborne()
+    t0 = v.t
+    _target(v, mavlink.MAV_FRAME_LOCAL_NED, POSITION_ONLY, 10.0, 0.0, -5.0)
+    track = _track(v, 15.0)
+    t, north = track[:, 0] - t0, track[:, 1]
+    rise = t[np.argmax(north >= 9.0)] - t[np.argmax(north >= 1.0)]
+    overshoot = (north.max() - 10.0) / 10.0 * 100.0
+    outside = np.nonzero(np.abs(north - 10.0) > 0.2)[0]
+    settling = t[outside[-1]]
+    assert 1.0 < rise < 2.5 and overshoot < 5.0 and settling < 8.0, (rise, overshoot, settling)
+    assert abs(track[-1, 2]) < 0.01 and track[-1, 3] == pytest.approx(5.0, abs=0.05)
+
+
+def test_loiter_brakes_a_drifting_vehicle_and_holds_where_it_stopped():
+    v = _airborne()
+    half = math.radians(10.0) / 2
+    roll10 = [math.cos(half), math.sin(half), 0.0, 0.0]
+    for _ in range(2 * 50):  # 2 s of a 10 deg roll: it drifts east
+        v.autopilot.handle(mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 64, roll10, 0, 0, 0, 0.5), v.t)
+        v.run(0.02)
+    assert v.state[4] > 1.0
+    assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, LOITER) == mavlink.MAV_RESULT_ACCEPTED
+    v.run(0.01)
+    stopped = np.array(v.autopilot.nav.target.position)  # where a brake at MPC_ACC_HOR stops it
+    assert stopped[1] - v.state[1] > 0.5  # ahead, not where LOITER began
+    track = _track(v, 20.0)
+    assert (track[:, 2] - stopped[1]).max() < 0.2 and np.abs(track[:, 1]).max() < 0.01  # no overshoot past it
+    assert np.abs(track[-250:, 1:3] - stopped).max() < 0.05
+    assert np.abs(v.state[3:5]).max() < 0.01 and track[-1, 3] == pytest.approx(5.0, abs=0.05)
+
+
+@pytest.mark.parametrize(
+    ("frame", "yaw_first", "expect"),
+    [
+        (mavlink.MAV_FRAME_LOCAL_NED, 0.0, (10.0, 5.0)),
+        (mavlink.MAV_FRAME_LOCAL_OFFSET_NED, 0.0, (10.0, 5.0)),  # about where it is (the origin)
+        (mavlink.MAV_FRAME_BODY_OFFSET_NED, 90.0, (-5.0, 10.0)),  # forward is east: 10 m east, 5 m right (south)
+    ],
+)
+def test_guided_position_targets_fly_in_their_frame_and_hold_there(frame, yaw_first, expect):
+    v = _airborne()
+    if yaw_first:
+        assert _command(v, mavlink.MAV_CMD_CONDITION_YAW, yaw_first, 30, 1, 0) == mavlink.MAV_RESULT_ACCEPTED
+        v.run(6.0)
+    _target(v, frame, POSITION_ONLY | (1024 if yaw_first else 0), 10.0, 5.0, 0.0 if frame != 1 else -5.0)
+    v.run(20.0)  # an ArduCopter position target holds: no setpoint failsafe after FS_SP_TIMEOUT
+    assert v.autopilot.mode == GUIDED
+    assert v.state[0:2] == pytest.approx(expect, abs=0.1)
+    # offset frames: z is about the vehicle too (0: stay at 5 m)
+    assert -v.state[2] == pytest.approx(5.0, abs=0.1)
+
+
+def test_body_velocity_flies_forward_at_the_heading_and_stops_after_guid_timeout():
+    v = _airborne()
+    assert _command(v, mavlink.MAV_CMD_CONDITION_YAW, 90.0, 30, 1, 0) == mavlink.MAV_RESULT_ACCEPTED
+    v.run(6.0)
+    start = v.state[0:2].copy()
+    for _ in range(5 * 10):  # 2 m/s forward for 5 s at 10 Hz, as MAVSDK's set_velocity_body
+        _target(v, mavlink.MAV_FRAME_BODY_NED, VELOCITY_ONLY | 1024, vx=2.0)
+        v.run(0.1)
+    moved = v.state[0:2] - start
+    assert moved[1] == pytest.approx(9.0, abs=1.5) and abs(moved[0]) < 0.3  # east, not backward or sideways
+    v.run(v.autopilot.params["GUID_TIMEOUT"] + 6.0)
+    assert any("GUID_TIMEOUT" in line for line in v.lines)
+    assert np.abs(v.state[3:5]).max() < 0.1 and v.autopilot.mode == GUIDED
+
+
+def test_global_int_targets_and_do_reposition_go_there_and_rtl_lands_home_and_disarms():
+    v = _airborne()
+    lat, lon, _ = ned_to_geodetic(-8.0, 6.0, 0.0)
+    v.autopilot.handle(
+        mavlink.MAVLink_set_position_target_global_int_message(
+            0, 1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, POSITION_ONLY, round(lat * 1e7), round(lon * 1e7),
+            7.0, 0, 0, 0, 0, 0, 0, 0, 0,
+        ),
+        v.t,
+    )  # fmt: skip
+    v.run(15.0)
+    assert (v.state[0], v.state[1], -v.state[2]) == pytest.approx((-8.0, 6.0, 7.0), abs=0.1)
+    lat, lon, amsl = ned_to_geodetic(20.0, 0.0, -6.0)  # AMSL: MAVSDK's goto_location
+    command = mavlink.MAVLink_command_int_message(
+        1, 1, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, NAN,
+        round(lat * 1e7), round(lon * 1e7), amsl,
+    )  # fmt: skip
+    v.autopilot.handle(command, v.t)
+    assert v.autopilot.replies.pop().result == mavlink.MAV_RESULT_ACCEPTED
+    v.run(15.0)
+    assert (v.state[0], v.state[1], -v.state[2]) == pytest.approx((20.0, 0.0, 6.0), abs=0.1)
+    assert _command(v, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mavlink.MAV_RESULT_ACCEPTED
+    assert v.autopilot.mode == RTL
+    peak = _track(v, 15.0)[:, 3].max()
+    assert peak == pytest.approx(v.autopilot.params["RTL_ALT"] / 100.0, abs=0.3)  # climbs first
+    for _ in range(80):
+        v.run(1.0)
+        if not v.autopilot.armed:
+            break
+    assert not v.autopilot.armed and "disarmed: landed" in v.lines
+    assert np.hypot(v.state[0], v.state[1]) < 0.3 and -v.state[2] < 0.05
+
+
+def test_targets_that_are_no_place_are_refused_and_counted():
+    v = _airborne()
+    ap = v.autopilot
+    _target(v, mavlink.MAV_FRAME_LOCAL_NED, POSITION_ONLY, NAN, 0.0, -5.0)
+    _target(v, mavlink.MAV_FRAME_LOCAL_NED, VELOCITY_ONLY, vx=math.inf)
+    _target(v, mavlink.MAV_FRAME_LOCAL_NED, VELOCITY_ONLY, vx=50.0)  # above MPC_XY_VEL_MAX
+    _target(v, 99, POSITION_ONLY, 1.0, 0.0, -5.0)  # no frame
+    assert ap.refusals.total("RJ_POS") == 4
+    _target(v, mavlink.MAV_FRAME_LOCAL_NED, POSITION_ONLY, 400.0, 0.0, -5.0)  # beyond FENCE_RADIUS 300 m
+    assert ap.refusals.total("RJ_FENCE") == 1
+    lat, lon, _ = ned_to_geodetic(500.0, 0.0, 0.0)
+    command = mavlink.MAVLink_command_int_message(
+        1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, NAN,
+        round(lat * 1e7), round(lon * 1e7), 5.0,
+    )  # fmt: skip
+    ap.handle(command, v.t)
+    assert ap.replies.pop().result == mavlink.MAV_RESULT_DENIED
+    v.run(3.0)
+    assert np.abs(v.state[0:2]).max() < 0.01  # nothing moved it
+
+
+def test_without_a_gps_a_hold_flies_as_alt_hold_and_rtl_and_go_to_are_refused():
+    v = _airborne("realistic-nogps")
+    assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, LOITER) == mavlink.MAV_RESULT_ACCEPTED
+    assert v.autopilot.mode == ALT_HOLD
+    assert any("LOITER flies as ALT_HOLD: LOITER needs a horizontal position estimate" in line for line in v.lines)
+    assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, RTL) == mavlink.MAV_RESULT_DENIED
+    assert _command(v, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mavlink.MAV_RESULT_DENIED
+    assert _command(v, mavlink.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, 47.4, 8.5, 5) == mavlink.MAV_RESULT_DENIED
+    assert v.autopilot.mode == ALT_HOLD
+
+
+class _Planner:
+    """A ground station's side of the mission protocol, on the autopilot's handle/replies."""
+
+    def __init__(self, v: InProcessVehicle) -> None:
+        self.v = v
+
+    def send(self, msg) -> list:
+        msg._header = mavlink.MAVLink_header(msg.id, 0, 0, 255, 190)  # from system 255, component 190
+        self.v.autopilot.handle(msg, self.v.t)
+        out, self.v.autopilot.replies = self.v.autopilot.replies, []
+        return out
+
+    def upload(self, items: list, stop_after: int | None = None) -> list:
+        answers = self.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0))
+        sent = 0
+        while answers and answers[-1].get_type() == "MISSION_REQUEST_INT":
+            if stop_after is not None and sent == stop_after:
+                return answers
+            answers = self.send(items[answers[-1].seq])
+            sent += 1
+        return answers
+
+    def download(self, legacy: bool = False) -> list:
+        (count,) = self.send(mavlink.MAVLink_mission_request_list_message(1, 1, 0))
+        request = mavlink.MAVLink_mission_request_message if legacy else mavlink.MAVLink_mission_request_int_message
+        return [self.send(request(1, 1, seq, 0))[0] for seq in range(count.count)]
+
+
+def _item(seq, command, north=0.0, east=0.0, altitude=0.0, p1=0.0, p2=0.0, here=False):
+    lat, lon, _ = ned_to_geodetic(north, east, 0.0)
+    x, y = (0, 0) if here else (round(lat * 1e7), round(lon * 1e7))
+    return mavlink.MAVLink_mission_item_int_message(
+        1, 1, seq, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1, p1, p2, 0, 0, x, y, altitude, 0
+    )
+
+
+def test_a_mission_uploads_downloads_and_flies_takeoff_waypoints_and_land_then_disarms():
+    v = InProcessVehicle("ideal", gcs_socket=False)
+    v.run(1.0)
+    planner = _Planner(v)
+    items = [
+        _item(0, mavlink.MAV_CMD_NAV_WAYPOINT),  # ArduPilot's item 0: home
+        _item(1, mavlink.MAV_CMD_NAV_TAKEOFF, altitude=4.0, here=True),
+        _item(2, mavlink.MAV_CMD_NAV_WAYPOINT, 15.0, 0.0, 6.0, p1=2.0),  # hold 2 s
+        _item(3, mavlink.MAV_CMD_DO_CHANGE_SPEED, p2=3.0),
+        _item(4, mavlink.MAV_CMD_DO_SET_SERVO),  # accepted, skipped
+        _item(5, mavlink.MAV_CMD_NAV_WAYPOINT, 15.0, 10.0, 6.0),
+        _item(6, mavlink.MAV_CMD_NAV_LAND, here=True),
+    ]
+    (ack,) = planner.upload(items)
+    assert ack.get_type() == "MISSION_ACK" and ack.type == mavlink.MAV_MISSION_ACCEPTED
+    assert [m.command for m in planner.download()] == [m.command for m in items]
+    assert [m.get_type() for m in planner.download(legacy=True)] == ["MISSION_ITEM"] * len(items)
+    assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, AUTO) == mavlink.MAV_RESULT_ACCEPTED
+    assert _command(v, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    for _ in range(120):
+        v.run(1.0)
+        if not v.autopilot.armed:
+            break
+    reached = [m.seq for m in v.messages("MISSION_ITEM_REACHED")]
+    assert reached == [1, 2, 3, 5, 6], reached
+    assert not v.autopilot.armed and "disarmed: landed" in v.lines
+    assert np.hypot(v.state[0] - 15.0, v.state[1] - 10.0) < 2.0  # lands where item 6 began: within WPNAV_RADIUS
+    assert any("item 4 (command 183) skipped" in line for line in v.lines)
+
+
+def test_a_broken_upload_leaves_the_old_plan_and_a_bad_item_gets_its_error_code():
+    v = InProcessVehicle("ideal", gcs_socket=False)
+    v.run(0.5)
+    planner = _Planner(v)
+    old = [_item(0, 16), _item(1, 22, altitude=3.0, here=True), _item(2, 16, 5.0, 0.0, 3.0)]
+    assert planner.upload(old)[-1].type == mavlink.MAV_MISSION_ACCEPTED
+    new = [_item(0, 16), _item(1, 16, 1.0, 1.0, 3.0), _item(2, 16, 2.0, 2.0, 3.0), _item(3, 16, 3.0, 3.0, 3.0)]
+    planner.upload(new, stop_after=2)  # the planner goes away after two items
+    v.run(1.5 * 7)  # five more requests, then given up
+    requests = [m for m in v.sent if m.get_type() == "MISSION_REQUEST_INT"]
+    assert len(requests) == 5 and all(m.seq == 2 for m in requests)
+    (cancelled,) = v.messages("MISSION_ACK")
+    assert cancelled.type == mavlink.MAV_MISSION_OPERATION_CANCELLED and v.autopilot.missions.upload is None
+    assert len(planner.download()) == 3  # the old plan
+    bad = _item(1, 16, 1.0, 1.0, 3.0)
+    bad.x = 95 * 10**7  # latitude 95 deg
+    answers = planner.upload([_item(0, 16), bad])
+    assert answers[-1].type == mavlink.MAV_MISSION_INVALID_PARAM5_X
+    unsupported = _item(1, mavlink.MAV_CMD_NAV_LOITER_TURNS, 1.0, 1.0, 3.0)
+    assert planner.upload([_item(0, 16), unsupported])[-1].type == mavlink.MAV_MISSION_UNSUPPORTED
+    assert len(planner.download()) == 3
