@@ -104,8 +104,11 @@ def _e7(degrees: float) -> int:
 def check(item: MissionItem) -> int:
     """MAV_MISSION_ACCEPTED, or the protocol's error code for what is wrong with ``item``."""
     c = item.command
-    if not all(math.isfinite(v) for v in (item.param1, item.param2, item.param3, item.param4, item.z)):
+    # NaN is MAVLink's "unused" in a parameter (MAVSDK sends it so); an infinity is no value
+    if any(math.isinf(v) for v in (item.param1, item.param2, item.param3, item.param4)):
         return mavlink.MAV_MISSION_INVALID
+    if c in LOCATED and not math.isfinite(item.z):
+        return mavlink.MAV_MISSION_INVALID_PARAM7
     if c not in NAV_COMMANDS and not _skippable(c):
         return mavlink.MAV_MISSION_UNSUPPORTED
     if item.frame not in MISSION_FRAMES:
@@ -124,7 +127,7 @@ def check(item: MissionItem) -> int:
         return mavlink.MAV_MISSION_INVALID_PARAM5_X
     if abs(altitude) > ALTITUDE_LIMIT_M:
         return mavlink.MAV_MISSION_INVALID_PARAM7
-    if c == mavlink.MAV_CMD_NAV_WAYPOINT and (item.param1 < 0 or item.param2 < 0):
+    if c == mavlink.MAV_CMD_NAV_WAYPOINT and (item.param1 < 0 or item.param2 < 0):  # NaN passes: unused
         return mavlink.MAV_MISSION_INVALID_PARAM1 if item.param1 < 0 else mavlink.MAV_MISSION_INVALID_PARAM2
     if c == mavlink.MAV_CMD_NAV_LOITER_TIME and item.param1 < 0:
         return mavlink.MAV_MISSION_INVALID_PARAM1

@@ -138,6 +138,8 @@ class Navigator:
                 self.phase = "land"
                 self.target = replace(target, land=True, label="RTL: land")
                 self.events.append("RTL: home, landing")
+                if self.task == "mission":  # a mission's RTL item is reached when it lands
+                    self.reached.append(self.plan[self.index].seq)
         return False
 
     # -- missions ----------------------------------------------------------------------------
@@ -191,7 +193,8 @@ class Navigator:
         if c == mavlink.MAV_CMD_NAV_TAKEOFF:
             done = p[2] >= target.altitude - ALTITUDE_REACHED_M
         elif self.phase == "go":
-            radius = item.param2 if c == mavlink.MAV_CMD_NAV_WAYPOINT and item.param2 > 0 else self.limits.radius
+            waypoint = c == mavlink.MAV_CMD_NAV_WAYPOINT
+            radius = item.param2 if waypoint and item.param2 > 0 else self.limits.radius  # NaN: the default
             if c == mavlink.MAV_CMD_NAV_LAND:
                 radius = HOME_REACHED_M
             away = math.hypot(p[0] - target.position[0], p[1] - target.position[1])
@@ -204,7 +207,7 @@ class Navigator:
                 self.phase, self.phase_t = "wait", t
         if self.phase == "wait":
             wait = item.param1 if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) else 0.0
-            done = t - self.phase_t >= wait
+            done = not t - self.phase_t < wait  # a NaN hold time (unused) holds nothing
         if done:
             if c == mavlink.MAV_CMD_NAV_TAKEOFF:
                 self.reached.append(item.seq)

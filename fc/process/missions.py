@@ -66,9 +66,9 @@ class Upload:
 
 def home_item() -> MissionItem:
     """Item 0 of ArduCopter's link: home, where the vehicle armed (here, the local origin)."""
-    lat, lon, alt = GPS_ORIGIN
-    return MissionItem(0, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_CMD_NAV_WAYPOINT, x=round(lat * 1e7),
-                       y=round(lon * 1e7), z=alt)  # fmt: skip
+    lat, lon, _ = GPS_ORIGIN
+    return MissionItem(0, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_CMD_NAV_WAYPOINT, x=round(lat * 1e7),
+                       y=round(lon * 1e7), z=0.0)  # fmt: skip
 
 
 class MissionStore:
@@ -80,6 +80,7 @@ class MissionStore:
         self.current = 0
         self.upload: Upload | None = None
         self.changed = False  # a new plan or current item: MISSION_CURRENT goes out now
+        self.complete = False  # AUTO reached the last item (MISSION_CURRENT's MISSION_STATE_COMPLETE)
         self.events: list[str] = []
 
     def flight_plan(self) -> tuple[list[MissionItem], int]:

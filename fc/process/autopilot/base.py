@@ -75,3 +75,4 @@ class AltitudeTarget:
     dh: float
     ddh: float
     t: float
+    rate_only: bool = False  # a climb rate without an altitude: h moves at dh each tick

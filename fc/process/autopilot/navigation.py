@@ -79,6 +79,7 @@ class Navigation:
             self.nav.return_to_launch(self.here(), t)
         elif mode == AUTO:
             plan, first = self.missions.flight_plan()
+            self.missions.complete = False
             self.nav.fly_mission(plan, max(self.missions.current, first), self.here(), t)
         elif mode in (*HOLD_MODES, GUIDED, LAND):
             self.nav.hold(self.hold_altitude, None, t)
@@ -150,10 +151,13 @@ class Navigation:
         self.nav.events = []
         for seq in self.nav.reached:
             self.outbox.append(mavlink.MAVLink_mission_item_reached_message(seq))
-            self.missions.current = seq + 1
+            self.missions.current = min(seq + 1, len(self.nav.plan) - 1) if self.nav.plan else 0
+            self.missions.complete = self.mode == AUTO and seq == self.nav.plan[-1].seq
+            self.missions.changed = True
         self.nav.reached = []
-        if self.mode == AUTO and self.nav.task == "mission":
-            self.missions.current = self.nav.plan[self.nav.index].seq if self.nav.index < len(self.nav.plan) else 0
+        if self.mode == AUTO and self.nav.task == "mission" and self.nav.index < len(self.nav.plan):
+            self.missions.current = self.nav.plan[self.nav.index].seq
+        self._mission_events()
 
     # -- commands that name a place -------------------------------------------------------------
 

@@ -145,8 +145,12 @@ class Setpoints:
             return
         if any(used):
             h = -p[2] if used[0] else (self.altitude_target.h if self.altitude_target else self.hold_altitude)
+            if not used[0] and used[1]:  # a climb rate alone: flown from the altitude it has reached
+                last = self.altitude_target
+                h = last.h if last is not None and last.rate_only else self.altitude()
             self.climb = None
-            self.altitude_target = AltitudeTarget(h, -v[2] if used[1] else 0.0, -a[2] if used[2] else 0.0, t)
+            self.altitude_target = AltitudeTarget(h, -v[2] if used[1] else 0.0, -a[2] if used[2] else 0.0, t,
+                                                  rate_only=not used[0] and used[1])  # fmt: skip
         if horizontal is not None:
             self.horizontal_target = horizontal
             self.attitude_target = None
@@ -246,6 +250,9 @@ class Setpoints:
             self.vertical = source
         alt = self.altitude_target
         if source == "altitude":
+            if alt.rate_only:  # the altitude moves at the rate asked, and stops at the fence
+                lo, hi = self.params["FENCE_ALT_MIN"], self.params["FENCE_ALT_MAX"]
+                alt.h = min(max(alt.h + alt.dh / self.rate_hz, lo), hi)
             if alt.h is not None:
                 sp[10] = alt.h
             sp[11], sp[12] = alt.dh, alt.ddh

@@ -190,9 +190,12 @@ class Streams:
             )
         if name == "MISSION_CURRENT":
             plan = self.missions.plans[0]
-            state = mavlink.MISSION_STATE_NO_MISSION if not plan else (
-                mavlink.MISSION_STATE_ACTIVE if self.mode == AUTO else mavlink.MISSION_STATE_NOT_STARTED
-            )  # fmt: skip
+            if not plan:
+                state = mavlink.MISSION_STATE_NO_MISSION
+            elif self.missions.complete:
+                state = mavlink.MISSION_STATE_COMPLETE
+            else:
+                state = mavlink.MISSION_STATE_ACTIVE if self.mode == AUTO else mavlink.MISSION_STATE_NOT_STARTED
             return mavlink.MAVLink_mission_current_message(self.missions.current, len(plan), state)
         if name == "EXTENDED_SYS_STATE":  # the landed state, which MAVSDK and QGC show
             landed = (
