@@ -138,7 +138,7 @@ def test_the_realistic_engine_flies_what_gcs_sim_profile_realistic_flies():
         trace = simulate_fc(s, FcSimConfig(profile="realistic", seed=seed)).trace
         t, ref = trace[:, col["t"]], trace[:, col["roll_ref_deg"]]
         error = np.abs(trace[:, col["roll_deg"]] - ref)
-        start = t[np.argmax(ref > 1.0)]  # the step: the scenario's t = 0
+        start = t[np.argmax(ref > 22.5)]  # the step: the scenario's t = 0 (the hold before it tilts a little)
         window = (t >= start) & (t <= start + s.duration)
         in_fc.append((np.trapezoid(error[window], t[window]), error[window][-int(2 * rate) :].mean()))
     profile = load_profile("realistic")

@@ -127,7 +127,7 @@ def test_mavsdk_connects_reads_telemetry_and_a_parameter_arms_disarms_and_fc_sur
     assert actions["arm"] == "ok" and steps["armed"]["armed"] is True
     assert actions["disarm"] == "ok" and steps["disarmed"]["disarmed"] is True
     assert actions["takeoff"] == "ok" and actions["land"] == "ok"
-    assert actions["reboot"] == "UNSUPPORTED" and actions["goto_location"] == "UNSUPPORTED"
+    assert actions["reboot"] == "UNSUPPORTED" and actions["goto_location"] == "ok"  # flown (GUIDED)
     assert "timeout" not in actions.values()  # every command was answered
     assert "alive" in steps
     asked = _all_answered(tmp_path / "fc.tlog")

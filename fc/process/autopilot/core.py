@@ -244,6 +244,8 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
         )
         for text, warning in self.estimator.drain_events():
             self._event(text, mavlink.MAV_SEVERITY_WARNING if warning else mavlink.MAV_SEVERITY_INFO)
+            if "position reset" in text or "aiding started" in text:
+                self._position_reset()
         self._on_plant_extras(frame, t)
 
     def _on_plant_extras(self, frame: SensorInput, t: float) -> None:

@@ -93,6 +93,15 @@ class Navigation:
             return False
         return self.mode != GUIDED or self._horizontal_source() != "attitude"
 
+    def _position_reset(self) -> None:
+        """The estimate's position jumped (an EKF reset to GPS): what the navigator holds is held
+        where the vehicle now is, as PX4 moves its setpoints by a reset, rather than flown to."""
+        if self.nav.target is not None and self.nav.task == "hold" and self.mode in NAV_FLOWN:
+            self.nav.hold(self.nav.target.altitude, self.nav.target.yaw, 0.0)
+        x = self.state()
+        if x is not None:
+            self.position_loop.reset((float(x[3]), float(x[4])))
+
     def _horizontal_source(self) -> str:
         """What flies the horizontal in GUIDED: the newest of an attitude target and a position
         target, or the navigator (a hold, a go-to)."""
