@@ -31,19 +31,22 @@ first flight (bash and zsh answer a bare `fc` with their history builtin: use en
   mavproxy.py --master udpin:0.0.0.0:14550     # or any MAVLink ground station
 
 two links, two dialects (docs/sitl.md, "Dialects"), as PX4's SITL:
-  GCS link (--udp, 14550): ArduCopter's (--dialect): modes ALT_HOLD 2, GUIDED 4, LAND 9,
-    GUIDED_NOGPS 20 (LOITER/POSHOLD fly as ALT_HOLD); SET_ATTITUDE_TARGET thrust is a climb
-    rate (0.5 holds) unless GUID_OPTIONS has bit 3 (8). MAVProxy, QGroundControl, pymavlink.
-  offboard API link (--api, 14540 + instance): PX4's: OFFBOARD, ALTCTL, AUTO.LAND, AUTO.LOITER,
-    AUTO.TAKEOFF; thrust is the collective thrust over its maximum. MAVSDK's examples
-    (udpin://0.0.0.0:14540) connect here as to PX4's SITL.
+  GCS link (--udp, 14550): ArduCopter's (--dialect): modes ALT_HOLD 2, AUTO 3, GUIDED 4,
+    LOITER 5, RTL 6, LAND 9, POSHOLD 16, BRAKE 17, GUIDED_NOGPS 20 (the position modes need a
+    position estimate: the truth with --profile ideal, the EKF's GPS with realistic);
+    SET_ATTITUDE_TARGET thrust is a climb rate (0.5 holds) unless GUID_OPTIONS has bit 3 (8).
+    MAVProxy, QGroundControl, pymavlink.
+  offboard API link (--api, 14540 + instance): PX4's: OFFBOARD, ALTCTL, POSCTL, AUTO.LAND,
+    AUTO.LOITER, AUTO.TAKEOFF, AUTO.RTL, AUTO.MISSION; thrust is the collective thrust over its
+    maximum. MAVSDK's examples (udpin://0.0.0.0:14540) connect here as to PX4's SITL.
   An altitude setpoint stream, while fresh, commands the vertical axis; else the thrust field.
 
 several vehicles: fc --instance N: system id N + 1, offboard API port 14540 + N, the GCS port
 shared (14550); `gcs --sysid N+1 ...` picks one.
 failsafes: setpoints silent for FS_SP_TIMEOUT (1 s) -> ALT_HOLD; GCS heartbeats silent for
-FS_GCS_TIMEOUT (5 s) while armed -> LAND; above FENCE_ALT_MAX (100 m) -> LAND (FENCE_ACTION);
-the battery below BATT_LOW_VOLT (10.5 V) for BATT_LOW_TIMER (10 s) -> LAND (BATT_FS_LOW_ACT).
+FS_GCS_TIMEOUT (5 s) while armed -> LAND (FS_GCS_ENABLE 1: RTL); above FENCE_ALT_MAX (100 m)
+-> RTL, or LAND without a position (FENCE_ACTION); the battery below BATT_LOW_VOLT (10.5 V)
+for BATT_LOW_TIMER (10 s) -> LAND (BATT_FS_LOW_ACT; 2: RTL).
 Timeouts count vehicle time.
 """
 

@@ -8,7 +8,7 @@ from fc.process.autopilot.base import (
     ON_GROUND_ALTITUDE_M,
     TOUCHDOWN_S,
 )
-from fc.process.modes import ALT_HOLD, LAND, SETPOINT_MODES
+from fc.process.modes import ALT_HOLD, LAND, RTL, SETPOINT_MODES
 
 
 class Failsafes:
@@ -22,13 +22,15 @@ class Failsafes:
             last = max(s.t for s in (self.attitude_target, self.altitude_target) if s is not None)
             if t - last > self.params["FS_SP_TIMEOUT"]:
                 self._set_mode(ALT_HOLD, t, f"failsafe: setpoints silent for {self.params['FS_SP_TIMEOUT']:g} s")
+        action = int(self.params["FS_GCS_ENABLE"])
         if (
-            self.armed
-            and self.mode != LAND
+            action
+            and self.armed
+            and self.mode not in (LAND, RTL)
             and self.gcs_heartbeat_t is not None
             and t - self.gcs_heartbeat_t > self.params["FS_GCS_TIMEOUT"]
         ):
-            self._set_mode(LAND, t, f"failsafe: no GCS heartbeat for {self.params['FS_GCS_TIMEOUT']:g} s")
+            self._failsafe_action(action == 1, t, f"failsafe: no GCS heartbeat for {self.params['FS_GCS_TIMEOUT']:g} s")
 
     def _battery_failsafe(self, t: float) -> None:
         """ArduPilot's low-battery failsafe: the voltage below BATT_LOW_VOLT, or the capacity left
@@ -54,8 +56,9 @@ class Failsafes:
             return
         self.battery_failsafe = True
         self._event(f"battery low: {b.voltage_v:.2f} V, {max(left, 0.0):.0f} mAh left", mavlink.MAV_SEVERITY_CRITICAL)
-        if int(self.params["BATT_FS_LOW_ACT"]) == 1 and self.mode != LAND:
-            self._set_mode(LAND, t, "failsafe: battery low (BATT_FS_LOW_ACT)")
+        action = int(self.params["BATT_FS_LOW_ACT"])
+        if action and self.mode not in (LAND, RTL):
+            self._failsafe_action(action == 2, t, "failsafe: battery low (BATT_FS_LOW_ACT)")
 
     def _fence_failsafe(self, t: float) -> None:
         """Above FENCE_ALT_MAX while armed: said, and FENCE_ACTION's mode brings the vehicle back
@@ -71,11 +74,19 @@ class Failsafes:
             self.fence_breached = True
             text = f"fence breach: altitude {self.altitude():.1f} m above FENCE_ALT_MAX {fence:g} m"
             self._event(text, mavlink.MAV_SEVERITY_CRITICAL)
-            if int(self.params["FENCE_ACTION"]) != 0 and self.mode != LAND:
-                self._set_mode(LAND, t, "fence breach (FENCE_ACTION)")
+            action = int(self.params["FENCE_ACTION"])
+            if action != 0 and self.mode not in (LAND, RTL):
+                self._failsafe_action(action == 1, t, "fence breach (FENCE_ACTION)")
         elif not above and self.fence_breached:
             self.fence_breached = False
             self._event(f"back inside the fence (FENCE_ALT_MAX {fence:g} m)")
+
+    def _failsafe_action(self, rtl: bool, t: float, why: str) -> None:
+        """RTL when asked for and the position is known (ArduPilot's RTL-or-LAND), else LAND."""
+        if rtl and self.position_known():
+            self._set_mode(RTL, t, why)
+        else:
+            self._set_mode(LAND, t, why)
 
     def _sensor_failsafe(self, t: float) -> None:
         """Sensor frames silent for FS_SENS_TIMEOUT: CRITICAL, and LAND if armed (on the last
