@@ -224,15 +224,16 @@ def test_direct_thrust_flies_the_collective_px4s_and_with_guid_options_bit_3(dia
         v.close()
 
 
-def test_a_direct_thrust_climb_through_the_fence_is_a_breach_and_fence_action_lands(copter):
-    copter.autopilot.params.values.update(GUID_OPTIONS=8.0, FENCE_ALT_MAX=6.0)
+@pytest.mark.parametrize(("action", "mode"), [(1, RTL), (2, LAND)])
+def test_a_direct_thrust_climb_through_the_fence_is_a_breach_and_fence_action_brings_it_back(copter, action, mode):
+    copter.autopilot.params.values.update(GUID_OPTIONS=8.0, FENCE_ALT_MAX=6.0, FENCE_ACTION=float(action))
     _hover(copter)
     copter.run(3.0, _stream(0.3))
     texts = copter.statustexts()
     assert any(t.startswith("fence breach: altitude") for t in texts)
-    assert copter.autopilot.mode == LAND
+    assert copter.autopilot.mode == mode  # 1: RTL (ArduPilot's RTL-or-LAND), which returns under the fence
     peak = max(-m.z for m in copter.messages("LOCAL_POSITION_NED"))
-    copter.run(8.0, _stream(0.3))  # the script streams on; LAND does not take setpoints
+    copter.run(8.0, _stream(0.3))  # the script streams on; neither mode takes setpoints
     assert -copter.state[2] < 6.0 < peak
     assert any(t.startswith("back inside the fence") for t in copter.statustexts())
 

@@ -51,6 +51,7 @@ class Navigator:
         self.task = ""
         self.target: Target | None = None
         self.speed = limits.speed  # DO_CHANGE_SPEED changes it
+        self.ceiling = math.inf  # the altitude fence (m, up), which RTL stays under
         self.events: list[str] = []
         self.reached: list[int] = []
         self.home = (0.0, 0.0)
@@ -88,7 +89,7 @@ class Navigator:
         self.task, self.phase, self.target = "follow", "", target
 
     def return_to_launch(self, here: tuple[float, float, float], t: float) -> None:
-        """Climb to RTL_ALT (or stay higher), then home, then land."""
+        """Climb to RTL_ALT (or stay higher, below ``ceiling``), then home, then land."""
         self.task = "rtl"
         self._rtl_start(here, t)
 
@@ -121,15 +122,17 @@ class Navigator:
     # -- return to launch --------------------------------------------------------------------
 
     def _rtl_start(self, here: tuple[float, float, float], t: float) -> None:
-        altitude = max(self.limits.rtl_altitude, here[2])
+        # as ArduCopter's RTL: at least RTL_ALT, and a metre under the altitude fence (a breach returns lower)
+        altitude = min(max(self.limits.rtl_altitude, here[2]), self.ceiling - 1.0)
         self.phase, self.phase_t = "climb", t
         self.target = Target((here[0], here[1]), altitude=altitude, t=t, label="RTL: climb")
-        self.events.append(f"RTL: climbing to {altitude:.1f} m, then home")
+        verb = "climbing" if altitude >= here[2] else "descending"
+        self.events.append(f"RTL: {verb} to {altitude:.1f} m, then home")
 
     def _rtl_step(self, t: float, p: tuple[float, float, float], v: tuple[float, float, float]) -> bool:
         """One tick of RTL; True when it has landed (the autopilot disarms)."""
         target = self.target
-        if self.phase == "climb" and p[2] >= target.altitude - ALTITUDE_REACHED_M:
+        if self.phase == "climb" and abs(p[2] - target.altitude) <= ALTITUDE_REACHED_M:
             self.phase = "return"
             self.target = replace(target, position=self.home, speed=self.speed, label="RTL: return")
         elif self.phase == "return":

@@ -75,6 +75,7 @@ class Navigation:
         self.position_loop.reset((0.0, 0.0) if x is None else (float(x[3]), float(x[4])))
         if not keep_setpoints:
             self.horizontal_target = None
+        self.nav.ceiling = self.params["FENCE_ALT_MAX"]
         if mode == RTL:
             self.nav.return_to_launch(self.here(), t)
         elif mode == AUTO:
