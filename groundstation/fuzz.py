@@ -27,6 +27,12 @@ HANDLED = (
     "SET_MODE",
     "SET_ATTITUDE_TARGET",
     "SET_POSITION_TARGET_LOCAL_NED",
+    "SET_POSITION_TARGET_GLOBAL_INT",
+    "MISSION_COUNT",
+    "MISSION_ITEM_INT",
+    "MISSION_ITEM",
+    "MISSION_REQUEST_INT",
+    "MISSION_SET_CURRENT",
     "PARAM_REQUEST_LIST",
     "PARAM_REQUEST_READ",
     "PARAM_SET",
@@ -35,8 +41,11 @@ HANDLED = (
 )
 """Every message fc handles from a ground station."""
 
-COMMANDS_THAT_MOVE = frozenset({mavlink.MAV_CMD_NAV_LAND})
-"""A LAND is never bad input, whatever its parameters: the random commands leave it out."""
+COMMANDS_THAT_MOVE = frozenset(
+    {mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_DO_REPOSITION}
+)
+"""Never bad input, whatever their parameters (LAND and RTL take none; a go-to with NaN, MAVLink's
+"unchanged", everywhere goes where the vehicle is): the random commands leave them out."""
 
 INT_RANGES = {
     "uint8_t": (0, 2**8),
@@ -72,6 +81,8 @@ class Fuzzer:
             "valid command, other system": self._other_system,
             "thrust NaN/inf/out of [0, 1]": self._bad_thrust,
             "a mode of the other dialect": self._crossed_mode,
+            "position target: bad value, frame or place": self._bad_position_target,
+            "mission message: bad count, item or place": self._bad_mission,
         }
         self._names = list(self.kinds)
         self._turn = 0
@@ -215,6 +226,47 @@ class Fuzzer:
             mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, main, sub, 0, 0, 0, 0),
             mavlink.MAVLink_set_mode_message(1, 1, (main << 16) | (sub << 24) | int(self.rng.integers(1, 2**16))),
             mavlink.MAVLink_set_mode_message(1, 1, main),
+        )
+        return self._pack(choices[self.rng.integers(len(choices))])
+
+    def _bad_position_target(self) -> bytes:
+        """A horizontal target no vehicle flies: NaN, infinite or huge positions, velocities and
+        accelerations, a frame that is not local, or a place beyond FENCE_RADIUS (300 m)."""
+        x, y, vx, vy, ax, ay = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        frame, mask = mavlink.MAV_FRAME_LOCAL_NED, 0b110111111000  # x, y, z
+        case = int(self.rng.integers(5))
+        if case == 0:
+            x, y = self._bad(), float(self.rng.uniform(-5, 5))
+        elif case == 1:
+            mask, vx, vy = 0b110111000111, self._bad(), 0.0  # velocity
+        elif case == 2:
+            mask, ax = 0b110000111111, self._bad()  # acceleration
+        elif case == 3:
+            frame, x = int(self.rng.choice([2, 4, 5, 6, 99])), 1.0  # MISSION, ENU, GLOBAL_INT..., none
+        else:
+            x = float(self.rng.choice([-1.0, 1.0])) * 10.0 ** float(self.rng.uniform(2.5, 6))  # beyond 300 m
+        if self.rng.random() < 0.2:
+            lat = int(self.rng.choice([-1, 1])) * int(self.rng.integers(900_000_001, 2**31 - 1))
+            return self._pack(mavlink.MAVLink_set_position_target_global_int_message(
+                0, 1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0b110111111000, lat, 85_455_940, 2.0,
+                0, 0, 0, 0, 0, 0, 0, 0))  # fmt: skip
+        return self._pack(mavlink.MAVLink_set_position_target_local_ned_message(
+            0, 1, 1, frame, mask, x, y, -2.0, vx, vy, 0, ax, ay, 0, 0, 0))  # fmt: skip
+
+    def _bad_mission(self) -> bytes:
+        """The mission protocol given what it must refuse: a count beyond any storage, items with
+        no upload under way or with impossible places, a guided go-to (current = 2) to no place,
+        a current item the mission does not have."""
+        lat = int(self.rng.choice([-1, 1])) * int(self.rng.integers(900_000_001, 2**31 - 1))
+        choices = (
+            mavlink.MAVLink_mission_count_message(1, 1, int(self.rng.integers(10_000, 2**16)), 0),
+            mavlink.MAVLink_mission_item_int_message(1, 1, 0, 6, 16, 2, 1, 0, 0, 0, 0, lat, 85_455_940, 2.0, 0),
+            mavlink.MAVLink_mission_item_int_message(
+                1, 1, 0, 6, 16, 2, 1, 0, 0, 0, 0, 473_977_420, 85_455_940, self._bad(), 0
+            ),
+            mavlink.MAVLink_mission_item_message(1, 1, 0, 6, 16, 2, 1, 0, 0, 0, 0, self._bad(), 8.5, 2.0, 0),
+            mavlink.MAVLink_mission_set_current_message(1, 1, int(self.rng.integers(1, 2**16))),
+            mavlink.MAVLink_mission_request_int_message(1, 1, int(self.rng.integers(1, 2**16)), 0),
         )
         return self._pack(choices[self.rng.integers(len(choices))])
 

@@ -92,6 +92,7 @@ def test_100k_bad_datagrams_while_hovering_change_nothing():
     share = DATAGRAMS // len(fuzzer.kinds)  # datagrams of each kind
     assert counters["RJ_ATT_Q"] >= share and counters["RJ_FENCE"] > DATAGRAMS / 30  # in GUIDED throughout
     assert counters["RJ_ATT_T"] >= share and counters["RJ_CMD"] >= share  # every bad thrust and crossed mode
+    assert counters["RJ_POS"] >= 0.7 * share  # bad horizontal targets (beyond FENCE_RADIUS: RJ_FENCE)
     texts = [m.text for t, m in g.log if m.get_type() == "STATUSTEXT" and state["start"] <= t <= state["end"]]
     assert texts and not any(text.startswith("mode ") for text in texts)  # no mode change either
     flown = [m for t, m in g.log if t >= state["start"]]

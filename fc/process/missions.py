@@ -49,6 +49,8 @@ MESSAGES = (
     "MISSION_ACK",
 )
 """Every mission message the autopilot hands to ``MissionStore.handle``."""
+REFUSED = ("mission upload refused", "mission: no item")
+"""How the events that refuse a request begin: the autopilot counts them (RJ_MISSION)."""
 
 
 @dataclass

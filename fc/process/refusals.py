@@ -28,6 +28,7 @@ REASONS: dict[str, str] = {
     "RJ_ALT": "SET_POSITION_TARGET_*: vertical values not finite or too large",
     "RJ_POS": "SET_POSITION_TARGET_* / go-to: horizontal target refused (no position, a bad value or frame)",
     "RJ_MODE": "setpoints outside GUIDED",
+    "RJ_MISSION": "mission items or requests refused (a bad place, count or item number)",
     "RJ_TKOFF": "NAV_TAKEOFF refused",
     "RJ_CMD": "COMMAND_LONG refused",
     "RJ_PARAM": "PARAM_SET refused",

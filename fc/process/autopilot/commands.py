@@ -100,7 +100,7 @@ class Commands:
             return self._request_mode(ModeRequest(AUTO), t)
         if self.mode == AUTO:
             self._nav_on_mode(AUTO, t, False)
-        self._mission_events()
+        self._mission_events(t)
         return ACCEPTED, ""
 
     def _command_long(self, msg, c: int, p: tuple, t: float) -> None:

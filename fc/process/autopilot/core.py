@@ -46,6 +46,7 @@ from fc.process.autopilot.streams import Streams
 from fc.process.dialects import DIALECTS, Dialect
 from fc.process.loop_health import LoopHealth
 from fc.process.missions import MESSAGES as MISSION_MESSAGES
+from fc.process.missions import REFUSED as REFUSED_MISSION
 from fc.process.missions import MissionStore
 from fc.process.modes import ALT_HOLD, AUTO, LAND, MODE_NAMES, RTL
 from fc.process.params import CONTROLLER_BY_INDEX, REARM_PARAMETER, ParamTable, gains_for
@@ -352,7 +353,7 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
         self.refusals.flush(t)
         if self.missions.upload is not None:
             self.outbox.extend(self.missions.service(t))
-            self._mission_events()
+            self._mission_events(t)
         x = self.state()
         if not self.armed or x is None:
             self.command = np.zeros(4)
@@ -396,11 +397,14 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
         self.replies.extend(self.missions.handle(msg, t, self.dialect.name == "ardupilot"))
         if kind == "MISSION_SET_CURRENT" and self.missions.changed and self.mode == AUTO:
             self._nav_on_mode(AUTO, t, False)  # fly from the new current item
-        self._mission_events()
+        self._mission_events(t)
 
-    def _mission_events(self) -> None:
+    def _mission_events(self, t: float = 0.0) -> None:
         for text in self.missions.events:
-            self._event(text)
+            if text.startswith(REFUSED_MISSION):  # counted, and said at a bounded rate
+                self.refusals.refuse("RJ_MISSION", text, t)
+            else:
+                self._event(text)
         self.missions.events = []
         if self.missions.changed:
             self.missions.changed = False

@@ -122,7 +122,7 @@ class Navigation:
             if source == "target" and self.nav.target is not self.horizontal_target:
                 self.nav.follow(self.horizontal_target)
         target = self.nav.step(t, self.here(), (float(x[3]), float(x[4]), float(-x[5])))
-        self._nav_events()
+        self._nav_events(t)
         if target is None:
             return
         dt = 1.0 / self.rate_hz
@@ -155,7 +155,7 @@ class Navigation:
         if target.land and self.land_start is None:
             self.land_start = (self.altitude(), t)
 
-    def _nav_events(self) -> None:
+    def _nav_events(self, t: float) -> None:
         for text in self.nav.events:
             self._event(text)
         self.nav.events = []
@@ -167,17 +167,20 @@ class Navigation:
         self.nav.reached = []
         if self.mode == AUTO and self.nav.task == "mission" and self.nav.index < len(self.nav.plan):
             self.missions.current = self.nav.plan[self.nav.index].seq
-        self._mission_events()
+        self._mission_events(t)
 
     # -- commands that name a place -------------------------------------------------------------
 
     def _place(self, lat: float, lon: float, alt: float, frame: int) -> tuple[float, float, float]:
         """A global position (deg, deg, m in ``frame``) as north, east, altitude above home; NaN
-        keeps the vehicle's own coordinate (MAVSDK sends NaN for "unchanged")."""
+        keeps the vehicle's own coordinate (MAVSDK sends NaN for "unchanged"); a latitude or
+        longitude that is no place (or only one of the two NaN) comes back infinite, refused."""
         north, east, altitude = self.here()
-        if math.isfinite(lat) and math.isfinite(lon):
+        if not (math.isnan(lat) and math.isnan(lon)):  # an infinity stays one, and is refused
+            if not (abs(lat) <= 90.0 and abs(lon) <= 180.0):
+                return math.nan if math.isnan(lat) else math.inf, math.inf, altitude
             north, east, _ = geodetic_to_ned(lat, lon, 0.0)
-        if math.isfinite(alt):
+        if not math.isnan(alt):
             altitude = alt - GPS_ORIGIN[2] if frame in GLOBAL_AMSL else alt
         return north, east, altitude
 
