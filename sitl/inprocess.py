@@ -18,7 +18,7 @@ from fc.model.vehicle import VehicleParams
 from fc.process.autopilot import Autopilot
 from fc.process.dialects import DIALECTS
 from fc.process.link import UdpLink
-from fc.process.params import ParamTable
+from fc.process.params import PLANT_PARAMETERS, ParamTable
 from fc.process.plant_link import sensor_frames, sensor_input
 from fc.process.profiles import load_profile
 from sitl.server import PlantServer
@@ -56,6 +56,7 @@ class InProcessVehicle:
         self.gcs = UdpLink(("127.0.0.1", 0), []) if gcs_socket else None
         self.t = 0.0
         self._next_tick = 0.0
+        self._plant_settings: tuple = ()
         self.sent: list = []  # every message the autopilot sent, in order
         self.on_send: Callable[[list], None] = self.sent.extend
         """Where the autopilot's messages go, a frame's worth at a time (default: ``sent``)."""
@@ -95,6 +96,11 @@ class InProcessVehicle:
                 self.on_tick(self._next_tick)
             self._next_tick += 1.0 / ap.rate_hz
         self.plant.latest = ap.command.copy() if ap.armed else np.zeros(4)
+        settings = tuple(ap.params[name] for name in PLANT_PARAMETERS)
+        if settings != self._plant_settings:  # the plant's parameters (SIM_WIND_*), as the plant link carries them
+            for msg in ap.plant_settings():
+                self.plant.handle(msg)
+            self._plant_settings = settings
         if between_frames is not None:
             between_frames(self)
         if self.gcs is not None:

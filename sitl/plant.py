@@ -269,6 +269,10 @@ class Plant:
     def rotor_speeds(self) -> np.ndarray:
         return self.state[ROTORS]
 
+    def set_wind(self, air: np.ndarray) -> None:
+        """The air's velocity (NED, m/s) the drag acts on from now (``sitl.wind``)."""
+        self._vp[P_WIND_N : P_WIND_D + 1] = air
+
     def step(self, command: np.ndarray, steps: int = 1) -> int:
         """Integrate ``steps`` plant steps under a rotor speed command; returns an EVENT_* code."""
         return advance(self.state, command, self._vp, self.dt, steps, self.ground)

@@ -25,7 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from fc.model.battery import Battery, BatteryParams
 from fc.model.frames import ned_to_geodetic
 from fc.model.signals import hover_state
-from fc.model.vehicle import VehicleParams
+from fc.model.vehicle import P_WIND_D, P_WIND_N, VehicleParams
 from fc.process.link import LOCKSTEP_SPIN_S, UdpLink, wait_readable
 from fc.process.power import BatteryReading, battery_status
 from fc.process.profiles import Profile
@@ -33,6 +33,7 @@ from sitl.faults import FaultyLink, LinkFaults
 from sitl.plant import EVENT_GROUND_CONTACT, Plant, body_derivative
 from sitl.sensor_faults import SensorFaults
 from sitl.sensors import BARO_BITS, SensorModel
+from sitl.wind import Wind
 
 RESEND_S = 0.05
 FC_SILENT_EXIT_S = 10.0
@@ -96,6 +97,8 @@ class PlantServer:
         self.frame = 0
         self.stop = False
         self.impact = np.zeros(3)  # the ground's shock of the last frame, for the next IMU sample
+        self.wind = Wind(seed)  # SIM_WIND_*, as fc sends them (sitl.wind)
+        self._windy = False
 
     def frame_messages(self, time_usec: int) -> tuple:
         x = self.plant.body
@@ -172,6 +175,18 @@ class PlantServer:
             12,
         )
 
+    def handle(self, msg) -> bool:
+        """A message from fc: True for the rotor command (HIL_ACTUATOR_CONTROLS, ``apply``); a
+        PARAM_SET of SIM_WIND_* sets the wind (``sitl.wind``)."""
+        kind = msg.get_type()
+        if kind == "HIL_ACTUATOR_CONTROLS":
+            self.apply(msg)
+            return True
+        if kind == "PARAM_SET":
+            name = msg.param_id.decode() if isinstance(msg.param_id, bytes) else msg.param_id
+            self.wind.set(name.rstrip("\x00"), float(msg.param_value))
+        return False
+
     def apply(self, msg) -> None:
         """The newest rotor command (disarmed, or not finite: rotors stop)."""
         armed = bool(msg.mode & ARMED_FLAG)
@@ -185,6 +200,11 @@ class PlantServer:
         self.pending.append(self.latest)
         self.command = self.pending.popleft()
         before = self.plant.body[3:6].copy()
+        if self._windy or not self.wind.calm:  # still air costs nothing
+            air = self.wind.step(self.frame_dt)
+            self.plant.set_wind(air)
+            self.vp[P_WIND_N : P_WIND_D + 1] = air  # the accelerometer reads the drag of this air too
+            self._windy = not self.wind.calm
         event = self.plant.step(self.command, self.steps)
         if event & EVENT_GROUND_CONTACT:
             stopped = self.plant.body[3:6] - before  # what the ground took (0 while it rests)
@@ -227,8 +247,9 @@ class PlantServer:
                 ready = wait_readable([self.link.sock], self._pumped(RESEND_S), spin=LOCKSTEP_SPIN_S)
                 if ready:
                     for msg, _ in self.link.receive():
-                        if msg.get_type() == "HIL_ACTUATOR_CONTROLS" and msg.time_usec == stamp:
-                            self.apply(msg)
+                        if msg.get_type() == "HIL_ACTUATOR_CONTROLS" and msg.time_usec != stamp:
+                            continue  # an old frame's reply
+                        if self.handle(msg):
                             replied = True
                             last_reply = time.monotonic()
                 if not replied and time.monotonic() - sent >= RESEND_S:
@@ -251,8 +272,7 @@ class PlantServer:
             deadline = start + (self.frame + 1) * period
             while True:  # until the frame's wall-clock deadline, taking commands as they come
                 for msg, _ in self.link.receive():
-                    if msg.get_type() == "HIL_ACTUATOR_CONTROLS":
-                        self.apply(msg)
+                    if self.handle(msg):
                         last_reply = time.monotonic()
                 wait = deadline - time.monotonic()
                 if wait <= 0:

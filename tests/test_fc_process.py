@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 from gcs_script import SYNC_S, ScriptedGcs, fc_process, free_udp_port, mavlink
 
@@ -485,3 +486,32 @@ def test_a_controller_flying_on_the_truth_reports_no_estimate_error(synced_fligh
     g, _ = synced_flight(3.0, lambda g, t: None, "--profile", "ideal")
     names = {m.name for _, m in g.log if m.get_type() == "NAMED_VALUE_FLOAT"}
     assert "LOOP_HZ" in names and "EST_ATT" not in names
+
+
+def test_sim_wind_set_in_flight_reaches_the_plant_and_guided_holds_its_position(synced_flight):
+    """SIM_WIND_SPD set over the GCS link goes to the sitl process on the plant link: the vehicle
+    leans into it (SIM_STATE, the plant's truth) and GUIDED's position hold keeps it in place."""
+    state = {"phase": "arm", "t": 0.0}
+
+    def step(g, t):
+        if not hasattr(g, "armed_ok"):
+            g.armed_ok, g.arm_tried = False, -1.0
+        g.armed_ok = g.armed_ok or _ack_ok(g, ARM)
+        if state["phase"] == "arm":
+            _armer(g, t)
+            if g.armed_ok:
+                g.command(TAKEOFF, 0, 0, 0, 0, 0, 0, 2.0)
+                state.update(phase="climb", t=t)
+        elif state["phase"] == "climb" and t - state["t"] > 4.0:
+            g.mav.param_set_send(1, 1, b"SIM_WIND_DIR", 0.0, mavlink.MAV_PARAM_TYPE_REAL32)  # from the north
+            g.mav.param_set_send(1, 1, b"SIM_WIND_SPD", 6.0, mavlink.MAV_PARAM_TYPE_REAL32)
+            state.update(phase="wind", t=t)
+        elif state["phase"] == "wind" and t - state["t"] > 12.0:
+            state["phase"] = "done"
+
+    g, _ = synced_flight(lambda: state["phase"] == "done", step)
+    windy = [m for t, m in g.log if m.get_type() == "SIM_STATE" and t > state["t"] + 4.0]
+    assert windy and np.mean([math.degrees(m.pitch) for m in windy]) < -2.0  # nose down, into a wind from the north
+    held = [(m.x, m.y) for t, m in g.log if m.get_type() == "LOCAL_POSITION_NED" and t > state["t"]]
+    start = held[0]
+    assert max(math.dist(p, start) for p in held) < 1.5

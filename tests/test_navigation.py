@@ -11,6 +11,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import ned_to_geodetic
+from fc.model.vehicle import P_WIND_E
 from fc.navigation.position_control import sqrt_controller, tilt_of
 from fc.process.modes import ALT_HOLD, AUTO, GUIDED, LOITER, RTL
 from sitl.inprocess import InProcessVehicle
@@ -288,3 +289,24 @@ def test_a_broken_upload_leaves_the_old_plan_and_a_bad_item_gets_its_error_code(
     unsupported = _item(1, mavlink.MAV_CMD_NAV_LOITER_TURNS, 1.0, 1.0, 3.0)
     assert planner.upload([_item(0, 16), unsupported])[-1].type == mavlink.MAV_MISSION_UNSUPPORTED
     assert len(planner.download()) == 3
+
+
+@pytest.mark.parametrize("profile", ["ideal", "realistic"])
+def test_loiter_holds_within_1_5_m_in_5_mps_of_wind_set_in_flight(profile):
+    v = _airborne(profile)
+    assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, LOITER) == mavlink.MAV_RESULT_ACCEPTED
+    v.run(2.0)
+    held = np.array(v.autopilot.nav.target.position)
+    for name, value in (("SIM_WIND_SPD", 5.0), ("SIM_WIND_DIR", 270.0), ("SIM_WIND_TURB", 1.0)):  # from the west
+        v.autopilot.handle(mavlink.MAVLink_param_set_message(1, 1, name.encode(), value, 9), v.t)
+    assert v.autopilot.params["SIM_WIND_SPD"] == 5.0
+    flown: list = []  # where the loop thinks it is: the truth (ideal), the EKF's estimate (realistic)
+    v.on_tick = lambda t: flown.append(v.autopilot.state()[0:2].copy())
+    v.run(30.0)
+    assert v.plant.vp[P_WIND_E] > 3.0  # the air blows east in the plant
+    off = np.hypot(*(np.array(flown) - held).T)
+    assert off.max() < 1.5, off.max()
+    if profile == "realistic":  # the truth is where the GPS says, to its wander (1 m sigma)
+        assert np.hypot(*(v.state[0:2] - v.autopilot.state()[0:2])) < 3.0
+    tilt = [abs(math.degrees(m.roll)) for m in v.messages("ATTITUDE")[-500:]]
+    assert np.mean(tilt) > 0.5  # it leans into the wind: the wind was there

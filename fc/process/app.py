@@ -10,6 +10,7 @@ Two ways to keep time:
 from __future__ import annotations
 
 import gc
+import math
 import os
 import select
 import signal
@@ -29,7 +30,7 @@ from fc.process.dialects import DIALECTS
 from fc.process.inputs import fault_arguments
 from fc.process.link import LOCKSTEP_SPIN_S, UdpLink, gcs_bind_address, wait_readable
 from fc.process.modes import ALT_HOLD
-from fc.process.params import CONTROLLER_BY_INDEX, ParamTable
+from fc.process.params import BY_NAME, CONTROLLER_BY_INDEX, PLANT_PARAMETERS, ParamTable
 from fc.process.plant_link import actuator_controls, sensor_frames, sensor_input
 from fc.process.profiles import load_profile
 
@@ -39,6 +40,9 @@ hold; past it a loop falls behind for good and the pair cannot keep time (use --
 PLANT_POLL_S = 0.1
 """Lockstep: how long fc waits on its links before it looks at the plant process again."""
 PLANT_WAIT_S = 10.0
+PLANT_SETTINGS_S = 2.0
+"""The plant's parameters go out again this often (vehicle time) while any is set."""
+PLANT_DEFAULTS = tuple(BY_NAME[name].default for name in PLANT_PARAMETERS)
 """How long fc waits for the first frame from the plant before it gives up."""
 GCS_DATAGRAMS_PER_WAIT = 4
 SPIN_S = 5e-4
@@ -97,6 +101,8 @@ class FlightControllerProcess:
         self.vehicle_time = 0.0
         self.last_frame_usec: int | None = None
         self.last_reply = None
+        self._plant_values = PLANT_DEFAULTS  # the plant starts in still air
+        self._plant_sent_t = -math.inf
         self.tlog = open(options.tlog, "ab") if options.tlog else None  # noqa: SIM115 - closed in close()
         try:
             self.plant = UdpLink(("127.0.0.1", options.plant_port), learn_peers=True)
@@ -260,7 +266,19 @@ class FlightControllerProcess:
             for i in range(0, len(out), 8):  # a few packets per datagram
                 link.send(*out[i : i + 8])
 
+    def _plant_settings(self) -> None:
+        """The plant's parameters (SIM_WIND_*) to the plant when they change, and every
+        PLANT_SETTINGS_S while any is not its default: a lost datagram is made good."""
+        values = tuple(self.autopilot.params[name] for name in PLANT_PARAMETERS)
+        due = values != self._plant_values or (
+            values != PLANT_DEFAULTS and self.vehicle_time - self._plant_sent_t >= PLANT_SETTINGS_S
+        )
+        if due and self.autopilot.last_sensor_t is not None:
+            self.plant.send(*self.autopilot.plant_settings())
+            self._plant_values, self._plant_sent_t = values, self.vehicle_time
+
     def _telemetry(self) -> None:
+        self._plant_settings()
         messages = self.autopilot.telemetry(self.vehicle_time)
         if not messages:
             return

@@ -121,6 +121,10 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("RTL_ALT", 1500.0, 200.0, 8000.0, "RTL climbs to this altitude first, unless higher (cm)"),
     ParamSpec("GUID_TIMEOUT", 3.0, 0.1, 5.0, "GUIDED: a velocity or acceleration target older than this stops (s)"),
     ParamSpec("FENCE_RADIUS", 300.0, 30.0, 10000.0, "circular fence about home: targets beyond it are refused (m)"),
+    # the simulator's air (sitl.wind), ArduPilot SITL's names: fc sends them to the plant
+    ParamSpec("SIM_WIND_SPD", 0.0, 0.0, 50.0, "simulated wind speed (m/s), settable in flight"),
+    ParamSpec("SIM_WIND_DIR", 180.0, 0.0, 360.0, "simulated wind: where it blows from (deg, clockwise from north)"),
+    ParamSpec("SIM_WIND_TURB", 0.0, 0.0, 10.0, "simulated wind: turbulence, standard deviation per axis (m/s)"),
     ParamSpec(
         "FS_GCS_ENABLE",
         5,
@@ -143,6 +147,8 @@ SPECS: tuple[ParamSpec, ...] = (
 BY_NAME = {s.name: s for s in SPECS}
 MAX_NAME = 16  # MAVLink param_id is 16 characters
 REARM_PARAMETER = "GRD_REARM"
+PLANT_PARAMETERS = ("SIM_WIND_SPD", "SIM_WIND_DIR", "SIM_WIND_TURB")
+"""The parameters that are the plant's, not fc's: fc sends them on the plant link (``sitl.wind``)."""
 
 
 def user_law_specs(law: ControlLaw) -> tuple[ParamSpec, ...]:

@@ -49,7 +49,7 @@ from fc.process.missions import MESSAGES as MISSION_MESSAGES
 from fc.process.missions import REFUSED as REFUSED_MISSION
 from fc.process.missions import MissionStore
 from fc.process.modes import ALT_HOLD, AUTO, LAND, MODE_NAMES, RTL
-from fc.process.params import CONTROLLER_BY_INDEX, REARM_PARAMETER, ParamTable, gains_for
+from fc.process.params import CONTROLLER_BY_INDEX, PLANT_PARAMETERS, REARM_PARAMETER, ParamTable, gains_for
 from fc.process.position import GPS_TIMEOUT_S, GpsFix
 from fc.process.power import BATTERY_TIMEOUT_S, BatteryReading
 from fc.process.profiles import Profile
@@ -266,6 +266,13 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
         if self.battery is None or t - self.battery_t > BATTERY_TIMEOUT_S:
             return None
         return self.battery
+
+    def plant_settings(self) -> list:
+        """PARAM_SET of each of the plant's parameters (SIM_WIND_*), for the plant link."""
+        return [
+            mavlink.MAVLink_param_set_message(1, 51, name.encode(), self.params[name], mavlink.MAV_PARAM_TYPE_REAL32)
+            for name in PLANT_PARAMETERS
+        ]
 
     def plant_alive(self, t: float) -> bool:
         return self.last_sensor_t is not None and t - self.last_sensor_t <= self.params["FS_SENS_TIMEOUT"]
