@@ -22,6 +22,7 @@ from fc.control.envelope import CLIMB_RATE_MAX_MPS, FENCE_ALT_MAX_M, FENCE_ALT_M
 from fc.control.gain_sets import gain_set
 from fc.control.law_loader import builtin_names
 from fc.model.battery import BatteryParams
+from fc.process.compat_params import COMPATIBILITY
 
 CONTROLLER_BY_INDEX = builtin_names()
 """FC_CTRL's values: the built-in laws in the registry's order (a user's law is FC_CTRL = its length)."""
@@ -41,6 +42,7 @@ class ParamSpec:
     integer: bool = False
     controller: str | None = None  # the controller this gain belongs to
     gain: str | None = None  # the gain's name in that controller's gains dataclass
+    fixed: bool = False  # ArduPilot's, for ground stations (fc.process.compat_params): never written
 
 
 def _gain_specs() -> tuple[ParamSpec, ...]:
@@ -143,6 +145,7 @@ SPECS: tuple[ParamSpec, ...] = (
         integer=True,
     ),
     *_gain_specs(),
+    *(ParamSpec(name, value, value, value, doc, fixed=True) for name, (value, doc) in COMPATIBILITY.items()),
 )
 BY_NAME = {s.name: s for s in SPECS}
 MAX_NAME = 16  # MAVLink param_id is 16 characters
@@ -257,6 +260,8 @@ class ParamTable:
             return f"unknown parameter {name}"
         if not math.isfinite(value):
             return f"{name}: {value} is not a finite number"
+        if spec.fixed and value != spec.default:
+            return f"{name} is fixed at {spec.default:g} ({spec.doc}): ArduPilot's, for ground stations"
         if spec.integer and value != int(value):
             return f"{name}: {value:g} must be a whole number"
         if not spec.minimum <= value <= spec.maximum:

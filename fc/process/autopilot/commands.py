@@ -139,8 +139,10 @@ class Commands:
         elif c == mavlink.MAV_CMD_REQUEST_MESSAGE:
             msgid = whole_number(p[0])
             built = None if msgid is None else self._build(self._name_of(msgid), t)
-            if built is None:
-                self._ack(c, DENIED, f"request_message: cannot send message {p[0]:g}", t)
+            if msgid is None or not 0 <= msgid < 2**24:
+                self._ack(c, DENIED, f"request_message: {p[0]:g} is no message id", t)
+            elif built is None:  # a message fc does not send (QGroundControl asks for AVAILABLE_MODES,
+                self._ack(c, UNSUPPORTED)  # COMPONENT_METADATA...): answered at once and quietly, as ArduPilot
             else:
                 self._ack(c, ACCEPTED)
                 self.replies.extend(built if isinstance(built, list) else [built])

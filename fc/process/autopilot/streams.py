@@ -179,8 +179,11 @@ class Streams:
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
             )
+            # flight_sw_version: the ArduCopter whose parameters and modes the GCS link speaks (4.6.0),
+            # type DEV so that QGroundControl does not compare it with the latest stable release
+            version = (4 << 24) | (6 << 16) | mavlink.FIRMWARE_VERSION_TYPE_DEV
             return mavlink.MAVLink_autopilot_version_message(
-                caps, 0x00010000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18
+                caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18
             )
         if name == "HOME_POSITION":  # asked for by MAVSDK and QGC; where the vehicle armed, on the ground
             north, east = self.home
