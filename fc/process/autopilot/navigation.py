@@ -207,6 +207,7 @@ class Navigation:
         self.horizontal_target = None
         self.attitude_target = None
         self.altitude_target = None
+        self.climb = None  # a go-to during a takeoff's climb takes over its altitude too
         self.setpoint_stream_seen = False
         yaw = math.radians(yaw_deg) if math.isfinite(yaw_deg) else None
         speed = speed if math.isfinite(speed) and speed > 0 else None

@@ -1,0 +1,70 @@
+"""DroneKit-Python's guided-mode patterns (its guided_set_speed_yaw example: simple_goto,
+send_ned_velocity, goto_position_target_local_ned), sent with pymavlink as DroneKit sends them,
+on fc's GCS port: GUIDED, arm, NAV_TAKEOFF, then each way of saying where to go."""
+
+from __future__ import annotations
+
+import math
+import time
+
+from gcs_script import ScriptedGcs, fc_process, mavlink
+from test_qgc_connect import _ack, _wait
+
+from fc.model.frames import ned_to_geodetic
+
+VELOCITY_MASK = 0b0000111111000111  # DroneKit's send_ned_velocity: velocities only
+POSITION_MASK = 0b0000111111111000  # DroneKit's goto_position_target_local_ned: positions only
+
+
+def _position(g: ScriptedGcs):
+    return _wait(g, "LOCAL_POSITION_NED")
+
+
+def _hold(g: ScriptedGcs, seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        _wait(g, "HEARTBEAT", timeout=2.0)
+
+
+def test_dronekits_simple_goto_send_ned_velocity_and_goto_position_target_local_ned_fly(tmp_path):
+    with fc_process("--speedup", "4") as (_fc, port):
+        g = ScriptedGcs(port)
+        g.hb_sent = -math.inf
+        try:
+            _wait(g, "HEARTBEAT", timeout=60)
+            g.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4)  # vehicle.mode = VehicleMode("GUIDED")
+            for _ in range(60):  # vehicle.armed = True, until is_armable
+                g.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+                if _ack(g, mavlink.MAV_CMD_COMPONENT_ARM_DISARM).result == mavlink.MAV_RESULT_ACCEPTED:
+                    break
+                _wait(g, "HEARTBEAT", timeout=2.0)
+            g.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 4.0)  # simple_takeoff(4)
+            _wait(g, "GLOBAL_POSITION_INT", lambda m: m.relative_alt > 3800, timeout=30)
+            # simple_goto(LocationGlobalRelative): MISSION_ITEM, current = 2, GLOBAL_RELATIVE_ALT
+            lat, lon, _ = ned_to_geodetic(10.0, 5.0, 0.0)
+            g.mav.mission_item_send(1, 1, 0, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_CMD_NAV_WAYPOINT,
+                                    2, 0, 0, 0, 0, 0, lat, lon, 6.0)  # fmt: skip
+            goto_ack = _wait(g, "MISSION_ACK")
+            reached = _wait(g, "LOCAL_POSITION_NED", lambda m: math.hypot(m.x - 10, m.y - 5) < 1.5, timeout=40)
+            _wait(g, "LOCAL_POSITION_NED", lambda m: math.hypot(m.vx, m.vy) < 0.2, timeout=40)  # there, at rest
+            # send_ned_velocity(0, 2, 0, 4): the same message once a second for 4 s (2 m/s east)
+            before = _position(g)
+            for _ in range(4):
+                g.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, VELOCITY_MASK,
+                                                         0, 0, 0, 0, 2.0, 0, 0, 0, 0, 0, 0)  # fmt: skip
+                _hold(g, 0.25)  # 1 s of vehicle time at --speedup 4
+            _hold(g, 2.0)  # 8 s: it stops after GUID_TIMEOUT (3 s) and holds
+            after = _position(g)
+            # goto_position_target_local_ned(-5, -5, -5)
+            g.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, POSITION_MASK,
+                                                     -5.0, -5.0, -5.0, 0, 0, 0, 0, 0, 0, 0, 0)  # fmt: skip
+            back = _wait(g, "LOCAL_POSITION_NED", lambda m: math.hypot(m.x + 5, m.y + 5) < 1.0, timeout=40)
+            mode = _wait(g, "HEARTBEAT").custom_mode
+        finally:
+            g.close()
+    assert goto_ack.type == mavlink.MAV_MISSION_ACCEPTED and -reached.z > 5.0
+    moved_east = after.y - before.y
+    # 2 m/s for the 4 s of messages and the 3 s of GUID_TIMEOUT after the last, as ArduCopter flies it: 14 m
+    assert 11.0 < moved_east < 18.0 and abs(after.x - before.x) < 1.5, (moved_east, after.x - before.x)
+    assert abs(after.vy) < 0.3  # stopped after GUID_TIMEOUT
+    assert abs(back.z + 5.0) < 0.5 and mode == 4  # still GUIDED: an ArduCopter position target holds
