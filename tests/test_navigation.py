@@ -310,3 +310,20 @@ def test_loiter_holds_within_1_5_m_in_5_mps_of_wind_set_in_flight(profile):
         assert np.hypot(*(v.state[0:2] - v.autopilot.state()[0:2])) < 3.0
     tilt = [abs(math.degrees(m.roll)) for m in v.messages("ATTITUDE")[-500:]]
     assert np.mean(tilt) > 0.5  # it leans into the wind: the wind was there
+
+
+def test_drifting_beyond_fence_radius_is_a_breach_and_fence_action_returns_home():
+    v = _airborne()
+    v.autopilot.params.values["FENCE_RADIUS"] = 30.0
+    half = math.radians(15.0) / 2
+    roll15 = [math.cos(half), math.sin(half), 0.0, 0.0]
+    for _ in range(20 * 50):  # an attitude stream that flies east, and on
+        v.autopilot.handle(mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 64, roll15, 0, 0, 0, 0.5), v.t)
+        v.run(0.02)
+        if v.autopilot.mode == RTL:
+            break
+    assert v.autopilot.mode == RTL
+    assert any("beyond FENCE_RADIUS 30 m" in line for line in v.lines)
+    assert 30.0 < np.hypot(*v.state[0:2]) < 40.0
+    v.run(40.0)
+    assert np.hypot(*v.state[0:2]) < 1.0 and any("back inside the fence" in line for line in v.lines)

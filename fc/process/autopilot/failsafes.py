@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.process.autopilot.base import (
@@ -61,25 +63,36 @@ class Failsafes:
             self._failsafe_action(action == 2, t, "failsafe: battery low (BATT_FS_LOW_ACT)")
 
     def _fence_failsafe(self, t: float) -> None:
-        """Above FENCE_ALT_MAX while armed: said, and FENCE_ACTION's mode brings the vehicle back
-        (ArduPilot's breach action). Setpoints beyond the fence are refused before they fly, so a
-        breach comes from thrust the script flies itself, or from an overshoot or a gust. Said
-        again when the vehicle is back inside."""
+        """Above FENCE_ALT_MAX, or farther than FENCE_RADIUS from home (with a position), while
+        armed: said, and FENCE_ACTION's mode brings the vehicle back (ArduPilot's breach action).
+        Targets beyond the fence are refused before they fly, so a breach comes from thrust the
+        script flies itself, an attitude stream, an overshoot or the wind. Said again when the
+        vehicle is back inside."""
         if not self.armed:
             self.fence_breached = False
             return
-        fence = self.params["FENCE_ALT_MAX"]
-        above = self.altitude() > fence
-        if above and not self.fence_breached:
+        why = self.fence_breach()
+        if why and not self.fence_breached:
             self.fence_breached = True
-            text = f"fence breach: altitude {self.altitude():.1f} m above FENCE_ALT_MAX {fence:g} m"
-            self._event(text, mavlink.MAV_SEVERITY_CRITICAL)
+            self._event(f"fence breach: {why}", mavlink.MAV_SEVERITY_CRITICAL)
             action = int(self.params["FENCE_ACTION"])
             if action != 0 and self.mode not in (LAND, RTL):
                 self._failsafe_action(action == 1, t, "fence breach (FENCE_ACTION)")
-        elif not above and self.fence_breached:
+        elif not why and self.fence_breached:
             self.fence_breached = False
-            self._event(f"back inside the fence (FENCE_ALT_MAX {fence:g} m)")
+            self._event("back inside the fence")
+
+    def fence_breach(self) -> str | None:
+        """How the vehicle is outside the fence now, or None."""
+        fence = self.params["FENCE_ALT_MAX"]
+        if self.altitude() > fence:
+            return f"altitude {self.altitude():.1f} m above FENCE_ALT_MAX {fence:g} m"
+        if self.position_known():
+            north, east, _ = self.here()
+            away = math.hypot(north - self.home[0], east - self.home[1])
+            if away > self.params["FENCE_RADIUS"]:
+                return f"{away:.0f} m from home, beyond FENCE_RADIUS {self.params['FENCE_RADIUS']:g} m"
+        return None
 
     def _failsafe_action(self, rtl: bool, t: float, why: str) -> None:
         """RTL when asked for and the position is known (ArduPilot's RTL-or-LAND), else LAND."""

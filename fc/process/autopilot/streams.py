@@ -104,7 +104,7 @@ class Streams:
                 healthy |= mavlink.MAV_SYS_STATUS_AHRS
             # the altitude fence is a sensor in MAVLink's sense: MAVProxy says "fence breach" unless healthy
             sensors |= mavlink.MAV_SYS_STATUS_GEOFENCE
-            if self.altitude() <= self.params["FENCE_ALT_MAX"]:
+            if self.fence_breach() is None:
                 healthy |= mavlink.MAV_SYS_STATUS_GEOFENCE
             if self.profile.gps_rate_hz > 0:  # MAVSDK's "global position ok" reads this bit
                 sensors |= mavlink.MAV_SYS_STATUS_SENSOR_GPS
