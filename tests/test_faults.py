@@ -227,7 +227,8 @@ def test_bad_sensor_data_never_ends_fc_nor_reaches_the_law_and_fc_says_what_happ
     assert "Traceback" not in proc.output and "error" not in proc.output.lower(), proc.output[-2000:]
     truth = [m for t, m in g.log if m.get_type() == "SIM_STATE" and t > 7.0]
     assert truth, "no SIM_STATE"
-    # level within 5 deg throughout: the position hold tilts a little to stay put across the GPS jump
+    # level within 5 deg throughout: GUIDED holds the position now, and leans (3.1 deg here) to hold
+    # it on an estimate that a second of bad IMU samples and the GPS's jump and loss disturb
     assert max(abs(m.roll) + abs(m.pitch) for m in truth) < 0.09
     heights = [m.alt - GPS_ORIGIN[2] for m in truth]
     assert min(heights) > 2.0 and max(heights) < 4.0

@@ -194,6 +194,14 @@ class Estimator:
             return False
         return m[ekf.K_AIDING] != 0.0 and not int(m[ekf.K_FAULTS]) & ekf.FAULT_GPS_GLITCH
 
+    @property
+    def north_east(self) -> tuple[float, float]:
+        """The horizontal position estimate (m, NE); (0, 0) without one."""
+        if self.kind != EST_EKF:
+            return 0.0, 0.0
+        m = self.memory
+        return float(m[ekf.O_P]), float(m[ekf.O_P + 1])
+
     def set_at_rest(self, at_rest: bool) -> None:
         """The vehicle is at rest (disarmed on the ground): the EKF fuses its velocity as zero."""
         if self.kind == EST_EKF:

@@ -97,6 +97,13 @@ class Navigator:
         self.task, self.plan, self.index = "mission", plan, index
         self._start_item(here, t)
 
+    def shift(self, north: float, east: float) -> None:
+        """The position estimate jumped by (north, east): the target (and home) jump with it."""
+        self.home = (self.home[0] + north, self.home[1] + east)
+        if self.target is not None and self.target.position is not None:
+            n, e = self.target.position
+            self.target = replace(self.target, position=(n + north, e + east))
+
     def set_speed(self, speed: float) -> None:
         """DO_CHANGE_SPEED: the cruise speed from now on (and of the target being flown)."""
         self.speed = speed

@@ -240,13 +240,16 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
             return self._on_plant_extras(frame, t)
         position = None if frame.gps_fix is None else frame.gps_fix.ned()
         self.estimator.set_at_rest(not self.armed)  # disarmed: on the ground, motors stopped
+        before = self.estimator.north_east
         self.estimator.update(
             frame.gyro, frame.accel, frame.mag, frame.baro_alt, frame.dt, frame.gps_velocity, position
         )
         for text, warning in self.estimator.drain_events():
             self._event(text, mavlink.MAV_SEVERITY_WARNING if warning else mavlink.MAV_SEVERITY_INFO)
             if "position reset" in text or "aiding started" in text:
-                self._position_reset()
+                after = self.estimator.north_east
+                jump = (after[0] - before[0], after[1] - before[1])
+                self._position_reset(jump, regained="aiding started" in text)
         self._on_plant_extras(frame, t)
 
     def _on_plant_extras(self, frame: SensorInput, t: float) -> None:

@@ -41,7 +41,6 @@ class Navigation:
         self.position_loop = PositionController(PositionGains.of(self.params.values), self.vehicle.g)
         self.nav = Navigator(navigator_limits(self.params.values))
         self.nav.stopping_point = self.position_loop.stopping_point
-        self.home = (0.0, 0.0)  # NE at arming (HOME_POSITION)
         self.horizontal_target: Target | None = None  # GUIDED's own target, from SET_POSITION_TARGET_*
 
     def _navigation_params(self) -> None:
@@ -51,6 +50,15 @@ class Navigation:
         if limits.speed != self.nav.limits.speed:
             self.nav.speed = limits.speed
         self.nav.limits = limits
+
+    @property
+    def home(self) -> tuple[float, float]:
+        """Home (NE, m): where the vehicle armed, the navigator's (RTL flies there)."""
+        return self.nav.home
+
+    @home.setter
+    def home(self, north_east: tuple[float, float]) -> None:
+        self.nav.home = (float(north_east[0]), float(north_east[1]))
 
     def position_known(self) -> bool:
         """Whether the controller knows where the vehicle is horizontally: the truth (ideal
@@ -94,10 +102,17 @@ class Navigation:
             return False
         return self.mode != GUIDED or self._horizontal_source() != "attitude"
 
-    def _position_reset(self) -> None:
-        """The estimate's position jumped (an EKF reset to GPS): what the navigator holds is held
-        where the vehicle now is, as PX4 moves its setpoints by a reset, rather than flown to."""
-        if self.nav.target is not None and self.nav.task == "hold" and self.mode in NAV_FLOWN:
+    def _position_reset(self, jump: tuple[float, float], regained: bool) -> None:
+        """The estimate's position jumped by ``jump`` (NE, m), an EKF reset to GPS: home and the
+        target move with it, as PX4 and ArduPilot move their setpoints by a reset, so that the
+        vehicle is not flown across the jump. When the position comes back after a GPS loss
+        (``regained``), a hold holds where the vehicle now stops: it drifted meanwhile, level."""
+        north, east = jump
+        self.nav.shift(north, east)
+        if self.horizontal_target is not None and self.horizontal_target.position is not None:
+            n, e = self.horizontal_target.position
+            self.horizontal_target.position = (n + north, e + east)
+        if regained and self.nav.task == "hold" and self.nav.target is not None:
             self.nav.hold(self.nav.target.altitude, self.nav.target.yaw, 0.0)
         x = self.state()
         if x is not None:
