@@ -10,6 +10,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -340,3 +341,37 @@ def test_mavproxy_changes_a_user_laws_gain_while_armed(tmp_path):
     probe = [line[line.index("PROBE ") + 6 :] for line in lines if "PROBE " in line]
     assert "set U_RATE_P 30 armed True" in probe, "\n".join(lines)
     assert not any(p.startswith("timeout") for p in probe), "\n".join(lines)
+
+
+def test_the_law_cache_keeps_the_three_versions_of_a_file_used_last(tmp_path, monkeypatch):
+    """Each edit of a law file is a new copy in the cache (numba's compiled ticks and engine loops
+    of it beside it in jit/); the cache keeps the LAW_VERSIONS_KEPT versions used last of each file
+    and forgets the rest, compiled files included."""
+    from fc.control import law_loader
+
+    monkeypatch.setattr(law_loader, "cache_root", lambda kind="aot": _own(tmp_path / kind))
+    source = (Path(__file__).resolve().parents[1] / "examples" / "controllers" / "cascade.py").read_text()
+    stem = "prune_me"
+    versions = []
+    for version in range(5):
+        before = {p.stem for p in (tmp_path / "laws").glob(f"quadsitl_law_{stem}_*.py")}
+        law_loader.law_from_text(source + f"\n# edit {version}\n", f"{stem}.py")
+        (new,) = {p.stem for p in (tmp_path / "laws").glob(f"quadsitl_law_{stem}_*.py")} - before
+        versions.append(new)
+        compiled = _own(tmp_path / "jit" / "key" / "laws_x") / f"{new}.tick-14.py311.nbi"
+        compiled.write_text("")  # what numba writes when the tick compiles
+        stamp = time.time() - 100 + version  # each version used after the one before, all in the past
+        os.utime(tmp_path / "laws" / f"{new}.py", (stamp, stamp))
+    kept = {p.stem for p in (tmp_path / "laws").glob(f"quadsitl_law_{stem}_*.py")}
+    assert kept == set(versions[-law_loader.LAW_VERSIONS_KEPT :])
+    ticks = {p.name.split(".")[0] for p in (tmp_path / "jit").glob("*/*/*.nbi")}
+    assert ticks == kept | {versions[-1]}  # the newest's tick was written after its pruning ran
+    law_loader.law_from_text(source + "\n# edit 2\n", f"{stem}.py")  # used again: kept the longest
+    law_loader.law_from_text(source + "\n# edit 5\n", f"{stem}.py")
+    kept = {p.stem for p in (tmp_path / "laws").glob(f"quadsitl_law_{stem}_*.py")}
+    assert versions[2] in kept and versions[3] not in kept
+
+
+def _own(path):
+    path.mkdir(parents=True, exist_ok=True)
+    return path

@@ -19,6 +19,7 @@ and a law pickles as its text: Dask workers that cannot see the file rebuild it 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import importlib.metadata
@@ -125,10 +126,16 @@ def law_from_text(text: str, filename: str) -> ControlLaw:
     its compiled tick; an unchanged file is imported once per process."""
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     key = ("text", digest + filename)
-    if key in _LOADED:
-        return _LOADED[key]
     stem = re.sub(r"\W", "_", Path(filename).stem) or "law"
     module_name = f"quadsitl_law_{stem}_{digest}"
+    if key in _LOADED:
+        copy = cache_root("laws") / f"{module_name}.py"
+        with contextlib.suppress(OSError):
+            if copy.exists():
+                os.utime(copy)  # used now: the pruning keeps it
+            else:  # pruned by another process meanwhile: numba's cache needs the file again
+                copy.write_text(text, encoding="utf-8")
+        return _LOADED[key]
     try:
         compile(text, filename, "exec")
     except SyntaxError as exc:
@@ -138,6 +145,10 @@ def law_from_text(text: str, filename: str) -> ControlLaw:
         tmp = copy.with_suffix(f".tmp{os.getpid()}")
         tmp.write_text(text, encoding="utf-8")
         tmp.replace(copy)
+        prune_law_cache(stem)
+    else:
+        with contextlib.suppress(OSError):
+            os.utime(copy)  # used now: the pruning keeps the versions used last
     code = compile(text, str(copy), "exec")  # numba's cache needs a file that exists where it runs
     module = ModuleType(module_name)
     module.__file__ = str(copy)
@@ -150,6 +161,35 @@ def law_from_text(text: str, filename: str) -> ControlLaw:
     law = law_from_namespace(module.__dict__, filename, default_name=Path(filename).stem, file_text=text)
     _LOADED[key] = law
     return law
+
+
+LAW_VERSIONS_KEPT = 3
+"""Versions of one law file whose copies and compiled ticks the cache keeps (docs/controllers.md)."""
+
+
+def prune_law_cache(stem: str, keep: int = LAW_VERSIONS_KEPT) -> list[str]:
+    """Forget all but the ``keep`` versions of the law file named ``stem`` used last: their copies
+    in the cache's ``laws/`` and numba's compiled ticks and engine loops of them (``jit/``).
+    Returns the module names forgotten. Another process that is flying a forgotten version keeps
+    it (its module is loaded); it compiles again only if it loads it again."""
+    laws = cache_root("laws")
+    pattern = re.compile(rf"^quadsitl_law_{re.escape(stem)}_[0-9a-f]{{16}}\.py$")
+    copies = sorted((p for p in laws.iterdir() if pattern.match(p.name)), key=_mtime, reverse=True)
+    gone = [p.stem for p in copies[keep:]]
+    for name in gone:
+        with contextlib.suppress(OSError):
+            (laws / f"{name}.py").unlink()
+        for compiled in cache_root("jit").glob(f"*/*/{name}.*"):
+            with contextlib.suppress(OSError):
+                compiled.unlink()
+    return gone
+
+
+def _mtime(path: Path) -> float:
+    try:
+        return path.stat().st_mtime
+    except OSError:
+        return 0.0
 
 
 def _object_law(target: str, label: str) -> ControlLaw:
