@@ -4,6 +4,7 @@ a flight flown again alone gives its row's numbers; the summary's arithmetic."""
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -170,6 +171,33 @@ def test_resume_flies_only_what_is_missing_and_the_results_are_the_same(one_work
     assert resumed.returncode == 0, resumed.stderr
     assert "5/6 batches" in resumed.stderr and "0/6" not in resumed.stderr
     assert _table(out) == _table(one_worker["out"])
+
+
+def test_an_older_versions_directory_resumes_migrated_and_an_unknown_version_is_refused(one_worker, tmp_path):
+    """Rows of version 1 (before the guard flew in campaigns: no guard columns) resume with the
+    guard columns filled as "no trip", never two schemas in one table; a version this code does
+    not know is refused in one line that says what to do."""
+    out = tmp_path / "old"
+    shutil.copytree(one_worker["out"], out)
+    (out / "batches" / "batch-00004.parquet").unlink()  # one batch still to fly
+    for path in (out / "batches").glob("*.parquet"):
+        table = pq.read_table(path)
+        pq.write_table(table.drop_columns(["guard_tripped", "guard_reason", "guard_at_s"]), path)
+    manifest = json.loads((out / "campaign.json").read_text())
+    manifest.pop("rows", None)  # as the older version wrote it
+    (out / "campaign.json").write_text(json.dumps(manifest))
+    resumed = _gcs(str(one_worker["path"]), "--out", str(out), "--workers", "1", "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "5 batches of rows version 1 brought to version 2" in resumed.stderr
+    schemas = {tuple(pq.read_schema(p).names) for p in (out / "batches").glob("*.parquet")}
+    assert len(schemas) == 1
+    assert _table(out) == _table(one_worker["out"])  # the same rows: no flight tripped the guard
+    manifest = json.loads((out / "campaign.json").read_text())
+    manifest["rows"] = 99
+    (out / "campaign.json").write_text(json.dumps(manifest))
+    refused = _gcs(str(one_worker["path"]), "--out", str(out), "--resume")
+    assert refused.returncode == 2 and "rows are version 99" in refused.stderr and "another --out" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1
 
 
 def test_a_directory_with_another_campaigns_results_is_refused(one_worker, tmp_path):

@@ -39,7 +39,8 @@ def test_mavsdks_takeoff_and_land_example_waits_for_a_good_global_position_and_h
     a = steps["altitude"]
     assert abs(a["rel_alt"]) < 0.3 and a["amsl"] == pytest.approx(GPS_ORIGIN[2], abs=0.3)
     assert steps["gps_info"] == {"step": "gps_info", "satellites": 12, "fix": "FIX_3D"}
-    assert steps["home"]["lat"] == pytest.approx(GPS_ORIGIN[0], abs=1e-6)
+    # home: where the vehicle stood at its first fix (ArduPilot's), so within the fix's wander too
+    assert steps["home"]["lat"] == pytest.approx(GPS_ORIGIN[0], abs=wander)
     b = steps["battery"]  # the plant's full 3S pack, as MAVSDK reads BATTERY_STATUS
     assert 12.0 < b["voltage"] < 12.6 and b["remaining"] == pytest.approx(100.0, abs=1.0)
     assert steps["climbed"]["rel_alt"] > 2.3

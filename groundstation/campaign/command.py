@@ -36,7 +36,9 @@ def campaign_command(args) -> int:
         raise CampaignError(f"--workers {args.workers} must be at least 1")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    prepare_directory(campaign, out, args.resume)  # refused before anything is said or flown
+    migrated = prepare_directory(campaign, out, args.resume)  # refused before anything is said or flown
+    if migrated:
+        print(f"gcs campaign: {migrated}", file=sys.stderr, flush=True)
     start = time.perf_counter()
     where = f"on {args.scheduler}" if args.scheduler else f"{args.workers or os.cpu_count()} local worker(s)"
     print(

@@ -131,10 +131,20 @@ def run_batch(campaign: Campaign, batch: Batch) -> list[dict]:
     return rows
 
 
-def prepare_directory(campaign: Campaign, out: Path, resume: bool) -> None:
-    """Refuse a directory that holds another campaign's results, or results without --resume."""
+ROWS_VERSION = 2
+"""The version of what a batch's rows hold, in the manifest (``rows``): 1 had no guard columns
+(before the guard flew in campaigns); 2 has them. Bumped whenever the engine's rows change."""
+GUARD_COLUMNS = {"guard_tripped": False, "guard_reason": None, "guard_at_s": None}
+"""The columns version 2 added, and what a flight of version 1 had in them: no trip."""
+
+
+def prepare_directory(campaign: Campaign, out: Path, resume: bool) -> str | None:
+    """Refuse a directory that holds another campaign's results, or results without --resume,
+    or rows of another version that cannot be brought to this one. Rows of version 1 are
+    migrated (the guard columns filled as "no trip"); returns the line that says so, or None."""
     manifest = out / MANIFEST
     fingerprint = campaign.fingerprint()
+    migrated = None
     if manifest.exists():
         try:
             held = json.loads(manifest.read_text(encoding="utf-8"))
@@ -147,12 +157,59 @@ def prepare_directory(campaign: Campaign, out: Path, resume: bool) -> None:
             )
         if not resume:
             raise CampaignError(f"{out}: holds this campaign's results already; add --resume to finish it")
+        migrated = _bring_rows_up_to_date(out, held)
+        if held.get("rows") != ROWS_VERSION:
+            held["rows"] = ROWS_VERSION
+            manifest.write_text(json.dumps(held, indent=1) + "\n", encoding="utf-8")
     elif any(out.glob("batches/*.parquet")) or (out / "flights.parquet").exists():
         raise CampaignError(f"{out}: holds results that are not from a campaign file; choose another --out")
     (out / "batches").mkdir(parents=True, exist_ok=True)
     if not manifest.exists():
-        doc = {"name": campaign.name, "fingerprint": fingerprint, "file": str(campaign.path), "runs": []}
+        doc = {"name": campaign.name, "fingerprint": fingerprint, "rows": ROWS_VERSION, "file": str(campaign.path),
+               "runs": []}  # fmt: skip
         manifest.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    return migrated
+
+
+def _with_guard_columns(row: dict) -> dict:
+    """A version-1 row with the guard's columns where ``flight_rows`` puts them (before success)."""
+    out: dict = {}
+    for key, value in row.items():
+        if key == "success":
+            out.update(GUARD_COLUMNS)
+        out[key] = value
+    return out
+
+
+def _bring_rows_up_to_date(out: Path, held: dict) -> str | None:
+    """Version 1's batches (no guard columns) rewritten with them as "no trip"; a version this
+    code does not know refused in one line. Never two schemas in one directory."""
+    import pyarrow.parquet as pq
+
+    version = held.get("rows")
+    paths = sorted(out.glob("batches/*.parquet"))
+    if version is None:  # written before the manifest said: its columns say
+        version = 2 if paths and set(GUARD_COLUMNS) <= set(pq.read_schema(paths[0]).names) else 1
+    if version == ROWS_VERSION:
+        return None
+    if version != 1:
+        raise CampaignError(
+            f"{out}: its rows are version {version} and this quadsitl writes version {ROWS_VERSION}, which"
+            " cannot be mixed with them; run the campaign again into another --out"
+        )
+    changed = 0
+    for path in paths:
+        table = pq.read_table(path)
+        if set(GUARD_COLUMNS) <= set(table.column_names):
+            continue
+        rows = [_with_guard_columns(row) for row in table.to_pylist()]
+        write_rows(rows, path)
+        changed += 1
+    (out / "flights.parquet").unlink(missing_ok=True)  # written again, whole, at the end
+    return (
+        f"{out}: {changed} batches of rows version 1 brought to version {ROWS_VERSION} (their guard columns"
+        " filled as no trip: the guard did not fly in campaigns then)"
+    )
 
 
 def batch_path(out: Path, batch: Batch) -> Path:

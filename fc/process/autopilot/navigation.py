@@ -109,6 +109,8 @@ class Navigation:
         (``regained``), a hold holds where the vehicle now stops: it drifted meanwhile, level."""
         north, east = jump
         self.nav.shift(north, east)
+        if regained and not self.armed:  # as ArduPilot: home is where the vehicle is at the first fix
+            self.home = self.here()[0:2]
         if self.horizontal_target is not None and self.horizontal_target.position is not None:
             n, e = self.horizontal_target.position
             self.horizontal_target.position = (n + north, e + east)
