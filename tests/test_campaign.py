@@ -200,6 +200,40 @@ def test_an_older_versions_directory_resumes_migrated_and_an_unknown_version_is_
     assert len(refused.stderr.strip().splitlines()) == 1
 
 
+SLOW_LAW = """
+import math
+
+from fc.control.contract import altitude, climb_rate, gravity, mass, target_altitude
+
+NAME = "slow"
+GAINS = {}
+MEMORY = 1
+
+
+def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):
+    spent = 0.0
+    for i in range(WORK):  # about a nanosecond an iteration, compiled
+        spent += math.sin(i * 1e-9)
+    out[0] = mass(vehicle) * (gravity(vehicle) + 4.0 * (target_altitude(setpoint) - altitude(state))
+                              - 4.0 * climb_rate(state)) + 0.0 * spent
+    out[1] = out[2] = out[3] = 0.0
+"""
+
+
+@pytest.mark.parametrize(("work", "refused"), [(30_000_000, True), (10, False)])
+def test_a_law_whose_tick_cannot_meet_grd_budget_ms_is_refused_before_anything_flies(tmp_path, work, refused):
+    (tmp_path / "slow.py").write_text(f"WORK = {work}\n" + SLOW_LAW)
+    path = _write(tmp_path, samples=1, **{'controllers = ["proposed", "nonlinear3"]': 'controllers = ["slow.py"]'})
+    run = _gcs(str(path), "--out", str(tmp_path / "out"), "--workers", "1")
+    if refused:
+        assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1, run.stderr
+        assert "more than fc's GRD_BUDGET_MS (2 ms)" in run.stderr and " h on one core" in run.stderr
+        assert not (tmp_path / "out" / "batches").exists()  # nothing flew
+    else:
+        assert run.returncode == 0, run.stderr
+        assert "slow: tick " in run.stderr and "us at hover" in run.stderr  # the expected time, said first
+
+
 def test_a_directory_with_another_campaigns_results_is_refused(one_worker, tmp_path):
     other = _write(tmp_path, samples=3)
     run = _gcs(str(other), "--out", str(one_worker["out"]), "--resume")

@@ -381,7 +381,37 @@ def smoke_test(law: ControlLaw, values: dict[str, float], vehicle, rate_hz: floa
     compiled = compiled_tick(law)
     if compiled is not py_tick:
         _try_tick(law, compiled, gains, vehicle, rate_hz)
+    TICK_SECONDS[id(law)] = _time_tick(law, compiled, gains, vehicle, rate_hz)
     _SMOKE_TESTED.add(key)
+
+
+TICK_SECONDS: dict[int, float] = {}
+"""The compiled tick's median time at hover (s), by ``id(law)``, measured by ``smoke_test``."""
+TIMING_S = 0.05
+"""How long ``smoke_test`` times a tick for at most (a slow tick is timed once)."""
+
+
+def tick_seconds(law: ControlLaw) -> float | None:
+    """The law's tick time at hover as its smoke test measured it (None before one ran)."""
+    return TICK_SECONDS.get(id(law))
+
+
+def _time_tick(law: ControlLaw, tick: Callable, gains: np.ndarray, vehicle, rate_hz: float) -> float:
+    """The median of the tick's time at hover, over at most 200 calls or ``TIMING_S``."""
+    import time
+
+    from fc.model.signals import hover_state, level_setpoint
+
+    args = (hover_state(1.0), level_setpoint(1.0), np.full(4, vehicle.hover_rotor_speed), gains,
+            np.zeros(max(1, law.memory_size)), 1.0 / rate_hz, vehicle.as_array(), np.zeros(4))  # fmt: skip
+    times = []
+    end = time.perf_counter() + TIMING_S
+    with np.errstate(all="ignore"):
+        while len(times) < 200 and (not times or time.perf_counter() < end):
+            start = time.perf_counter()
+            tick(*args)
+            times.append(time.perf_counter() - start)
+    return float(np.median(times))
 
 
 def _try_tick(law: ControlLaw, tick: Callable, gains: np.ndarray, vehicle, rate_hz: float) -> None:

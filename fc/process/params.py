@@ -150,6 +150,9 @@ SPECS: tuple[ParamSpec, ...] = (
 BY_NAME = {s.name: s for s in SPECS}
 MAX_NAME = 16  # MAVLink param_id is 16 characters
 REARM_PARAMETER = "GRD_REARM"
+TICK_BUDGET_MS = 2.0
+"""GRD_BUDGET_MS's default: a user's law's tick that takes longer trips fc's guard (a campaign
+refuses such a law before it flies: ``groundstation.campaign.spec``)."""
 PLANT_PARAMETERS = ("SIM_WIND_SPD", "SIM_WIND_DIR", "SIM_WIND_TURB")
 """The parameters that are the plant's, not fc's: fc sends them on the plant link (``sitl.wind``)."""
 
@@ -180,7 +183,9 @@ def user_law_specs(law: ControlLaw) -> tuple[ParamSpec, ...]:
             "GRD_ALT_ERR", envelope.altitude_error_max_m, 0.1, 1000.0, "guard envelope: largest altitude error (m)"
         ),
         ParamSpec("GRD_ENV_TIME", envelope.hold_s, 0.0, 10.0, "guard: time outside the envelope before it trips (s)"),
-        ParamSpec("GRD_BUDGET_MS", 2.0, 0.01, 1000.0, "guard: the longest your law's tick may take (ms of wall time)"),
+        ParamSpec(
+            "GRD_BUDGET_MS", TICK_BUDGET_MS, 0.01, 1000.0, "guard: the longest your law's tick may take (ms, wall time)"
+        ),
         ParamSpec(
             REARM_PARAMETER, 0, 0, 1, "write 1: your law flies again after a trip (memory restarted)", integer=True
         ),

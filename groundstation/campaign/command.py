@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fc.control.law_loader import tick_seconds
 from groundstation.campaign import report
 from groundstation.campaign.draws import draw
 from groundstation.campaign.runner import (
@@ -23,7 +24,7 @@ from groundstation.campaign.runner import (
     run,
     stderr_progress,
 )
-from groundstation.campaign.spec import CampaignError, load_campaign
+from groundstation.campaign.spec import CampaignError, load_campaign, ticks_of
 
 
 def campaign_command(args) -> int:
@@ -39,6 +40,17 @@ def campaign_command(args) -> int:
     migrated = prepare_directory(campaign, out, args.resume)  # refused before anything is said or flown
     if migrated:
         print(f"gcs campaign: {migrated}", file=sys.stderr, flush=True)
+    workers = args.workers or os.cpu_count() or 1
+    for law in campaign.laws:  # a user's tick, as its smoke test timed it when the campaign loaded
+        seconds = None if law.builtin else tick_seconds(law)
+        if seconds is not None:
+            ticks = ticks_of(campaign, law)
+            print(
+                f"gcs campaign: {law.name}: tick {seconds * 1e6:.1f} us at hover; its {ticks:,} ticks take about"
+                f" {ticks * seconds / workers:.0f} s of this campaign on {workers} worker(s)",
+                file=sys.stderr,
+                flush=True,
+            )
     start = time.perf_counter()
     where = f"on {args.scheduler}" if args.scheduler else f"{args.workers or os.cpu_count()} local worker(s)"
     print(

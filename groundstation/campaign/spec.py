@@ -20,10 +20,11 @@ from fc.control.contract import ControlLaw
 from fc.control.controllers import controller_names, make_controller
 from fc.control.gain_sets import GAIN_SETS, gain_set
 from fc.control.gains import GainError
-from fc.control.law_loader import LawError, load_law
+from fc.control.law_loader import LawError, load_law, tick_seconds
 from fc.estimation.estimator import ESTIMATOR_NAMES
 from fc.model.vehicle import VehicleParams
 from fc.process.inputs import read_toml
+from fc.process.params import TICK_BUDGET_MS
 from fc.process.profiles import load_profile
 from groundstation.scenario import Scenario, ScenarioError, load_scenario
 
@@ -311,7 +312,23 @@ def load_campaign(path: str | Path) -> Campaign:
             raise fail("controllers", str(exc)) from None
         except (GainError, ValueError) as exc:
             raise fail("rate_hz", f"{law.name}: {exc}") from None
+        seconds = None if law.builtin else tick_seconds(law)
+        if seconds is not None and seconds * 1e3 > TICK_BUDGET_MS:
+            ticks = ticks_of(campaign, law)
+            raise fail(
+                "controllers",
+                f"{law.name}: its tick takes {seconds * 1e3:.1f} ms at hover (timed when it loaded), more than fc's"
+                f" GRD_BUDGET_MS ({TICK_BUDGET_MS:g} ms), so fc's guard would trip it; its"
+                f" {ticks:,} ticks would take {ticks * seconds / 3600:.1f} h on one core. Make it faster first",
+            )
     return campaign
+
+
+def ticks_of(campaign: Campaign, law: ControlLaw) -> int:
+    """How many ticks the campaign flies ``law`` for: every flight of it, every control period."""
+    per_law = campaign.flight_count // len(campaign.controllers)
+    seconds = sum(s.duration for s in campaign.scenarios) / max(len(campaign.scenarios), 1)
+    return round(per_law * seconds * campaign.rate_hz)
 
 
 def _table(table: dict[str, Any], keys: tuple[str, ...], name: str, fail) -> dict[str, float]:
