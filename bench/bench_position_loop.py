@@ -20,16 +20,9 @@ from sitl.inprocess import InProcessVehicle
 def tick_costs(mode: int, seconds: float) -> np.ndarray:
     v = InProcessVehicle("realistic", gcs_socket=False, seed=1)
     ap = v.autopilot
-
-    def command(c: int, *p: float) -> None:
-        ap.handle(mavlink.MAVLink_command_long_message(1, 1, c, 0, *(list(p) + [0.0] * (7 - len(p)))), v.t)
-
-    v.run(3.0)
-    command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4)
-    command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-    command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0)
-    v.run(6.0)
-    command(mavlink.MAV_CMD_DO_SET_MODE, 1, mode)
+    v.run(3.0)  # the EKF converges
+    v.take_off(3.0, settle_s=3.0)
+    v.command(mavlink.MAV_CMD_DO_SET_MODE, 1, mode)
     v.run(1.0)
     costs: list[float] = []
     tick = ap.tick

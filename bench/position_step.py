@@ -18,15 +18,8 @@ STEP_M = 10.0
 def step_figures(profile: str, seed: int = 1) -> tuple[float, float, float]:
     v = InProcessVehicle(profile, gcs_socket=False, seed=seed)
     ap = v.autopilot
-
-    def command(c: int, *p: float) -> None:
-        ap.handle(mavlink.MAVLink_command_long_message(1, 1, c, 0, *(list(p) + [0.0] * (7 - len(p)))), v.t)
-
-    v.run(3.0)
-    command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4)
-    command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-    command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0)
-    v.run(8.0)
+    v.run(3.0)  # the EKF converges
+    v.take_off(5.0, settle_s=3.0)
     start, t0 = v.state[0], v.t
     target = mavlink.MAVLink_set_position_target_local_ned_message(
         0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b110111111000, start + STEP_M, v.state[1], -5.0, 0, 0, 0, 0, 0, 0, 0, 0

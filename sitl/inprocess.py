@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.vehicle import VehicleParams
 from fc.process.autopilot import Autopilot
@@ -113,6 +114,25 @@ class InProcessVehicle:
         if out:
             self.on_send(out)
         self.plant.step()
+
+    def command(self, command: int, *params: float) -> int:
+        """A COMMAND_LONG handed to the autopilot now, as a ground station sends it; its result."""
+        p = [*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0][:7]
+        self.autopilot.handle(mavlink.MAVLink_command_long_message(1, 1, command, 0, *p), self.t)
+        acks = [m for m in self.autopilot.replies if m.get_type() == "COMMAND_ACK" and m.command == command]
+        return acks[-1].result if acks else -1
+
+    def take_off(self, altitude: float, settle_s: float = 2.0) -> None:
+        """GUIDED, armed, NAV_TAKEOFF to ``altitude`` (m), then ``settle_s`` of hover."""
+        for command, params in (
+            (mavlink.MAV_CMD_DO_SET_MODE, (1, 4)),
+            (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,)),
+            (mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, 0, 0, 0, altitude)),
+        ):
+            result = self.command(command, *params)
+            if result != mavlink.MAV_RESULT_ACCEPTED:
+                raise RuntimeError(f"command {command} refused ({result}): {self.lines[-1:]}")
+        self.run(altitude / self.autopilot.params["TKOFF_SPEED"] + settle_s)
 
     def service_gcs(self) -> None:
         """Every datagram waiting on the GCS socket, parsed and handled now."""
