@@ -220,6 +220,41 @@ def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):
 """
 
 
+RAISING_LAW = """
+from fc.control.contract import altitude, climb_rate, gravity, mass, target_altitude
+
+NAME = "newcomer"
+GAINS = {}
+MEMORY = 1  # its clock
+
+
+def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):
+    memory[0] += dt
+    out[0] = mass(vehicle) * (gravity(vehicle) + 4.0 * (target_altitude(setpoint) - altitude(state))
+                              - 4.0 * climb_rate(state))
+    out[1] = out[2] = out[3] = 0.0
+    if memory[0] > 1.0:
+        raise ValueError("newcomer law gave up")
+"""
+
+
+def test_a_law_that_raises_in_a_worker_is_one_line_on_the_terminal_and_its_traceback_goes_to_a_log(tmp_path):
+    """Issue 24's report: the law raised inside a Dask worker, which printed a traceback. Now the
+    terminal gets one line that names the batch, the law, the error and the log; the traceback is
+    in the log. (The engine does not yet hand such a flight to the guard: the batch fails.)"""
+    (tmp_path / "newcomer.py").write_text(RAISING_LAW)
+    path = _write(tmp_path, samples=2, **{'controllers = ["proposed", "nonlinear3"]': 'controllers = ["newcomer.py"]'})
+    run = _gcs(str(path), "--out", str(tmp_path / "out"), "--workers", "1")
+    assert run.returncode == 2, run.stderr
+    assert "Traceback" not in run.stderr, run.stderr
+    (line,) = [x for x in run.stderr.splitlines() if "newcomer law gave up" in x]
+    log = tmp_path / "out" / "errors.log"
+    assert "batch 0 (short-roll, newcomer)" in line and "ValueError" in line and str(log) in line
+    assert "--resume" in line
+    text = log.read_text()
+    assert "Traceback" in text and "newcomer law gave up" in text
+
+
 @pytest.mark.parametrize(("work", "refused"), [(30_000_000, True), (10, False)])
 def test_a_law_whose_tick_cannot_meet_grd_budget_ms_is_refused_before_anything_flies(tmp_path, work, refused):
     (tmp_path / "slow.py").write_text(f"WORK = {work}\n" + SLOW_LAW)

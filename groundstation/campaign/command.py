@@ -47,7 +47,7 @@ def campaign_command(args) -> int:
             ticks = ticks_of(campaign, law)
             print(
                 f"gcs campaign: {law.name}: tick {seconds * 1e6:.1f} us at hover; its {ticks:,} ticks take about"
-                f" {ticks * seconds / workers:.0f} s of this campaign on {workers} worker(s)",
+                f" {ticks * seconds / workers:.2g} s of this campaign on {workers} worker(s)",
                 file=sys.stderr,
                 flush=True,
             )

@@ -15,6 +15,7 @@ import math
 import os
 import sys
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +32,8 @@ from sitl.batch import AIR_SIZE, CHANNELS, METRICS
 TASK_VEHICLE_STEPS = 4_000_000
 """About 4-8 s of work per task on one core: Dask's overhead per task stays small."""
 MANIFEST = "campaign.json"
+ERRORS_LOG = "errors.log"
+"""Where a failed batch's traceback goes (the terminal gets one line that names this file)."""
 LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False}
 """The local cluster's workers do not run Dask's statistical profiler: it samples every worker
 thread's stack every 10 ms for a dashboard that gcs campaign does not start, on the cores the
@@ -90,6 +93,37 @@ def fly_truths(
         gains=campaign.gains(controller),
         estimator=campaign.estimator,
         band_floor=campaign.band_floor,
+    )
+
+
+@dataclass(frozen=True)
+class BatchFailure:
+    """What a batch that raised sends home from its worker: one line, and the traceback for the log
+    (a worker that raised would print the traceback itself, and Dask would retry it for nothing)."""
+
+    line: str
+    traceback: str
+
+
+def run_batch_reported(campaign: Campaign, batch: Batch) -> list[dict] | BatchFailure:
+    """``run_batch``, with an exception brought home as a ``BatchFailure``."""
+    try:
+        return run_batch(campaign, batch)
+    except Exception as exc:  # a law's error, a missing file: the user's to fix, said in one line
+        text = " ".join(str(exc).split()) or "(no message)"
+        return BatchFailure(f"{type(exc).__name__}: {text}", traceback.format_exc())
+
+
+def _failed(campaign: Campaign, out: Path, batch: Batch, failure: BatchFailure) -> CampaignError:
+    """The one line of a failed batch; its traceback appended to ``out/errors.log``."""
+    log = out / ERRORS_LOG
+    first = campaign.flight(batch.flights[0])
+    where = f"batch {batch.index} ({campaign.scenarios[first.scenario].name}, {first.controller})"
+    with log.open("a", encoding="utf-8") as f:
+        f.write(f"--- {where}, flights {batch.flights[0]}-{batch.flights[-1]}\n{failure.traceback}\n")
+    return CampaignError(
+        f"{where}: {failure.line} (the traceback is in {log}); the other batches stopped, and --resume flies"
+        " what is missing"
     )
 
 
@@ -277,11 +311,22 @@ def run(
     try:
         n_workers = len(client.scheduler_info()["workers"])
         futures = {
-            client.submit(run_batch, campaign, b, key=f"quadsitl-{campaign.fingerprint()}-{b.index}", retries=3): b
+            client.submit(
+                run_batch_reported, campaign, b, key=f"quadsitl-{campaign.fingerprint()}-{b.index}", retries=3
+            ): b
             for b in todo
         }
         for future in as_completed(futures):
-            write_rows(future.result(), batch_path(out, futures[future]))
+            rows, batch = future.result(), futures[future]
+            if isinstance(rows, BatchFailure):
+                raise _failed(campaign, out, batch, rows)
+            path = batch_path(out, batch)
+            try:
+                write_rows(rows, path)
+            except OSError as exc:  # a full disk, a directory gone
+                raise CampaignError(
+                    f"cannot write {path}: {exc.strerror or exc}; make room and run again with --resume"
+                ) from None
             done += 1
             if progress:
                 progress(done, total)
