@@ -64,8 +64,10 @@ G_ON, G_TILT_MAX_DEG, G_RATE_MAX_DPS, G_ALT_ERR_M, G_HOLD_S = range(5)
 GUARD_SIZE = 5
 GUARD_NONE, GUARD_TILT, GUARD_RATE, GUARD_ALTITUDE = ENVELOPE_OK, ENVELOPE_TILT, ENVELOPE_RATE, ENVELOPE_ALTITUDE
 GUARD_NOT_FINITE = 4
+GUARD_RAISED = 5
 GUARD_REASONS = {
     GUARD_NOT_FINITE: "tick returned a non-finite wrench",
+    GUARD_RAISED: "raised (the engine's compiled code keeps no message: fly the law in gcs sim to read it)",
     GUARD_TILT: "left the envelope (tilt)",
     GUARD_RATE: "left the envelope (body rate)",
     GUARD_ALTITUDE: "left the envelope (altitude error)",
@@ -351,7 +353,7 @@ def fly_batch(
         if guarding:
             # numba's SSA check is pedantic about the fallback's tick inlined into a branch of the
             # loop ("variable ... is not in scope"); the code is right (tests/test_user_controller)
-            warnings.filterwarnings("ignore", message="variable .* is not in scope")
+            warnings.filterwarnings("ignore", message=r".*variable .* is not in scope")  # after its ANSI bold
         return loop(
             gains,
             nominal_vp,
@@ -571,8 +573,14 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None) -> Callab
                     if outside != GUARD_NONE and outside_s >= guard[G_HOLD_S] - 1e-12:
                         guard_code, guard_at = outside, t + dt  # in ticks flown, as the guard's clock
                     else:
-                        tick(xc, c, last, gains, memory, dt, nominal_vp, wrench)
-                        if not math.isfinite(wrench[0] + wrench[1] + wrench[2] + wrench[3]):
+                        raised = False
+                        try:  # a guarded tick is a call (engine_tick(law, called=True)): numba catches what it raises
+                            tick(xc, c, last, gains, memory, dt, nominal_vp, wrench)
+                        except Exception:  # numba binds no exception object: the code says what happened
+                            raised = True
+                        if raised:
+                            guard_code, guard_at = GUARD_RAISED, t + dt
+                        elif not math.isfinite(wrench[0] + wrench[1] + wrench[2] + wrench[3]):
                             guard_code, guard_at = GUARD_NOT_FINITE, t + dt
                     if guard_code != GUARD_NONE:
                         fallback_tick(xc, c, last, fallback_gains, memory, dt, nominal_vp, wrench)

@@ -238,21 +238,43 @@ def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):
 """
 
 
-def test_a_law_that_raises_in_a_worker_is_one_line_on_the_terminal_and_its_traceback_goes_to_a_log(tmp_path):
-    """Issue 24's report: the law raised inside a Dask worker, which printed a traceback. Now the
-    terminal gets one line that names the batch, the law, the error and the log; the traceback is
-    in the log. (The engine does not yet hand such a flight to the guard: the batch fails.)"""
+def test_a_law_that_raises_after_1_s_is_a_guard_trip_and_the_campaign_completes(tmp_path):
+    """Issue 24's report: a law that raised after its first second ended a 12-flight campaign
+    (a worker's traceback, then exit 2). Now the raise hands each flight to the trusted law on that
+    tick, as a NaN does, and flights.parquet says so."""
     (tmp_path / "newcomer.py").write_text(RAISING_LAW)
     path = _write(tmp_path, samples=2, **{'controllers = ["proposed", "nonlinear3"]': 'controllers = ["newcomer.py"]'})
     run = _gcs(str(path), "--out", str(tmp_path / "out"), "--workers", "1")
-    assert run.returncode == 2, run.stderr
-    assert "Traceback" not in run.stderr, run.stderr
-    (line,) = [x for x in run.stderr.splitlines() if "newcomer law gave up" in x]
-    log = tmp_path / "out" / "errors.log"
-    assert "batch 0 (short-roll, newcomer)" in line and "ValueError" in line and str(log) in line
-    assert "--resume" in line
-    text = log.read_text()
-    assert "Traceback" in text and "newcomer law gave up" in text
+    assert run.returncode == 0, run.stderr
+    assert "Traceback" not in run.stderr and "Warning" not in run.stderr, run.stderr
+    flights = pq.read_table(tmp_path / "out" / "flights.parquet").to_pydict()
+    assert len(flights["flight"]) == 6 and all(flights["guard_tripped"])
+    assert all(reason.startswith("raised") for reason in flights["guard_reason"])
+    assert all(1.0 < at <= 1.0 + 2.0 / 4000 for at in flights["guard_at_s"])  # on the tick that raised
+    assert not any(flights["diverged"])  # the trusted law flew on
+
+
+def test_a_batch_that_fails_in_a_worker_is_one_line_and_its_traceback_goes_to_a_log(tmp_path, monkeypatch):
+    """What a worker sends home when a batch raises (a missing file, a bug): one line that names
+    the batch, the law, the error and the log, as the local errors are said; the traceback in the log."""
+    from groundstation.campaign import runner
+    from groundstation.campaign.spec import CampaignError, load_campaign
+
+    campaign = load_campaign(_write(tmp_path, samples=2))
+    batch = runner.batches(campaign)[1]
+
+    def broken(campaign, batch):
+        raise FileNotFoundError(2, "No such file or directory", "short-roll.toml")
+
+    monkeypatch.setattr(runner, "run_batch", broken)
+    failure = runner.run_batch_reported(campaign, batch)
+    assert isinstance(failure, runner.BatchFailure)
+    error = runner._failed(campaign, tmp_path, batch, failure)
+    assert isinstance(error, CampaignError) and "\n" not in str(error)
+    assert str(error).startswith("batch 1 (short-roll, proposed): FileNotFoundError:")
+    assert str(tmp_path / "errors.log") in str(error) and "--resume" in str(error)
+    log = (tmp_path / "errors.log").read_text()
+    assert "Traceback" in log and "No such file or directory" in log
 
 
 @pytest.mark.parametrize(("work", "refused"), [(30_000_000, True), (10, False)])

@@ -326,10 +326,16 @@ def _register_law(law: ControlLaw) -> None:
     _register_jitable(py_tick)
 
 
-def engine_tick(law: ControlLaw) -> Callable:
+def engine_tick(law: ControlLaw, called: bool = False) -> Callable:
     """The tick as the batched engine inlines it: a plain function numba knows (a dispatcher in
-    the engine's closure would key numba's cache by a random id, so it would never be reused)."""
+    the engine's closure would key numba's cache by a random id, so it would never be reused).
+
+    ``called``: the tick as a call the engine does not inline, for a guarded law. numba's
+    try/except catches what a called function raises, not what is inlined into the try; so the
+    guard sees a raise as a trip. A function of the law's own module, so the cache keys it by name."""
     _register_law(law)
+    if called:
+        return _called_tick(law)
     py_tick = getattr(law.tick, "py_func", law.tick)
     if py_tick is not law.tick:
         # a compiled tick (the built-ins'): its module's name for it is the dispatcher, so the plain
@@ -340,6 +346,22 @@ def engine_tick(law: ControlLaw) -> Callable:
         setattr(module, alias, py_tick)
         py_tick.__qualname__ = alias
     return py_tick
+
+
+def _called_tick(law: ControlLaw) -> Callable:
+    py_tick = getattr(law.tick, "py_func", law.tick)
+    module = sys.modules[py_tick.__module__]
+    name = f"_quadsitl_called_{py_tick.__name__}"
+    if name not in vars(module):
+        arguments = "x, sp, w, gains, memory, dt, vp, out"
+        source = f"def {name}({arguments}):\n    {py_tick.__name__}({arguments})\n"
+        if not hasattr(module, py_tick.__name__):  # an aliased built-in: call it by its alias
+            setattr(module, py_tick.__name__, py_tick)
+        exec(compile(source, getattr(module, "__file__", "<law>") or "<law>", "exec"), vars(module))
+        from numba.extending import register_jitable
+
+        register_jitable(inline="never")(vars(module)[name])
+    return vars(module)[name]
 
 
 _COMPILED: dict[int, Callable] = {}

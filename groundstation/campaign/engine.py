@@ -234,7 +234,7 @@ def fly(
         fallback = (engine_tick(trusted.law), trusted.gain_array)
         tau = max(tau, trusted.climb_time_constant)  # as GuardedController's
     flown = fly_batch(
-        engine_tick(controller.law),
+        engine_tick(controller.law, called=guard is not None),
         controller.law.memory_size,
         controller.gain_array,
         nominal.as_array(),
