@@ -5,7 +5,6 @@ on fc's GCS port: GUIDED, arm, NAV_TAKEOFF, then each way of saying where to go.
 from __future__ import annotations
 
 import math
-import time
 
 from gcs_script import ScriptedGcs, fc_process, mavlink
 from test_qgc_connect import _ack, _wait
@@ -18,12 +17,6 @@ POSITION_MASK = 0b0000111111111000  # DroneKit's goto_position_target_local_ned:
 
 def _position(g: ScriptedGcs):
     return _wait(g, "LOCAL_POSITION_NED")
-
-
-def _hold(g: ScriptedGcs, seconds: float) -> None:
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        _wait(g, "HEARTBEAT", timeout=2.0)
 
 
 def test_dronekits_simple_goto_send_ned_velocity_and_goto_position_target_local_ned_fly(tmp_path):
@@ -49,12 +42,13 @@ def test_dronekits_simple_goto_send_ned_velocity_and_goto_position_target_local_
             _wait(g, "LOCAL_POSITION_NED", lambda m: math.hypot(m.vx, m.vy) < 0.2, timeout=40)  # there, at rest
             # send_ned_velocity(0, 2, 0, 4): the same message once a second for 4 s (2 m/s east)
             before = _position(g)
-            for _ in range(4):
+            t0 = before.time_boot_ms
+            for second in range(4):  # once a second of the vehicle's clock, whatever the host's load
                 g.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, VELOCITY_MASK,
                                                          0, 0, 0, 0, 2.0, 0, 0, 0, 0, 0, 0)  # fmt: skip
-                _hold(g, 0.25)  # 1 s of vehicle time at --speedup 4
-            _hold(g, 2.0)  # 8 s: it stops after GUID_TIMEOUT (3 s) and holds
-            after = _position(g)
+                _wait(g, "LOCAL_POSITION_NED", lambda m, s=second: m.time_boot_ms >= t0 + 1000 * (s + 1), timeout=10)
+            # it stops GUID_TIMEOUT (3 s) after the last message, then holds
+            after = _wait(g, "LOCAL_POSITION_NED", lambda m: m.time_boot_ms >= t0 + 10_000, timeout=20)
             # goto_position_target_local_ned(-5, -5, -5)
             g.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, POSITION_MASK,
                                                      -5.0, -5.0, -5.0, 0, 0, 0, 0, 0, 0, 0, 0)  # fmt: skip
@@ -64,7 +58,8 @@ def test_dronekits_simple_goto_send_ned_velocity_and_goto_position_target_local_
             g.close()
     assert goto_ack.type == mavlink.MAV_MISSION_ACCEPTED and -reached.z > 5.0
     moved_east = after.y - before.y
-    # 2 m/s for the 4 s of messages and the 3 s of GUID_TIMEOUT after the last, as ArduCopter flies it: 14 m
-    assert 11.0 < moved_east < 18.0 and abs(after.x - before.x) < 1.5, (moved_east, after.x - before.x)
+    # 2 m/s from the first message to GUID_TIMEOUT (3 s) after the last (at 3 s), as ArduCopter flies it:
+    # 12 m, less the speeding up and plus the stopping (each 0.7 m at MPC_ACC_HOR)
+    assert 10.5 < moved_east < 13.5 and abs(after.x - before.x) < 1.0, (moved_east, after.x - before.x)
     assert abs(after.vy) < 0.3  # stopped after GUID_TIMEOUT
     assert abs(back.z + 5.0) < 0.5 and mode == 4  # still GUIDED: an ArduCopter position target holds
