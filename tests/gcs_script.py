@@ -72,7 +72,8 @@ class ScriptedGcs:
         self.t = 0.0
         self.log: list = []  # (vehicle time, message)
         self.statustexts: list[str] = []
-        self._last_heartbeat = -math.inf
+        self._last_heartbeat = -math.inf  # vehicle time (fly)
+        self._wall_heartbeat = -math.inf  # wall time (wait_for)
         self.heartbeats = True
 
     @property
@@ -87,11 +88,15 @@ class ScriptedGcs:
             else:
                 self.statustexts.append(msg.text)
 
-    def wait_for(self, kind: str, timeout: float = 10.0, condition: Callable | None = None):
-        """Next message of ``kind`` (wall-clock timeout, for the non-synced parts)."""
+    def wait_for(self, kind: str, timeout: float = 10.0, condition: Callable | None = None, heartbeat: bool = False):
+        """Next message of ``kind`` (wall-clock timeout, for the non-synced parts); ``heartbeat``:
+        send a ground station's heartbeat twice a second meanwhile, as QGroundControl does."""
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            msg = self.conn.recv_match(blocking=True, timeout=0.2)
+            if heartbeat and time.monotonic() - self._wall_heartbeat >= 0.5:
+                self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                self._wall_heartbeat = time.monotonic()
+            msg = self.conn.recv_match(blocking=True, timeout=0.1 if heartbeat else 0.2)
             if msg is None:
                 continue
             self._record(msg)

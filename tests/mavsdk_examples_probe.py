@@ -105,34 +105,28 @@ async def _offboard_from_the_ground(drone, setpoint) -> None:
     await drone.offboard.start()
 
 
+async def _offboard_velocity(drone, send, make) -> None:
+    """The velocity examples' shape: from the ground, up at 2 m/s for 2 s, 2 m/s horizontally for
+    3 s, stop; ``send`` is the offboard setter, ``make(forward_or_east, up)`` its setpoint."""
+    await _offboard_from_the_ground(drone, send(make(0.0, 0.0)))
+    start = await _ned(drone)
+    say(step="start", north=start.north_m, east=start.east_m)
+    for horizontal, up, seconds in ((0.0, 2.0, 2.0), (2.0, 0.0, 3.0), (0.0, 0.0, 3.0)):
+        await send(make(horizontal, up))
+        await asyncio.sleep(seconds)
+    await _report(drone, "there")
+    await drone.offboard.stop()
+    await _down(drone)
+
+
 async def offboard_velocity_body(drone) -> None:
-    await _offboard_from_the_ground(drone, drone.offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0)))
-    start = await _ned(drone)
-    say(step="start", north=start.north_m, east=start.east_m)
-    await drone.offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, -2.0, 0.0))  # climb
-    await asyncio.sleep(2.0)
-    await drone.offboard.set_velocity_body(VelocityBodyYawspeed(2.0, 0.0, 0.0, 0.0))  # forward
-    await asyncio.sleep(3.0)
-    await drone.offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0))
-    await asyncio.sleep(3.0)
-    await _report(drone, "there")
-    await drone.offboard.stop()
-    await _down(drone)
+    await _offboard_velocity(drone, drone.offboard.set_velocity_body,
+                             lambda forward, up: VelocityBodyYawspeed(forward, 0.0, -up, 0.0))  # fmt: skip
 
 
-async def offboard_velocity_ned(drone) -> None:
-    await _offboard_from_the_ground(drone, drone.offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0)))
-    start = await _ned(drone)
-    say(step="start", north=start.north_m, east=start.east_m)
-    await drone.offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, -2.0, 0.0))  # up
-    await asyncio.sleep(2.0)
-    await drone.offboard.set_velocity_ned(VelocityNedYaw(0.0, 2.0, 0.0, 90.0))  # east, facing east
-    await asyncio.sleep(3.0)
-    await drone.offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 90.0))
-    await asyncio.sleep(3.0)
-    await _report(drone, "there")
-    await drone.offboard.stop()
-    await _down(drone)
+async def offboard_velocity_ned(drone) -> None:  # east, facing east throughout
+    await _offboard_velocity(drone, drone.offboard.set_velocity_ned,
+                             lambda east, up: VelocityNedYaw(0.0, east, -up, 90.0))  # fmt: skip
 
 
 async def return_to_launch(drone) -> None:

@@ -22,7 +22,6 @@ def _position(g: ScriptedGcs):
 def test_dronekits_simple_goto_send_ned_velocity_and_goto_position_target_local_ned_fly(tmp_path):
     with fc_process("--speedup", "4") as (_fc, port):
         g = ScriptedGcs(port)
-        g.hb_sent = -math.inf
         try:
             _wait(g, "HEARTBEAT", timeout=60)
             g.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4)  # vehicle.mode = VehicleMode("GUIDED")

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import struct
-import time
 
 from gcs_script import ScriptedGcs, fc_process, mavlink
 
@@ -28,19 +27,8 @@ QGC_READS = (
 
 
 def _wait(g: ScriptedGcs, kind: str, condition=None, timeout: float = ANSWER_S):
-    """The next ``kind`` (with ``condition``), sending QGroundControl's 1 Hz heartbeat meanwhile."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if time.monotonic() - g.hb_sent >= 0.5:
-            g.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            g.hb_sent = time.monotonic()
-        msg = g.conn.recv_match(blocking=True, timeout=0.1)
-        if msg is None:
-            continue
-        g._record(msg)
-        if msg.get_type() == kind and (condition is None or condition(msg)):
-            return msg
-    raise AssertionError(f"no {kind} within {timeout} s")
+    """The next ``kind`` (with ``condition``), sending QGroundControl's heartbeat meanwhile."""
+    return g.wait_for(kind, timeout, condition, heartbeat=True)
 
 
 def _ack(g: ScriptedGcs, command: int, timeout: float = ANSWER_S):
@@ -62,7 +50,6 @@ def _ftp_open_param_pck(g: ScriptedGcs, seq: int):
 def test_qgroundcontrols_connect_sequence_is_answered_at_once_with_every_parameter_and_no_warning():
     with fc_process("--speedup", "4") as (_fc, port):
         g = ScriptedGcs(port)
-        g.hb_sent = -math.inf
         try:
             _wait(g, "HEARTBEAT", lambda m: m.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, timeout=60)
             start = len(g.log)
@@ -114,7 +101,6 @@ def test_qgroundcontrols_connect_sequence_is_answered_at_once_with_every_paramet
 def test_qgroundcontrols_guided_actions_take_off_go_to_change_altitude_rtl_and_land():
     with fc_process("--speedup", "4") as (_fc, port):
         g = ScriptedGcs(port)
-        g.hb_sent = -math.inf
         try:
             _wait(g, "HEARTBEAT", timeout=60)
             # Takeoff: GUIDED, arm (retried until the EKF has converged), NAV_TAKEOFF

@@ -36,6 +36,10 @@ EVENT_TEXT = {
     ekf.EV_BARO_OK: "EKF: baro back, height from the baro",
     ekf.EV_FILTER_RESET: "EKF: filter restarted (its state was not finite)",
 }
+POSITION_RESET = ekf.EV_POS_RESET
+"""The event of a position estimate reset to GPS (the navigator moves its targets with it)."""
+POSITION_REGAINED = ekf.EV_GPS_START
+"""The event of GPS aiding starting (again): the position is known from here."""
 BAD_DATA_EVENTS = (
     ekf.EV_BAD_IMU | ekf.EV_BAD_MAG | ekf.EV_BAD_BARO | ekf.EV_GPS_GLITCH | ekf.EV_GPS_GLITCH_CLEARED | ekf.EV_GPS_LOST
     | ekf.EV_BARO_STUCK
@@ -130,6 +134,7 @@ class Estimator:
         self._last_gyro = np.zeros(3)
         self._last_accel = np.array([0.0, 0.0, -g])
         self._mahony_events = 0
+        self.last_events = 0  # the event bits the last drain_events read (what the sentences say, as bits)
         self.memory = np.zeros(1)
         self.reset()
         self._warm_up()
@@ -285,6 +290,7 @@ class Estimator:
             self.memory[ekf.K_EVENTS] = 0.0
         else:
             bits, self._mahony_events = self._mahony_events, 0
+        self.last_events = bits
         if not bits:  # every frame of fc's loop asks: nothing to build then
             return []
         return [(text.replace("EKF: ", "estimator: ") if self.kind != EST_EKF else text, bool(bit & WARNINGS))

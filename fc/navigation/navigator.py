@@ -70,7 +70,7 @@ class Navigator:
     def hold(self, altitude: float, yaw: float | None, t: float) -> None:
         """Brake, then hold where the vehicle stops, at ``altitude``."""
         self.task, self.phase = "hold", "brake"
-        self.target = Target(None, altitude=altitude, yaw=yaw, t=t, label="hold")
+        self.target = Target(None, altitude=altitude, yaw=yaw, t=t)
 
     def go_to(
         self,
@@ -79,10 +79,9 @@ class Navigator:
         t: float,
         speed: float | None = None,
         yaw: float | None = None,
-        label: str = "go-to",
     ) -> None:
         self.task, self.phase = "goto", ""
-        self.target = Target(tuple(north_east), altitude=altitude, yaw=yaw, t=t, label=label,
+        self.target = Target(tuple(north_east), altitude=altitude, yaw=yaw, t=t,
                              speed=self.speed if speed is None else speed)  # fmt: skip
 
     def follow(self, target: Target) -> None:
@@ -132,25 +131,24 @@ class Navigator:
         # as ArduCopter's RTL: at least RTL_ALT, and a metre under the altitude fence (a breach returns lower)
         altitude = min(max(self.limits.rtl_altitude, here[2]), self.ceiling - 1.0)
         self.phase, self.phase_t = "climb", t
-        self.target = Target((here[0], here[1]), altitude=altitude, t=t, label="RTL: climb")
+        self.target = Target((here[0], here[1]), altitude=altitude, t=t)
         verb = "climbing" if altitude >= here[2] else "descending"
         self.events.append(f"RTL: {verb} to {altitude:.1f} m, then home")
 
-    def _rtl_step(self, t: float, p: tuple[float, float, float], v: tuple[float, float, float]) -> bool:
-        """One tick of RTL; True when it has landed (the autopilot disarms)."""
+    def _rtl_step(self, t: float, p: tuple[float, float, float], v: tuple[float, float, float]) -> None:
+        """One tick of RTL: climb, return, then land (the autopilot disarms on the ground)."""
         target = self.target
         if self.phase == "climb" and abs(p[2] - target.altitude) <= ALTITUDE_REACHED_M:
             self.phase = "return"
-            self.target = replace(target, position=self.home, speed=self.speed, label="RTL: return")
+            self.target = replace(target, position=self.home, speed=self.speed)
         elif self.phase == "return":
             away = math.hypot(p[0] - self.home[0], p[1] - self.home[1])
             if away <= HOME_REACHED_M and math.hypot(v[0], v[1]) <= ARRIVED_SPEED_MPS:
                 self.phase = "land"
-                self.target = replace(target, land=True, label="RTL: land")
+                self.target = replace(target, land=True)
                 self.events.append("RTL: home, landing")
                 if self.task == "mission":  # a mission's RTL item is reached when it lands
                     self.reached.append(self.plan[self.index].seq)
-        return False
 
     # -- missions ----------------------------------------------------------------------------
 
@@ -176,11 +174,11 @@ class Navigator:
             if item.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
                 self._rtl_start(here, t)
             elif item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
-                self.target = Target((here[0], here[1]), altitude=max(altitude, here[2]), t=t, label="takeoff")
+                self.target = Target((here[0], here[1]), altitude=max(altitude, here[2]), t=t)
             else:
                 if item.command == mavlink.MAV_CMD_NAV_LAND and item.here:
                     altitude = here[2]
-                self.target = Target((north, east), altitude=altitude, speed=self.speed, t=t, label=item.name)
+                self.target = Target((north, east), altitude=altitude, speed=self.speed, t=t)
             self.events.append(f"mission: item {item.seq} {item.name}")
             return
         self._finish(here, t)
@@ -190,7 +188,7 @@ class Navigator:
         position = (here[0], here[1]) if self.target is None else self.target.position
         altitude = here[2] if self.target is None or self.target.altitude is None else self.target.altitude
         self.task, self.phase = "hold", "hold"
-        self.target = Target(position, altitude=altitude, t=t, label="hold")
+        self.target = Target(position, altitude=altitude, t=t)
 
     def _mission_step(self, t: float, p: tuple[float, float, float], v: tuple[float, float, float]) -> None:
         item = self.plan[self.index]
@@ -212,7 +210,7 @@ class Navigator:
                 self.reached.append(item.seq)
                 if c == mavlink.MAV_CMD_NAV_LAND:
                     self.phase = "land"
-                    self.target = replace(target, land=True, label="mission: land")
+                    self.target = replace(target, land=True)
                     return
                 self.phase, self.phase_t = "wait", t
         if self.phase == "wait":

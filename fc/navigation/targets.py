@@ -17,7 +17,7 @@ SET_POSITION_TARGET_LOCAL_NED:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -53,7 +53,6 @@ class Target:
     t: float = 0.0  # when it was set
     expires_s: float = math.inf  # a velocity or acceleration target older than this stops (GUID_TIMEOUT)
     land: bool = False  # descend at LAND_SPEED onto the position, and disarm on the ground
-    label: str = field(default="", compare=False)
 
     @property
     def moving(self) -> bool:

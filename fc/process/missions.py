@@ -49,8 +49,6 @@ MESSAGES = (
     "MISSION_ACK",
 )
 """Every mission message the autopilot hands to ``MissionStore.handle``."""
-REFUSED = ("mission upload refused", "mission: no item")
-"""How the events that refuse a request begin: the autopilot counts them (RJ_MISSION)."""
 
 
 @dataclass
@@ -83,7 +81,8 @@ class MissionStore:
         self.upload: Upload | None = None
         self.changed = False  # a new plan or current item: MISSION_CURRENT goes out now
         self.complete = False  # AUTO reached the last item (MISSION_CURRENT's MISSION_STATE_COMPLETE)
-        self.events: list[str] = []
+        self.events: list[str] = []  # what happened, to say
+        self.refused: list[str] = []  # requests refused, to count (RJ_MISSION) and say at a bounded rate
 
     def flight_plan(self) -> tuple[list[MissionItem], int]:
         """The mission and the index of its first item to fly (1 when item 0 is home)."""
@@ -113,7 +112,7 @@ class MissionStore:
             return [self._ack(to, ACCEPTED, mission_type)]
         if kind == "MISSION_SET_CURRENT":
             if not 0 <= msg.seq < len(self.plans[MISSION]):
-                self.events.append(f"mission: no item {msg.seq} to make current")
+                self.refused.append(f"mission: no item {msg.seq} to make current")
                 return []
             self.current, self.changed = msg.seq, True
             return []
@@ -168,7 +167,7 @@ class MissionStore:
             result = mavlink.MAV_MISSION_INVALID
         if result != ACCEPTED:
             self.upload = None
-            self.events.append(f"mission upload refused at item {msg.seq}: {_result_name(result)}")
+            self.refused.append(f"mission upload refused at item {msg.seq}: {_result_name(result)}")
             return [self._ack(to, result, mission_type)]
         up.items.append(item)
         up.asked_t, up.retries = t, 0

@@ -20,7 +20,7 @@ from fc.control.controllers import make_controller
 from fc.control.flight_controller import FlightController
 from fc.control.gains import GainError
 from fc.control.guard import Envelope, GuardedController, GuardState
-from fc.estimation.estimator import Estimator, SensorFigures
+from fc.estimation.estimator import POSITION_REGAINED, POSITION_RESET, Estimator, SensorFigures
 from fc.model.frames import quat_to_euler, quat_to_rotation
 from fc.model.signals import SETPOINT_SIZE
 from fc.model.vehicle import VehicleParams
@@ -46,7 +46,6 @@ from fc.process.autopilot.streams import Streams
 from fc.process.dialects import DIALECTS, Dialect
 from fc.process.loop_health import LoopHealth
 from fc.process.missions import MESSAGES as MISSION_MESSAGES
-from fc.process.missions import REFUSED as REFUSED_MISSION
 from fc.process.missions import MissionStore
 from fc.process.modes import ALT_HOLD, AUTO, LAND, MODE_NAMES, RTL
 from fc.process.params import CONTROLLER_BY_INDEX, PLANT_PARAMETERS, REARM_PARAMETER, ParamTable, gains_for
@@ -246,10 +245,10 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
         )
         for text, warning in self.estimator.drain_events():
             self._event(text, mavlink.MAV_SEVERITY_WARNING if warning else mavlink.MAV_SEVERITY_INFO)
-            if "position reset" in text or "aiding started" in text:
-                after = self.estimator.north_east
-                jump = (after[0] - before[0], after[1] - before[1])
-                self._position_reset(jump, regained="aiding started" in text)
+        events = self.estimator.last_events
+        if events & (POSITION_RESET | POSITION_REGAINED):
+            after = self.estimator.north_east
+            self._position_reset((after[0] - before[0], after[1] - before[1]), bool(events & POSITION_REGAINED))
         self._on_plant_extras(frame, t)
 
     def _on_plant_extras(self, frame: SensorInput, t: float) -> None:
@@ -411,11 +410,10 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
 
     def _mission_events(self, t: float = 0.0) -> None:
         for text in self.missions.events:
-            if text.startswith(REFUSED_MISSION):  # counted, and said at a bounded rate
-                self.refusals.refuse("RJ_MISSION", text, t)
-            else:
-                self._event(text)
-        self.missions.events = []
+            self._event(text)
+        for text in self.missions.refused:
+            self.refusals.refuse("RJ_MISSION", text, t)
+        self.missions.events, self.missions.refused = [], []
         if self.missions.changed:
             self.missions.changed = False
             self.outbox.append(self._build("MISSION_CURRENT", 0.0))

@@ -85,10 +85,10 @@ class Failsafes:
     def fence_breach(self) -> str | None:
         """How the vehicle is outside the fence now, or None."""
         fence = self.params["FENCE_ALT_MAX"]
-        if self.altitude() > fence:
-            return f"altitude {self.altitude():.1f} m above FENCE_ALT_MAX {fence:g} m"
+        north, east, altitude = self.here()  # one look at the estimate for both fences
+        if altitude > fence:
+            return f"altitude {altitude:.1f} m above FENCE_ALT_MAX {fence:g} m"
         if self.position_known():
-            north, east, _ = self.here()
             away = math.hypot(north - self.home[0], east - self.home[1])
             if away > self.params["FENCE_RADIUS"]:
                 return f"{away:.0f} m from home, beyond FENCE_RADIUS {self.params['FENCE_RADIUS']:g} m"

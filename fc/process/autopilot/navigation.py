@@ -65,9 +65,10 @@ class Navigation:
         profile), or an EKF aided by a GPS that is not glitching."""
         return self.profile.truth_to_controller or self.estimator.position_valid
 
-    def here(self) -> tuple[float, float, float]:
-        """North, east (m) and altitude (m, up) of what the controller flies on."""
-        x = self.state()
+    def here(self, x=None) -> tuple[float, float, float]:
+        """North, east (m) and altitude (m, up) of what the controller flies on (of ``x``, when the
+        caller has the state already: the tick does)."""
+        x = self.state() if x is None else x
         return (0.0, 0.0, 0.0) if x is None else (float(x[0]), float(x[1]), float(-x[2]))
 
     def position_refusal(self, name: str) -> str | None:
@@ -138,7 +139,7 @@ class Navigation:
                 return
             if source == "target" and self.nav.target is not self.horizontal_target:
                 self.nav.follow(self.horizontal_target)
-        target = self.nav.step(t, self.here(), (float(x[3]), float(x[4]), float(-x[5])))
+        target = self.nav.step(t, self.here(x), (float(x[3]), float(x[4]), float(-x[5])))
         self._nav_events(t)
         if target is None:
             return
@@ -170,7 +171,7 @@ class Navigation:
             sp[10], sp[11] = target.altitude, target.climb
             self.hold_altitude = target.altitude
         if target.land and self.land_start is None:
-            self.land_start = (self.altitude(), t)
+            self.land_start = (float(-x[2]), t)
 
     def _nav_events(self, t: float) -> None:
         for text in self.nav.events:
@@ -205,10 +206,14 @@ class Navigation:
         """Why a place is no target (beyond the fences, or nowhere), or None."""
         if not all(math.isfinite(v) for v in (north, east, altitude)):
             return "the position is not finite"
+        return self.radius_refusal(north, east) or self._fence(altitude)
+
+    def radius_refusal(self, north: float, east: float) -> str | None:
+        """Why a horizontal place is beyond the fence's circle about home (FENCE_RADIUS), or None."""
         distance = math.hypot(north - self.home[0], east - self.home[1])
         if distance > min(self.params["FENCE_RADIUS"], POSITION_LIMIT_M):
             return f"{distance:.0f} m from home is beyond the fence (FENCE_RADIUS {self.params['FENCE_RADIUS']:g} m)"
-        return self._fence(altitude)
+        return None
 
     def go_to_command(self, north: float, east: float, altitude: float, t: float, speed: float, yaw_deg: float,
                       what: str) -> tuple[int, str]:  # fmt: skip
@@ -228,7 +233,7 @@ class Navigation:
         self.setpoint_stream_seen = False
         yaw = math.radians(yaw_deg) if math.isfinite(yaw_deg) else None
         speed = speed if math.isfinite(speed) and speed > 0 else None
-        self.nav.go_to((north, east), altitude, t, speed, yaw, label=what)
+        self.nav.go_to((north, east), altitude, t, speed, yaw)
         self._event(f"{what}: to {north:.1f} m N, {east:.1f} m E, {altitude:.1f} m up")
         return ACCEPTED, ""
 

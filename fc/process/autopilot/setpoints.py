@@ -196,15 +196,15 @@ class Setpoints:
             self.refusals.refuse("RJ_POS", f"{kind} ignored: yaw within 2 pi rad, yaw rate within 10 rad/s", t)
             return False
         if pos:
-            outside = self.place_refusal(p[0], p[1], self.altitude())
-            if outside and "fence" in outside and "FENCE_RADIUS" in outside:
+            outside = self.radius_refusal(p[0], p[1])  # finite already; the altitude is checked with z
+            if outside:
                 self.refusals.refuse("RJ_FENCE", f"{kind} refused: {outside}", t)
                 return False
         position = (p[0], p[1]) if pos else None
         expires = self.params["GUID_TIMEOUT"] if self.dialect.name == "ardupilot" and not pos else math.inf
         return Target(
             position, tuple(v[0:2]) if vel else (0.0, 0.0), tuple(a[0:2]) if acc else (0.0, 0.0),
-            yaw=yaw, yaw_rate=yaw_rate, t=t, expires_s=expires, label=kind,
+            yaw=yaw, yaw_rate=yaw_rate, t=t, expires_s=expires,
         )  # fmt: skip
 
     def _guided_item(self, msg, t: float) -> None:
