@@ -1,7 +1,8 @@
 """Tracking metrics per channel (PAPER_NOTES section 6). Angles in degrees, altitude in metres.
 
-- ``settling_time``: time from the moment the reference first moves until the error stays inside
-  the band for good. The band is 2 % of the change the channel is asked for (from the vehicle's
+- ``settling_time``: time from the moment the reference first moves (from time 0 when the
+  response starts farther from the first reference than the band or the fixed band) until the
+  error stays inside the band for good. The band is 2 % of the change the channel is asked for (from the vehicle's
   start to the reference's final value, or the reference's range if larger). A channel asked to
   change by no more than a fixed band (``FIXED_BAND``), a reference that does not move included,
   is judged against that band from time 0, so 0 means it never left the band. ``None`` when it
@@ -61,7 +62,12 @@ def judging(t: np.ndarray, r: np.ndarray, y0: float, fixed_band: float, floor: f
     if moving:
         band = SETTLING_FRACTION * change
         moved = np.nonzero(np.abs(r - r[0]) > _MOVE_EPS)[0]
-        t_move = t[0] if abs(r[0] - y0) > _MOVE_EPS or len(moved) == 0 else t[moved[0]]
+        # a response that starts within a band (the fixed one or 2 %) of its first reference starts
+        # on it: a measured response (an estimate's noise, a hold's lean of a few tenths of a
+        # degree) is never exactly on it, and the clock would otherwise start with the record,
+        # counting the link's latency to the step, rather than with the command
+        on_it = abs(r[0] - y0) <= max(band, fixed_band)
+        t_move = t[moved[0]] if on_it and len(moved) else t[0]
     else:
         band = fixed_band
         t_move = t[0]

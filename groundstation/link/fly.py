@@ -41,6 +41,7 @@ between two reports, and the metrics move with the link's latency by up to a rep
 (0.9 % of a roll step's IAE; 0.1 % at 125 Hz). At 250 Hz the telemetry cost a lockstep flight
 (fc, sitl and the ground station on two cores) half its speed: 3-9x real time instead of 7-11x."""
 SETPOINT_MODES = ("GUIDED", "GUIDED_NOGPS")
+FIRST_SETPOINT_TRIES = 20
 DEFAULT_START_ALTITUDE_M = 2.0
 SETTLE_ALTITUDE_M, SETTLE_TILT_RAD, SETTLE_HOLD_S, SETTLE_TIMEOUT_S = 0.01, 0.01, 1.0, 15.0
 """Where a scenario starts: within 1 cm and 0.6 deg of a level hover for a second (the metrics'
@@ -95,6 +96,7 @@ def _fly_armed(v: Vehicle, scenario: Scenario, table, base: float, land: bool, s
     if not _settle(v, base):
         say(f"not settled within {SETTLE_TIMEOUT_S:g} s of GUIDED: flying the scenario anyway")
     _judged_streams(v, min(_loop_rate(v) or JUDGED_RATE_MAX_HZ, JUDGED_RATE_MAX_HZ))
+    _hold_first_setpoint(v, table[0], base - scenario.initial_altitude)
     first = v.latest("ATTITUDE")
     if first is None:
         raise RuntimeError("no ATTITUDE from the vehicle: is its stream off?")
@@ -176,6 +178,21 @@ def send_setpoint(v: Vehicle, sp, offset: float = 0.0) -> None:
         0,
         0,
     )
+
+
+def _hold_first_setpoint(v: Vehicle, row, offset: float) -> None:
+    """Send the scenario's first setpoint until the vehicle reports it as its attitude target.
+
+    Until then the vehicle tracks GUIDED's own hold, whose lean of a tenth of a degree is not the
+    scenario's reference. Were the scenario's clock to start on that hold, the judged reference
+    would move at the first setpoint rather than at the scenario's step, and every metric would
+    count the link's latency (a busy machine's few milliseconds, tens at lockstep speed)."""
+    want = [float(x) for x in row[0:4]]
+    for _ in range(FIRST_SETPOINT_TRIES):
+        send_setpoint(v, row, offset)
+        target = v.latest("ATTITUDE_TARGET", timeout=0.5)
+        if target is not None and max(abs(a - b) for a, b in zip(target.q, want, strict=True)) < 1e-5:
+            return
 
 
 def _loop_rate(v: Vehicle) -> float | None:
