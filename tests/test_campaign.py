@@ -254,6 +254,54 @@ def test_a_law_that_raises_after_1_s_is_a_guard_trip_and_the_campaign_completes(
     assert not any(flights["diverged"])  # the trusted law flew on
 
 
+HANGING_LAW = """
+from fc.control.contract import altitude, climb_rate, gravity, mass, target_altitude
+
+NAME = "stuck"
+GAINS = {}
+MEMORY = 2  # its clock, and what its endless loop counts
+
+
+def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):
+    memory[0] += dt
+    out[0] = mass(vehicle) * (gravity(vehicle) + 4.0 * (target_altitude(setpoint) - altitude(state))
+                              - 4.0 * climb_rate(state))
+    out[1] = out[2] = out[3] = 0.0
+    while memory[0] > 1.0:  # its second second never comes
+        memory[1] += 1.0
+"""
+
+
+def test_a_tick_that_never_returns_ends_its_batch_and_the_rest_completes(tmp_path):
+    """Issue 24: a law whose tick loops forever after 1 s, beside the proposed law. Its batch is
+    stopped at the deadline with one line naming the law, the scenario and the flight; the proposed
+    law's batch is written; --resume flies only what is missing (and stops it again)."""
+    (tmp_path / "stuck.py").write_text(HANGING_LAW)
+    path = _write(
+        tmp_path,
+        samples=2,
+        **{
+            'controllers = ["proposed", "nonlinear3"]': 'controllers = ["proposed", "stuck.py"]',
+            "0.0, 0.1, 0.3": "0.0",
+        },
+    )
+    out = tmp_path / "out"
+    args = (str(path), "--out", str(out), "--workers", "1", "--batch-timeout", "5")
+    run = _gcs(*args)
+    assert run.returncode == 2, run.stderr
+    assert "Traceback" not in run.stderr, run.stderr
+    said = [line for line in run.stderr.splitlines() if "still in the air" in line]
+    assert len(said) == 1, run.stderr
+    assert "batch 1 (short-roll, stuck): flight 2 (sample 0, level 0)" in said[0], said
+    assert "after 5 s" in said[0] and "--resume" in said[0]
+    assert "1 of 2 batches did not end (batch 1)" in run.stderr.splitlines()[-1], run.stderr
+    assert sorted(p.name for p in (out / "batches").iterdir()) == ["batch-00000.parquet"]
+    assert not (out / "flights.parquet").exists()  # no table of half a campaign
+    again = _gcs(*args, "--resume")
+    assert again.returncode == 2 and "1 of 2 batches did not end (batch 1)" in again.stderr, again.stderr
+    assert "gcs campaign: 0/2 batches" not in again.stderr  # the written batch was not flown again
+
+
 def test_a_batch_that_fails_in_a_worker_is_one_line_and_its_traceback_goes_to_a_log(tmp_path, monkeypatch):
     """What a worker sends home when a batch raises (a missing file, a bug): one line that names
     the batch, the law, the error and the log, as the local errors are said; the traceback in the log."""

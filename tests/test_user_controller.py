@@ -199,6 +199,11 @@ BAD = {
         "def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):\n    out[0] = 6.4\n",
         "tick left out[1, 2, 3] unwritten",
     ),
+    "endless": (  # compiled, it could never be stopped; as plain Python it is, at PLAIN_TICK_LIMIT_S
+        "def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):\n    out[:] = 1.0\n"
+        "    while out[0] > 0.0:\n        memory[0] += 1.0\n",
+        ":3: tick did not return within 10 s at hover (as plain Python, before compiling it): an endless loop",
+    ),
     "numba": (
         "import json\n\n\ndef tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):\n"
         "    out[:] = 0.0\n    out[0] = 6.4 + len(json.dumps(dt))\n",

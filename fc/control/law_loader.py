@@ -399,7 +399,7 @@ def smoke_test(law: ControlLaw, values: dict[str, float], vehicle, rate_hz: floa
         return
     gains = law.gain_array(values, vehicle)
     py_tick = getattr(law.tick, "py_func", law.tick)
-    _try_tick(law, py_tick, gains, vehicle, rate_hz)
+    _try_tick(law, py_tick, gains, vehicle, rate_hz, limit_s=PLAIN_TICK_LIMIT_S)
     compiled = compiled_tick(law)
     if compiled is not py_tick:
         _try_tick(law, compiled, gains, vehicle, rate_hz)
@@ -411,6 +411,58 @@ TICK_SECONDS: dict[int, float] = {}
 """The compiled tick's median time at hover (s), by ``id(law)``, measured by ``smoke_test``."""
 TIMING_S = 0.05
 """How long ``smoke_test`` times a tick for at most (a slow tick is timed once)."""
+PLAIN_TICK_LIMIT_S = 10.0
+"""How long the smoke test's tick as plain Python may run: a hundred times slower than compiled,
+a tick at fc's GRD_BUDGET_MS (2 ms) takes a fifth of a second. One that has not returned by then
+is an endless loop, refused before it is compiled, let alone flown (compiled, it could not be
+stopped: ``groundstation.campaign.watch``)."""
+
+
+class _TickOverranError(Exception):
+    pass
+
+
+@contextlib.contextmanager
+def _time_limit(seconds: float | None):
+    """Raise _TickOverranError in the block once ``seconds`` have passed: by SIGALRM in the main
+    thread (no cost to the code it stops), by a trace function elsewhere (which slows plain
+    Python several times over: a worker's smoke test, not the command line's)."""
+    import signal
+    import sys
+    import threading
+    import time
+
+    if seconds is None:
+        yield
+        return
+    if threading.current_thread() is threading.main_thread():
+
+        def overran(signum, frame):
+            raise _TickOverranError
+
+        before = signal.signal(signal.SIGALRM, overran)
+        signal.setitimer(signal.ITIMER_REAL, seconds)
+        try:
+            yield
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, before)
+        return
+    deadline = time.perf_counter() + seconds
+
+    def trace(frame, event, arg):
+        if time.perf_counter() > deadline:
+            raise _TickOverranError
+        return trace
+
+    tracing = sys.gettrace()
+    sys.settrace(trace)
+    try:
+        yield
+    finally:
+        sys.settrace(tracing)
+
+    return trace
 
 
 def tick_seconds(law: ControlLaw) -> float | None:
@@ -436,7 +488,10 @@ def _time_tick(law: ControlLaw, tick: Callable, gains: np.ndarray, vehicle, rate
     return float(np.median(times))
 
 
-def _try_tick(law: ControlLaw, tick: Callable, gains: np.ndarray, vehicle, rate_hz: float) -> None:
+def _try_tick(
+    law: ControlLaw, tick: Callable, gains: np.ndarray, vehicle, rate_hz: float, limit_s: float | None = None
+) -> None:
+    """One tick at hover; with ``limit_s`` (plain Python only), stopped and refused past that long."""
     from fc.model.signals import hover_state, level_setpoint
 
     out = np.full(4, np.nan)
@@ -444,10 +499,16 @@ def _try_tick(law: ControlLaw, tick: Callable, gains: np.ndarray, vehicle, rate_
     rotors = np.full(4, vehicle.hover_rotor_speed)
     where = law.source
     try:
-        with np.errstate(all="ignore"):
+        with np.errstate(all="ignore"), _time_limit(limit_s):
             returned = tick(
                 hover_state(1.0), level_setpoint(1.0), rotors, gains, memory, 1.0 / rate_hz, vehicle.as_array(), out
             )
+    except _TickOverranError as exc:
+        raise LawError(
+            f"{where}:{_line_in(exc, where)}: tick did not return within {limit_s:g} s at hover (as plain Python,"
+            " before compiling it): an endless loop, or a tick thousands of times slower than fc's"
+            " GRD_BUDGET_MS? A tick must return every control period"
+        ) from None
     except Exception as exc:
         if type(exc).__module__.startswith("numba"):
             reason = _numba_reason(exc)

@@ -59,7 +59,16 @@ def campaign_command(args) -> int:
         file=sys.stderr,
         flush=True,
     )
-    stats = run(campaign, out, args.workers, args.scheduler, True, stderr_progress())  # the directory is ours now
+    stats = run(
+        campaign,
+        out,
+        args.workers,
+        args.scheduler,
+        True,  # the directory is ours now
+        stderr_progress(),
+        args.batch_timeout,
+        lambda line: print(f"gcs campaign: {line}", file=sys.stderr, flush=True),
+    )
     table = read_rows([batch_path(out, b) for b in batches(campaign)])
     import pyarrow.parquet as pq
 

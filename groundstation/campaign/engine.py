@@ -201,12 +201,14 @@ def fly(
     guard: Envelope | None = None,
     estimator: str = "ekf",
     band_floor: dict[str, float] | None = None,
+    status: np.ndarray | None = None,
 ) -> BatchResult:
     """Fly ``scenario`` once per truth; the controller flies on ``nominal`` (with ``gains``), on
     the truth (``ideal``) or on fc's ``estimator`` fed by the profile's sensors (``sensing``). With
     ``guard``, under fc's guard with that envelope (``fc.control.guard``; no time budget), the
     ``fallback_controller`` taking over when it trips. ``band_floor``: each channel's smallest
-    band (``groundstation.campaign.bands``)."""
+    band (``groundstation.campaign.bands``). ``status`` (B, STATUS_SIZE): where the flights' status
+    rows go, each as its flight ends (a watched batch's file, ``groundstation.campaign.watch``)."""
     b = len(truths)
     plant_rate_hz = plant_rate_hz or rate_hz
     steps = substeps(rate_hz, plant_rate_hz)
@@ -224,7 +226,7 @@ def fly(
     air = np.zeros((b, AIR_SIZE)) if air is None else np.ascontiguousarray(air, dtype=float)
     seeds = np.zeros(b, dtype=np.int64) if noise_seeds is None else np.asarray(noise_seeds, dtype=np.int64)
     out = np.empty((b, len(CHANNELS), len(METRICS)))
-    status = np.empty((b, STATUS_SIZE))
+    status = np.empty((b, STATUS_SIZE)) if status is None else status
     path = np.full((setpoints.shape[0] if trace else 0, PLANT_STATE_SIZE + 4), np.nan)
     tau = controller.climb_time_constant
     guard_array, fallback = None, None

@@ -16,6 +16,7 @@ import os
 import sys
 import time
 import traceback
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,11 +24,13 @@ from pathlib import Path
 import numpy as np
 
 from fc.control.guard import Envelope
+from fc.control.law_loader import tick_seconds
 from groundstation.campaign.draws import Truth, draw
 from groundstation.campaign.engine import BatchResult, channel_judging, fly
 from groundstation.campaign.spec import Campaign, CampaignError
+from groundstation.campaign.watch import BatchWatch
 from groundstation.scenario import Scenario
-from sitl.batch import AIR_SIZE, CHANNELS, METRICS
+from sitl.batch import AIR_SIZE, CHANNELS, METRICS, STATUS_SIZE
 
 TASK_VEHICLE_STEPS = 4_000_000
 """About 4-8 s of work per task on one core: Dask's overhead per task stays small."""
@@ -38,6 +41,13 @@ LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False}
 """The local cluster's workers do not run Dask's statistical profiler: it samples every worker
 thread's stack every 10 ms for a dashboard that gcs campaign does not start, on the cores the
 engine flies on."""
+BATCH_TIMEOUT_FLOOR_S = 60.0
+BATCH_TIMEOUT_FACTOR = 5.0
+SLOWEST_ENGINE_STEPS_PER_S = 1e5
+"""A batch's deadline: five times what it should take on a slow worker (the engine on fc's EKF
+flies about 0.1 M vehicle-steps a second; docs/benchmarks.md), plus its law's own ticks as its
+smoke test timed them, and never under a minute. A batch still flying then is a tick that never
+returns (``groundstation.campaign.watch``)."""
 
 
 @dataclass(frozen=True)
@@ -71,11 +81,26 @@ def campaign_guard(law) -> Envelope | None:
     return None if law.builtin else Envelope()
 
 
+def batch_deadline(campaign: Campaign, batch: Batch) -> float:
+    """How long ``batch`` may fly before it is taken for hung (BATCH_TIMEOUT_*), in seconds."""
+    first = campaign.flight(batch.flights[0])
+    seconds = len(batch.flights) * campaign.scenarios[first.scenario].duration
+    tick = tick_seconds(campaign.law(first.controller)) or 0.0
+    expected = seconds * (campaign.plant_rate_hz / SLOWEST_ENGINE_STEPS_PER_S + campaign.rate_hz * tick)
+    return max(BATCH_TIMEOUT_FLOOR_S, BATCH_TIMEOUT_FACTOR * expected)
+
+
 def fly_truths(
-    campaign: Campaign, scenario: Scenario, controller: str, truths: list[Truth], trace: bool = False
+    campaign: Campaign,
+    scenario: Scenario,
+    controller: str,
+    truths: list[Truth],
+    trace: bool = False,
+    status: np.ndarray | None = None,
 ) -> BatchResult:
     """The engine's flights of ``controller`` through ``scenario``, one per drawn truth, as the
-    campaign flies them: its rates, profile and gain set, and fc's guard over a user's law."""
+    campaign flies them: its rates, profile and gain set, and fc's guard over a user's law;
+    ``status``: where the flights' status rows go (``engine.fly``)."""
     law = campaign.law(controller)
     return fly(
         scenario,
@@ -93,6 +118,7 @@ def fly_truths(
         gains=campaign.gains(controller),
         estimator=campaign.estimator,
         band_floor=campaign.band_floor,
+        status=status,
     )
 
 
@@ -103,22 +129,50 @@ class BatchFailure:
 
     line: str
     traceback: str
+    hung: bool = False  # the batch outlived its deadline: the campaign goes on without it
 
 
-def run_batch_reported(campaign: Campaign, batch: Batch) -> list[dict] | BatchFailure:
-    """``run_batch``, with an exception brought home as a ``BatchFailure``."""
+def run_batch_reported(
+    campaign: Campaign, batch: Batch, run_id: str | None = None, deadline_s: float | None = None
+) -> list[dict] | BatchFailure:
+    """``run_batch``, with an exception brought home as a ``BatchFailure``; with ``run_id``, watched:
+    killed at ``deadline_s``, and the attempt after it sends home the hang (``watch``)."""
+    watch = None if run_id is None else BatchWatch(run_id, batch.index, len(batch.flights))
     try:
-        return run_batch(campaign, batch)
+        if watch is None:
+            return run_batch(campaign, batch)
+        hang = watch.left_by_a_killed_attempt()
+        if hang is not None:
+            return BatchFailure(_hang_line(campaign, batch, hang), "", hung=True)
+        with watch.watching(deadline_s or BATCH_TIMEOUT_FLOOR_S, STATUS_SIZE) as status:
+            return run_batch(campaign, batch, status)
     except Exception as exc:  # a law's error, a missing file: the user's to fix, said in one line
         text = " ".join(str(exc).split()) or "(no message)"
         return BatchFailure(f"{type(exc).__name__}: {text}", traceback.format_exc())
 
 
+def _where(campaign: Campaign, batch: Batch) -> str:
+    first = campaign.flight(batch.flights[0])
+    return f"batch {batch.index} ({campaign.scenarios[first.scenario].name}, {first.controller})"
+
+
+def _hang_line(campaign: Campaign, batch: Batch, hang) -> str:
+    if hang.flight is None:
+        which = "its last flight"
+    else:
+        f = campaign.flight(batch.flights[hang.flight])
+        which = f"flight {f.index} (sample {f.sample}, level {f.level:g})"
+    return (
+        f"{_where(campaign, batch)}: {which} was still in the air after {hang.deadline_s:.0f} s, the batch's"
+        " deadline: its law's tick never returned? The worker was stopped; the other batches fly on, and"
+        " --resume flies this one again"
+    )
+
+
 def _failed(campaign: Campaign, out: Path, batch: Batch, failure: BatchFailure) -> CampaignError:
     """The one line of a failed batch; its traceback appended to ``out/errors.log``."""
     log = out / ERRORS_LOG
-    first = campaign.flight(batch.flights[0])
-    where = f"batch {batch.index} ({campaign.scenarios[first.scenario].name}, {first.controller})"
+    where = _where(campaign, batch)
     with log.open("a", encoding="utf-8") as f:
         f.write(f"--- {where}, flights {batch.flights[0]}-{batch.flights[-1]}\n{failure.traceback}\n")
     return CampaignError(
@@ -127,13 +181,13 @@ def _failed(campaign: Campaign, out: Path, batch: Batch, failure: BatchFailure) 
     )
 
 
-def run_batch(campaign: Campaign, batch: Batch) -> list[dict]:
+def run_batch(campaign: Campaign, batch: Batch, status: np.ndarray | None = None) -> list[dict]:
     """Fly one batch; one row per flight (the columns of DIR/flights.parquet)."""
     first = campaign.flight(batch.flights[0])
     scenario = campaign.scenarios[first.scenario]
     flights = [campaign.flight(i) for i in batch.flights]
     truths = [draw(campaign, f) for f in flights]
-    result = fly_truths(campaign, scenario, first.controller, truths)
+    result = fly_truths(campaign, scenario, first.controller, truths, status=status)
     must_settle = commanded_channels(scenario)
     rows = []
     for b, (f, truth) in enumerate(zip(flights, truths, strict=True)):
@@ -282,8 +336,12 @@ def run(
     scheduler: str | None = None,
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    batch_timeout_s: float | None = None,
+    say: Callable[[str], None] = lambda line: None,
 ) -> RunStats:
-    """Fly every batch not yet in ``out`` on a Dask cluster (local unless ``scheduler``)."""
+    """Fly every batch not yet in ``out`` on a Dask cluster (local unless ``scheduler``). A batch
+    still flying at its deadline (``batch_timeout_s``, else ``batch_deadline``) is stopped and said
+    in one line, the others fly on, and a CampaignError at the end names what is missing."""
     from dask.distributed import Client, LocalCluster, as_completed
 
     prepare_directory(campaign, out, resume)
@@ -297,6 +355,7 @@ def run(
         return RunStats(workers or 0, 0.0, 0)
     warm_up(campaign)  # compile the engine here once; the workers load it from numba's cache
     cluster = None
+    lost: list[Batch] = []
     if scheduler:
         client = Client(scheduler)
     else:
@@ -310,16 +369,31 @@ def run(
         client = Client(cluster)
     try:
         n_workers = len(client.scheduler_info()["workers"])
+        run_id = uuid.uuid4().hex[:12]
         futures = {
             client.submit(
-                run_batch_reported, campaign, b, key=f"quadsitl-{campaign.fingerprint()}-{b.index}", retries=3
+                run_batch_reported,
+                campaign,
+                b,
+                run_id,
+                batch_timeout_s or batch_deadline(campaign, b),
+                key=f"quadsitl-{campaign.fingerprint()}-{b.index}",
+                retries=3,
             ): b
             for b in todo
         }
         for future in as_completed(futures):
-            rows, batch = future.result(), futures[future]
+            batch = futures[future]
+            try:
+                rows = future.result()
+            except Exception as exc:  # KilledWorker: it killed every worker it had (hung elsewhere, or memory)
+                rows = BatchFailure(f"{_where(campaign, batch)}: {type(exc).__name__}: {exc}", "", hung=True)
             if isinstance(rows, BatchFailure):
-                raise _failed(campaign, out, batch, rows)
+                if not rows.hung:
+                    raise _failed(campaign, out, batch, rows)
+                lost.append(batch)
+                say(rows.line)
+                continue
             path = batch_path(out, batch)
             try:
                 write_rows(rows, path)
@@ -334,6 +408,12 @@ def run(
         client.close()
         if cluster is not None:
             cluster.close()
+    if lost:
+        raise CampaignError(
+            f"{len(lost)} of {total} batches did not end (batch {', '.join(str(b.index) for b in lost)}), said above;"
+            f" what did is in {out / 'batches'}, and --resume flies what is missing (a mended law is another"
+            " campaign: give it another --out)"
+        )
     return RunStats(n_workers, time.perf_counter() - start, len(todo))
 
 

@@ -205,6 +205,14 @@ def add_campaign(sub) -> None:
         help="run on an existing Dask cluster (tcp://HOST:8786) whose workers have quadsitl",
     )
     campaign.add_argument("--resume", action="store_true", help="skip the batches already written to DIR")
+    campaign.add_argument(
+        "--batch-timeout",
+        type=positive_number,
+        default=None,
+        metavar="S",
+        help="stop a batch still flying after S seconds (a tick that never returns) and fly on without it"
+        " (default: five times what the batch should take on a slow worker, at least 60 s)",
+    )
     campaign.add_argument("--json", action="store_true", help="print the summary (or the flight) as JSON")
     campaign.add_argument("--flight", type=int, default=None, metavar="ID", help="fly this one flight again, alone")
     campaign.add_argument("--plot", metavar="PNG", help="with --flight: a plot of it")
