@@ -4,6 +4,10 @@ OVERRUNS; SYS_STATUS load); and the lockstep speed over UDP.
 
     python bench/bench_loop.py [--seconds 30] [--flood 5000]
     python bench/bench_loop.py --controller examples/controllers/cascade.py [--seconds 30]
+    python bench/bench_loop.py --position [--seconds 30]
+
+With ``--position``: the hover's loop health in ALT_HOLD, where no position loop runs, and in
+LOITER, where it does (target, issue 23: no measurable jitter added).
 
 Targets (issue 4): jitter p99 <= 0.5 ms and no overruns at the default rate, idle and under
 5,000 messages/s; lockstep >= 20x real time for a 20 s flight.
@@ -168,8 +172,9 @@ def first_heartbeat_s() -> float:
         port_sock.close()
 
 
-def hovering_health(controller: str | None, seconds: float) -> dict[str, float]:
-    """fc's loop health over ``seconds`` while it hovers at 2 m in GUIDED, armed, flying ``controller``."""
+def hovering_health(controller: str | None, seconds: float, mode: int = 4) -> dict[str, float]:
+    """fc's loop health over ``seconds`` while it hovers at 2 m, armed, flying ``controller``: taken
+    off in GUIDED (which holds its position), then in ArduCopter mode ``mode``."""
     extra = ("--controller", controller) if controller else ()
     with fc_process(*extra) as (_proc, port):
         g = ScriptedGcs(port)
@@ -187,6 +192,9 @@ def hovering_health(controller: str | None, seconds: float) -> dict[str, float]:
         g.command(176, 1, 4)  # GUIDED
         g.command(22, 0, 0, 0, 0, 0, 0, 2.0)  # take off to 2 m
         watch(g, SETTLE_S)  # the climb, and the jitter window filling with armed ticks
+        if mode != 4:
+            g.command(176, 1, mode)
+            watch(g, SETTLE_S)  # the window filled with the mode's ticks
         health = watch(g, seconds)
         g.close()
     return health
@@ -199,9 +207,23 @@ def main() -> None:
     parser.add_argument("--priority", type=int, default=0, help="fc --priority (SCHED_FIFO; 0: normal)")
     parser.add_argument("--reference-loop", type=float, metavar="S", help=argparse.SUPPRESS)
     parser.add_argument("--controller", metavar="LAW", help="compare LAW's hovering loop health with the built-in's")
+    parser.add_argument(
+        "--position",
+        action="store_true",
+        help="compare the hover's loop health in ALT_HOLD (no position loop) and LOITER (the position loop on)",
+    )
     args = parser.parse_args()
     if args.reference_loop:
         reference_loop(args.reference_loop)
+        return
+    if args.position:
+        for label, mode in (("ALT_HOLD, no position loop", 2), ("LOITER, the position loop", 5)):
+            h = hovering_health(None, args.seconds, mode)
+            print(
+                f"hovering armed, {args.seconds:g} s, {label}: loop {h['LOOP_HZ_MIN']:.1f} Hz at worst, jitter p99"
+                f" {h['JITTER_P99']:.3f} ms at worst, overruns {h['OVERRUNS']:.0f}, load {h['LOAD']:.0f} %,"
+                f" host steal {h['STEAL_MS']:.0f} ms"
+            )
         return
     if args.controller:
         for label, law in (("built-in proposed", None), (args.controller, args.controller)):

@@ -28,9 +28,10 @@ import numpy as np
 from fc.model.frames import attitude_angle, quats_to_euler, wrap_angle
 
 SETTLING_FRACTION = 0.02
-FIXED_BAND = {"roll": 1.0, "pitch": 1.0, "yaw": 1.0, "altitude": 0.02, "attitude": 1.0}
+FIXED_BAND = {"roll": 1.0, "pitch": 1.0, "yaw": 1.0, "altitude": 0.02, "attitude": 1.0, "north": 0.2, "east": 0.2}
 """Band (deg, m) for a channel whose reference does not move: 2 % of the paper's typical
-45-60 deg attitude steps and of its 1 m altitude step."""
+45-60 deg attitude steps and of its 1 m altitude step; north and east: 2 % of a 10 m step (the
+paper has none; docs/navigation.md's step)."""
 STEADY_STATE_WINDOW_S = 1.0
 _MOVE_EPS = 1e-9
 

@@ -68,16 +68,16 @@ def _label(group: list[tuple[float, str]], longest: int) -> tuple[float, str]:
     return group[0][0], first + (f" (+{len(group) - 1} more)" if len(group) > 1 else "")
 
 
-def plot_telemetry(messages: list, path: str, title: str = "") -> None:
+def plot_telemetry(messages: list, path: str, title: str = "", position: bool = False) -> None:
     """A recorded flight (tlog records, or ``gcs fly``'s recording): attitude and altitude
-    against the targets the vehicle reported, the rotor outputs, and the modes (shaded) and
-    events (marked) on the vehicle's time axis."""
+    against the targets the vehicle reported (with ``position``, north and east too), the rotor
+    outputs, and the modes (shaded) and events (marked) on the vehicle's time axis."""
     from groundstation.link.tlog import _held, telemetry_series
 
     s = telemetry_series(messages)
     if len(s["t"]) < 2:
         raise ValueError("no ATTITUDE telemetry to plot")
-    fig, axes = plt.subplots(5, 1, figsize=(10, 12), sharex=True)
+    fig, axes = plt.subplots(6 if position else 5, 1, figsize=(10, 14 if position else 12), sharex=True)
     for i, name in enumerate(("roll", "pitch", "yaw")):
         ax = axes[i]
         if len(s["t_target"]):
@@ -102,7 +102,16 @@ def plot_telemetry(messages: list, path: str, title: str = "") -> None:
     if len(s["t_truth"]):
         ax.plot(s["t_truth"], s["truth_altitude"], lw=1.0, color="C3", alpha=0.8, label="truth (simulator)")
     ax.set_ylabel("altitude (m)")
-    ax = axes[4]
+    if position:
+        ax = axes[4]
+        for i, name in enumerate(("north", "east")):
+            if len(s["t_position_target"]):
+                target = _held(s["t_position_target"], s["horizontal_target"][:, i], s["t_position"])
+                ax.step(s["t_position"], target, "--", color=f"C{2 * i}", lw=1, where="post", label=f"{name} target")
+            ax.plot(s["t_position"], s["horizontal"][:, i], lw=1.3, color=f"C{2 * i + 1}", label=name)
+        ax.set_ylabel("north, east (m)")
+        ax.legend(loc="best", ncol=2, fontsize=8)
+    ax = axes[-1]
     for i in range(s["rotors"].shape[1]):
         ax.plot(s["t_servo"], s["rotors"][:, i], lw=1, label=f"rotor {i + 1}")
     ax.set_ylabel("rotor output (0-1)")
@@ -119,7 +128,8 @@ def plot_telemetry(messages: list, path: str, title: str = "") -> None:
     for t_event, text in event_labels(s["events"], t_end - float(s["t"][0])):
         for ax in axes:
             ax.axvline(t_event, color="grey", lw=0.5, ls=":")
-        axes[4].annotate(text, (t_event, 0.02), xycoords=("data", "axes fraction"), fontsize=6, rotation=90)
+        label = axes[-1].annotate(text, (t_event, 0.02), xycoords=("data", "axes fraction"), fontsize=6, rotation=90)
+        label.set_in_layout(False)  # a long label runs up over the panel; it must not spread the panels apart
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle(title or "recorded flight")

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-_UNITS = {"roll": "deg", "pitch": "deg", "yaw": "deg", "altitude": "m", "attitude": "deg"}
+from groundstation.scenario import CHANNELS, POSITION_CHANNELS
+
+_UNITS = {**CHANNELS, **POSITION_CHANNELS, "attitude": "deg"}
 
 
 def _fmt(value: float | None, spec: str, suffix: str = "") -> str:
@@ -38,8 +40,11 @@ def channel_table(channels: dict[str, dict]) -> list[str]:
             f"{m['max_error']:>11.4g}{m['iae']:>11.4g}{m['mae']:>10.4g}"
         )
     lines.append("")
+    fixed = "1 deg / 0.02 m"
+    if any(name in channels for name in POSITION_CHANNELS):
+        fixed += ", north and east 0.2 m"
     lines.append(
-        "settling: 2 % band of the commanded change (fixed 1 deg / 0.02 m band where the reference"
+        f"settling: 2 % band of the commanded change (fixed {fixed} band where the reference"
         " does not move); IAE = integral |e| dt; MAE = IAE / duration"
     )
     return lines

@@ -2,8 +2,11 @@
 
 A scenario names a duration, an initial altitude (the run starts there in hover, at rest) and up
 to four channels: roll, pitch, yaw (degrees) and altitude (metres, relative to the initial
-altitude). Each channel has a shape with an analytic first and second derivative, so the desired
-body rates and accelerations (``Omega_d``, ``dOmega_d``) are exact, never finite differences.
+altitude). In place of roll and pitch it may give ``north`` and ``east`` (metres from where the
+scenario starts): fc's position loop (``fc.navigation``) then makes the roll and pitch, and the
+scenario flies through fc (``gcs fly``, ``gcs sim --profile``), not in the paper's loop. Each
+channel has a shape with an analytic first and second derivative, so the desired body rates
+and accelerations (``Omega_d``, ``dOmega_d``) are exact, never finite differences.
 
 Shapes (every one also takes ``initial``, the value before it starts, default 0):
   step      final, start=0                       value jumps to ``final`` at ``start``
@@ -28,6 +31,8 @@ from fc.process.inputs import read_toml
 
 CHANNELS = {"roll": "deg", "pitch": "deg", "yaw": "deg", "altitude": "m"}
 ANGLE_CHANNELS = ("roll", "pitch", "yaw")
+POSITION_CHANNELS = {"north": "m", "east": "m"}
+"""The horizontal channels, from the scenario's start point; flown by fc's position loop."""
 MAX_DURATION_S = 600.0
 """Longest run a scenario may ask for: at 4 kHz a 600 s run records ~0.6 GB of trace."""
 
@@ -39,7 +44,8 @@ SHAPES: dict[str, tuple[tuple[str, ...], dict[str, float]]] = {
     "sine": (("amplitude", "frequency"), {"offset": 0.0}),
     "points": (("points",), {}),
 }
-TOP_LEVEL = {"name", "description", "duration", "initial_altitude", *CHANNELS}
+SCALARS = {"name", "description", "duration", "initial_altitude"}
+TOP_LEVEL = {*SCALARS, *CHANNELS, *POSITION_CHANNELS}
 
 
 class ScenarioError(ValueError):
@@ -113,6 +119,26 @@ class Scenario:
     def channel(self, name: str) -> Channel:
         return self.channels.get(name) or Channel(name, "step", {"final": 0.0, "start": 0.0, "initial": 0.0})
 
+    @property
+    def flies_position(self) -> bool:
+        """Whether the scenario gives north or east: fc's position loop flies its roll and pitch."""
+        return any(name in self.channels for name in POSITION_CHANNELS)
+
+    def refuse_position(self, where: str) -> None:
+        """A ScenarioError when the scenario gives north or east to a loop that has no position loop
+        (``where``: what would have flown it)."""
+        if self.flies_position:
+            raise ScenarioError(
+                f"{self.source}: [north] and [east] are flown by fc's position loop, which {where} does not"
+                " have yet; fly the scenario with gcs sim --profile ideal (or realistic), or gcs fly"
+            )
+
+    def position_references(self, rate_hz: float) -> np.ndarray:
+        """(n, 4): north and east (m, from the start point) and their rates (m/s) at the ticks."""
+        t = self.times(rate_hz)
+        (n, dn, _), (e, de, _) = (self.channel(name).evaluate(t) for name in POSITION_CHANNELS)
+        return np.column_stack([n, e, dn, de])
+
     def times(self, rate_hz: float) -> np.ndarray:
         """Control tick times ``k / rate`` covering ``[0, duration)``."""
         return np.arange(round(self.duration * rate_hz)) / rate_hz
@@ -151,8 +177,8 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", default_nam
     unknown = sorted(set(data) - TOP_LEVEL)
     if unknown:
         raise fail(
-            f"unknown key '{unknown[0]}'; expected {', '.join(sorted(TOP_LEVEL - set(CHANNELS)))}"
-            f" or a channel table [{'], ['.join(CHANNELS)}]"
+            f"unknown key '{unknown[0]}'; expected {', '.join(sorted(SCALARS))}"
+            f" or a channel table [{'], ['.join([*CHANNELS, *POSITION_CHANNELS])}]"
         )
     if "duration" not in data:
         raise fail("missing key 'duration' (seconds)")
@@ -167,9 +193,15 @@ def parse_scenario(data: dict[str, Any], source: str = "<scenario>", default_nam
     if not isinstance(description, str):
         raise fail("description must be a string")
     channels = {}
-    for ch in CHANNELS:
+    for ch in (*CHANNELS, *POSITION_CHANNELS):
         if ch in data:
             channels[ch] = _parse_channel(ch, data[ch], fail)
+    tilt = [ch for ch in ("roll", "pitch") if ch in channels]
+    if tilt and any(ch in channels for ch in POSITION_CHANNELS):
+        raise fail(
+            f"[{tilt[0]}] beside [north] or [east]: the position loop makes the roll and pitch; a scenario"
+            " gives either the tilt or the place"
+        )
     return Scenario(name, duration, initial_altitude, channels, description, source)
 
 

@@ -82,6 +82,7 @@ class SimResult:
 def simulate(scenario: Scenario, config: SimConfig | None = None) -> SimResult:
     """Fly ``scenario`` with ``config``; bad settings raise ``ValueError`` before anything flies."""
     config = config or SimConfig()
+    scenario.refuse_position("gcs sim without --profile (the paper's loop)")
     if not (config.rate_hz > 0 and math.isfinite(config.rate_hz)):
         raise ValueError(f"control rate {config.rate_hz} Hz must be a finite positive number")
     plant_rate = config.effective_plant_rate_hz

@@ -67,6 +67,7 @@ def channel_judging(
     """Each channel's reference (``CHANNELS`` order, (5, n): deg, m; the geodesic attitude error's
     is 0) and its judging, for a flight that starts hovering at the scenario's altitude; each band
     at least ``band_floor``'s (``groundstation.campaign.bands``)."""
+    scenario.refuse_position("the batched engine")
     setpoints = scenario.setpoints(rate_hz) if setpoints is None else setpoints
     n = setpoints.shape[0]
     refs = scenario.references(rate_hz)

@@ -198,6 +198,7 @@ def load_campaign(path: str | Path) -> Campaign:
         sp = (base / name).resolve()
         try:
             scenarios.append(load_scenario(sp))
+            scenarios[-1].refuse_position("a campaign's engine")
         except ScenarioError as exc:
             raise fail(f"scenarios[{i}]", str(exc)) from None
         scenario_paths.append(sp)

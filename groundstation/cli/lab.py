@@ -361,7 +361,7 @@ def _cmd_sim_fc(args: argparse.Namespace, scenario, vehicle: VehicleParams) -> i
         from groundstation.plots import plot_telemetry
 
         title = f"{scenario.name}: gcs sim, profile {profile.name} ({data.get('controller')})"
-        plot_telemetry(result.recording, args.plot, title=title)
+        plot_telemetry(result.recording, args.plot, title=title, position=scenario.flies_position)
     if args.json:
         print(json.dumps(data))
     else:

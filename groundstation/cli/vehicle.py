@@ -271,7 +271,8 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     if args.plot:
         from groundstation.plots import plot_telemetry
 
-        plot_telemetry(v.recording, args.plot, title=f"{scenario.name} over MAVLink ({data.get('controller')})")
+        title = f"{scenario.name} over MAVLink ({data.get('controller')})"
+        plot_telemetry(v.recording, args.plot, title=title, position=scenario.flies_position)
     if args.json:
         print(json.dumps(data))
     else:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import math
 import time
 from collections.abc import Callable
 
@@ -40,6 +41,9 @@ flies, then given back their default rates. At the default 50 and 10 Hz a step l
 between two reports, and the metrics move with the link's latency by up to a report period
 (0.9 % of a roll step's IAE; 0.1 % at 125 Hz). At 250 Hz the telemetry cost a lockstep flight
 (fc, sitl and the ground station on two cores) half its speed: 3-9x real time instead of 7-11x."""
+POS_PLACE = 64 | 128 | 256 | 2048
+"""SET_POSITION_TARGET_LOCAL_NED's type mask for a position scenario's row: position, velocity and
+yaw (no acceleration, no yaw rate)."""
 SETPOINT_MODES = ("GUIDED", "GUIDED_NOGPS")
 FIRST_SETPOINT_TRIES = 20
 DEFAULT_START_ALTITUDE_M = 2.0
@@ -64,10 +68,11 @@ def fly_scenario(
     # before arming: building the table loads compiled kernels, a second in which we would not
     # read or heartbeat, which a lockstep vehicle lives as ten
     table = scenario.setpoints(SETPOINT_TABLE_HZ)
+    places = scenario.position_references(SETPOINT_TABLE_HZ) if scenario.flies_position else None
     arm_when_ready(v, say)
     try:
         with no_collector_pauses():
-            return _fly_armed(v, scenario, table, base, land, say)
+            return _fly_armed(v, scenario, table, places, base, land, say)
     except BaseException:  # Ctrl-C or a lost link included: do not leave the vehicle in the air
         with contextlib.suppress(Exception):
             v.command(mavlink.MAV_CMD_NAV_LAND, timeout=1.0)
@@ -90,13 +95,30 @@ def no_collector_pauses():
         gc.unfreeze()
 
 
-def _fly_armed(v: Vehicle, scenario: Scenario, table, base: float, land: bool, say) -> dict:
+def _fly_armed(v: Vehicle, scenario: Scenario, table, places, base: float, land: bool, say) -> dict:
     take_off(v, base, say)
     v.set_mode("GUIDED")
     if not _settle(v, base):
         say(f"not settled within {SETTLE_TIMEOUT_S:g} s of GUIDED: flying the scenario anyway")
     _judged_streams(v, min(_loop_rate(v) or JUDGED_RATE_MAX_HZ, JUDGED_RATE_MAX_HZ))
-    _hold_first_setpoint(v, table[0], base - scenario.initial_altitude)
+    offset = base - scenario.initial_altitude
+
+    if places is None:
+
+        def send(i: int) -> None:
+            send_setpoint(v, table[i], offset)
+
+    else:  # north and east from where the scenario starts: the hold point after the settle
+        here = v.latest("LOCAL_POSITION_NED")
+        if here is None:
+            raise RuntimeError("no LOCAL_POSITION_NED from the vehicle: is its stream off?")
+        origin = (here.x, here.y)
+
+        def send(i: int) -> None:
+            send_place(v, table[i], places[i], origin, offset)
+
+    first_place = None if places is None else (origin[0] + places[0][0], origin[1] + places[0][1])
+    _hold_first_setpoint(v, send, table[0], first_place)
     first = v.latest("ATTITUDE")
     if first is None:
         raise RuntimeError("no ATTITUDE from the vehicle: is its stream off?")
@@ -109,8 +131,7 @@ def _fly_armed(v: Vehicle, scenario: Scenario, table, base: float, land: bool, s
     next_send = 0.0
     while s < scenario.duration:
         if s >= next_send - 1e-9:
-            row = table[min(round(s * SETPOINT_TABLE_HZ), len(table) - 1)]
-            send_setpoint(v, row, base - scenario.initial_altitude)
+            send(min(round(s * SETPOINT_TABLE_HZ), len(table) - 1))
             next_send = s + 1.0 / SETPOINT_SEND_HZ
         msg = v.latest("ATTITUDE")
         if msg is None:
@@ -130,7 +151,7 @@ def _fly_armed(v: Vehicle, scenario: Scenario, table, base: float, land: bool, s
         _judged_streams(v, None)
     if land:
         land_and_wait(v, say)
-    report = flight_report(v.recording, window)
+    report = flight_report(v.recording, window, position=places is not None)
     report.update(
         {
             "scenario": scenario.name,
@@ -180,8 +201,35 @@ def send_setpoint(v: Vehicle, sp, offset: float = 0.0) -> None:
     )
 
 
-def _hold_first_setpoint(v: Vehicle, row, offset: float) -> None:
-    """Send the scenario's first setpoint until the vehicle reports it as its attitude target.
+def send_place(v: Vehicle, sp, place, origin: tuple[float, float], offset: float = 0.0) -> None:
+    """A position scenario's row: SET_POSITION_TARGET_LOCAL_NED with north and east (``place``:
+    ``Scenario.position_references``' row, from ``origin``) and the altitude, their rates, and the
+    heading of the setpoint's quaternion. No attitude target: the position loop makes the tilt."""
+    w, x, y, z = (float(c) for c in sp[0:4])
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    v.mav.set_position_target_local_ned_send(
+        0,
+        v.conn.target_system,
+        v.conn.target_component,
+        mavlink.MAV_FRAME_LOCAL_NED,
+        POS_PLACE,
+        origin[0] + float(place[0]),
+        origin[1] + float(place[1]),
+        -float(sp[10] + offset),
+        float(place[2]),
+        float(place[3]),
+        -float(sp[11]),
+        0,
+        0,
+        0,
+        yaw,
+        0,
+    )
+
+
+def _hold_first_setpoint(v: Vehicle, send: Callable[[int], None], row, place: tuple[float, float] | None) -> None:
+    """Send the scenario's first setpoint until the vehicle reports it as its target: the attitude
+    target's quaternion, or (a position scenario) the position target's north and east.
 
     Until then the vehicle tracks GUIDED's own hold, whose lean of a tenth of a degree is not the
     scenario's reference. Were the scenario's clock to start on that hold, the judged reference
@@ -189,10 +237,15 @@ def _hold_first_setpoint(v: Vehicle, row, offset: float) -> None:
     count the link's latency (a busy machine's few milliseconds, tens at lockstep speed)."""
     want = [float(x) for x in row[0:4]]
     for _ in range(FIRST_SETPOINT_TRIES):
-        send_setpoint(v, row, offset)
-        target = v.latest("ATTITUDE_TARGET", timeout=0.5)
-        if target is not None and max(abs(a - b) for a, b in zip(target.q, want, strict=True)) < 1e-5:
-            return
+        send(0)
+        if place is None:
+            target = v.latest("ATTITUDE_TARGET", timeout=0.5)
+            if target is not None and max(abs(a - b) for a, b in zip(target.q, want, strict=True)) < 1e-5:
+                return
+        else:
+            target = v.latest("POSITION_TARGET_LOCAL_NED", timeout=0.5)
+            if target is not None and math.hypot(target.x - place[0], target.y - place[1]) < 1e-3:
+                return
 
 
 def _loop_rate(v: Vehicle) -> float | None:

@@ -236,6 +236,8 @@ def telemetry_series(messages: list) -> dict:
         "attitude_target": _euler_deg(np.array([m.q for m in att_sp])) if att_sp else empty,
         "t_position": np.array([m.time_boot_ms for m in pos]) * 1e-3,
         "altitude": -np.array([m.z for m in pos]),
+        "horizontal": np.array([[m.x, m.y] for m in pos]).reshape(-1, 2),
+        "horizontal_target": np.array([[m.x, m.y] for m in pos_sp]).reshape(-1, 2),
         "t_position_target": np.array([m.time_boot_ms for m in pos_sp]) * 1e-3,
         "altitude_target": -np.array([m.z for m in pos_sp]),
         "t_servo": np.array([m.time_usec for m in servo]) * 1e-6,
@@ -251,13 +253,14 @@ def telemetry_series(messages: list) -> dict:
     }
 
 
-def flight_report(messages: list, window: tuple[float, float] | None = None) -> dict:
+def flight_report(messages: list, window: tuple[float, float] | None = None, position: bool = False) -> dict:
     """Modes, events and tracking metrics of a flight, from the vehicle's own telemetry.
 
     The response is ATTITUDE and LOCAL_POSITION_NED; the reference is what the vehicle said it
     was tracking (ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED), held between reports. Times are
     vehicle seconds (``time_boot_ms``); ``window`` limits the metrics to ``[start, end]``; without
-    it they cover the time the vehicle was armed (the whole log if it never was)."""
+    it they cover the time the vehicle was armed (the whole log if it never was). With
+    ``position`` (a scenario that gives north and east), those two channels are judged too."""
     series = telemetry_series(messages)
     params = {m.param_id: m.param_value for _, m in messages if m.get_type() == "PARAM_VALUE"}
     out: dict = {
@@ -281,6 +284,8 @@ def flight_report(messages: list, window: tuple[float, float] | None = None) -> 
     out["window_s"] = [round(float(t[keep][0]), 3), round(float(t[keep][-1]), 3)]
     target, response = series["attitude_target"], series["attitude"]
     for i, name in enumerate(("roll", "pitch", "yaw")):
+        if position and name != "yaw":  # the position loop's own tilt, not a reference the scenario gave
+            continue
         y = response[keep, i]
         r = _held(t_sp, target[:, i], t[keep])
         if name == "yaw":
@@ -293,6 +298,10 @@ def flight_report(messages: list, window: tuple[float, float] | None = None) -> 
             h = series["altitude"][keep_p]
             r = _held(t_psp, series["altitude_target"], tp[keep_p])
             out["channels"]["altitude"] = channel_metrics(tp[keep_p], h, r, FIXED_BAND["altitude"])
+            for i, name in enumerate(("north", "east") if position else ()):
+                y = series["horizontal"][keep_p, i]
+                r = _held(t_psp, series["horizontal_target"][:, i], tp[keep_p])
+                out["channels"][name] = channel_metrics(tp[keep_p], y, r, FIXED_BAND[name])
     return out
 
 
