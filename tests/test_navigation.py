@@ -83,6 +83,32 @@ def test_a_10_m_position_step_rises_in_2_s_overshoots_under_5_percent_and_settle
     assert abs(track[-1, 2]) < 0.01 and track[-1, 3] == pytest.approx(5.0, abs=0.05)
 
 
+def test_the_tilt_the_position_loop_asks_for_has_no_jumps_in_a_step_or_in_a_noisy_hold():
+    """The law under test gets a tilt target with no steps: in a 10 m step, about 0.27 m/s^2 of
+    acceleration a tick at most (1.6 deg: POS_FF_JERK's 0.24, the velocity PID's P term on the
+    slewing command 0.02; the velocity command's slope fed forward unslewed jumped 25 deg in one
+    report), and in a hold on the realistic profile's GPS noise a few
+    hundredths of a degree a tick (unshaped, the noise moved the tilt by 0.8 deg a report RMS)."""
+    from fc.model.frames import quat_to_euler
+
+    def tilts(v: InProcessVehicle, seconds: float) -> np.ndarray:
+        rows: list = []
+        v.on_tick = lambda t: rows.append(quat_to_euler(v.autopilot.setpoint[0:4])[0:2])
+        v.run(seconds)
+        v.on_tick = None
+        return np.degrees(np.array(rows))
+
+    v = _airborne()
+    _target(v, mavlink.MAV_FRAME_LOCAL_NED, POSITION_ONLY, 10.0, 0.0, -5.0)
+    step = np.abs(np.diff(tilts(v, 10.0), axis=0))
+    assert step.max() < 2.0, step.max()
+    assert step.max() > 0.5  # it does tilt: 20 deg and back
+    noisy = _airborne("realistic")
+    assert _command(noisy, mavlink.MAV_CMD_DO_SET_MODE, 1, LOITER) == mavlink.MAV_RESULT_ACCEPTED
+    hold = np.abs(np.diff(tilts(noisy, 10.0)[250:], axis=0))  # after the first second of LOITER
+    assert np.sqrt((hold**2).mean()) < 0.1 and hold.max() < 0.5, (np.sqrt((hold**2).mean()), hold.max())
+
+
 def test_loiter_brakes_a_drifting_vehicle_and_holds_where_it_stopped():
     v = _airborne()
     half = math.radians(10.0) / 2

@@ -5,7 +5,8 @@ horizontal plane (the law below holds the altitude, so the vertical stays its ow
 
     v_sp  = v_ff + sqrt_controller(p_sp - p; MPC_XY_P, a_max),  |v_sp| <= min(speed, MPC_XY_VEL_MAX)
     v_cmd = v_sp, slewed at a_max                                  (no step in the velocity asked)
-    a_sp  = a_ff + dv_cmd/dt + K_p (v_cmd - v) + K_i integral(v_cmd - v) - K_d dv/dt
+    s     = dv_cmd/dt, slewed at POS_FF_JERK                       (no step in the acceleration)
+    a_sp  = a_ff + s + K_p (v_cmd - v) + K_i integral(v_cmd - v) - K_d dv/dt
     |a_sp| <= g tan(MPC_TILTMAX_AIR)
 
 ``sqrt_controller`` is ArduPilot's: proportional near the target, and beyond ``a_max / K^2`` the
@@ -18,7 +19,13 @@ a constant deceleration and not overshot. The acceleration becomes a tilt at the
     pitch = atan(-a_fwd / g),              roll = atan(a_right cos(pitch) / g)
 
 The integral is frozen while the acceleration is at its limit and grows toward it (anti-windup),
-as PX4's is. No I/O and no arrays on the way: a few floats per tick at fc's 250 Hz.
+as PX4's is. The fed-forward slope changes at most at POS_FF_JERK (60 m/s^3): unslewed, it jumped
+by MPC_ACC_HOR (17 deg of tilt in one tick) where the velocity command's slew stopped binding, and
+a command moved a few mm/s by GPS noise read as metres per second squared for a tick. PX4 and
+ArduPilot plan a jerk-limited trajectory instead (MPC_JERK_MAX 8, PSC_JERK_XY 5 m/s^3), which
+knows to start braking early; a slew as slow as theirs, with no plan, lags the braking and
+overshot a 10 m step by 16 % (at 8 m/s^3; 4 % at 60, 2.6 % with no limit). No I/O and no arrays on the way: a few
+floats per tick at fc's 250 Hz.
 """
 
 from __future__ import annotations
@@ -26,6 +33,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+SHAPE_RATE = 40.0
+"""How fast (1/s) the velocity command closes a gap to the demand too small for its slew to bind:
+slewed alone, a gap of a few cm/s (a new target a few cm off, GPS noise) was closed in a tick or
+two at the full MPC_ACC_HOR, and the slope fed forward was a 17 deg tilt impulse. A first-order
+approach below accel / SHAPE_RATE and the slew above it meet with the same slope, as ArduPilot's
+sqrt-shaped velocity does (shape_vel_accel)."""
 D_FILTER_HZ = 5.0
 """Cut-off of the velocity derivative of the D term (PX4 filters it as MPC_VELD_LP, 5 Hz)."""
 
@@ -41,6 +54,7 @@ class PositionGains:
     vel_max: float = 12.0  # MPC_XY_VEL_MAX (m/s)
     acc_max: float = 3.0  # MPC_ACC_HOR (m/s^2)
     tilt_max_deg: float = 45.0  # MPC_TILTMAX_AIR (deg)
+    jerk_max: float = 60.0  # POS_FF_JERK (m/s^3)
 
     @classmethod
     def of(cls, values: dict[str, float]) -> PositionGains:
@@ -57,6 +71,7 @@ PARAMETERS = (
     "MPC_XY_VEL_MAX",
     "MPC_ACC_HOR",
     "MPC_TILTMAX_AIR",
+    "POS_FF_JERK",
 )
 """PositionGains' fields by their PX4 parameter names, in field order."""
 
@@ -116,6 +131,7 @@ class PositionController:
         self.integral = [0.0, 0.0]
         self.v_last: list[float] | None = None
         self.v_dot = [0.0, 0.0]
+        self.slope = (0.0, 0.0)  # the velocity command's, fed forward
         self.acceleration = (0.0, 0.0)
 
     def stopping_point(self, position: tuple[float, float], velocity: tuple[float, float]) -> tuple[float, float]:
@@ -153,8 +169,9 @@ class PositionController:
                 vn += toward * en / distance
                 ve += toward * ee / distance
         vn, ve, _ = _limit(vn, ve, min(speed, k.vel_max))
-        step = accel * dt
-        dn, de, _ = _limit(vn - self.v_cmd[0], ve - self.v_cmd[1], step)
+        # toward the demand at SHAPE_RATE per second of the gap, and at most at accel
+        k = min(1.0, SHAPE_RATE * dt)
+        dn, de, _ = _limit(k * (vn - self.v_cmd[0]), k * (ve - self.v_cmd[1]), accel * dt)
         self.v_cmd = [self.v_cmd[0] + dn, self.v_cmd[1] + de]
         return self.v_cmd[0], self.v_cmd[1]
 
@@ -197,7 +214,11 @@ class PositionController:
         a_max = self.gains.acc_max if accel is None else accel
         before = self.v_cmd
         v_cmd = self.velocity_command(position, target_position, target_velocity, speed, a_max, dt)
-        # the velocity command's own slope is fed forward, as PX4's trajectory feeds its acceleration
-        ff = tuple(target_accel[i] + (v_cmd[i] - before[i]) / dt for i in range(2))
+        # the velocity command's own slope is fed forward, as PX4's trajectory feeds its acceleration,
+        # at a limited jerk (a target's own acceleration is the sender's, fed as it comes)
+        want = [(v_cmd[i] - before[i]) / dt for i in range(2)]
+        dn, de, _ = _limit(want[0] - self.slope[0], want[1] - self.slope[1], self.gains.jerk_max * dt)
+        self.slope = (self.slope[0] + dn, self.slope[1] + de)
+        ff = (target_accel[0] + self.slope[0], target_accel[1] + self.slope[1])
         an, ae = self.acceleration_command(velocity, v_cmd, ff, dt)
         return tilt_of(an, ae, yaw, self.g)

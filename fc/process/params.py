@@ -116,6 +116,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("MPC_XY_VEL_MAX", 12.0, 0.0, 20.0, "position loop: fastest horizontal speed (m/s)"),
     ParamSpec("MPC_ACC_HOR", 3.0, 2.0, 15.0, "position loop: horizontal acceleration of a hold or a target (m/s^2)"),
     ParamSpec("MPC_TILTMAX_AIR", 45.0, 20.0, 89.0, "position loop: largest tilt it asks for (deg)"),
+    ParamSpec("POS_FF_JERK", 60.0, 1.0, 1000.0, "position loop: fastest change of its fed-forward accel (m/s^3)"),
     # the navigator (fc.navigation.navigator), ArduCopter's names, units and defaults
     ParamSpec("WPNAV_SPEED", 1000.0, 20.0, 2000.0, "go-to, mission and RTL horizontal speed (cm/s)"),
     ParamSpec("WPNAV_ACCEL", 250.0, 50.0, 500.0, "go-to, mission and RTL horizontal acceleration (cm/s^2)"),
