@@ -133,6 +133,17 @@ class Scenario:
                 " have yet; fly the scenario with gcs sim --profile ideal (or realistic), or gcs fly"
             )
 
+    def setpoint_before(self) -> tuple[np.ndarray, tuple[float, float]]:
+        """What is held before the scenario starts: each channel's value before it moves (its
+        shape's ``initial``), still; the setpoint (13, ``setpoints``' layout) and north and east."""
+        before = np.array([-1e-9])
+        value = {name: self.channel(name).evaluate(before)[0][0] for name in (*CHANNELS, *POSITION_CHANNELS)}
+        eta = np.radians([[value[c] for c in ANGLE_CHANNELS]])
+        still = np.zeros((1, 3))
+        h = np.array([value["altitude"] + self.initial_altitude])
+        row = setpoints_from_euler(eta, still, still, h, np.zeros(1), np.zeros(1))[0]
+        return row, (float(value["north"]), float(value["east"]))
+
     def position_references(self, rate_hz: float) -> np.ndarray:
         """(n, 4): north and east (m, from the start point) and their rates (m/s) at the ticks."""
         t = self.times(rate_hz)

@@ -102,11 +102,11 @@ def _fly_armed(v: Vehicle, scenario: Scenario, table, places, base: float, land:
         say(f"not settled within {SETTLE_TIMEOUT_S:g} s of GUIDED: flying the scenario anyway")
     _judged_streams(v, min(_loop_rate(v) or JUDGED_RATE_MAX_HZ, JUDGED_RATE_MAX_HZ))
     offset = base - scenario.initial_altitude
-
+    held, held_place = scenario.setpoint_before()
     if places is None:
 
-        def send(i: int) -> None:
-            send_setpoint(v, table[i], offset)
+        def send(sp, place) -> None:
+            send_setpoint(v, sp, offset)
 
     else:  # north and east from where the scenario starts: the hold point after the settle
         here = v.latest("LOCAL_POSITION_NED")
@@ -114,11 +114,11 @@ def _fly_armed(v: Vehicle, scenario: Scenario, table, places, base: float, land:
             raise RuntimeError("no LOCAL_POSITION_NED from the vehicle: is its stream off?")
         origin = (here.x, here.y)
 
-        def send(i: int) -> None:
-            send_place(v, table[i], places[i], origin, offset)
+        def send(sp, place) -> None:
+            send_place(v, sp, place, origin, offset)
 
-    first_place = None if places is None else (origin[0] + places[0][0], origin[1] + places[0][1])
-    _hold_first_setpoint(v, send, table[0], first_place)
+    held_at = None if places is None else (origin[0] + held_place[0], origin[1] + held_place[1])
+    _hold_before_start(v, lambda: send(held, (*held_place, 0.0, 0.0)), held, held_at)
     first = v.latest("ATTITUDE")
     if first is None:
         raise RuntimeError("no ATTITUDE from the vehicle: is its stream off?")
@@ -131,7 +131,8 @@ def _fly_armed(v: Vehicle, scenario: Scenario, table, places, base: float, land:
     next_send = 0.0
     while s < scenario.duration:
         if s >= next_send - 1e-9:
-            send(min(round(s * SETPOINT_TABLE_HZ), len(table) - 1))
+            i = min(round(s * SETPOINT_TABLE_HZ), len(table) - 1)
+            send(table[i], None if places is None else places[i])
             next_send = s + 1.0 / SETPOINT_SEND_HZ
         msg = v.latest("ATTITUDE")
         if msg is None:
@@ -227,9 +228,10 @@ def send_place(v: Vehicle, sp, place, origin: tuple[float, float], offset: float
     )
 
 
-def _hold_first_setpoint(v: Vehicle, send: Callable[[int], None], row, place: tuple[float, float] | None) -> None:
-    """Send the scenario's first setpoint until the vehicle reports it as its target: the attitude
-    target's quaternion, or (a position scenario) the position target's north and east.
+def _hold_before_start(v: Vehicle, send: Callable[[], None], row, place: tuple[float, float] | None) -> None:
+    """Send what the scenario holds before it starts (``setpoint_before``: each channel's value
+    before it moves) until the vehicle reports it as its target: the attitude target's
+    quaternion, or (a position scenario) the position target's north and east.
 
     Until then the vehicle tracks GUIDED's own hold, whose lean of a tenth of a degree is not the
     scenario's reference. Were the scenario's clock to start on that hold, the judged reference
@@ -237,7 +239,7 @@ def _hold_first_setpoint(v: Vehicle, send: Callable[[int], None], row, place: tu
     count the link's latency (a busy machine's few milliseconds, tens at lockstep speed)."""
     want = [float(x) for x in row[0:4]]
     for _ in range(FIRST_SETPOINT_TRIES):
-        send(0)
+        send()
         if place is None:
             target = v.latest("ATTITUDE_TARGET", timeout=0.5)
             if target is not None and max(abs(a - b) for a, b in zip(target.q, want, strict=True)) < 1e-5:

@@ -45,6 +45,12 @@ class RecordedSetpoints:
     def initial_altitude(self) -> float:
         return float(self.table[0, 10])
 
+    flies_position = False  # what a ground station held: attitude and altitude, as gcs fly sends them
+
+    def setpoint_before(self) -> tuple[np.ndarray, tuple[float, float]]:
+        """What is held before the setpoints start: the first one held (``Scenario``'s method)."""
+        return self.table[0], (0.0, 0.0)
+
     def setpoints(self, rate_hz: float) -> np.ndarray:
         t = np.arange(int(self.duration * rate_hz) + 1) / rate_hz
         idx = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 1)
