@@ -26,6 +26,7 @@ examples:
 
   gcs sim scenarios/roll-45-step.toml --profile realistic --seed 3   # what fc flies, in process
   gcs sim scenarios/roll-45-step.toml --params fc.params --json      # fc's parameter file
+  gcs sim scenarios/north-10m-step.toml --profile ideal              # a place: fc's position loop
 
 The paper's gains (k1 = k2 = k3 = k4 = 4) are continuous-time: on the yaw axis they need a
 control rate above 1538 Hz (k2 dt / Jz < 2). A slower --rate with those gains is refused with the
@@ -37,7 +38,9 @@ in the realistic profiles, against sitl's plant with the profile's sensors, moto
 latency, seeded by --seed. The flight is gcs fly's (arm, take off, GUIDED, settle, the
 scenario's setpoints as MAVLink messages) and is judged as gcs fly judges it, from the
 telemetry; the same flight as `gcs fly` against `fc --lockstep` with the same profile, seed and
-parameters, without the wire. --trace then holds the truth and the autopilot's setpoint.
+parameters, without the wire. --trace then holds the truth and the autopilot's setpoint. A
+scenario with north and east channels (metres from its start) flies only this way: fc's
+position loop makes its tilt.
 
 exit status: 0 flew, 1 flew and diverged (reported with time and cause), 2 bad input.
 """

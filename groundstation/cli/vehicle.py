@@ -105,7 +105,11 @@ def add_commands(sub) -> None:
         "fly a scenario file over MAVLink (arm, take off, GUIDED setpoints, land) and print its metrics",
         _cmd_fly,
     )
-    p.add_argument("scenario", help="scenario TOML file, as for gcs sim (see scenarios/)")
+    p.add_argument(
+        "scenario",
+        help="scenario TOML file, as for gcs sim (see scenarios/); one with north and east channels is flown"
+        " as position targets by fc's position loop",
+    )
     p.add_argument(
         "--start-altitude",
         type=positive_number,
