@@ -100,12 +100,12 @@ def test_the_tilt_the_position_loop_asks_for_has_no_jumps_in_a_step_or_in_a_nois
 
     v = _airborne()
     _target(v, mavlink.MAV_FRAME_LOCAL_NED, POSITION_ONLY, 10.0, 0.0, -5.0)
-    step = np.abs(np.diff(tilts(v, 10.0), axis=0))
+    step = np.abs(np.diff(tilts(v, 6.0), axis=0))  # the acceleration, the braking and the settling
     assert step.max() < 2.0, step.max()
     assert step.max() > 0.5  # it does tilt: 20 deg and back
     noisy = _airborne("realistic")
     assert _command(noisy, mavlink.MAV_CMD_DO_SET_MODE, 1, LOITER) == mavlink.MAV_RESULT_ACCEPTED
-    hold = np.abs(np.diff(tilts(noisy, 10.0)[250:], axis=0))  # after the first second of LOITER
+    hold = np.abs(np.diff(tilts(noisy, 6.0)[250:], axis=0))  # after the first second of LOITER
     assert np.sqrt((hold**2).mean()) < 0.1 and hold.max() < 0.5, (np.sqrt((hold**2).mean()), hold.max())
 
 

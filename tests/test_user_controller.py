@@ -199,11 +199,6 @@ BAD = {
         "def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):\n    out[0] = 6.4\n",
         "tick left out[1, 2, 3] unwritten",
     ),
-    "endless": (  # compiled, it could never be stopped; as plain Python it is, at PLAIN_TICK_LIMIT_S
-        "def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):\n    out[:] = 1.0\n"
-        "    while out[0] > 0.0:\n        memory[0] += 1.0\n",
-        ":3: tick did not return within 10 s at hover (as plain Python, before compiling it): an endless loop",
-    ),
     "numba": (
         "import json\n\n\ndef tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):\n"
         "    out[:] = 0.0\n    out[0] = 6.4 + len(json.dumps(dt))\n",
@@ -223,6 +218,28 @@ def test_a_bad_law_file_is_one_line_naming_it_before_anything_flies(tmp_path, ki
     assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr, out.stderr
     assert str(path) in out.stderr and message in out.stderr, out.stderr
     assert out.stdout == ""
+
+
+def test_a_tick_that_does_not_return_at_hover_is_refused_when_the_law_loads(tmp_path, monkeypatch):
+    """Compiled, an endless tick could never be stopped; as plain Python, the smoke test stops it at
+    PLAIN_TICK_LIMIT_S (10 s; half a second here) and refuses the law in one line naming the loop."""
+    from fc.control import law_loader
+    from fc.model.vehicle import VehicleParams
+
+    monkeypatch.setattr(law_loader, "PLAIN_TICK_LIMIT_S", 0.5)
+    path = tmp_path / "endless.py"
+    path.write_text(
+        "def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):\n    out[:] = 1.0\n"
+        "    while out[0] > 0.0:\n        memory[0] += 1.0\n"
+    )
+    law = law_loader.load_law(str(path))
+    started = time.monotonic()
+    with pytest.raises(law_loader.LawError) as refused:
+        law_loader.smoke_test(law, {}, VehicleParams(), 250.0)
+    assert time.monotonic() - started < 5.0
+    message = str(refused.value)
+    assert "\n" not in message and message.startswith(f"{path}:3: tick did not return within 0.5 s at hover")
+    assert "an endless loop" in message
 
 
 def test_fc_refuses_to_start_with_a_law_it_cannot_fly(tmp_path):
