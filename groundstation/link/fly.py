@@ -18,6 +18,9 @@ import math
 import time
 from collections.abc import Callable
 
+import numpy as np
+
+from fc.model.frames import quat_to_euler
 from fc.process.autopilot import ATT_IGNORE_THRUST, POS_VERTICAL_ONLY
 from groundstation.link.client import (
     Vehicle,
@@ -206,8 +209,7 @@ def send_place(v: Vehicle, sp, place, origin: tuple[float, float], offset: float
     """A position scenario's row: SET_POSITION_TARGET_LOCAL_NED with north and east (``place``:
     ``Scenario.position_references``' row, from ``origin``) and the altitude, their rates, and the
     heading of the setpoint's quaternion. No attitude target: the position loop makes the tilt."""
-    w, x, y, z = (float(c) for c in sp[0:4])
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    yaw = float(quat_to_euler(np.asarray(sp[0:4], dtype=float))[2])
     v.mav.set_position_target_local_ned_send(
         0,
         v.conn.target_system,
