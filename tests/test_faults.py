@@ -3,6 +3,7 @@ processes and a real pymavlink ground station: lockstep never deadlocks, real ti
 a dead process is noticed, nothing is left behind, and the timeouts count vehicle time."""
 
 import contextlib
+import math
 import os
 import signal
 import subprocess
@@ -153,24 +154,44 @@ def test_setpoint_loss_and_gcs_loss_failsafes_count_vehicle_time(speedup):
         g = LiveGcs(port)
         g.take_off(2.0, timeout=60)
         stream_end = g.t + 1.0
+        sent = []
 
         def stream(g, t):
-            if t < stream_end:
-                g.attitude_target(5.0)
-                g.last_setpoint_t = t
+            if t < stream_end and t != getattr(g, "sent_t", None):  # one a vehicle report, 50 Hz
+                sent.append(5.0 + 0.01 * len(sent))  # each its own roll, to find when it arrived
+                g.attitude_target(sent[-1])
+                g.sent_t = t
 
         g.run(lambda g: _mode(g) == ALT_HOLD and g.t > stream_end, stream, timeout=30)
-        (fallback_t, _), *_ = g.texts_with("failsafe: setpoints silent")
+        assert g.texts_with("failsafe: setpoints silent")
         g.heartbeats = False
         quiet_from = g.t
         g.run(lambda g: bool(g.texts_with("failsafe: no GCS heartbeat")), timeout=30)
         (land_t, _), *_ = g.texts_with("failsafe: no GCS heartbeat")
         g.close()
+    (took_after, took_by), (fell_after, fell_by) = _roll_target_window(g, sent[-1])
     sp_timeout, gcs_timeout = 1.0, 5.0
-    # the client's clock is the newest ATTITUDE: 20 ms of vehicle time, plus delivery
-    assert fallback_t - g.last_setpoint_t == pytest.approx(sp_timeout, abs=0.1)
+    # the vehicle's own reports bracket when the last setpoint arrived and when fc fell back to a
+    # level ALT_HOLD; a busy machine widens the brackets, never shifts them
+    tick = 1.0 / 250  # fc counts the silence in ticks of its loop: an edge may fall a tick either way
+    assert fell_after - took_by - tick <= sp_timeout <= fell_by - took_after + tick
+    assert fell_by - took_after - (fell_after - took_by) < 0.5  # a bracket that still says something
     assert g.last_heartbeat_t <= quiet_from
     assert land_t - g.last_heartbeat_t == pytest.approx(gcs_timeout, abs=0.1)
+
+
+def _roll_target_window(g, roll_deg: float) -> tuple[tuple[float, float], tuple[float, float]]:
+    """When fc took the setpoint of roll ``roll_deg`` and when it let it go, each as the vehicle
+    times (after, by) of the two ATTITUDE_TARGET reports (50 Hz) either side of the change."""
+    times, rolls = zip(
+        *((m.time_boot_ms / 1000.0, math.degrees(2 * math.atan2(m.q[1], m.q[0])))
+          for _, m in g.log if m.get_type() == "ATTITUDE_TARGET"),
+        strict=True,
+    )  # fmt: skip
+    held = [i for i, r in enumerate(rolls) if abs(r - roll_deg) < 0.002]
+    assert held and held[0] > 0 and held[-1] + 1 < len(times), f"no ATTITUDE_TARGET around roll {roll_deg} deg"
+    first, last = held[0], held[-1]
+    return (times[first - 1], times[first]), (times[last], times[last + 1])
 
 
 def test_fault_options_are_checked_before_anything_starts():

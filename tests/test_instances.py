@@ -25,12 +25,25 @@ def _gcs(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
     )
 
 
-def test_three_instances_fly_at_once_from_one_pymavlink_script_and_gcs_picks_one_by_sysid():
+def test_three_instances_fly_at_once_from_one_pymavlink_script_and_gcs_picks_one_by_sysid(tmp_path):
     port = free_udp_port()
+    # no GCS failsafe: between this script's link and `gcs status` the vehicles hear no ground
+    # station for as long as gcs takes to start, which on a busy machine is FS_GCS_TIMEOUT's 5 s
+    for n in range(VEHICLES):
+        (tmp_path / f"{n}.parm").write_text("FS_GCS_ENABLE 0\n")
     with contextlib.ExitStack() as stack:
         fcs = [
             stack.enter_context(
-                fc_process("--instance", str(n), "--api", str(free_udp_port()), "--profile", "ideal", port=port)
+                fc_process(
+                    "--instance",
+                    str(n),
+                    "--api",
+                    str(free_udp_port()),
+                    "--profile",
+                    "ideal",
+                    port=port,
+                    params=str(tmp_path / f"{n}.parm"),
+                )
             )[0]
             for n in range(VEHICLES)
         ]

@@ -23,7 +23,8 @@ def _fly(example: str, tmp_path, speedup: int = 4) -> dict:
         done = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300)
         assert fc.poll() is None
     steps = {e["step"]: e for e in map(json.loads, (x for x in done.stdout.splitlines() if x.startswith("{")))}
-    assert "done" in steps and "landed" in steps, done.stdout + done.stderr
+    assert "done" in steps and "landed" in steps, done.stdout + done.stderr + fc.output[-3000:]
+    steps["fc says"] = fc.output[-3000:]  # in an assertion's message: what the vehicle did
     return steps
 
 
@@ -31,7 +32,9 @@ def _fly(example: str, tmp_path, speedup: int = 4) -> dict:
     ("example", "where", "speedup"),
     [
         ("goto", (10.0, 0.0), 4),
-        ("offboard_position_ned", (5.0, 5.0), 4),  # about the origin, from where it armed (start)
+        # about the origin, from where it armed (start); at 2x, as MAVSDK streams its setpoint at
+        # 20 Hz of wall time, a 0.5 s stall of a busy machine is FS_SP_TIMEOUT's 1 s
+        ("offboard_position_ned", (5.0, 5.0), 2),
         ("offboard_velocity_body", (6.0, 0.0), 1),  # 2 m/s forward (north) for 3 s
         ("offboard_velocity_ned", (0.0, 6.0), 1),  # 2 m/s east for 3 s
     ],

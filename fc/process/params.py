@@ -22,6 +22,7 @@ from fc.control.envelope import CLIMB_RATE_MAX_MPS, FENCE_ALT_MAX_M, FENCE_ALT_M
 from fc.control.gain_sets import gain_set
 from fc.control.law_loader import builtin_names
 from fc.model.battery import BatteryParams
+from fc.navigation.position_control import PositionGains
 from fc.process.compat_params import COMPATIBILITY
 
 CONTROLLER_BY_INDEX = builtin_names()
@@ -62,6 +63,8 @@ def _gain_specs() -> tuple[ParamSpec, ...]:
                 specs[name] = ParamSpec(name, default, g.minimum, g.maximum, g.doc, controller=controller, gain=gain)
     return tuple(specs.values())
 
+
+_POSITION = PositionGains()  # the position loop's defaults are its own (PX4's)
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec(
@@ -109,14 +112,22 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("BATT_FS_LOW_ACT", 1, 0, 2, "low-battery failsafe action: 0 warn only, 1 LAND, 2 RTL", integer=True),
     ParamSpec("MIS_TAKEOFF_ALT", 2.5, 0.5, 100.0, "PX4's: takeoff altitude when a takeoff names none (m)"),
     # the position loop (fc.navigation.position_control), PX4's names and defaults
-    ParamSpec("MPC_XY_P", 0.95, 0.0, 2.0, "position loop: position gain (1/s)"),
-    ParamSpec("MPC_XY_VEL_P_ACC", 1.8, 1.2, 5.0, "position loop: velocity P gain (1/s)"),
-    ParamSpec("MPC_XY_VEL_I_ACC", 0.4, 0.0, 60.0, "position loop: velocity I gain (1/s^2)"),
-    ParamSpec("MPC_XY_VEL_D_ACC", 0.2, 0.1, 2.0, "position loop: velocity D gain"),
-    ParamSpec("MPC_XY_VEL_MAX", 12.0, 0.0, 20.0, "position loop: fastest horizontal speed (m/s)"),
-    ParamSpec("MPC_ACC_HOR", 3.0, 2.0, 15.0, "position loop: horizontal acceleration of a hold or a target (m/s^2)"),
-    ParamSpec("MPC_TILTMAX_AIR", 45.0, 20.0, 89.0, "position loop: largest tilt it asks for (deg)"),
-    ParamSpec("POS_FF_JERK", 60.0, 1.0, 1000.0, "position loop: fastest change of its fed-forward accel (m/s^3)"),
+    ParamSpec("MPC_XY_P", _POSITION.xy_p, 0.0, 2.0, "position loop: position gain (1/s)"),
+    ParamSpec("MPC_XY_VEL_P_ACC", _POSITION.vel_p, 1.2, 5.0, "position loop: velocity P gain (1/s)"),
+    ParamSpec("MPC_XY_VEL_I_ACC", _POSITION.vel_i, 0.0, 60.0, "position loop: velocity I gain (1/s^2)"),
+    ParamSpec("MPC_XY_VEL_D_ACC", _POSITION.vel_d, 0.1, 2.0, "position loop: velocity D gain"),
+    ParamSpec("MPC_XY_VEL_MAX", _POSITION.vel_max, 0.0, 20.0, "position loop: fastest horizontal speed (m/s)"),
+    ParamSpec(
+        "MPC_ACC_HOR",
+        _POSITION.acc_max,
+        2.0,
+        15.0,
+        "position loop: horizontal acceleration of a hold or a target (m/s^2)",
+    ),
+    ParamSpec("MPC_TILTMAX_AIR", _POSITION.tilt_max_deg, 20.0, 89.0, "position loop: largest tilt it asks for (deg)"),
+    ParamSpec(
+        "POS_FF_JERK", _POSITION.jerk_max, 1.0, 1000.0, "position loop: fastest change of its fed-forward accel (m/s^3)"
+    ),
     # the navigator (fc.navigation.navigator), ArduCopter's names, units and defaults
     ParamSpec("WPNAV_SPEED", 1000.0, 20.0, 2000.0, "go-to, mission and RTL horizontal speed (cm/s)"),
     ParamSpec("WPNAV_ACCEL", 250.0, 50.0, 500.0, "go-to, mission and RTL horizontal acceleration (cm/s^2)"),

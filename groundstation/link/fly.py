@@ -21,7 +21,7 @@ from collections.abc import Callable
 import numpy as np
 
 from fc.model.frames import quat_to_euler
-from fc.process.autopilot import ATT_IGNORE_THRUST, POS_VERTICAL_ONLY
+from fc.process.autopilot import ATT_IGNORE_THRUST, POS_PLACE, POS_VERTICAL_ONLY
 from groundstation.link.client import (
     Vehicle,
     arm_when_ready,
@@ -44,9 +44,6 @@ flies, then given back their default rates. At the default 50 and 10 Hz a step l
 between two reports, and the metrics move with the link's latency by up to a report period
 (0.9 % of a roll step's IAE; 0.1 % at 125 Hz). At 250 Hz the telemetry cost a lockstep flight
 (fc, sitl and the ground station on two cores) half its speed: 3-9x real time instead of 7-11x."""
-POS_PLACE = 64 | 128 | 256 | 2048
-"""SET_POSITION_TARGET_LOCAL_NED's type mask for a position scenario's row: position, velocity and
-yaw (no acceleration, no yaw rate)."""
 SETPOINT_MODES = ("GUIDED", "GUIDED_NOGPS")
 FIRST_SETPOINT_TRIES = 20
 DEFAULT_START_ALTITUDE_M = 2.0

@@ -30,8 +30,14 @@ POS_IGNORE_X, POS_IGNORE_Y, POS_IGNORE_Z = 1, 2, 4
 POS_IGNORE_VX, POS_IGNORE_VY, POS_IGNORE_VZ = 8, 16, 32
 POS_IGNORE_AX, POS_IGNORE_AY, POS_IGNORE_AZ = 64, 128, 256
 POS_IGNORE_YAW, POS_IGNORE_YAW_RATE = 1024, 2048
-POS_VERTICAL_ONLY = 1 | 2 | 8 | 16 | 64 | 128 | 1024 | 2048
+POS_VERTICAL_ONLY = (
+    POS_IGNORE_X | POS_IGNORE_Y | POS_IGNORE_VX | POS_IGNORE_VY | POS_IGNORE_AX | POS_IGNORE_AY
+    | POS_IGNORE_YAW | POS_IGNORE_YAW_RATE
+)  # fmt: skip
 """SET/POSITION_TARGET_LOCAL_NED type_mask that leaves only z, vz and afz: the vertical alone."""
+POS_PLACE = POS_IGNORE_AX | POS_IGNORE_AY | POS_IGNORE_AZ | POS_IGNORE_YAW_RATE
+"""The type_mask of a place to be and a velocity to have there, with a heading: no acceleration,
+no yaw rate (what a position scenario's row sends)."""
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
