@@ -13,8 +13,10 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 from pymavlink import mavutil
 
@@ -28,11 +30,42 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+STALL_WALL_S = 0.2
+"""How long (wall) the host may stall the plant before a sped-up fc lands. fc counts a silent plant
+in vehicle time (FS_SENS_TIMEOUT, 0.2 s): at ``--speedup 4`` that is 50 ms of wall time, which a
+busy test machine starves a process for, and fc then lands ("failsafe: sensors silent") in the
+middle of a test about something else. fc_process gives every speedup the tolerance the default
+gives at 1x; tests/test_faults.py flies the failsafe itself at its default."""
+
+
+def _stall_tolerant(args: tuple[str, ...], params: str | None) -> tuple[str | None, str | None]:
+    """(params file to pass, temporary file to remove) with FS_SENS_TIMEOUT = STALL_WALL_S x speedup
+    when ARGS run fc sped up in real time and the test has not set it."""
+    if "--speedup" not in args or "--lockstep" in args:
+        return params, None
+    speedup = float(args[args.index("--speedup") + 1])
+    if speedup <= 1.0:
+        return params, None
+    line = f"FS_SENS_TIMEOUT {min(STALL_WALL_S * speedup, 5.0):g}\n"
+    if params is not None:
+        file = Path(params)
+        text = file.read_text() if file.exists() else ""
+        if "FS_SENS_TIMEOUT" not in text:
+            file.write_text(text + ("" if not text or text.endswith("\n") else "\n") + line)
+        return params, None
+    fd, path = tempfile.mkstemp(suffix=".parm", prefix="fc-")
+    with os.fdopen(fd, "w") as f:
+        f.write(line)
+    return path, path
+
+
 @contextlib.contextmanager
 def fc_process(*args: str, port: int | None = None, params: str | None = None):
     """``fc --udp PORT ARGS`` in its own session; always stopped, children included. Its offboard
-    API link goes to a free port of its own (``proc.api_port``) unless ARGS say where."""
+    API link goes to a free port of its own (``proc.api_port``) unless ARGS say where. Sped up, it
+    tolerates STALL_WALL_S of a stalled plant."""
     port = port or free_udp_port()
+    params, scratch = _stall_tolerant(args, params)
     cmd = [sys.executable, "-m", "fc.cli", "--udp", str(port), *args]
     api_port = None
     if not {"--api", "--no-api", "--instance"} & set(args):
@@ -42,8 +75,12 @@ def fc_process(*args: str, port: int | None = None, params: str | None = None):
         cmd += ["--params", params]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     proc.api_port = api_port
+    failed = False
     try:
         yield proc, port
+    except BaseException:
+        failed = True
+        raise
     finally:
         if proc.poll() is None:
             proc.terminate()
@@ -55,6 +92,11 @@ def fc_process(*args: str, port: int | None = None, params: str | None = None):
         if proc.stdout:
             proc.output = proc.stdout.read()
             proc.stdout.close()
+            if failed:  # pytest shows a failed test's stderr: what the vehicle said is half the story
+                sys.stderr.write(f"--- fc said (last 4000 characters) ---\n{proc.output[-4000:]}\n")
+        if scratch is not None:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(scratch)
 
 
 RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024

@@ -45,6 +45,17 @@ def _target(v: InProcessVehicle, frame: int, mask: int, x=0.0, y=0.0, z=0.0, vx=
     )  # fmt: skip
 
 
+def _reposition(v: InProcessVehicle, north: float, east: float, altitude: float) -> int:
+    """MAVSDK's goto_location: DO_REPOSITION as COMMAND_INT, frame GLOBAL (AMSL), no heading."""
+    lat, lon, amsl = ned_to_geodetic(north, east, -altitude)
+    command = mavlink.MAVLink_command_int_message(
+        1, 1, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, NAN,
+        round(lat * 1e7), round(lon * 1e7), amsl,
+    )  # fmt: skip
+    v.autopilot.handle(command, v.t)
+    return v.autopilot.replies.pop().result
+
+
 def _track(v: InProcessVehicle, seconds: float) -> np.ndarray:
     """[t, north, east, altitude] of the truth at each tick."""
     rows: list = []
@@ -175,13 +186,7 @@ def test_global_int_targets_and_do_reposition_go_there_and_rtl_lands_home_and_di
     )  # fmt: skip
     v.run(15.0)
     assert (v.state[0], v.state[1], -v.state[2]) == pytest.approx((-8.0, 6.0, 7.0), abs=0.1)
-    lat, lon, amsl = ned_to_geodetic(20.0, 0.0, -6.0)  # AMSL: MAVSDK's goto_location
-    command = mavlink.MAVLink_command_int_message(
-        1, 1, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, NAN,
-        round(lat * 1e7), round(lon * 1e7), amsl,
-    )  # fmt: skip
-    v.autopilot.handle(command, v.t)
-    assert v.autopilot.replies.pop().result == mavlink.MAV_RESULT_ACCEPTED
+    assert _reposition(v, 20.0, 0.0, 6.0) == mavlink.MAV_RESULT_ACCEPTED
     v.run(15.0)
     assert (v.state[0], v.state[1], -v.state[2]) == pytest.approx((20.0, 0.0, 6.0), abs=0.1)
     assert _command(v, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mavlink.MAV_RESULT_ACCEPTED
@@ -353,3 +358,46 @@ def test_drifting_beyond_fence_radius_is_a_breach_and_fence_action_returns_home(
     assert 30.0 < np.hypot(*v.state[0:2]) < 40.0
     v.run(40.0)
     assert np.hypot(*v.state[0:2]) < 1.0 and any("back inside the fence" in line for line in v.lines)
+
+
+def _heading_track(v: InProcessVehicle, seconds: float) -> np.ndarray:
+    """[t, yaw (deg) of the truth, the heading fc asks the law for (deg)] at each tick."""
+    from fc.model.frames import quat_to_euler
+
+    rows: list = []
+    v.on_tick = lambda t: rows.append(
+        (t, math.degrees(quat_to_euler(v.state[6:10])[2]), math.degrees(v.autopilot.hold_yaw))
+    )
+    v.run(seconds)
+    v.on_tick = None
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("behaviour", [0, 1, 2])
+def test_wp_yaw_behavior_faces_a_go_to_turning_at_60_deg_per_s_and_rtl_as_it_says(behaviour):
+    """ArduCopter's WP_YAW_BEHAVIOR: 0 keeps the heading; 1 faces the place it flies to, RTL's home
+    included; 2 (the default) the same except in RTL. The turn is slewed at 60 deg/s."""
+    v = _airborne()
+    v.autopilot.handle(mavlink.MAVLink_param_set_message(1, 1, b"WP_YAW_BEHAVIOR", behaviour, 9), v.t)
+    assert v.autopilot.params["WP_YAW_BEHAVIOR"] == behaviour
+    assert _reposition(v, -16.0, 12.0, 6.0) == mavlink.MAV_RESULT_ACCEPTED  # 20 m away, bearing 143 deg
+    going = _heading_track(v, 20.0)
+    assert (v.state[0], v.state[1]) == pytest.approx((-16.0, 12.0), abs=0.2)  # the heading never stops it
+    bearing = math.degrees(math.atan2(12.0, -16.0))
+    if behaviour == 0:
+        assert np.abs(going[:, 1]).max() < 3.0  # kept: the dash's tilts couple a degree or so into it
+    else:
+        assert going[-1, 1] == pytest.approx(bearing, abs=1.0)
+        # the heading asked for turns at 60 deg/s, and the law follows it about half a second behind
+        asked = np.diff(np.unwrap(np.radians(going[:, 2]))) / np.diff(going[:, 0])
+        assert math.degrees(np.abs(asked).max()) == pytest.approx(60.0, rel=1e-6)
+        assert going[-1, 2] == pytest.approx(bearing, abs=0.1)  # the leg's, from where it hovered
+        when = going[np.abs(going[:, 2] - going[-1, 2]) < 1e-6, 0][0] - going[0, 0]
+        assert when == pytest.approx(bearing / 60.0, abs=0.05)
+        there = going[np.abs(going[:, 1] - bearing) < 1.0, 0][0] - going[0, 0]
+        assert when < there < when + 2.5
+    assert _command(v, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mavlink.MAV_RESULT_ACCEPTED
+    back = _heading_track(v, 25.0)
+    home_bearing = bearing - 180.0  # from the go-to's place back to the origin
+    facing_home = np.abs(back[:, 1] - home_bearing) < 2.0
+    assert facing_home.any() == (behaviour == 1)

@@ -32,6 +32,18 @@ ALTITUDE_REACHED_M = 0.3
 HOME_REACHED_M = 0.5
 """RTL descends once within this of home."""
 
+YAW_KEEP, YAW_NEXT_WP, YAW_NEXT_WP_EXCEPT_RTL, YAW_LOOK_AHEAD = range(4)
+"""ArduCopter's WP_YAW_BEHAVIOR: keep the heading; face the next waypoint; the same except in RTL
+(its default); face the direction of travel."""
+YAW_DIST_MIN_M = 2.0
+"""Facing a waypoint stops this close to it (ArduCopter's WPNAV_YAW_DIST_MIN, 200 cm), so that the
+last metres, and GPS noise over the point, do not spin the vehicle: it keeps the heading it had."""
+YAW_LOOK_AHEAD_MIN_SPEED_MPS = 1.0
+"""Facing the direction of travel needs at least this speed (ArduCopter's YAW_LOOK_AHEAD_MIN_SPEED)."""
+AUTO_YAW_SLEW_RADPS = math.radians(60.0)
+"""The heading turns to what WP_YAW_BEHAVIOR gives at most this fast (ArduCopter's AUTO_YAW_SLEW_RATE,
+60 deg/s): a waypoint behind the vehicle is a half turn, not a 180 deg step for the law."""
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -41,6 +53,7 @@ class Limits:
     accel: float = 2.5  # WPNAV_ACCEL (m/s^2)
     radius: float = 2.0  # WPNAV_RADIUS (m)
     rtl_altitude: float = 15.0  # RTL_ALT (m)
+    yaw_behaviour: int = YAW_KEEP  # WP_YAW_BEHAVIOR (YAW_*)
 
 
 class Navigator:
@@ -60,6 +73,8 @@ class Navigator:
         self.phase = ""
         self.phase_t = 0.0
         self.stopping_point = lambda position, _velocity: tuple(position)
+        self.leg: tuple[tuple[float, float] | None, tuple[float, float] | None] = (None, None)
+        """Where the present leg began and where it goes (WP_YAW_BEHAVIOR faces along it)."""
         """Where the vehicle stops from a position and velocity (the position loop's, set by its owner)."""
 
     # -- what the autopilot asks for ---------------------------------------------------------
@@ -123,7 +138,40 @@ class Navigator:
             self._rtl_step(t, position, velocity)
         elif self.task == "mission":
             self._mission_step(t, position, velocity)
-        return self.target
+        target = self.target
+        if target is not None and target.yaw is None and target.yaw_rate is None:
+            yaw = self._auto_yaw(position, velocity)
+            if yaw is not None:
+                return replace(target, yaw=yaw, yaw_slew=AUTO_YAW_SLEW_RADPS)
+        return target
+
+    def _auto_yaw(self, position: tuple[float, float, float], velocity: tuple[float, float, float]) -> float | None:
+        """The heading WP_YAW_BEHAVIOR gives a target that names none, on the way to a place
+        (a go-to, a position target, a mission's leg, RTL's return), or None: keep the heading."""
+        behaviour, target = self.limits.yaw_behaviour, self.target
+        travelling = (
+            self.task in ("goto", "follow")
+            or (self.task == "mission" and self.phase == "go")
+            or (self.task == "rtl" and self.phase == "return")
+        )
+        returning = self.phase == "return"  # RTL's, or a mission's RTL item
+        if behaviour == YAW_KEEP or not travelling or target.position is None or target.land:
+            return None
+        if behaviour == YAW_LOOK_AHEAD:
+            if math.hypot(velocity[0], velocity[1]) < YAW_LOOK_AHEAD_MIN_SPEED_MPS:
+                return None
+            return math.atan2(velocity[1], velocity[0])
+        if behaviour == YAW_NEXT_WP_EXCEPT_RTL and returning:
+            return None
+        if target.position != self.leg[1]:  # a new place: the leg starts where the vehicle is
+            self.leg = ((position[0], position[1]), target.position)
+        (n0, e0), (n1, e1) = self.leg
+        # the leg's bearing, as ArduCopter's track: the vehicle's own bearing to the place swings
+        # with every metre it is off the line
+        left = math.hypot(n1 - position[0], e1 - position[1])
+        if math.hypot(n1 - n0, e1 - e0) <= YAW_DIST_MIN_M or left <= YAW_DIST_MIN_M:
+            return None
+        return math.atan2(e1 - e0, n1 - n0)
 
     # -- return to launch --------------------------------------------------------------------
 

@@ -132,6 +132,15 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("WPNAV_SPEED", 1000.0, 20.0, 2000.0, "go-to, mission and RTL horizontal speed (cm/s)"),
     ParamSpec("WPNAV_ACCEL", 250.0, 50.0, 500.0, "go-to, mission and RTL horizontal acceleration (cm/s^2)"),
     ParamSpec("WPNAV_RADIUS", 200.0, 5.0, 1000.0, "a mission waypoint is reached within this (cm)"),
+    ParamSpec(
+        "WP_YAW_BEHAVIOR",
+        2,
+        0,
+        3,
+        "heading on the way to a place: 0 kept, 1 face the next waypoint, 2 the same except in RTL,"
+        " 3 face the direction of travel (the ArduCopter link's; PX4's keeps it)",
+        integer=True,
+    ),
     ParamSpec("RTL_ALT", 1500.0, 200.0, 8000.0, "RTL climbs to this altitude first, unless higher (cm)"),
     ParamSpec("GUID_TIMEOUT", 3.0, 0.1, 5.0, "GUIDED: a velocity or acceleration target older than this stops (s)"),
     ParamSpec("FENCE_RADIUS", 300.0, 30.0, 10000.0, "circular fence about home: targets beyond it are refused (m)"),

@@ -14,7 +14,7 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_to_euler, wrap_angle
-from fc.navigation.navigator import Limits, Navigator
+from fc.navigation.navigator import YAW_KEEP, Limits, Navigator
 from fc.navigation.position_control import PositionController, PositionGains
 from fc.navigation.targets import GLOBAL_AMSL, POSITION_LIMIT_M, Target
 from fc.process.autopilot.base import ACCEPTED, DENIED, TEMPORARILY_REJECTED
@@ -24,13 +24,15 @@ NAV_FLOWN = (*POSITION_MODES, GUIDED, LAND)
 """The modes in which the position loop flies (when the position is known)."""
 
 
-def navigator_limits(values: dict[str, float]) -> Limits:
-    """The navigator's limits of a parameter set (ArduCopter's centimetres to metres)."""
+def navigator_limits(values: dict[str, float], dialect: str) -> Limits:
+    """The navigator's limits of a parameter set (ArduCopter's centimetres to metres). The heading
+    on the way follows WP_YAW_BEHAVIOR on the ArduCopter link; the PX4 link keeps it."""
     return Limits(
         values["WPNAV_SPEED"] / 100.0,
         values["WPNAV_ACCEL"] / 100.0,
         values["WPNAV_RADIUS"] / 100.0,
         values["RTL_ALT"] / 100.0,
+        int(values["WP_YAW_BEHAVIOR"]) if dialect == "ardupilot" else YAW_KEEP,
     )
 
 
@@ -39,14 +41,14 @@ class Navigation:
 
     def _navigation_init(self) -> None:
         self.position_loop = PositionController(PositionGains.of(self.params.values), self.vehicle.g)
-        self.nav = Navigator(navigator_limits(self.params.values))
+        self.nav = Navigator(navigator_limits(self.params.values, self.gcs_dialect.name))
         self.nav.stopping_point = self.position_loop.stopping_point
         self.horizontal_target: Target | None = None  # GUIDED's own target, from SET_POSITION_TARGET_*
 
     def _navigation_params(self) -> None:
         """Parameters changed: the loop's gains and the navigator's limits, keeping their state."""
         self.position_loop.gains = PositionGains.of(self.params.values)
-        limits = navigator_limits(self.params.values)
+        limits = navigator_limits(self.params.values, self.gcs_dialect.name)
         if limits.speed != self.nav.limits.speed:
             self.nav.speed = limits.speed
         self.nav.limits = limits
@@ -149,8 +151,11 @@ class Navigation:
             self.horizontal_target = None
             self.nav.hold(self.altitude(), None, t)
             target = self.nav.target
-        if target.yaw is not None:
+        if target.yaw is not None and math.isinf(target.yaw_slew):
             self.hold_yaw = target.yaw
+        elif target.yaw is not None:  # WP_YAW_BEHAVIOR's heading, turned to at its slew
+            turn, most = float(wrap_angle(target.yaw - self.hold_yaw)), target.yaw_slew * dt
+            self.hold_yaw = float(wrap_angle(self.hold_yaw + min(max(turn, -most), most)))
         if target.yaw_rate is not None:
             self.hold_yaw = float(wrap_angle(self.hold_yaw + target.yaw_rate * dt))
             sp[6] = target.yaw_rate
