@@ -14,7 +14,7 @@ BREAK_S = 6.0  # the law's own clock (its memory restarts at arming): after the 
 RATE_HZ = 250.0
 
 # A quaternion PD law that flies (its own, not the paper's), broken at BREAK_S by BREAK.
-LAW = '''
+LAW = """
 import math
 import time
 
@@ -42,7 +42,7 @@ def tick(state, setpoint, rotor_speeds, gains, memory, dt, vehicle, out):
     out[0] = mass(vehicle) * (gravity(vehicle) + 4.0 * h_error - 4.0 * climb_rate(state))
     if memory[0] >= {break_s}:
         {broken}
-'''
+"""
 BROKEN = {
     "nan": "out[0] = math.nan",
     "raise": 'raise ValueError("deliberately broken")',

@@ -149,12 +149,8 @@ class Navigator:
         """The heading WP_YAW_BEHAVIOR gives a target that names none, on the way to a place
         (a go-to, a position target, a mission's leg, RTL's return), or None: keep the heading."""
         behaviour, target = self.limits.yaw_behaviour, self.target
-        travelling = (
-            self.task in ("goto", "follow")
-            or (self.task == "mission" and self.phase == "go")
-            or (self.task == "rtl" and self.phase == "return")
-        )
         returning = self.phase == "return"  # RTL's, or a mission's RTL item
+        travelling = self.task in ("goto", "follow") or (self.task == "mission" and self.phase == "go") or returning
         if behaviour == YAW_KEEP or not travelling or target.position is None or target.land:
             return None
         if behaviour == YAW_LOOK_AHEAD:

@@ -129,7 +129,7 @@ class BatchFailure:
 
     line: str
     traceback: str
-    hung: bool = False  # the batch outlived its deadline: the campaign goes on without it
+    lost: bool = False  # the batch did not end (it outlived its deadline, or its workers died): the rest flies on
 
 
 def run_batch_reported(
@@ -143,7 +143,7 @@ def run_batch_reported(
             return run_batch(campaign, batch)
         hang = watch.left_by_a_killed_attempt()
         if hang is not None:
-            return BatchFailure(_hang_line(campaign, batch, hang), "", hung=True)
+            return BatchFailure(_hang_line(campaign, batch, hang), "", lost=True)
         with watch.watching(deadline_s or BATCH_TIMEOUT_FLOOR_S, STATUS_SIZE) as status:
             return run_batch(campaign, batch, status)
     except Exception as exc:  # a law's error, a missing file: the user's to fix, said in one line
@@ -387,9 +387,9 @@ def run(
             try:
                 rows = future.result()
             except Exception as exc:  # KilledWorker: it killed every worker it had (hung elsewhere, or memory)
-                rows = BatchFailure(f"{_where(campaign, batch)}: {type(exc).__name__}: {exc}", "", hung=True)
+                rows = BatchFailure(f"{_where(campaign, batch)}: {type(exc).__name__}: {exc}", "", lost=True)
             if isinstance(rows, BatchFailure):
-                if not rows.hung:
+                if not rows.lost:
                     raise _failed(campaign, out, batch, rows)
                 lost.append(batch)
                 say(rows.line)

@@ -155,9 +155,7 @@ def sampled_modes(values: dict[str, float], vehicle: VehicleParams, derived: boo
         ("N2_C3+N2_C4", c["c3"] + c["c4"], "pitch", "Jy", vehicle.Jy),
         ("N2_C5+N2_C6", c["c5"] + c["c6"], "yaw", "Jz", vehicle.Jz),
     )
-    modes = [
-        FirstOrderMode(n, k, axis, ("1" if derived else jn), 1.0 if derived else j) for n, k, axis, jn, j in pairs
-    ]
+    modes = [FirstOrderMode(n, k, axis, ("1" if derived else jn), 1.0 if derived else j) for n, k, axis, jn, j in pairs]
     return [*modes, FirstOrderMode("N2_C7+N2_C8", c["c7"] + c["c8"], "altitude", "1", 1.0)]
 
 
