@@ -73,9 +73,9 @@ class Navigator:
         self.phase = ""
         self.phase_t = 0.0
         self.stopping_point = lambda position, _velocity: tuple(position)
+        """Where the vehicle stops from a position and velocity (the position loop's, set by its owner)."""
         self.leg: tuple[tuple[float, float] | None, tuple[float, float] | None] = (None, None)
         """Where the present leg began and where it goes (WP_YAW_BEHAVIOR faces along it)."""
-        """Where the vehicle stops from a position and velocity (the position loop's, set by its owner)."""
 
     # -- what the autopilot asks for ---------------------------------------------------------
 
