@@ -30,42 +30,46 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-STALL_WALL_S = 0.2
-"""How long (wall) the host may stall the plant before a sped-up fc lands. fc counts a silent plant
-in vehicle time (FS_SENS_TIMEOUT, 0.2 s): at ``--speedup 4`` that is 50 ms of wall time, which a
-busy test machine starves a process for, and fc then lands ("failsafe: sensors silent") in the
-middle of a test about something else. fc_process gives every speedup the tolerance the default
-gives at 1x; tests/test_faults.py flies the failsafe itself at its default."""
+WALL_TOLERANCES = {"FS_SENS_TIMEOUT": (0.2, 5.0), "FS_GCS_TIMEOUT": (5.0, 600.0)}
+"""What a sped-up test vehicle tolerates, in wall time: the 1x defaults (parameter: default, its
+maximum). fc counts a silent plant (FS_SENS_TIMEOUT 0.2 s) and a silent ground station
+(FS_GCS_TIMEOUT 5 s) in vehicle time: at ``--speedup 4`` they are 50 ms and 1.25 s of wall time,
+for which a busy test machine starves a process, and fc then lands ("failsafe: sensors silent",
+"failsafe: no GCS heartbeat") in the middle of a test about something else. tests/test_faults.py
+flies both failsafes at their defaults (``tolerant=False``)."""
 
 
 def _stall_tolerant(args: tuple[str, ...], params: str | None) -> tuple[str | None, str | None]:
-    """(params file to pass, temporary file to remove) with FS_SENS_TIMEOUT = STALL_WALL_S x speedup
-    when ARGS run fc sped up in real time and the test has not set it."""
+    """(params file to pass, temporary file to remove) with WALL_TOLERANCES scaled by the speedup
+    when ARGS run fc sped up in real time, for what the test has not set itself."""
     if "--speedup" not in args or "--lockstep" in args:
         return params, None
     speedup = float(args[args.index("--speedup") + 1])
     if speedup <= 1.0:
         return params, None
-    line = f"FS_SENS_TIMEOUT {min(STALL_WALL_S * speedup, 5.0):g}\n"
-    if params is not None:
-        file = Path(params)
-        text = file.read_text() if file.exists() else ""
-        if "FS_SENS_TIMEOUT" not in text:
-            file.write_text(text + ("" if not text or text.endswith("\n") else "\n") + line)
+    file = Path(params) if params is not None else None
+    text = file.read_text() if file is not None and file.exists() else ""
+    lines = "".join(
+        f"{name} {min(default * speedup, most):g}\n"
+        for name, (default, most) in WALL_TOLERANCES.items()
+        if name not in text
+    )
+    if file is not None:
+        file.write_text(text + ("" if not text or text.endswith("\n") else "\n") + lines)
         return params, None
     fd, path = tempfile.mkstemp(suffix=".parm", prefix="fc-")
     with os.fdopen(fd, "w") as f:
-        f.write(line)
+        f.write(lines)
     return path, path
 
 
 @contextlib.contextmanager
-def fc_process(*args: str, port: int | None = None, params: str | None = None):
+def fc_process(*args: str, port: int | None = None, params: str | None = None, tolerant: bool = True):
     """``fc --udp PORT ARGS`` in its own session; always stopped, children included. Its offboard
-    API link goes to a free port of its own (``proc.api_port``) unless ARGS say where. Sped up, it
-    tolerates STALL_WALL_S of a stalled plant."""
+    API link goes to a free port of its own (``proc.api_port``) unless ARGS say where. Sped up and
+    ``tolerant``, it tolerates the host's stalls as at 1x (WALL_TOLERANCES)."""
     port = port or free_udp_port()
-    params, scratch = _stall_tolerant(args, params)
+    params, scratch = _stall_tolerant(args, params) if tolerant else (params, None)
     cmd = [sys.executable, "-m", "fc.cli", "--udp", str(port), *args]
     api_port = None
     if not {"--api", "--no-api", "--instance"} & set(args):

@@ -150,7 +150,7 @@ def test_a_killed_fc_takes_its_plant_with_it_and_a_new_fc_flies_on_the_same_port
 
 @pytest.mark.parametrize("speedup", [1, 5])
 def test_setpoint_loss_and_gcs_loss_failsafes_count_vehicle_time(speedup):
-    with fc_process("--profile", "ideal", "--speedup", str(speedup)) as (_proc, port):
+    with fc_process("--profile", "ideal", "--speedup", str(speedup), tolerant=False) as (_proc, port):
         g = LiveGcs(port)
         g.take_off(2.0, timeout=60)
         stream_end = g.t + 1.0
