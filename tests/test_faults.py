@@ -154,13 +154,13 @@ def test_setpoint_loss_and_gcs_loss_failsafes_count_vehicle_time(speedup):
         g = LiveGcs(port)
         g.take_off(2.0, timeout=60)
         stream_end = g.t + 1.0
-        sent = []
+        sent, sent_at = [], []
 
         def stream(g, t):
-            if t < stream_end and t != getattr(g, "sent_t", None):  # one a vehicle report, 50 Hz
+            if t < stream_end and (not sent_at or t != sent_at[-1]):  # one a vehicle report, 50 Hz
                 sent.append(5.0 + 0.01 * len(sent))  # each its own roll, to find when it arrived
+                sent_at.append(t)
                 g.attitude_target(sent[-1])
-                g.sent_t = t
 
         g.run(lambda g: _mode(g) == ALT_HOLD and g.t > stream_end, stream, timeout=30)
         assert g.texts_with("failsafe: setpoints silent")

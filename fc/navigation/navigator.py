@@ -56,6 +56,14 @@ class Limits:
     yaw_behaviour: int = YAW_KEEP  # WP_YAW_BEHAVIOR (YAW_*)
 
 
+def turn_toward(heading: float, toward: float, most: float) -> float:
+    """``heading`` turned toward ``toward`` (rad) the short way, by at most ``most`` (rad)."""
+    turn = math.remainder(toward - heading, 2.0 * math.pi)
+    if abs(turn) <= most:
+        return toward
+    return math.remainder(heading + math.copysign(most, turn), 2.0 * math.pi)
+
+
 class Navigator:
     """One vehicle's navigation state (see the module docstring)."""
 
@@ -76,6 +84,9 @@ class Navigator:
         """Where the vehicle stops from a position and velocity (the position loop's, set by its owner)."""
         self.leg: tuple[tuple[float, float] | None, tuple[float, float] | None] = (None, None)
         """Where the present leg began and where it goes (WP_YAW_BEHAVIOR faces along it)."""
+        self.heading: float | None = None
+        """WP_YAW_BEHAVIOR's heading this tick (rad) for a target that names none; None: keep it.
+        The owner turns to it at AUTO_YAW_SLEW_RADPS (``turn_toward``)."""
 
     # -- what the autopilot asks for ---------------------------------------------------------
 
@@ -139,10 +150,8 @@ class Navigator:
         elif self.task == "mission":
             self._mission_step(t, position, velocity)
         target = self.target
-        if target is not None and target.yaw is None and target.yaw_rate is None:
-            yaw = self._auto_yaw(position, velocity)
-            if yaw is not None:
-                return replace(target, yaw=yaw, yaw_slew=AUTO_YAW_SLEW_RADPS)
+        names_heading = target is None or target.yaw is not None or target.yaw_rate is not None
+        self.heading = None if names_heading else self._auto_yaw(position, velocity)
         return target
 
     def _auto_yaw(self, position: tuple[float, float, float], velocity: tuple[float, float, float]) -> float | None:

@@ -49,7 +49,6 @@ class Target:
     climb: float = 0.0  # m/s, up: feed-forward with an altitude, the target without one
     yaw: float | None = None  # rad; None: the heading is kept
     yaw_rate: float | None = None  # rad/s
-    yaw_slew: float = math.inf  # rad/s: how fast the heading turns to ``yaw`` (inf: at once)
     speed: float = math.inf  # cruise speed toward the position (m/s)
     t: float = 0.0  # when it was set
     expires_s: float = math.inf  # a velocity or acceleration target older than this stops (GUID_TIMEOUT)

@@ -14,7 +14,7 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_to_euler, wrap_angle
-from fc.navigation.navigator import YAW_KEEP, Limits, Navigator
+from fc.navigation.navigator import AUTO_YAW_SLEW_RADPS, YAW_KEEP, Limits, Navigator, turn_toward
 from fc.navigation.position_control import PositionController, PositionGains
 from fc.navigation.targets import GLOBAL_AMSL, POSITION_LIMIT_M, Target
 from fc.process.autopilot.base import ACCEPTED, DENIED, TEMPORARILY_REJECTED
@@ -151,11 +151,10 @@ class Navigation:
             self.horizontal_target = None
             self.nav.hold(self.altitude(), None, t)
             target = self.nav.target
-        if target.yaw is not None and math.isinf(target.yaw_slew):
+        if target.yaw is not None:
             self.hold_yaw = target.yaw
-        elif target.yaw is not None:  # WP_YAW_BEHAVIOR's heading, turned to at its slew
-            turn, most = float(wrap_angle(target.yaw - self.hold_yaw)), target.yaw_slew * dt
-            self.hold_yaw = float(wrap_angle(self.hold_yaw + min(max(turn, -most), most)))
+        elif self.nav.heading is not None:  # WP_YAW_BEHAVIOR's, turned to at ArduCopter's slew
+            self.hold_yaw = turn_toward(self.hold_yaw, self.nav.heading, AUTO_YAW_SLEW_RADPS * dt)
         if target.yaw_rate is not None:
             self.hold_yaw = float(wrap_angle(self.hold_yaw + target.yaw_rate * dt))
             sp[6] = target.yaw_rate
