@@ -45,11 +45,11 @@ def _target(v: InProcessVehicle, frame: int, mask: int, x=0.0, y=0.0, z=0.0, vx=
     )  # fmt: skip
 
 
-def _reposition(v: InProcessVehicle, north: float, east: float, altitude: float) -> int:
+def _reposition(v: InProcessVehicle, north: float, east: float, altitude: float, yaw_deg: float = NAN) -> int:
     """MAVSDK's goto_location: DO_REPOSITION as COMMAND_INT, frame GLOBAL (AMSL), no heading."""
     lat, lon, amsl = ned_to_geodetic(north, east, -altitude)
     command = mavlink.MAVLink_command_int_message(
-        1, 1, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, NAN,
+        1, 1, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, yaw_deg,
         round(lat * 1e7), round(lon * 1e7), amsl,
     )  # fmt: skip
     v.autopilot.handle(command, v.t)
@@ -373,14 +373,15 @@ def _heading_track(v: InProcessVehicle, seconds: float) -> np.ndarray:
     return np.array(rows)
 
 
-@pytest.mark.parametrize("behaviour", [0, 1, 2])
-def test_wp_yaw_behavior_faces_a_go_to_turning_at_60_deg_per_s_and_rtl_as_it_says(behaviour):
+@pytest.mark.parametrize(("behaviour", "param4"), [(0, NAN), (1, NAN), (2, NAN), (2, 0.0)])
+def test_wp_yaw_behavior_faces_a_go_to_turning_at_60_deg_per_s_and_rtl_as_it_says(behaviour, param4):
     """ArduCopter's WP_YAW_BEHAVIOR: 0 keeps the heading; 1 faces the place it flies to, RTL's home
-    included; 2 (the default) the same except in RTL. The turn is slewed at 60 deg/s."""
+    included; 2 (the default) the same except in RTL. The turn is slewed at 60 deg/s. ArduCopter's
+    DO_REPOSITION ignores its yaw (param4): MAVProxy's `guided LAT LON ALT` sends 0 there."""
     v = _airborne()
     v.autopilot.handle(mavlink.MAVLink_param_set_message(1, 1, b"WP_YAW_BEHAVIOR", behaviour, 9), v.t)
     assert v.autopilot.params["WP_YAW_BEHAVIOR"] == behaviour
-    assert _reposition(v, -16.0, 12.0, 6.0) == mavlink.MAV_RESULT_ACCEPTED  # 20 m away, bearing 143 deg
+    assert _reposition(v, -16.0, 12.0, 6.0, param4) == mavlink.MAV_RESULT_ACCEPTED  # 20 m away, bearing 143 deg
     going = _heading_track(v, 20.0)
     assert (v.state[0], v.state[1]) == pytest.approx((-16.0, 12.0), abs=0.2)  # the heading never stops it
     bearing = math.degrees(math.atan2(12.0, -16.0))

@@ -235,7 +235,9 @@ class Navigation:
         self.altitude_target = None
         self.climb = None  # a go-to during a takeoff's climb takes over its altitude too
         self.setpoint_stream_seen = False
-        yaw = math.radians(yaw_deg) if math.isfinite(yaw_deg) else None
+        # ArduCopter's DO_REPOSITION ignores param4 (set_destination with use_yaw false): the
+        # heading on the way is WP_YAW_BEHAVIOR's, and MAVProxy's `guided` sends 0 there
+        yaw = math.radians(yaw_deg) if math.isfinite(yaw_deg) and self.dialect.name == "px4" else None
         speed = speed if math.isfinite(speed) and speed > 0 else None
         self.nav.go_to((north, east), altitude, t, speed, yaw)
         self._event(f"{what}: to {north:.1f} m N, {east:.1f} m E, {altitude:.1f} m up")
