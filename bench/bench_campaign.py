@@ -14,9 +14,14 @@
    fraction of the built-in's (target: at least 80 %).
 4. gcs campaign end to end (Dask workers, draws, metrics, Parquet, summary, report) on a campaign
    of the proposed law at 4 kHz: vehicle-steps per second per worker.
+5. A position scenario (the 10 m north step: fc's position loop over the law, north and east
+   judged) against the roll step, the same law and air, at fc's 250 Hz over a 1 kHz plant and at
+   1 kHz over 1 kHz (the loop runs every control tick): its speed as a fraction of the attitude
+   scenario's (target, issue 23: at least 80 %). ``--only position`` runs this part alone.
 
 Targets (issue 10): 2 M vehicle-steps/s per core in the engine, 1.5 M per core end to end;
-(issue 16) a user's law as heavy as the proposed one at 80 % of the built-in's speed or more.
+(issue 16) a user's law as heavy as the proposed one at 80 % of the built-in's speed or more;
+(issue 23) a position scenario at 80 % of an attitude scenario's speed or more.
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ from sitl.plant import Plant
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "roll-45-step.toml"
+POSITION_SCENARIO = ROOT / "scenarios" / "north-10m-step.toml"
 USER_LAW = ROOT / "bench" / "user_proposed.py"
 WIND_MPS = 5.0
 REPEATS = 5
@@ -57,8 +63,9 @@ def engine_rate(
     law: str = "proposed",
     profile: str = "ideal",
     plant_rate: float | None = None,
+    scenario: Path = SCENARIO,
 ) -> float:
-    s = load_scenario(SCENARIO)
+    s = load_scenario(scenario)
     v = VehicleParams(motor_tau=0.02)
     air = np.zeros((flights, AIR_SIZE))
     air[:, A_MEAN_N] = WIND_MPS
@@ -81,6 +88,25 @@ def user_law_ratio(flights: int) -> tuple[float, float]:
         built_in.append(engine_rate(4000.0, {}, flights))
         user.append(engine_rate(4000.0, {}, flights, law=str(USER_LAW)))
     return float(np.median(built_in)), float(np.median(user))
+
+
+def position_ratio(rate: float, plant_rate: float, flights: int) -> tuple[float, float]:
+    """The roll step and the north step, alternated (a slow minute of the VM weighs on both); the
+    medians of three pairs."""
+    attitude, position = [], []
+    for _ in range(3):
+        attitude.append(engine_rate(rate, {"k2": 0.2}, flights, plant_rate=plant_rate))
+        position.append(engine_rate(rate, {"k2": 0.2}, flights, plant_rate=plant_rate, scenario=POSITION_SCENARIO))
+    return float(np.median(attitude)), float(np.median(position))
+
+
+def report_position(flights: int) -> None:
+    print("\n| control / plant rate | roll step (attitude) | north step (position loop) | position / attitude |")
+    print("| --- | --- | --- | --- |")
+    for rate, plant_rate in ((250.0, 1000.0), (1000.0, 1000.0)):
+        attitude, position = position_ratio(rate, plant_rate, flights)
+        print(f"| {rate:g} / {plant_rate:g} Hz | {attitude / 1e6:.2f} M vehicle-steps/s | {position / 1e6:.2f} M"
+              f" | {100 * position / attitude:.0f} % |")  # fmt: skip
 
 
 def sim_path_rate(rate: float, gains: dict, flights: int) -> float:
@@ -148,7 +174,12 @@ def main() -> None:
         help="flights of the end-to-end campaign (default 3200: 128 M vehicle-steps, about a minute,"
         " so that the cluster's start-up weighs as it does on a real campaign)",
     )
+    parser.add_argument("--only", choices=["position"], help="run one part alone: position (part 5)")
     args = parser.parse_args()
+    if args.only == "position":
+        print("the proposed law (k2 = 0.2), 20 ms motor lag, 5 m/s wind; one core")
+        report_position(args.flights)
+        return
     print("flights of the 45 deg roll step, proposed law, 20 ms motor lag, 5 m/s wind; one core\n")
     print("| control rate | batched engine | gcs sim path | ratio |")
     print("| --- | --- | --- | --- |")
@@ -177,6 +208,7 @@ def main() -> None:
         f" metrics, Parquet, report): {steps:,} vehicle-steps in {wall:.1f} s wall,"
         f" {per_worker / 1e6:.2f} M vehicle-steps/s per worker"
     )
+    report_position(args.flights)
 
 
 if __name__ == "__main__":

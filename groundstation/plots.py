@@ -10,15 +10,19 @@ import matplotlib.pyplot as plt
 
 from groundstation.metrics import response_channels
 
-_UNITS = {"roll": "deg", "pitch": "deg", "yaw": "deg", "altitude": "m"}
+_UNITS = {"roll": "deg", "pitch": "deg", "yaw": "deg", "altitude": "m", "north": "m", "east": "m"}
 
 
 def plot_flight(result, path: str) -> None:
-    """Roll, pitch, yaw and altitude against their references, and the four rotor speeds."""
+    """Roll, pitch, yaw and altitude against their references, and the four rotor speeds; for a
+    position scenario north and east in place of roll and pitch (the position loop's tilt is no
+    reference the scenario gives)."""
     rec = result.record
-    resp = response_channels(rec.state)
+    resp = {**response_channels(rec.state), "north": rec.state[:, 0], "east": rec.state[:, 1]}
+    position = result.scenario.flies_position
     fig, axes = plt.subplots(5, 1, figsize=(9, 12), sharex=True)
-    for ax, name in zip(axes, ("roll", "pitch", "yaw", "altitude"), strict=False):
+    shown = ("north", "east", "yaw", "altitude") if position else ("roll", "pitch", "yaw", "altitude")
+    for ax, name in zip(axes, shown, strict=False):
         ax.plot(rec.t, result.references[name][: len(rec.t)], "k--", lw=1, label="reference")
         ax.plot(rec.t, resp[name], lw=1.5, label=result.config.controller)
         ax.set_ylabel(f"{name} ({_UNITS[name]})")

@@ -35,6 +35,8 @@ from fc.kernels.jit import njit
 from fc.model.frames import quat_to_euler_of
 from fc.model.signals import STATE_SIZE
 from fc.model.vehicle import P_G, P_KF, P_M, P_WIND_D, P_WIND_E, P_WIND_N
+from fc.navigation import position_control
+from fc.navigation.position_control import K_ACC_MAX, heading_of, position_step, with_heading
 from sitl.lockstep import CHATTER_S, RUNAWAY_ALTITUDE, TUMBLING_RATE
 from sitl.plant import (
     EVENT_NOT_FINITE,
@@ -74,7 +76,9 @@ GUARD_REASONS = {
 }
 STATUS_SIZE = 5  # DIVERGED_* code, when, plant steps flown, GUARD_* code, when
 
-CHANNELS = ("roll", "pitch", "yaw", "altitude", "attitude")
+CHANNELS = ("roll", "pitch", "yaw", "altitude", "attitude", "north", "east")
+ATTITUDE_CHANNELS = 5
+"""The channels every flight judges; a position scenario's also north and east (m, from the start)."""
 METRICS = ("settling_time", "overshoot_pct", "iae", "max_error")
 # per-channel judging constants, from groundstation.metrics (the same rules)
 J_BAND, J_T_MOVE, J_OVERSHOOT, J_DIRECTION, J_FINAL, J_STEP = range(6)
@@ -133,9 +137,10 @@ over, and at 4 kHz the three normal draws a tick were a sixth of the engine's ti
     W_X_EST,
     W_D,
     W_SENSOR_NOISE,
-) = range(18)
-WORK_ROWS = W_SENSOR_NOISE + 1
-WORK_COLS = max(PLANT_STATE_SIZE, mahony.ESTIMATOR_SIZE, 13)
+    W_POSITION,
+) = range(19)
+WORK_ROWS = W_POSITION + 1
+WORK_COLS = max(PLANT_STATE_SIZE, mahony.ESTIMATOR_SIZE, 13, position_control.STATE_SIZE)
 
 
 @njit
@@ -320,23 +325,29 @@ def fly_batch(
     trace: np.ndarray,
     guard: np.ndarray | None = None,
     fallback: tuple[Callable, np.ndarray] | None = None,
+    position: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> int:
     """Fly every vehicle ``b`` of ``truth_vp`` (B, P) through ``setpoints`` (n, 13) with the
     control law whose tick is ``tick`` (``fc.control.contract``; a plain function numba knows,
     ``fc.control.law_loader.engine_tick``), ``memory_size`` floats of memory and ``gains``;
     returns the vehicle-steps flown.
 
-    ``references`` (5, n): each channel's reference (deg, m; attitude 0). ``judge`` (5, JUDGE_SIZE):
+    ``references`` (7, n): each channel's reference (deg, m; attitude 0). ``judge`` (7, JUDGE_SIZE):
     each channel's band, time the reference first moves, whether overshoot is judged, its
-    direction, final value and the step it is judged against. ``out`` (B, 5, 4) receives per channel the settling time
-    (NaN: never settles), the overshoot % (NaN: not judged), the IAE and the maximum error;
+    direction, final value and the step it is judged against. ``out`` (B, 7, 4) receives per channel the settling time
+    (NaN: never settles), the overshoot % (NaN: not judged), the IAE and the maximum error (north
+    and east all NaN but for a position scenario);
     ``status`` (B, STATUS_SIZE) the DIVERGED_* code, when (s), the plant steps flown, and the guard's
     GUARD_* code and when it tripped (s). ``hover_speed``: the nominal vehicle's,
     the controller's idea of its last command before the first tick (as FlightController.reset).
     ``trace`` (n, 21) or (0, 21): when it has rows, vehicle 0's plant state (13 + 4 rotor speeds)
     before each tick and the tick's command; no trajectory is kept otherwise. ``sense``
     (SENSE_SIZE): with ``sense[SENSE_ON]``, the controller flies on fc's estimator, fed every tick
-    with the truth's sensors (``_sense``), instead of on the truth. ``guard`` (GUARD_SIZE) with
+    with the truth's sensors (``_sense``), instead of on the truth. ``position`` (a position
+    scenario's ``places`` (n, 4): north, east and their rates, ``Scenario.position_references``; and
+    the loop's ``position_control.gain_array``): fc's position loop (``position_step``, as fc's
+    GUIDED flies a streamed position target) makes each tick's roll and pitch, at the setpoint's
+    heading, and north and east are judged too. ``guard`` (GUARD_SIZE) with
     ``guard[G_ON]`` and ``fallback`` (a memoryless law's tick and its gains): the law flies under fc's
     guard (``fc.control.guard``) without its time budget: a non-finite wrench, or the envelope left
     for the hold time, hands the vehicle to the fallback law from that tick on. The fallback starts
@@ -347,7 +358,8 @@ def fly_batch(
     estimator allocates nothing)."""
     guarding = guard is not None and guard[G_ON] != 0.0
     fallback_tick, fallback_gains = fallback if guarding and fallback is not None else (tick, gains)
-    loop = flight_loop(tick, int(sense[SENSE_ON]), fallback_tick if guarding else None)
+    places, position_gains = position if position is not None else (np.zeros((0, 4)), np.zeros(1))
+    loop = flight_loop(tick, int(sense[SENSE_ON]), fallback_tick if guarding else None, places.shape[0] > 0)
     memory_size = max(1, memory_size)
     with warnings.catch_warnings():
         if guarding:
@@ -376,9 +388,11 @@ def fly_batch(
             trace,
             np.zeros(GUARD_SIZE) if guard is None else guard,
             fallback_gains,
+            np.ascontiguousarray(places, dtype=float),
+            np.ascontiguousarray(position_gains, dtype=float),
             memory_size,
             np.zeros((WORK_ROWS, max(WORK_COLS, memory_size))),
-            np.empty(5, dtype=np.int64),
+            np.empty(len(CHANNELS), dtype=np.int64),
             np.empty((1 + int(delay_ticks.max(initial=0)), 4)),
             np.empty(truth_vp.shape[1]),
             np.empty((6, 3)),  # C-contiguous rows of the sensors: gyro, accel, mag, GPS velocity, acceleration, fix
@@ -386,27 +400,29 @@ def fly_batch(
         )
 
 
-_LOOPS: dict[tuple[Callable, bool, Callable | None], Callable] = {}
+_LOOPS: dict[tuple[Callable, int, Callable | None, bool], Callable] = {}
 
 
-def flight_loop(tick: Callable, sensing: int, fallback: Callable | None = None) -> Callable:
+def flight_loop(tick: Callable, sensing: int, fallback: Callable | None = None, positioning: bool = False) -> Callable:
     """fly_batch's flight loop for the law of ``tick``, with fc's estimator in it (``sensing``:
-    SENSE_MAHONY or SENSE_EKF) or on the truth (0), guarded by the law of ``fallback`` or not;
-    made once a process for each.
+    SENSE_MAHONY or SENSE_EKF) or on the truth (0), guarded by the law of ``fallback`` or not,
+    with fc's position loop over the law (a position scenario) or not; made once a process for each.
 
-    ``tick``, ``sensing`` and ``fallback`` are constants of the compiled kernel: numba inlines the
-    laws' ticks into the loop, and prunes the estimator's branches from the ideal loop and the
-    guard's from an unguarded one. numba's on-disk cache keys the loop by all three (a tick by its
-    module and name: ``fc.control.law_loader`` names a file's module by its text's hash)."""
-    key = (tick, sensing, fallback)
+    ``tick``, ``sensing``, ``fallback`` and ``positioning`` are constants of the compiled kernel:
+    numba inlines the laws' ticks into the loop, and prunes the estimator's branches from the ideal
+    loop, the guard's from an unguarded one and the position loop's from an attitude scenario's
+    (which compile as fast as before it). numba's on-disk cache keys the loop by all four (a tick
+    by its module and name: ``fc.control.law_loader`` names a file's module by its text's hash)."""
+    key = (tick, sensing, fallback, bool(positioning))
     if key not in _LOOPS:
-        _LOOPS[key] = _flight_loop(tick, sensing, fallback)
+        _LOOPS[key] = _flight_loop(*key)
     return _LOOPS[key]
 
 
-def _flight_loop(tick: Callable, kind: int, fallback: Callable | None) -> Callable:
+def _flight_loop(tick: Callable, kind: int, fallback: Callable | None, positioning: bool) -> Callable:
     sensing = kind != 0
     guarding = fallback is not None
+    judged = len(CHANNELS) if positioning else ATTITUDE_CHANNELS
     fallback_tick = fallback if guarding else tick
 
     @njit(refcounted=False)
@@ -432,6 +448,8 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None) -> Callab
         trace: np.ndarray,
         guard: np.ndarray,
         fallback_gains: np.ndarray,
+        places: np.ndarray,
+        position_gains: np.ndarray,
         memory_size: int,
         work: np.ndarray,
         last_out: np.ndarray,
@@ -441,7 +459,7 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None) -> Callab
         estimate: np.ndarray,
     ) -> int:
         """The vehicles of ``fly_batch``, in its scratch: ``work`` (WORK_ROWS, WORK_COLS), ``last_out``
-        (5, int), ``queue`` (the longest delay + 1, 4), ``vp`` (P,), ``sensed`` (6, 3: gyro,
+        (7, int), ``queue`` (the longest delay + 1, 4), ``vp`` (P,), ``sensed`` (6, 3: gyro,
         accel, mag, GPS velocity, the truth's acceleration, the GPS fix) and ``estimate`` (the
         estimator's scratch, ``sensing_scratch``)."""
         n = setpoints.shape[0]
@@ -460,10 +478,12 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None) -> Callab
         )
         noise, wind, sp = work[W_NOISE, :3], work[W_WIND, :3], work[W_SETPOINT, :13]
         wrench, applied, command = work[W_WRENCH, :4], work[W_APPLIED, :4], work[W_COMMAND, :4]
-        abs_e, prev_abs = work[W_ABS_E, :5], work[W_PREV_ABS, :5]
-        over, iae, max_e = work[W_OVER, :5], work[W_IAE, :5], work[W_MAX_E, :5]
+        judged_all = len(CHANNELS)
+        abs_e, prev_abs = work[W_ABS_E, :judged_all], work[W_PREV_ABS, :judged_all]
+        over, iae, max_e = work[W_OVER, :judged_all], work[W_IAE, :judged_all], work[W_MAX_E, :judged_all]
         x_est, d_work = work[W_X_EST, :STATE_SIZE], work[W_D, :STATE_SIZE]
         sensor_noise = work[W_SENSOR_NOISE, :13]
+        loop_state = work[W_POSITION, : position_control.STATE_SIZE]
         for b in range(n_vehicles):
             for i in range(vp.shape[0]):
                 vp[i] = truth_vp[b, i]
@@ -484,7 +504,10 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None) -> Callab
                 memory[i] = 0.0
             for i in range(5):
                 turb[i] = 0.0
+            for i in range(len(CHANNELS)):
                 prev_abs[i] = 0.0
+            for i in range(position_control.STATE_SIZE):
+                loop_state[i] = 0.0
             np.random.seed(noise_seeds[b])
             heading_c, heading_s = math.cos(a[A_HEADING]), math.sin(a[A_HEADING])
             dryden = _dryden_gains(a, turbulence_dt)
@@ -497,7 +520,7 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None) -> Callab
                     _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work, kind)
                     frame += 1
             # metrics, channel by channel: last sample outside the band, overshoot, IAE, max |e|
-            for i in range(5):
+            for i in range(judged_all):
                 last_out[i] = -1
                 over[i] = -np.inf
                 iae[i] = 0.0
@@ -535,6 +558,14 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None) -> Callab
                 c = sp  # scratch for the setpoint of this tick
                 for i in range(13):
                     c[i] = setpoints[k, i]
+                if positioning:  # fc's GUIDED on a streamed position target: the loop's tilt, the target's heading
+                    hc, hs = heading_of(xc[6], xc[7], xc[8], xc[9])
+                    tilt = position_step(
+                        loop_state, position_gains, xc[0], xc[1], xc[3], xc[4], hc, hs, 1.0, places[k, 0],
+                        places[k, 1], places[k, 2], places[k, 3], 0.0, 0.0, math.inf, position_gains[K_ACC_MAX], dt,
+                    )  # fmt: skip
+                    # the setpoint's quaternion is its heading alone (a position scenario gives no roll or pitch)
+                    c[0], c[1], c[2], c[3] = with_heading(c[0], c[1], c[2], c[3], tilt)
                 dot = abs(x[6] * c[0] + x[7] * c[1] + x[8] * c[2] + x[9] * c[3])
                 response = (
                     math.degrees(roll),
@@ -542,8 +573,10 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None) -> Callab
                     math.degrees(yaw + yaw_offset),
                     -x[2],
                     math.degrees(2.0 * math.acos(min(max(dot, 0.0), 1.0))),
+                    x[0],
+                    x[1],
                 )
-                for ch in range(5):
+                for ch in range(judged):
                     e = response[ch] - references[ch, k]
                     if ch < 3 and not -180.0 <= e < 180.0:  # wrapped as metrics.wrap_angle does
                         e = math.degrees(((math.radians(e) + math.pi) % (2.0 * math.pi)) - math.pi)
@@ -643,7 +676,10 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None) -> Callab
             status[b, 2] = m * steps
             status[b, 3] = guard_code
             status[b, 4] = guard_at
-            for ch in range(5):
+            for ch in range(judged, judged_all):
+                for j in range(len(METRICS)):
+                    out[b, ch, j] = np.nan
+            for ch in range(judged):
                 if last_out[ch] < 0:
                     settling = 0.0
                 elif last_out[ch] == m - 1:

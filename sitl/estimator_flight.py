@@ -43,8 +43,9 @@ def perfect(profile: Profile) -> Profile:
 @dataclass
 class EstimatorFlight:
     """Per IMU frame: time (s), the attitude error (deg, geodesic), the altitude error (m, about
-    the point the estimator started from), the estimated and true roll, pitch, yaw (deg); and the
-    estimator as the flight left it."""
+    the point the estimator started from), the estimated and true roll, pitch, yaw (deg), the
+    horizontal position error (m, NE; NaN while the estimator has no position); and the estimator
+    as the flight left it."""
 
     t: np.ndarray
     attitude_error: np.ndarray
@@ -52,6 +53,7 @@ class EstimatorFlight:
     estimated: np.ndarray
     truth: np.ndarray
     estimator: Estimator
+    position_error: np.ndarray
 
     def rms(self, series: np.ndarray, after_s: float = 5.0) -> float:
         """The RMS of ``series`` from ``after_s`` on (the start's alignment left out)."""
@@ -77,7 +79,7 @@ def fly_estimator(
     top = math.radians(roll_deg)
     n = round(seconds / dt)
     t_all, att, alt = np.empty(n), np.empty(n), np.empty(n)
-    estimated, truth = np.empty((n, 3)), np.empty((n, 3))
+    estimated, truth, horizontal = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2))
     for k in range(n):
         t = k * dt
         if t < 1.0:
@@ -101,4 +103,5 @@ def fly_estimator(
         alt[k] = est.h - (-x[2] - START_ALTITUDE_M)
         estimated[k] = np.degrees(quat_to_euler(np.ascontiguousarray(est.q)))
         truth[k] = np.degrees(quat_to_euler(x[6:10]))
-    return EstimatorFlight(t_all, att, alt, estimated, truth, est)
+        horizontal[k] = np.subtract(est.north_east, x[0:2]) if est.position_valid else np.nan
+    return EstimatorFlight(t_all, att, alt, estimated, truth, est, horizontal)

@@ -13,7 +13,7 @@ from fc.model.vehicle import VehicleParams
 from groundstation.campaign.engine import fly
 from groundstation.scenario import load_scenario
 from groundstation.sim import SimConfig, simulate
-from sitl.batch import CHANNELS, METRICS
+from sitl.batch import ATTITUDE_CHANNELS, CHANNELS, METRICS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,7 +38,9 @@ def test_one_nominal_vehicle_in_still_air_gives_gcs_sims_metrics(controller, sce
         assert batch.diverged_reason(b) == (
             None if not sim.record.diverged else f"{sim.record.diverged_reason} at t = {sim.record.diverged_at:.3f} s"
         )
-        for name in CHANNELS:
+        for name in CHANNELS[ATTITUDE_CHANNELS:]:  # an attitude scenario judges no place
+            assert all(v is None for v in batch.channel(b, name).values()), name
+        for name in CHANNELS[:ATTITUDE_CHANNELS]:
             ours = batch.channel(b, name)
             theirs = sim.metrics[name]
             for m in METRICS:

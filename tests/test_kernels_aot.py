@@ -15,6 +15,7 @@ from fc.kernels import jit
 from fc.model.frames import euler_to_quat
 from fc.model.signals import hover_state, level_setpoint
 from fc.model.vehicle import VehicleParams
+from fc.navigation.position_control import STATE_SIZE, PositionController, PositionGains, gain_array
 from fc.process.profiles import load_profile
 from sitl.sensors import imu_figures
 
@@ -78,6 +79,18 @@ def _flown_memory(name: str) -> np.ndarray:
     for _ in range(5):
         controller.update(_state(), _setpoint(), ROTORS)
     return controller.memory.copy()
+
+
+POSITION_GAINS = gain_array(PositionGains(), 9.81)
+
+
+def _flown_loop() -> np.ndarray:
+    """The position loop's state after a second toward a far target: its integral, slope and
+    derivative started, the acceleration at the tilt limit."""
+    loop = PositionController(PositionGains(), 9.81)
+    for _ in range(250):
+        loop.update((0.0, 0.0), (0.0, 0.0), 0.2, (100.0, -40.0))
+    return loop.state.copy()
 
 
 CASES = {
@@ -169,6 +182,31 @@ CASES = {
         (_state(), ROTORS, VEHICLE.as_array(wind=(3.0, -1.0, 0.5))),
     ],
     "fc__control__envelope__carrot": [(60.0, 2.0, 3.0), (-50.0, 2.0, 3.0), (2.5, 2.0, 3.0)],
+    "fc__navigation__position_control__position_step": [
+        (
+            loop_state.copy(),
+            POSITION_GAINS,
+            1.0,
+            -2.0,
+            0.5,
+            0.2,
+            math.cos(0.4),
+            math.sin(0.4),
+            has,
+            30.0,
+            5.0,
+            0.3,
+            0.0,
+            0.1,
+            -0.2,
+            speed,
+            2.5,
+            0.004,
+        )
+        for loop_state in (np.zeros(STATE_SIZE), _flown_loop())
+        for has in (1.0, 0.0)
+        for speed in (math.inf, 1.5)
+    ],
     "sitl__sensors__imu_measure": [
         (_state(), np.array([0.3, -0.2, 1.1]), 9.81, imu_figures(load_profile(name)), NOISE, *np.zeros((3, 3)))
         for name in ("ideal", "realistic")

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.model.frames import ned_to_geodetic
+from fc.model.frames import euler_to_quat, ned_to_geodetic, quat_to_euler
 from fc.model.vehicle import P_WIND_E
-from fc.navigation.position_control import sqrt_controller, tilt_of
+from fc.navigation.position_control import sqrt_controller, tilt_of, with_heading
 from fc.process.modes import ALT_HOLD, AUTO, GUIDED, LOITER, RTL
 from sitl.inprocess import InProcessVehicle
 
@@ -72,12 +72,23 @@ def test_the_sqrt_controller_meets_the_line_and_the_tilt_gives_the_acceleration(
     assert sqrt_controller(edge * 1.0001, p, a) == pytest.approx(p * edge, rel=1e-3)  # continuous
     assert sqrt_controller(-50.0, p, a) == pytest.approx(-math.sqrt(2 * a * (50.0 - edge / 2)))
     g = 9.81
-    roll, pitch = tilt_of(2.0, 0.0, 0.0, g)  # forward at heading north: nose down
-    assert pitch == pytest.approx(-math.atan(2.0 / g)) and roll == pytest.approx(0.0)
-    roll, pitch = tilt_of(0.0, 2.0, 0.0, g)  # east at heading north: roll right
+
+    def tilt(a_north: float, a_east: float, yaw: float) -> np.ndarray:
+        q = with_heading(*euler_to_quat(0.0, 0.0, yaw), tilt_of(a_north, a_east, math.cos(yaw), math.sin(yaw), g))
+        return np.array(quat_to_euler(np.array(q)))
+
+    roll, pitch, yaw = tilt(2.0, 0.0, 0.0)  # forward at heading north: nose down
+    assert pitch == pytest.approx(-math.atan(2.0 / g)) and roll == pytest.approx(0.0) and yaw == 0.0
+    roll, pitch, _ = tilt(0.0, 2.0, 0.0)  # east at heading north: roll right
     assert roll == pytest.approx(math.atan(2.0 / g)) and pitch == pytest.approx(0.0, abs=1e-12)
-    roll, pitch = tilt_of(0.0, 2.0, math.pi / 2, g)  # east at heading east: nose down
+    roll, pitch, yaw = tilt(0.0, 2.0, math.pi / 2)  # east at heading east: nose down
     assert pitch == pytest.approx(-math.atan(2.0 / g)) and roll == pytest.approx(0.0, abs=1e-12)
+    assert yaw == pytest.approx(math.pi / 2)
+    # both at once, at a heading between: the module's atan formulas, roll after pitch
+    a_n, a_e, yaw = 3.0, -4.0, math.radians(30.0)
+    forward, right = math.cos(yaw) * a_n + math.sin(yaw) * a_e, -math.sin(yaw) * a_n + math.cos(yaw) * a_e
+    pitch = math.atan(-forward / g)
+    assert tilt(a_n, a_e, yaw) == pytest.approx([math.atan(right * math.cos(pitch) / g), pitch, yaw], abs=1e-12)
 
 
 def test_a_10_m_position_step_rises_in_2_s_overshoots_under_5_percent_and_settles_in_8_s():

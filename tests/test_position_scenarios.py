@@ -1,6 +1,7 @@
 """Scenarios that name a place (``north``, ``east``): flown by fc's position loop in ``gcs sim
---profile`` and in ``gcs fly`` against ``fc --lockstep``, with the same metrics; refused in one line
-where no position loop flies them (the paper's loop, the batched engine, a campaign)."""
+--profile``, in ``gcs fly`` against ``fc --lockstep`` and in the batched engine (a campaign), with
+the same metrics; refused in one line where no position loop flies them (the paper's loop) or no
+position is known (a campaign without GPS, or on the complementary filter)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pyarrow.parquet as pq
 import pytest
 from gcs_script import fc_process
+
+from fc.control.gain_sets import gain_set
+from fc.model.vehicle import VehicleParams
+from groundstation.campaign.engine import fly
+from groundstation.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 NORTH_STEP = ROOT / "scenarios" / "north-10m-step.toml"
@@ -69,10 +76,67 @@ def test_where_no_position_loop_flies_a_place_is_refused_in_one_line(tmp_path):
     assert "[roll] beside [north] or [east]" in mixed.stderr
 
     (tmp_path / "north.toml").write_text(NORTH_STEP.read_text())
+    for extra, why in (
+        ('profile = "realistic"\nestimator = "mahony"\n', "the mahony estimator has no horizontal position"),
+        ('profile = "realistic-nogps"\n', "profile realistic-nogps has no GPS"),
+    ):
+        campaign = tmp_path / "campaign.toml"
+        campaign.write_text('name = "holds"\nscenarios = ["north.toml"]\ncontrollers = ["proposed"]\nlevels = [0.0]\n'
+                            f"samples = 2\nseed = 1\nrate_hz = 4000\n{extra}")  # fmt: skip
+        refused = gcs("campaign", str(campaign), "--out", str(tmp_path / "out"))
+        assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1, refused.stderr
+        assert "scenarios[0]" in refused.stderr and why in refused.stderr, refused.stderr
+        assert not (tmp_path / "out" / "batches").exists()
+
+
+def test_the_batched_engine_flies_a_north_step_as_gcs_sim_does(in_process):
+    """The engine flies fc's position loop (one kernel, fc.navigation.position_control) over the law,
+    as fc's GUIDED flies gcs fly's streamed position target: the metrics of gcs sim --profile ideal
+    (fc's defaults: proposed, the realtime gains, 250 Hz over a 1 kHz plant)."""
+    nominal = VehicleParams()
+    result = fly(load_scenario(NORTH_STEP), "proposed", nominal, [nominal], 250, 1000,
+                 gains=gain_set("realtime", "proposed"))  # fmt: skip
+    assert result.diverged_reason(0) is None
+    for metric in ("settling_time", "overshoot_pct", "iae"):
+        a, b = in_process["channels"]["north"][metric], result.channel(0, "north")[metric]
+        assert a == pytest.approx(b, rel=0.02), (metric, a, b)
+    assert result.channel(0, "east")["max_error"] < 0.01 and result.channel(0, "altitude")["max_error"] < 0.01
+
+
+def test_a_campaign_of_position_steps_in_wind_judges_north_and_east(tmp_path):
+    """A campaign with a position scenario: its rows judge north and east (the step must settle in
+    them for success), and the summary reports them."""
+    (tmp_path / "north.toml").write_text(NORTH_STEP.read_text())
     campaign = tmp_path / "campaign.toml"
-    campaign.write_text('name = "holds"\nscenarios = ["north.toml"]\ncontrollers = ["proposed"]\nlevels = [0.0]\n'
-                        "samples = 2\nseed = 1\nrate_hz = 4000\n")  # fmt: skip
-    refused = gcs("campaign", str(campaign), "--out", str(tmp_path / "out"))
-    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1, refused.stderr
-    assert "scenarios[0]" in refused.stderr and "which a campaign's engine does not have yet" in refused.stderr
-    assert not (tmp_path / "out" / "batches").exists()
+    campaign.write_text('name = "steps"\nscenarios = ["north.toml"]\ncontrollers = ["proposed"]\nlevels = [0.0, 0.5]\n'
+                        'samples = 3\nseed = 1\nrate_hz = 250\nplant_rate_hz = 1000\ngain_set = "realtime"\n'
+                        "[wind]\nmean_mps = 10.0\ngust_mps = 6.0\n")  # fmt: skip
+    out = tmp_path / "out"
+    done = gcs("campaign", str(campaign), "--out", str(out), "--workers", "1", timeout=600)
+    assert done.returncode == 0, done.stderr
+    rows = pq.read_table(out / "flights.parquet").to_pylist()
+    assert len(rows) == 6
+    for row in rows:
+        assert row["success"] == (row["north_settling_time"] is not None and not row["diverged"])
+    calm = [r for r in rows if r["level"] == 0.0]
+    windy = [r for r in rows if r["level"] == 0.5]
+    for row in calm:  # the nominal vehicle in still air: gcs sim's step (the test above), east untouched
+        assert row["success"] and row["north_max_error"] == pytest.approx(10.0, abs=1e-3)
+        assert row["north_settling_time"] == pytest.approx(5.95, abs=0.05) and row["east_max_error"] < 1e-3
+    # 5 m/s of mean wind from any heading, its turbulence and gust push the vehicle off its line
+    # (the drift before the step moves north's largest error off 10 m too): held within 1.5 m
+    assert all(0.1 < r["east_max_error"] < 1.5 for r in windy), [r["east_max_error"] for r in windy]
+    assert any(abs(r["north_max_error"] - 10.0) > 0.02 for r in windy)
+    summary = json.loads((out / "summary.json").read_text())
+    assert all(set(group["settling_time"]) == {"north"} for group in summary["groups"]), summary
+    assert all(set(group["max_error"]) == {"north", "east"} for group in summary["groups"])  # east held
+    assert "east, held: largest error" in (out / "robustness.md").read_text()
+    # one flight again, alone: its row's north and east, and a picture of them
+    windy_flight = windy[-1]["flight"]
+    again = gcs("campaign", str(campaign), "--flight", str(windy_flight), "--json", "--plot", str(tmp_path / "f.png"))
+    assert again.returncode == 0, again.stderr
+    channels = json.loads(again.stdout)["channels"]
+    for name in ("north", "east"):
+        for metric, value in channels[name].items():
+            assert value == windy[-1][f"{name}_{metric}"], (name, metric)
+    assert (tmp_path / "f.png").stat().st_size > 10_000

@@ -53,6 +53,7 @@ KERNEL_MODULES = (
     "fc.estimation.generated",
     "fc.estimation.ekf",
     "fc.control.guard",
+    "fc.navigation.position_control",
     "fc.control.controllers.euler",
     "fc.control.controllers.proposed",
     "fc.control.controllers.nonlinear1",

@@ -24,14 +24,22 @@ by MPC_ACC_HOR (17 deg of tilt in one tick) where the velocity command's slew st
 a command moved a few mm/s by GPS noise read as metres per second squared for a tick. PX4 and
 ArduPilot plan a jerk-limited trajectory instead (MPC_JERK_MAX 8, PSC_JERK_XY 5 m/s^3), which
 knows to start braking early; a slew as slow as theirs, with no plan, lags the braking and
-overshot a 10 m step by 16 % (at 8 m/s^3; 4 % at 60, 2.6 % with no limit). No I/O and no arrays on the way: a few
-floats per tick at fc's 250 Hz.
+overshot a 10 m step by 16 % (at 8 m/s^3; 4 % at 60, 2.6 % with no limit).
+
+One kernel, ``position_step``, on a state of 13 floats: fc's autopilot calls it through
+``PositionController`` (ahead of time compiled, as the laws' ticks), and the batched engine
+(``sitl.batch``) calls it in its flight loop, so that a campaign's position scenario flies the loop
+fc flies. No I/O, and nothing allocated per tick.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
+
+from fc.kernels.jit import njit
 
 SHAPE_RATE = 40.0
 """How fast (1/s) the velocity command closes a gap to the demand too small for its slew to bind:
@@ -76,6 +84,23 @@ PARAMETERS = (
 """PositionGains' fields by their PX4 parameter names, in field order."""
 
 
+# The loop's state, one vehicle's floats (PositionController.state; a row of the engine's scratch).
+S_V_CMD, S_INTEGRAL, S_V_LAST, S_V_DOT, S_SLOPE, S_ACCEL = 0, 2, 4, 6, 8, 10  # each NE
+S_HAS_LAST = 12  # 1 once the derivative has a last velocity
+STATE_SIZE = 13
+# The gains as the kernel reads them: PositionGains' fields in order, then g, then the horizontal
+# acceleration MPC_TILTMAX_AIR allows (g tan(tilt), worked out once, not every tick).
+K_XY_P, K_VEL_P, K_VEL_I, K_VEL_D, K_VEL_MAX, K_ACC_MAX, K_TILT_MAX_DEG, K_JERK_MAX, K_G, K_A_TILT_MAX = range(10)
+GAINS_SIZE = 10
+
+
+def gain_array(gains: PositionGains, g: float) -> np.ndarray:
+    """``gains`` and ``g`` as ``position_step`` reads them (K_*)."""
+    a_tilt_max = g * math.tan(math.radians(min(gains.tilt_max_deg, 89.0)))
+    return np.array([*vars(gains).values(), g, a_tilt_max], dtype=float)
+
+
+@njit(inline=True)
 def sqrt_controller(error: float, p: float, accel: float) -> float:
     """ArduPilot's sqrt_controller: the speed toward a target ``error`` metres away with gain ``p``
     and deceleration ``accel``: ``p e`` within ``accel / p^2``, ``sqrt(2 a (|e| - a / 2p^2))``
@@ -98,41 +123,177 @@ def stopping_distance(speed: float, p: float, accel: float) -> float:
     return accel / (2.0 * p * p) + speed * speed / (2.0 * accel)
 
 
-def tilt_of(a_north: float, a_east: float, yaw: float, g: float) -> tuple[float, float]:
-    """Roll and pitch (rad) that give the horizontal acceleration (m/s^2, NED) at heading ``yaw``
-    while the thrust holds the weight (the module's docstring)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    forward = c * a_north + s * a_east
-    right = -s * a_north + c * a_east
-    pitch = math.atan2(-forward, g)
-    roll = math.atan2(right * math.cos(pitch), g)
-    return roll, pitch
+@njit(inline=True)
+def tilt_of(a_north: float, a_east: float, heading_c: float, heading_s: float, g: float) -> tuple:
+    """The tilt that gives the horizontal acceleration (m/s^2, NED) at the heading whose cosine and
+    sine are ``heading_c``, ``heading_s``, while the thrust holds the weight (the module's
+    docstring: pitch = atan(-a_fwd / g), roll = atan(a_right cos(pitch) / g)), as the quaternion
+    ``qy(pitch) qx(roll)`` (w, x, y, z): ``with_heading`` turns it to the heading.
+
+    Worked out from the angles' cosines by half-angle formulas, without an arctangent or a sine:
+    both angles lie within +-90 deg, where cos(a/2) = sqrt((1 + cos a) / 2) is at least 0.7."""
+    forward = heading_c * a_north + heading_s * a_east
+    right = -heading_s * a_north + heading_c * a_east
+    r = math.sqrt(forward * forward + g * g)
+    cos_p, sin_p = g / r, -forward / r
+    u = right * cos_p
+    r = math.sqrt(u * u + g * g)
+    cos_r, sin_r = g / r, u / r
+    cp = math.sqrt(0.5 * (1.0 + cos_p))
+    sp = 0.5 * sin_p / cp
+    cr = math.sqrt(0.5 * (1.0 + cos_r))
+    sr = 0.5 * sin_r / cr
+    return cp * cr, cp * sr, sp * cr, -sp * sr
 
 
+@njit(inline=True)
+def with_heading(w: float, x: float, y: float, z: float, tilt: tuple) -> tuple:
+    """The attitude ``q tilt`` (Hamilton product, w, x, y, z) of a heading quaternion ``q`` and a
+    ``tilt_of``: ``fc.model.frames.euler_to_quat(roll, pitch, yaw)`` when ``q`` is the yaw's."""
+    tw, tx, ty, tz = tilt
+    return (
+        w * tw - x * tx - y * ty - z * tz,
+        w * tx + x * tw + y * tz - z * ty,
+        w * ty - x * tz + y * tw + z * tx,
+        w * tz + x * ty - y * tx + z * tw,
+    )
+
+
+@njit(inline=True)
+def heading_of(w: float, x: float, y: float, z: float) -> tuple[float, float]:
+    """The cosine and sine of the ZYX heading of the quaternion ``(w, x, y, z)`` (as
+    ``fc.model.frames.quat_to_euler``'s yaw, without its arctangent); heading north at pitch
+    +-90 deg, where the heading is not defined and quat_to_euler reports 0."""
+    c, s = 1.0 - 2.0 * (y * y + z * z), 2.0 * (w * z + x * y)
+    n = math.sqrt(c * c + s * s)
+    if n == 0.0:
+        return 1.0, 0.0
+    return c / n, s / n
+
+
+@njit(inline=True)
 def _limit(x: float, y: float, limit: float) -> tuple[float, float, bool]:
-    n = math.hypot(x, y)
-    if n <= limit or n == 0.0:
+    """(x, y) scaled to at most ``limit`` long, and whether it was (a square root only then: the
+    loop limits five vectors a tick, and most ticks none binds)."""
+    n2 = x * x + y * y
+    if n2 <= limit * limit or n2 == 0.0:
         return x, y, False
+    n = math.sqrt(n2)
     return x * limit / n, y * limit / n, True
 
 
+STEP_SIGNATURE = "UniTuple(f8, 4)(f8[::1], f8[::1], f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8)"
+"""``position_step``'s numba signature, for fc's ahead-of-time kernels."""
+
+
+@njit(export=STEP_SIGNATURE, inline=True)
+def position_step(
+    s: np.ndarray,
+    k: np.ndarray,
+    north: float,
+    east: float,
+    v_north: float,
+    v_east: float,
+    heading_c: float,
+    heading_s: float,
+    has_position: float,
+    target_north: float,
+    target_east: float,
+    target_v_north: float,
+    target_v_east: float,
+    target_a_north: float,
+    target_a_east: float,
+    speed: float,
+    accel: float,
+    dt: float,
+) -> tuple:
+    """One tick of the loop (the module's docstring) for the vehicle at (``north``, ``east``) moving
+    at (``v_north``, ``v_east``) with the heading whose cosine and sine are ``heading_c`` and
+    ``heading_s`` (``heading_of``): the tilt to fly (``tilt_of``'s quaternion). The target: a position
+    (when ``has_position`` is not 0), a velocity and an acceleration fed forward, a cruise
+    ``speed`` and the ``accel`` its velocity command is slewed at. ``s`` (STATE_SIZE) is the loop's
+    state, ``k`` (GAINS_SIZE) its gains (``gain_array``). fc's autopilot and the batched engine fly
+    this one kernel; it allocates nothing."""
+    before_n, before_e = s[S_V_CMD], s[S_V_CMD + 1]
+    # the velocity asked: the target's, plus the sqrt controller toward its position
+    vn, ve = target_v_north, target_v_east
+    if has_position != 0.0:
+        en, ee = target_north - north, target_east - east
+        distance = math.sqrt(en * en + ee * ee)
+        if distance > 0.0:
+            toward = sqrt_controller(distance, k[K_XY_P], accel)
+            vn += toward * en / distance
+            ve += toward * ee / distance
+    vn, ve, _ = _limit(vn, ve, min(speed, k[K_VEL_MAX]))
+    # the command moves toward it at SHAPE_RATE per second of the gap, and at most at accel
+    shape = min(1.0, SHAPE_RATE * dt)
+    dn, de, _ = _limit(shape * (vn - before_n), shape * (ve - before_e), accel * dt)
+    cmd_n, cmd_e = before_n + dn, before_e + de
+    s[S_V_CMD], s[S_V_CMD + 1] = cmd_n, cmd_e
+    # its own slope is fed forward, as PX4's trajectory feeds its acceleration, at a limited jerk
+    # (a target's own acceleration is the sender's, fed as it comes)
+    want_n, want_e = (cmd_n - before_n) / dt, (cmd_e - before_e) / dt
+    jn, je, _ = _limit(want_n - s[S_SLOPE], want_e - s[S_SLOPE + 1], k[K_JERK_MAX] * dt)
+    s[S_SLOPE] += jn
+    s[S_SLOPE + 1] += je
+    ff_n, ff_e = target_a_north + s[S_SLOPE], target_a_east + s[S_SLOPE + 1]
+    # the velocity PID, its derivative filtered at D_FILTER_HZ
+    if s[S_HAS_LAST] == 0.0:
+        s[S_V_LAST], s[S_V_LAST + 1], s[S_HAS_LAST] = v_north, v_east, 1.0
+    alpha = dt / (dt + 1.0 / (2.0 * math.pi * D_FILTER_HZ))
+    raw_n = (v_north - s[S_V_LAST]) / dt if dt > 0 else 0.0
+    raw_e = (v_east - s[S_V_LAST + 1]) / dt if dt > 0 else 0.0
+    s[S_V_DOT] += alpha * (raw_n - s[S_V_DOT])
+    s[S_V_DOT + 1] += alpha * (raw_e - s[S_V_DOT + 1])
+    s[S_V_LAST], s[S_V_LAST + 1] = v_north, v_east
+    err_n, err_e = cmd_n - v_north, cmd_e - v_east
+    want_an = ff_n + k[K_VEL_P] * err_n + s[S_INTEGRAL] - k[K_VEL_D] * s[S_V_DOT]
+    want_ae = ff_e + k[K_VEL_P] * err_e + s[S_INTEGRAL + 1] - k[K_VEL_D] * s[S_V_DOT + 1]
+    limit = k[K_A_TILT_MAX]
+    an, ae, saturated = _limit(want_an, want_ae, limit)
+    # integrate unless at the limit and pushing further into it (anti-windup)
+    if not saturated or err_n * want_an < 0.0:
+        s[S_INTEGRAL] += k[K_VEL_I] * err_n * dt
+    if not saturated or err_e * want_ae < 0.0:
+        s[S_INTEGRAL + 1] += k[K_VEL_I] * err_e * dt
+    s[S_INTEGRAL], s[S_INTEGRAL + 1], _ = _limit(s[S_INTEGRAL], s[S_INTEGRAL + 1], limit)
+    s[S_ACCEL], s[S_ACCEL + 1] = an, ae
+    return tilt_of(an, ae, heading_c, heading_s, k[K_G])
+
+
 class PositionController:
-    """One vehicle's loop state: the velocity command, the integral, the filtered derivative."""
+    """One vehicle's loop: its state (``S_*``) and gains, flown by ``position_step``."""
 
     def __init__(self, gains: PositionGains, g: float) -> None:
-        self.gains = gains
         self.g = g
+        self.state = np.zeros(STATE_SIZE)
+        self.gains = gains
         self.reset()
+
+    @property
+    def gains(self) -> PositionGains:
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: PositionGains) -> None:
+        self._gains = gains
+        self._k = gain_array(gains, self.g)
 
     def reset(self, velocity: tuple[float, float] = (0.0, 0.0)) -> None:
         """Start again from a vehicle moving at ``velocity`` (NE, m/s): the velocity command starts
         there, so taking over a moving vehicle asks for no jump."""
-        self.v_cmd = [float(velocity[0]), float(velocity[1])]
-        self.integral = [0.0, 0.0]
-        self.v_last: list[float] | None = None
-        self.v_dot = [0.0, 0.0]
-        self.slope = (0.0, 0.0)  # the velocity command's, fed forward
-        self.acceleration = (0.0, 0.0)
+        self.state[:] = 0.0
+        self.state[S_V_CMD : S_V_CMD + 2] = velocity
+
+    @property
+    def v_cmd(self) -> tuple[float, float]:
+        """The velocity command (NE, m/s) of the last tick."""
+        return float(self.state[S_V_CMD]), float(self.state[S_V_CMD + 1])
+
+    @property
+    def acceleration(self) -> tuple[float, float]:
+        """The tilt-limited acceleration (NE, m/s^2) of the last tick."""
+        return float(self.state[S_ACCEL]), float(self.state[S_ACCEL + 1])
 
     def stopping_point(self, position: tuple[float, float], velocity: tuple[float, float]) -> tuple[float, float]:
         """Where the vehicle at ``position`` moving at ``velocity`` (NE) stops at MPC_ACC_HOR: the
@@ -145,57 +306,7 @@ class PositionController:
 
     @property
     def a_tilt_max(self) -> float:
-        return self.g * math.tan(math.radians(min(self.gains.tilt_max_deg, 89.0)))
-
-    def velocity_command(
-        self,
-        position: tuple[float, float],
-        target_position: tuple[float, float] | None,
-        target_velocity: tuple[float, float],
-        speed: float,
-        accel: float,
-        dt: float,
-    ) -> tuple[float, float]:
-        """The velocity the loop asks for this tick (NE, m/s): ``target_velocity`` plus the sqrt
-        controller toward ``target_position`` (None: velocity only), at most ``speed`` (and
-        MPC_XY_VEL_MAX), slewed at ``accel`` m/s^2."""
-        k = self.gains
-        vn, ve = target_velocity
-        if target_position is not None:
-            en, ee = target_position[0] - position[0], target_position[1] - position[1]
-            distance = math.hypot(en, ee)
-            if distance > 0.0:
-                toward = sqrt_controller(distance, k.xy_p, accel)
-                vn += toward * en / distance
-                ve += toward * ee / distance
-        vn, ve, _ = _limit(vn, ve, min(speed, k.vel_max))
-        # toward the demand at SHAPE_RATE per second of the gap, and at most at accel
-        k = min(1.0, SHAPE_RATE * dt)
-        dn, de, _ = _limit(k * (vn - self.v_cmd[0]), k * (ve - self.v_cmd[1]), accel * dt)
-        self.v_cmd = [self.v_cmd[0] + dn, self.v_cmd[1] + de]
-        return self.v_cmd[0], self.v_cmd[1]
-
-    def acceleration_command(
-        self, velocity: tuple[float, float], v_cmd: tuple[float, float], a_ff: tuple[float, float], dt: float
-    ) -> tuple[float, float]:
-        """The velocity PID's acceleration (NE, m/s^2), tilt-limited, with the anti-windup."""
-        k = self.gains
-        if self.v_last is None:
-            self.v_last = list(velocity)
-        alpha = dt / (dt + 1.0 / (2.0 * math.pi * D_FILTER_HZ))
-        for i in range(2):
-            raw = (velocity[i] - self.v_last[i]) / dt if dt > 0 else 0.0
-            self.v_dot[i] += alpha * (raw - self.v_dot[i])
-        self.v_last = list(velocity)
-        error = (v_cmd[0] - velocity[0], v_cmd[1] - velocity[1])
-        a = [a_ff[i] + k.vel_p * error[i] + self.integral[i] - k.vel_d * self.v_dot[i] for i in range(2)]
-        an, ae, saturated = _limit(a[0], a[1], self.a_tilt_max)
-        for i in range(2):  # integrate unless at the limit and pushing further into it
-            if not saturated or error[i] * a[i] < 0.0:
-                self.integral[i] += k.vel_i * error[i] * dt
-        self.integral[0], self.integral[1], _ = _limit(self.integral[0], self.integral[1], self.a_tilt_max)
-        self.acceleration = (an, ae)
-        return an, ae
+        return float(self._k[K_A_TILT_MAX])
 
     def update(
         self,
@@ -208,17 +319,14 @@ class PositionController:
         speed: float = math.inf,
         accel: float | None = None,
         dt: float = 0.004,
-    ) -> tuple[float, float]:
-        """One tick: roll and pitch (rad) at heading ``yaw`` that fly the vehicle at ``position``
-        and ``velocity`` (NE) to the target. ``accel`` defaults to MPC_ACC_HOR."""
-        a_max = self.gains.acc_max if accel is None else accel
-        before = self.v_cmd
-        v_cmd = self.velocity_command(position, target_position, target_velocity, speed, a_max, dt)
-        # the velocity command's own slope is fed forward, as PX4's trajectory feeds its acceleration,
-        # at a limited jerk (a target's own acceleration is the sender's, fed as it comes)
-        want = [(v_cmd[i] - before[i]) / dt for i in range(2)]
-        dn, de, _ = _limit(want[0] - self.slope[0], want[1] - self.slope[1], self.gains.jerk_max * dt)
-        self.slope = (self.slope[0] + dn, self.slope[1] + de)
-        ff = (target_accel[0] + self.slope[0], target_accel[1] + self.slope[1])
-        an, ae = self.acceleration_command(velocity, v_cmd, ff, dt)
-        return tilt_of(an, ae, yaw, self.g)
+    ) -> tuple:
+        """One tick (``position_step``): the tilt (``tilt_of``'s quaternion) at heading ``yaw`` that
+        flies the vehicle at ``position`` and ``velocity`` (NE) to the target (None: velocity only).
+        ``accel`` defaults to MPC_ACC_HOR."""
+        has, (tn, te) = (0.0, (0.0, 0.0)) if target_position is None else (1.0, target_position)
+        return position_step(
+            self.state, self._k, position[0], position[1], velocity[0], velocity[1], math.cos(yaw), math.sin(yaw), has,
+            tn, te,
+            target_velocity[0], target_velocity[1], target_accel[0], target_accel[1], speed,
+            self.gains.acc_max if accel is None else accel, dt,
+        )  # fmt: skip

@@ -24,13 +24,13 @@ FLOOR_FACTOR = 3.0
 SEEDS = (1, 2, 3)
 HOVER_S = 30.0
 SETTLED_S = 5.0  # the start's alignment left out
-CHANNELS = ("roll", "pitch", "yaw", "altitude", "attitude")
+CHANNELS = ("roll", "pitch", "yaw", "altitude", "attitude", "north", "east")
 
 
 @lru_cache(maxsize=8)
 def estimator_band_floor(profile: str, estimator: str = "ekf") -> dict[str, float]:
-    """Each channel's band floor (deg; altitude m) for fc's ``estimator`` on ``profile``; all 0 for
-    a profile that flies on the truth."""
+    """Each channel's band floor (deg; altitude, north and east m) for fc's ``estimator`` on
+    ``profile``; all 0 for a profile that flies on the truth."""
     p = load_profile(profile)
     if p.truth_to_controller:
         return dict.fromkeys(CHANNELS, 0.0)
@@ -42,5 +42,8 @@ def estimator_band_floor(profile: str, estimator: str = "ekf") -> dict[str, floa
         rms = {name: float(np.sqrt(np.mean(errors[:, i] ** 2))) for i, name in enumerate(("roll", "pitch", "yaw"))}
         rms["altitude"] = float(np.sqrt(np.mean(f.altitude_error[late] ** 2)))
         rms["attitude"] = float(np.sqrt(np.mean(f.attitude_error[late] ** 2)))
+        for i, name in enumerate(("north", "east")):  # an estimator with no position has no floor: it cannot fly one
+            horizontal = f.position_error[late, i]
+            rms[name] = float(np.sqrt(np.mean(horizontal**2))) if np.isfinite(horizontal).all() else 0.0
         worst = {name: max(worst[name], rms[name]) for name in CHANNELS}
     return {name: round(FLOOR_FACTOR * value, 4) for name, value in worst.items()}

@@ -109,6 +109,7 @@ def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bo
     """Fly flight ``index`` again, alone, with its drawn truth and air: the same metrics as its row."""
     from groundstation.plots import plot_flight
     from groundstation.sim import SimConfig, SimResult, write_trace
+    from sitl.batch import ATTITUDE_CHANNELS, CHANNELS
     from sitl.lockstep import FlightRecord
     from sitl.plant import PLANT_STATE_SIZE
 
@@ -116,7 +117,8 @@ def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bo
     scenario = campaign.scenarios[f.scenario]
     truth = draw(campaign, f)
     result = fly_truths(campaign, scenario, f.controller, [truth], trace=True)
-    channels = {name: result.channel(0, name) for name in ("roll", "pitch", "yaw", "altitude", "attitude")}
+    judged = CHANNELS if scenario.flies_position else CHANNELS[:ATTITUDE_CHANNELS]
+    channels = {name: result.channel(0, name) for name in judged}
     doc = {
         "flight": index,
         "scenario": scenario.name,
@@ -132,6 +134,9 @@ def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bo
         ticks = result.vehicle_steps_of(0) // round(campaign.plant_rate_hz / campaign.rate_hz)
         path = result.trace[:ticks]
         refs = scenario.references(campaign.rate_hz)
+        if scenario.flies_position:
+            places = scenario.position_references(campaign.rate_hz)
+            refs["north"], refs["east"] = (places[:, 0],), (places[:, 1],)
         record = FlightRecord(
             t=np.arange(ticks) / campaign.rate_hz,
             state=path[:, :13],

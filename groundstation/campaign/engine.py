@@ -24,7 +24,9 @@ from fc.estimation.ekf import SETTLE_S
 from fc.estimation.estimator import EST_EKF, ESTIMATOR_NAMES, SensorFigures, configured_ekf
 from fc.model.signals import hover_state
 from fc.model.vehicle import VehicleParams
+from fc.navigation.position_control import PositionGains, gain_array
 from fc.process.profiles import load_profile
+from groundstation.campaign.spec import refuse_position_without_fix
 from groundstation.metrics import FIXED_BAND, Judging, attitude_error_deg, judging, response_channels
 from groundstation.scenario import Scenario
 from sitl.batch import (
@@ -64,21 +66,25 @@ def channel_judging(
     setpoints: np.ndarray | None = None,
     band_floor: dict[str, float] | None = None,
 ) -> tuple[np.ndarray, dict[str, Judging]]:
-    """Each channel's reference (``CHANNELS`` order, (5, n): deg, m; the geodesic attitude error's
-    is 0) and its judging, for a flight that starts hovering at the scenario's altitude; each band
-    at least ``band_floor``'s (``groundstation.campaign.bands``)."""
-    scenario.refuse_position("the batched engine")
+    """Each channel's reference (``CHANNELS`` order, (7, n): deg, m; the geodesic attitude error's
+    is 0; north and east from the start point) and its judging, for a flight that starts hovering
+    at the scenario's altitude; each band at least ``band_floor``'s
+    (``groundstation.campaign.bands``). North and east are judged in a position scenario only."""
     setpoints = scenario.setpoints(rate_hz) if setpoints is None else setpoints
     n = setpoints.shape[0]
     refs = scenario.references(rate_hz)
+    if scenario.flies_position:
+        places = scenario.position_references(rate_hz)
+        refs["north"], refs["east"] = (places[:, 0],), (places[:, 1],)
     t = np.arange(n) / rate_hz
     x0 = hover_state(scenario.initial_altitude)[None, :]
     y0 = {name: float(v[0]) for name, v in response_channels(x0).items()}
     y0["attitude"] = float(attitude_error_deg(x0, setpoints[:1])[0])
+    y0["north"], y0["east"] = float(x0[0, 0]), float(x0[0, 1])
     references = np.zeros((len(CHANNELS), n))
     judgings = {}
     for i, name in enumerate(CHANNELS):
-        if name != "attitude":
+        if name in refs:
             references[i] = refs[name][0]
         floor = (band_floor or {}).get(name, 0.0)
         judgings[name] = judging(t, references[i], y0[name], FIXED_BAND[name], floor)
@@ -203,13 +209,16 @@ def fly(
     estimator: str = "ekf",
     band_floor: dict[str, float] | None = None,
     status: np.ndarray | None = None,
+    position_gains: dict[str, float] | None = None,
 ) -> BatchResult:
     """Fly ``scenario`` once per truth; the controller flies on ``nominal`` (with ``gains``), on
     the truth (``ideal``) or on fc's ``estimator`` fed by the profile's sensors (``sensing``). With
     ``guard``, under fc's guard with that envelope (``fc.control.guard``; no time budget), the
     ``fallback_controller`` taking over when it trips. ``band_floor``: each channel's smallest
     band (``groundstation.campaign.bands``). ``status`` (B, STATUS_SIZE): where the flights' status
-    rows go, each as its flight ends (a watched batch's file, ``groundstation.campaign.watch``)."""
+    rows go, each as its flight ends (a watched batch's file, ``groundstation.campaign.watch``).
+    A position scenario flies fc's position loop (``fc.navigation.position_control``) with PX4's
+    defaults, or ``position_gains`` (PositionGains' fields), over the law."""
     b = len(truths)
     plant_rate_hz = plant_rate_hz or rate_hz
     steps = substeps(rate_hz, plant_rate_hz)
@@ -236,6 +245,11 @@ def fly(
         guard_array = np.array([1.0, guard.tilt_max_deg, guard.rate_max_dps, guard.altitude_error_max_m, guard.hold_s])
         fallback = (engine_tick(trusted.law), trusted.gain_array)
         tau = max(tau, trusted.climb_time_constant)  # as GuardedController's
+    position = None
+    if scenario.flies_position:
+        refuse_position_without_fix(scenario, profile, estimator)
+        loop_gains = replace(PositionGains(), **(position_gains or {}))
+        position = (scenario.position_references(rate_hz), gain_array(loop_gains, nominal.g))
     flown = fly_batch(
         engine_tick(controller.law, called=guard is not None),
         controller.law.memory_size,
@@ -260,5 +274,6 @@ def fly(
         path,
         guard_array,
         fallback,
+        position,
     )
     return BatchResult(out, status, int(flown), path if trace else None)

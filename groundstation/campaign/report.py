@@ -39,7 +39,8 @@ def _percentiles(values: np.ndarray) -> dict[str, float | None]:
 def summary(campaign: Campaign, table, wall_time_s: float, workers: int) -> dict:
     """The summary of DESIGN.md: per scenario x controller x level, flights, successes, the
     success rate and its 95 % interval, and p50/p90/p99 of settling time, IAE and max error of
-    each channel the scenario commands."""
+    each channel the scenario commands; and of a position scenario the max error of the place it
+    holds (``held_channels``: east while north steps)."""
     cols = table.to_pydict()
     scen = np.array(cols["scenario"])
     ctrl = np.array(cols["controller"])
@@ -65,8 +66,9 @@ def summary(campaign: Campaign, table, wall_time_s: float, workers: int) -> dict
                     "guard_trips": int(tripped[mask].sum()),  # flights a user's law needed rescuing in
                 }
                 for metric in ("settling_time", "iae", "max_error"):
+                    judged = [*channels, *held_channels(scenario)] if metric == "max_error" else channels
                     group[metric] = {
-                        ch: _percentiles(np.array(cols[f"{ch}_{metric}"], dtype=float)[mask]) for ch in channels
+                        ch: _percentiles(np.array(cols[f"{ch}_{metric}"], dtype=float)[mask]) for ch in judged
                     }
                 groups.append(group)
     return {
@@ -78,6 +80,14 @@ def summary(campaign: Campaign, table, wall_time_s: float, workers: int) -> dict
         "rate_hz": campaign.rate_hz,
         "groups": groups,
     }
+
+
+def held_channels(scenario) -> list[str]:
+    """The horizontal channels a position scenario holds still (the line a step flies along): how
+    far a gust pushes the vehicle off it is its figure, as it has no settling to judge."""
+    if not scenario.flies_position:
+        return []
+    return [name for name in ("north", "east") if name not in commanded_channels(scenario)]
 
 
 def write_summary(path: Path, doc: dict) -> None:
@@ -204,6 +214,7 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
     groups = doc["groups"]
     u = campaign.uncertainty
     relative = ", ".join(f"{k} ±{v:g}" for k, v in u.items() if k not in ("motor_time_constant_s", "delay_s"))
+    relative = f"relative errors {relative} times the level" if relative else "no relative errors (the nominal vehicle)"
     flown_on = (
         "flying on the truth (profile ideal)"
         if campaign.profile == "ideal"
@@ -225,7 +236,7 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
         + ". Do not edit by hand: run the command again.",
         "",
         f"Each flight draws the plant's truth (controllers keep the nominal vehicle) at its uncertainty"
-        f" level: relative errors {relative} times the level; motor time constant up to level x"
+        f" level: {relative}; motor time constant up to level x"
         f" {u.get('motor_time_constant_s', 0):g} s and actuator delay up to level x {u.get('delay_s', 0):g} s;"
         " a mean wind of level x"
         f" {campaign.wind.mean_mps:g} m/s from a random heading with {campaign.wind.turbulence} turbulence and a 1 s"
@@ -239,7 +250,7 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
     if any(floor.values()):
         from groundstation.campaign.bands import FLOOR_FACTOR, SEEDS
 
-        units = {"altitude": "m"}
+        units = {"altitude": "m", "north": "m", "east": "m"}
         lines += [
             "**The band on fc's estimator.** The truth cannot be held closer to the target than the estimate"
             " is to the truth, so no band is tighter than what the sensors let any law resolve:"
@@ -270,6 +281,13 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
         for channel in channels:
             lines += ["", f"{channel}: settling time p50 / p90 (s); IAE p50:", ""]
             lines += _level_table(campaign, groups, scenario.name, lambda g, ch=channel: _settling_cell(g, ch))
+        for channel in held_channels(scenario):
+            lines += [
+                "",
+                f"{channel}, held: largest error p50 / p90 / p99 (m), how far the air pushed the vehicle off:",
+                "",
+            ]
+            lines += _level_table(campaign, groups, scenario.name, lambda g, ch=channel: _held_cell(g, ch))
         lines.append("")
     lines += _delay_table(campaign, table)
     lines += ["## Verdicts", ""]
@@ -314,6 +332,11 @@ def _success_cell(g: dict) -> str:
 def _settling_cell(g: dict, channel: str) -> str:
     st, iae = g["settling_time"][channel], g["iae"][channel]
     return f"{_f(st['p50'])} / {_f(st['p90'])}; {_f(iae['p50'])}"
+
+
+def _held_cell(g: dict, channel: str) -> str:
+    e = g["max_error"][channel]
+    return " / ".join("-" if e[p] is None else f"{e[p]:.2f}" for p in ("p50", "p90", "p99"))
 
 
 def _delay_table(campaign: Campaign, table) -> list[str]:

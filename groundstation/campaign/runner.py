@@ -72,7 +72,7 @@ def batches(campaign: Campaign) -> list[Batch]:
 def commanded_channels(scenario, rate_hz: float = 1000.0) -> list[str]:
     """The channels a scenario asks to move (more than their fixed band): they must settle."""
     _, judgings = channel_judging(scenario, rate_hz)
-    return [name for name in ("roll", "pitch", "yaw", "altitude") if judgings[name].moving]
+    return [name for name in ("roll", "pitch", "yaw", "altitude", "north", "east") if judgings[name].moving]
 
 
 def campaign_guard(law) -> Envelope | None:
@@ -219,11 +219,18 @@ def run_batch(campaign: Campaign, batch: Batch, status: np.ndarray | None = None
     return rows
 
 
-ROWS_VERSION = 2
+ROWS_VERSION = 3
 """The version of what a batch's rows hold, in the manifest (``rows``): 1 had no guard columns
-(before the guard flew in campaigns); 2 has them. Bumped whenever the engine's rows change."""
+(before the guard flew in campaigns); 2 has them; 3 has north and east (position scenarios in the
+engine). Bumped whenever the engine's rows change."""
 GUARD_COLUMNS = {"guard_tripped": False, "guard_reason": None, "guard_at_s": None}
 """The columns version 2 added, and what a flight of version 1 had in them: no trip."""
+POSITION_COLUMNS = {f"{name}_{m}": None for name in ("north", "east") for m in METRICS}
+"""The columns version 3 added, and what a flight of version 2 had in them: nothing judged (no
+position scenario flew in the engine then)."""
+MIGRATIONS = {1: (GUARD_COLUMNS, "success", "guard"), 2: (POSITION_COLUMNS, "diverged", "position")}
+"""From each version to the next: the columns it added, the column they go before (where
+``run_batch`` puts them), and what they are."""
 
 
 def prepare_directory(campaign: Campaign, out: Path, resume: bool) -> str | None:
@@ -259,44 +266,49 @@ def prepare_directory(campaign: Campaign, out: Path, resume: bool) -> str | None
     return migrated
 
 
-def _with_guard_columns(row: dict) -> dict:
-    """A version-1 row with the guard's columns where ``flight_rows`` puts them (before success)."""
+def _with_columns(row: dict, columns: dict, before: str) -> dict:
+    """``row`` with ``columns`` where ``run_batch`` puts them (before the column ``before``)."""
     out: dict = {}
     for key, value in row.items():
-        if key == "success":
-            out.update(GUARD_COLUMNS)
+        if key == before:
+            out.update(columns)
         out[key] = value
     return out
 
 
 def _bring_rows_up_to_date(out: Path, held: dict) -> str | None:
-    """Version 1's batches (no guard columns) rewritten with them as "no trip"; a version this
-    code does not know refused in one line. Never two schemas in one directory."""
+    """Batches of an older version rewritten with the columns each later one added (``MIGRATIONS``:
+    the guard's as "no trip", north and east as not judged); a version this code does not know
+    refused in one line. Never two schemas in one directory."""
     import pyarrow.parquet as pq
 
     version = held.get("rows")
     paths = sorted(out.glob("batches/*.parquet"))
     if version is None:  # written before the manifest said: its columns say
-        version = 2 if paths and set(GUARD_COLUMNS) <= set(pq.read_schema(paths[0]).names) else 1
+        names = set(pq.read_schema(paths[0]).names) if paths else set()
+        version = next((v for v in sorted(MIGRATIONS) if not set(MIGRATIONS[v][0]) <= names), ROWS_VERSION)
     if version == ROWS_VERSION:
         return None
-    if version != 1:
+    if version not in MIGRATIONS:
         raise CampaignError(
             f"{out}: its rows are version {version} and this quadsitl writes version {ROWS_VERSION}, which"
             " cannot be mixed with them; run the campaign again into another --out"
         )
+    steps = [MIGRATIONS[v] for v in range(version, ROWS_VERSION)]
     changed = 0
     for path in paths:
         table = pq.read_table(path)
-        if set(GUARD_COLUMNS) <= set(table.column_names):
-            continue
-        rows = [_with_guard_columns(row) for row in table.to_pylist()]
+        rows = table.to_pylist()
+        for columns, before, _ in steps:
+            if not set(columns) <= set(table.column_names):
+                rows = [_with_columns(row, columns, before) for row in rows]
         write_rows(rows, path)
         changed += 1
     (out / "flights.parquet").unlink(missing_ok=True)  # written again, whole, at the end
+    added = " and ".join(f"its {what} columns" for _, _, what in steps)
     return (
-        f"{out}: {changed} batches of rows version 1 brought to version {ROWS_VERSION} (their guard columns"
-        " filled as no trip: the guard did not fly in campaigns then)"
+        f"{out}: {changed} batches of rows version {version} brought to version {ROWS_VERSION} ({added} filled"
+        " as the engine flew then: no guard trip, no position judged)"
     )
 
 

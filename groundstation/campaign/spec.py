@@ -21,7 +21,7 @@ from fc.control.controllers import controller_names, make_controller
 from fc.control.gain_sets import GAIN_SETS, gain_set
 from fc.control.gains import GainError
 from fc.control.law_loader import LawError, load_law, tick_seconds
-from fc.estimation.estimator import ESTIMATOR_NAMES
+from fc.estimation.estimator import EST_EKF, ESTIMATOR_NAMES
 from fc.model.vehicle import VehicleParams
 from fc.process.inputs import read_toml
 from fc.process.params import TICK_BUDGET_MS
@@ -164,8 +164,29 @@ class Campaign:
             doc["profile_timing"] = [self.base_motor_tau_s, self.base_delay_s]
         if self.profile != "ideal":  # what it flies on, and the bands that estimator allows, change its rows
             doc["estimator"] = self.estimator
-            doc["band_floor"] = self.band_floor
+            floor = self.band_floor
+            if not any(scenario.flies_position for scenario in self.scenarios):  # as before position scenarios
+                floor = {name: value for name, value in floor.items() if name not in ("north", "east")}
+            doc["band_floor"] = floor
         return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def refuse_position_without_fix(scenario: Scenario, profile: str, estimator: str) -> None:
+    """A ScenarioError when ``scenario`` gives north or east to a profile and estimator that have no
+    horizontal position: fc refuses its position modes there (no GPS, or the complementary filter,
+    which estimates none)."""
+    if not scenario.flies_position:
+        return
+    p = load_profile(profile)
+    if p.truth_to_controller:
+        return
+    if p.gps_rate_hz <= 0:
+        why = f"profile {p.name} has no GPS"
+    elif ESTIMATOR_NAMES[estimator] != EST_EKF:
+        why = f'the {estimator} estimator has no horizontal position (fly estimator = "ekf")'
+    else:
+        return
+    raise ScenarioError(f"{scenario.source}: [north] and [east] need a horizontal position, and {why}")
 
 
 def load_campaign(path: str | Path) -> Campaign:
@@ -198,7 +219,6 @@ def load_campaign(path: str | Path) -> Campaign:
         sp = (base / name).resolve()
         try:
             scenarios.append(load_scenario(sp))
-            scenarios[-1].refuse_position("a campaign's engine")
         except ScenarioError as exc:
             raise fail(f"scenarios[{i}]", str(exc)) from None
         scenario_paths.append(sp)
@@ -252,6 +272,11 @@ def load_campaign(path: str | Path) -> Campaign:
         raise fail("estimator", f"{estimator!r}: choose one of {', '.join(ESTIMATOR_NAMES)} (fc's EST_TYPE)")
     if "estimator" in data and profile == "ideal":
         raise fail("estimator", 'the ideal profile flies on the truth, not an estimator; set profile = "realistic"')
+    for i, scenario in enumerate(scenarios):
+        try:
+            refuse_position_without_fix(scenario, profile, estimator)
+        except ScenarioError as exc:
+            raise fail(f"scenarios[{i}]", str(exc)) from None
     base_tau = base_delay = 0.0
     if data.get("profile_timing", False):
         if profile == "ideal":

@@ -15,7 +15,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_to_euler, wrap_angle
 from fc.navigation.navigator import AUTO_YAW_SLEW_RADPS, YAW_KEEP, Limits, Navigator, turn_toward
-from fc.navigation.position_control import PositionController, PositionGains
+from fc.navigation.position_control import PositionController, PositionGains, with_heading
 from fc.navigation.targets import GLOBAL_AMSL, POSITION_LIMIT_M, Target
 from fc.process.autopilot.base import ACCEPTED, DENIED, TEMPORARILY_REJECTED
 from fc.process.modes import AUTO, GUIDED, HOLD_MODES, LAND, LOITER, POSITION_MODES, RTL
@@ -158,7 +158,7 @@ class Navigation:
         if target.yaw_rate is not None:
             self.hold_yaw = float(wrap_angle(self.hold_yaw + target.yaw_rate * dt))
             sp[6] = target.yaw_rate
-        roll, pitch = self.position_loop.update(
+        tilt = self.position_loop.update(
             (float(x[0]), float(x[1])),
             (float(x[3]), float(x[4])),
             quat_to_euler(x[6:10])[2],
@@ -169,7 +169,7 @@ class Navigation:
             self.nav.limits.accel if self.nav.task in ("goto", "rtl", "mission") else None,
             dt,
         )
-        sp[0:4] = euler_to_quat(roll, pitch, self.hold_yaw)
+        sp[0:4] = with_heading(*euler_to_quat(0.0, 0.0, self.hold_yaw), tilt)
         streamed_vertical = self.mode == GUIDED and self.vertical in ("altitude", "climb", "thrust")
         if target.altitude is not None and self.climb is None and not streamed_vertical:
             sp[10], sp[11] = target.altitude, target.climb
