@@ -15,6 +15,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from groundstation.campaign.report import clopper_pearson
+from groundstation.campaign.runner import prepare_directory
+from groundstation.campaign.spec import load_campaign
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -173,33 +175,44 @@ def test_resume_flies_only_what_is_missing_and_the_results_are_the_same(one_work
     assert _table(out) == _table(one_worker["out"])
 
 
-@pytest.mark.parametrize("version", [1, 2])
-def test_an_older_versions_directory_resumes_migrated_and_an_unknown_version_is_refused(one_worker, tmp_path, version):
-    """Rows of version 1 (before the guard flew in campaigns: no guard columns) or 2 (before
-    position scenarios: no north and east columns) resume with what later versions added filled as
-    the engine flew then ("no trip", nothing judged), never two schemas in one table; a version
-    this code does not know is refused in one line that says what to do."""
-    out = tmp_path / "old"
+def _older_rows(one_worker, tmp_path: Path, version: int) -> Path:
+    """A copy of the one-worker campaign as an older quadsitl wrote it: without the columns later
+    versions added, one batch still to fly, the manifest's ``rows`` as that version said it."""
+    out = tmp_path / f"v{version}"
     shutil.copytree(one_worker["out"], out)
-    (out / "batches" / "batch-00004.parquet").unlink()  # one batch still to fly
+    (out / "batches" / "batch-00004.parquet").unlink()
     added = [f"{ch}_{m}" for ch in ("north", "east") for m in ("settling_time", "overshoot_pct", "iae", "max_error")]
     if version == 1:
         added += ["guard_tripped", "guard_reason", "guard_at_s"]
     for path in (out / "batches").glob("*.parquet"):
-        table = pq.read_table(path)
-        pq.write_table(table.drop_columns(added), path)
+        pq.write_table(pq.read_table(path).drop_columns(added), path)
     manifest = json.loads((out / "campaign.json").read_text())
     if version == 1:
         manifest.pop("rows", None)  # as the oldest version wrote it: the columns say
     else:
         manifest["rows"] = version
     (out / "campaign.json").write_text(json.dumps(manifest))
+    return out
+
+
+def test_an_older_versions_directory_resumes_migrated_and_an_unknown_version_is_refused(one_worker, tmp_path):
+    """Rows of version 1 (before the guard flew in campaigns: no guard columns) or 2 (before
+    position scenarios: no north and east columns) resume with what later versions added filled as
+    the engine flew then ("no trip", nothing judged), never two schemas in one table; a version
+    this code does not know is refused in one line that says what to do."""
+    out = _older_rows(one_worker, tmp_path, 1)
     resumed = _gcs(str(one_worker["path"]), "--out", str(out), "--workers", "1", "--resume")
     assert resumed.returncode == 0, resumed.stderr
-    assert f"5 batches of rows version {version} brought to version 3" in resumed.stderr
+    assert "5 batches of rows version 1 brought to version 3" in resumed.stderr
     schemas = {tuple(pq.read_schema(p).names) for p in (out / "batches").glob("*.parquet")}
     assert len(schemas) == 1
     assert _table(out) == _table(one_worker["out"])  # the same rows: no flight tripped the guard
+    # version 2, in process (the same resume, one migration fewer): the rows it brings up are version 3's
+    two = _older_rows(one_worker, tmp_path, 2)
+    said = prepare_directory(load_campaign(one_worker["path"]), two, resume=True)
+    assert said is not None and "5 batches of rows version 2 brought to version 3" in said
+    for path in (two / "batches").glob("*.parquet"):
+        assert pq.read_table(path).to_pylist() == pq.read_table(one_worker["out"] / "batches" / path.name).to_pylist()
     manifest = json.loads((out / "campaign.json").read_text())
     manifest["rows"] = 99
     (out / "campaign.json").write_text(json.dumps(manifest))

@@ -14,11 +14,6 @@ import pyarrow.parquet as pq
 import pytest
 from gcs_script import fc_process
 
-from fc.control.gain_sets import gain_set
-from fc.model.vehicle import VehicleParams
-from groundstation.campaign.engine import fly
-from groundstation.scenario import load_scenario
-
 ROOT = Path(__file__).resolve().parents[1]
 NORTH_STEP = ROOT / "scenarios" / "north-10m-step.toml"
 
@@ -34,21 +29,6 @@ def in_process():
     out = gcs("sim", str(NORTH_STEP), "--profile", "ideal", "--json")
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout)
-
-
-def test_a_north_step_flies_as_the_position_loops_step_response(in_process):
-    """docs/navigation.md's 10 m step (bench/position_step.py: overshoot 2.6 %, settling 5.9 s),
-    here from a scenario file: the east and the altitude held, the heading kept, no tilt judged
-    (the position loop makes it)."""
-    channels = in_process["channels"]
-    assert not in_process["diverged"]
-    assert set(channels) == {"yaw", "altitude", "north", "east"}
-    north = channels["north"]
-    assert 4.0 < north["settling_time"] < 8.0, north
-    assert 0.5 < north["overshoot_pct"] < 5.0, north
-    assert north["max_error"] == pytest.approx(10.0, abs=0.05)  # the step itself, at its start
-    assert channels["east"]["max_error"] < 0.05 and channels["altitude"]["max_error"] < 0.05
-    assert channels["yaw"]["max_error"] < 0.5
 
 
 def test_gcs_fly_against_fc_lockstep_gives_gcs_sims_position_metrics(in_process):
@@ -89,23 +69,23 @@ def test_where_no_position_loop_flies_a_place_is_refused_in_one_line(tmp_path):
         assert not (tmp_path / "out" / "batches").exists()
 
 
-def test_the_batched_engine_flies_a_north_step_as_gcs_sim_does(in_process):
-    """The engine flies fc's position loop (one kernel, fc.navigation.position_control) over the law,
-    as fc's GUIDED flies gcs fly's streamed position target: the metrics of gcs sim --profile ideal
-    (fc's defaults: proposed, the realtime gains, 250 Hz over a 1 kHz plant)."""
-    nominal = VehicleParams()
-    result = fly(load_scenario(NORTH_STEP), "proposed", nominal, [nominal], 250, 1000,
-                 gains=gain_set("realtime", "proposed"))  # fmt: skip
-    assert result.diverged_reason(0) is None
-    for metric in ("settling_time", "overshoot_pct", "iae"):
-        a, b = in_process["channels"]["north"][metric], result.channel(0, "north")[metric]
-        assert a == pytest.approx(b, rel=0.02), (metric, a, b)
-    assert result.channel(0, "east")["max_error"] < 0.01 and result.channel(0, "altitude")["max_error"] < 0.01
-
-
-def test_a_campaign_of_position_steps_in_wind_judges_north_and_east(tmp_path):
-    """A campaign with a position scenario: its rows judge north and east (the step must settle in
-    them for success), and the summary reports them."""
+def test_a_north_step_flies_as_the_position_loops_step_response_in_gcs_sim_and_in_a_campaign(in_process, tmp_path):
+    """docs/navigation.md's 10 m step (bench/position_step.py: overshoot 4.6 %, settling 5.95 s),
+    here from a scenario file: the east and the altitude held, the heading kept, no tilt judged (the
+    position loop makes it). Then a campaign of it: the batched engine flies fc's position loop (one
+    kernel, fc.navigation.position_control) over the law, as fc's GUIDED flies gcs fly's streamed
+    position target, so its nominal flights in still air give gcs sim --profile ideal's metrics
+    (fc's defaults: proposed, the realtime gains, 250 Hz over a 1 kHz plant); its rows judge north
+    and east (the step must settle for success), and the summary and report give them."""
+    channels = in_process["channels"]
+    assert not in_process["diverged"]
+    assert set(channels) == {"yaw", "altitude", "north", "east"}
+    north = channels["north"]
+    assert 4.0 < north["settling_time"] < 8.0, north
+    assert 0.5 < north["overshoot_pct"] < 5.0, north
+    assert north["max_error"] == pytest.approx(10.0, abs=0.05)  # the step itself, at its start
+    assert channels["east"]["max_error"] < 0.05 and channels["altitude"]["max_error"] < 0.05
+    assert channels["yaw"]["max_error"] < 0.5
     (tmp_path / "north.toml").write_text(NORTH_STEP.read_text())
     campaign = tmp_path / "campaign.toml"
     campaign.write_text('name = "steps"\nscenarios = ["north.toml"]\ncontrollers = ["proposed"]\nlevels = [0.0, 0.5]\n'
@@ -120,9 +100,12 @@ def test_a_campaign_of_position_steps_in_wind_judges_north_and_east(tmp_path):
         assert row["success"] == (row["north_settling_time"] is not None and not row["diverged"])
     calm = [r for r in rows if r["level"] == 0.0]
     windy = [r for r in rows if r["level"] == 0.5]
-    for row in calm:  # the nominal vehicle in still air: gcs sim's step (the test above), east untouched
+    for row in calm:  # the nominal vehicle in still air: gcs sim's step, east and the altitude untouched
         assert row["success"] and row["north_max_error"] == pytest.approx(10.0, abs=1e-3)
-        assert row["north_settling_time"] == pytest.approx(5.95, abs=0.05) and row["east_max_error"] < 1e-3
+        for metric in ("settling_time", "overshoot_pct", "iae"):
+            a, b = in_process["channels"]["north"][metric], row[f"north_{metric}"]
+            assert a == pytest.approx(b, rel=0.02), (metric, a, b)
+        assert row["east_max_error"] < 1e-3 and row["altitude_max_error"] < 0.01
     # 5 m/s of mean wind from any heading, its turbulence and gust push the vehicle off its line
     # (the drift before the step moves north's largest error off 10 m too): held within 1.5 m
     assert all(0.1 < r["east_max_error"] < 1.5 for r in windy), [r["east_max_error"] for r in windy]

@@ -235,8 +235,8 @@ MIGRATIONS = {1: (GUARD_COLUMNS, "success", "guard"), 2: (POSITION_COLUMNS, "div
 
 def prepare_directory(campaign: Campaign, out: Path, resume: bool) -> str | None:
     """Refuse a directory that holds another campaign's results, or results without --resume,
-    or rows of another version that cannot be brought to this one. Rows of version 1 are
-    migrated (the guard columns filled as "no trip"); returns the line that says so, or None."""
+    or rows of another version that cannot be brought to this one. Rows of an older version are
+    migrated (``MIGRATIONS``); returns the line that says so, or None."""
     manifest = out / MANIFEST
     fingerprint = campaign.fingerprint()
     migrated = None

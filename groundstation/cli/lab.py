@@ -194,7 +194,9 @@ def add_campaign(sub) -> None:
         "  gcs campaign campaigns/robustness.toml --out results --workers 1 --resume\n"
         "  gcs campaign campaigns/robustness.toml --scheduler tcp://10.0.0.5:8786 --out results\n"
         "  gcs campaign campaigns/robustness.toml --flight 4711 --plot f.png --trace f.csv\n"
-        "docs/campaigns.md: the file format, the results, clusters.",
+        "  gcs campaign campaigns/position-gusts.toml --out results   # fc's position loop over each law\n"
+        "docs/campaigns.md: the file format, the results, clusters. A scenario with north or east\n"
+        "flies fc's position loop (docs/navigation.md).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     campaign.add_argument("file", help="campaign TOML file (see campaigns/)")
