@@ -32,11 +32,11 @@ from fc.estimation import ekf, mahony
 from fc.estimation.ekf import ekf_update
 from fc.estimation.mahony import estimator_update
 from fc.kernels.jit import njit
-from fc.model.frames import quat_to_euler_of
+from fc.model.frames import quat_product, quat_to_euler_of
 from fc.model.signals import STATE_SIZE
 from fc.model.vehicle import P_G, P_KF, P_M, P_WIND_D, P_WIND_E, P_WIND_N
 from fc.navigation import position_control
-from fc.navigation.position_control import K_ACC_MAX, heading_of, position_step, with_heading
+from fc.navigation.position_control import K_ACC_MAX, heading_of, position_step
 from sitl.lockstep import CHATTER_S, RUNAWAY_ALTITUDE, TUMBLING_RATE
 from sitl.plant import (
     EVENT_NOT_FINITE,
@@ -565,7 +565,7 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None, positioni
                         places[k, 1], places[k, 2], places[k, 3], 0.0, 0.0, math.inf, position_gains[K_ACC_MAX], dt,
                     )  # fmt: skip
                     # the setpoint's quaternion is its heading alone (a position scenario gives no roll or pitch)
-                    c[0], c[1], c[2], c[3] = with_heading(c[0], c[1], c[2], c[3], tilt)
+                    c[0], c[1], c[2], c[3] = quat_product(c[0], c[1], c[2], c[3], tilt[0], tilt[1], tilt[2], tilt[3])
                 dot = abs(x[6] * c[0] + x[7] * c[1] + x[8] * c[2] + x[9] * c[3])
                 response = (
                     math.degrees(roll),

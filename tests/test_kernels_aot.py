@@ -89,7 +89,7 @@ def _flown_loop() -> np.ndarray:
     derivative started, the acceleration at the tilt limit."""
     loop = PositionController(PositionGains(), 9.81)
     for _ in range(250):
-        loop.update((0.0, 0.0), (0.0, 0.0), 0.2, (100.0, -40.0))
+        loop.update((0.0, 0.0), (0.0, 0.0), (math.cos(0.2), math.sin(0.2)), (100.0, -40.0))
     return loop.state.copy()
 
 

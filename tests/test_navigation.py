@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.model.frames import euler_to_quat, ned_to_geodetic, quat_to_euler
+from fc.model.frames import euler_to_quat, ned_to_geodetic, quat_product, quat_to_euler
 from fc.model.vehicle import P_WIND_E
-from fc.navigation.position_control import sqrt_controller, tilt_of, with_heading
+from fc.navigation.position_control import sqrt_controller, tilt_of
 from fc.process.modes import ALT_HOLD, AUTO, GUIDED, LOITER, RTL
 from sitl.inprocess import InProcessVehicle
 
@@ -74,7 +74,7 @@ def test_the_sqrt_controller_meets_the_line_and_the_tilt_gives_the_acceleration(
     g = 9.81
 
     def tilt(a_north: float, a_east: float, yaw: float) -> np.ndarray:
-        q = with_heading(*euler_to_quat(0.0, 0.0, yaw), tilt_of(a_north, a_east, math.cos(yaw), math.sin(yaw), g))
+        q = quat_product(*euler_to_quat(0.0, 0.0, yaw), *tilt_of(a_north, a_east, math.cos(yaw), math.sin(yaw), g))
         return np.array(quat_to_euler(np.array(q)))
 
     roll, pitch, yaw = tilt(2.0, 0.0, 0.0)  # forward at heading north: nose down

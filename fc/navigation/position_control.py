@@ -128,7 +128,8 @@ def tilt_of(a_north: float, a_east: float, heading_c: float, heading_s: float, g
     """The tilt that gives the horizontal acceleration (m/s^2, NED) at the heading whose cosine and
     sine are ``heading_c``, ``heading_s``, while the thrust holds the weight (the module's
     docstring: pitch = atan(-a_fwd / g), roll = atan(a_right cos(pitch) / g)), as the quaternion
-    ``qy(pitch) qx(roll)`` (w, x, y, z): ``with_heading`` turns it to the heading.
+    ``qy(pitch) qx(roll)`` (w, x, y, z): the heading's quaternion times it
+    (``fc.model.frames.quat_product``) is ``euler_to_quat(roll, pitch, heading)``.
 
     Worked out from the angles' cosines by half-angle formulas, without an arctangent or a sine:
     both angles lie within +-90 deg, where cos(a/2) = sqrt((1 + cos a) / 2) is at least 0.7."""
@@ -144,19 +145,6 @@ def tilt_of(a_north: float, a_east: float, heading_c: float, heading_s: float, g
     cr = math.sqrt(0.5 * (1.0 + cos_r))
     sr = 0.5 * sin_r / cr
     return cp * cr, cp * sr, sp * cr, -sp * sr
-
-
-@njit(inline=True)
-def with_heading(w: float, x: float, y: float, z: float, tilt: tuple) -> tuple:
-    """The attitude ``q tilt`` (Hamilton product, w, x, y, z) of a heading quaternion ``q`` and a
-    ``tilt_of``: ``fc.model.frames.euler_to_quat(roll, pitch, yaw)`` when ``q`` is the yaw's."""
-    tw, tx, ty, tz = tilt
-    return (
-        w * tw - x * tx - y * ty - z * tz,
-        w * tx + x * tw + y * tz - z * ty,
-        w * ty - x * tz + y * tw + z * tx,
-        w * tz + x * ty - y * tx + z * tw,
-    )
 
 
 @njit(inline=True)
@@ -312,7 +300,7 @@ class PositionController:
         self,
         position: tuple[float, float],
         velocity: tuple[float, float],
-        yaw: float,
+        heading: tuple[float, float],
         target_position: tuple[float, float] | None,
         target_velocity: tuple[float, float] = (0.0, 0.0),
         target_accel: tuple[float, float] = (0.0, 0.0),
@@ -320,12 +308,12 @@ class PositionController:
         accel: float | None = None,
         dt: float = 0.004,
     ) -> tuple:
-        """One tick (``position_step``): the tilt (``tilt_of``'s quaternion) at heading ``yaw`` that
-        flies the vehicle at ``position`` and ``velocity`` (NE) to the target (None: velocity only).
-        ``accel`` defaults to MPC_ACC_HOR."""
+        """One tick (``position_step``): the tilt (``tilt_of``'s quaternion) at ``heading`` (its
+        cosine and sine, ``heading_of``) that flies the vehicle at ``position`` and ``velocity`` (NE)
+        to the target (None: velocity only). ``accel`` defaults to MPC_ACC_HOR."""
         has, (tn, te) = (0.0, (0.0, 0.0)) if target_position is None else (1.0, target_position)
         return position_step(
-            self.state, self._k, position[0], position[1], velocity[0], velocity[1], math.cos(yaw), math.sin(yaw), has,
+            self.state, self._k, position[0], position[1], velocity[0], velocity[1], heading[0], heading[1], has,
             tn, te,
             target_velocity[0], target_velocity[1], target_accel[0], target_accel[1], speed,
             self.gains.acc_max if accel is None else accel, dt,

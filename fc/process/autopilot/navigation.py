@@ -13,9 +13,9 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_to_euler, wrap_angle
+from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_product, wrap_angle
 from fc.navigation.navigator import AUTO_YAW_SLEW_RADPS, YAW_KEEP, Limits, Navigator, turn_toward
-from fc.navigation.position_control import PositionController, PositionGains, with_heading
+from fc.navigation.position_control import PositionController, PositionGains, heading_of
 from fc.navigation.targets import GLOBAL_AMSL, POSITION_LIMIT_M, Target
 from fc.process.autopilot.base import ACCEPTED, DENIED, TEMPORARILY_REJECTED
 from fc.process.modes import AUTO, GUIDED, HOLD_MODES, LAND, LOITER, POSITION_MODES, RTL
@@ -161,7 +161,7 @@ class Navigation:
         tilt = self.position_loop.update(
             (float(x[0]), float(x[1])),
             (float(x[3]), float(x[4])),
-            quat_to_euler(x[6:10])[2],
+            heading_of(float(x[6]), float(x[7]), float(x[8]), float(x[9])),
             target.position,
             target.velocity,
             target.accel,
@@ -169,7 +169,7 @@ class Navigation:
             self.nav.limits.accel if self.nav.task in ("goto", "rtl", "mission") else None,
             dt,
         )
-        sp[0:4] = with_heading(*euler_to_quat(0.0, 0.0, self.hold_yaw), tilt)
+        sp[0:4] = quat_product(*euler_to_quat(0.0, 0.0, self.hold_yaw), *tilt)
         streamed_vertical = self.mode == GUIDED and self.vertical in ("altitude", "climb", "thrust")
         if target.altitude is not None and self.climb is None and not streamed_vertical:
             sp[10], sp[11] = target.altitude, target.climb
