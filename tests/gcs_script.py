@@ -7,6 +7,7 @@ a script runs its actions at exact vehicle times and two runs of it are the same
 from __future__ import annotations
 
 import contextlib
+import itertools
 import math
 import os
 import signal
@@ -24,10 +25,30 @@ mavlink = mavutil.mavlink
 SYNC_S = 0.02
 
 
+_PORTS_PER_WORKER = 400
+_FIRST_PORT = 20000
+_next_port = itertools.count()
+
+
 def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    """A UDP (and TCP) port free now that no other process of the suite will take before the test
+    binds it. A port the kernel hands out (bind to 0) lies in its ephemeral range (32768-60999 on
+    Linux), where any other process's next socket may be given it between our probe and the
+    client's bind: that race once failed a CI run ("cannot open udpin:...: Address already in
+    use"). So the ports come from below that range, each pytest-xdist worker counting through a
+    slice of its own, and each is checked free before it is handed out."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw")
+    base = _FIRST_PORT + (int(worker) if worker.isdigit() else 0) * _PORTS_PER_WORKER
+    for _ in range(_PORTS_PER_WORKER):
+        port = base + next(_next_port) % _PORTS_PER_WORKER
+        try:
+            for kind in (socket.SOCK_DGRAM, socket.SOCK_STREAM):
+                with socket.socket(socket.AF_INET, kind) as s:
+                    s.bind(("127.0.0.1", port))
+        except OSError:
+            continue
+        return port
+    raise RuntimeError(f"no free port in {base}-{base + _PORTS_PER_WORKER - 1}")
 
 
 WALL_TOLERANCES = {"FS_SENS_TIMEOUT": (0.2, 5.0), "FS_GCS_TIMEOUT": (5.0, 600.0)}
