@@ -146,10 +146,11 @@ gust_mps = 6.0
 """
 
 
-def campaign_rate(samples: int, workers: int) -> tuple[float, float, int]:
+def campaign_rate(samples: int, workers: int, rate: float = 4000.0, profile: str = "ideal") -> tuple[float, float, int]:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.toml"
-        path.write_text(CAMPAIGN.format(scenario=SCENARIO, samples=samples))
+        top = f'rate_hz = {rate:g}\nprofile = "{profile}"'  # before the first table, where the keys are the campaign's
+        path.write_text(CAMPAIGN.format(scenario=SCENARIO, samples=samples).replace("rate_hz = 4000", top))
         start = time.perf_counter()
         cmd = [sys.executable, "-m", "groundstation.cli", "campaign", str(path), "--out", str(Path(tmp) / "out")]
         out = subprocess.run(
@@ -163,6 +164,30 @@ def campaign_rate(samples: int, workers: int) -> tuple[float, float, int]:
     return doc["vehicle_steps"] / wall / workers, wall, doc["vehicle_steps"]
 
 
+def report_sensing(flights: int, campaign_flights: int, workers: int) -> None:
+    """Issue 25: fc's realistic profile (its EKF in the loop) against the same flights on the truth,
+    in the engine at several control rates and end to end at 2 kHz (the paper's gains need 1.5 kHz
+    or more), each pair alternated and each campaign run once before it is timed (numba's cache
+    warm: the first run's compiling is another figure, docs/campaigns.md)."""
+    print("\n| control / plant rate | truth (ideal) | realistic (fc's EKF) | realistic / ideal |")
+    print("| --- | --- | --- | --- |")
+    for rate, plant_rate, gains in ((250.0, 1000.0, {"k2": 0.2}), (1000.0, None, {"k2": 0.2}), (2000.0, None, {}),
+                                    (4000.0, None, {})):  # fmt: skip
+        ideal = engine_rate(rate, gains, flights, plant_rate=plant_rate)
+        real = engine_rate(rate, gains, flights, profile="realistic", plant_rate=plant_rate)
+        plant = f"{plant_rate:g}" if plant_rate else f"{rate:g}"
+        print(f"| {rate:g} / {plant} Hz (engine, one core) | {ideal / 1e6:.2f} M vehicle-steps/s | {real / 1e6:.2f} M"
+              f" | {real / ideal:.2f}x |")  # fmt: skip
+    rates = {}
+    for profile in ("ideal", "realistic"):
+        campaign_rate(max(workers, campaign_flights // 20), workers, 2000.0, profile)  # compiled (or loaded) first
+        rates[profile] = campaign_rate(campaign_flights, workers, 2000.0, profile)
+    ideal, real = rates["ideal"], rates["realistic"]
+    print(f"| 2000 Hz, gcs campaign end to end ({campaign_flights:,} flights, {workers} workers) |"
+          f" {ideal[0] / 1e6:.2f} M per worker ({ideal[1]:.1f} s) | {real[0] / 1e6:.2f} M ({real[1]:.1f} s) |"
+          f" {real[0] / ideal[0]:.2f}x |")  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--flights", type=int, default=200, help="batched flights per rate (default 200)")
@@ -174,8 +199,17 @@ def main() -> None:
         help="flights of the end-to-end campaign (default 3200: 128 M vehicle-steps, about a minute,"
         " so that the cluster's start-up weighs as it does on a real campaign)",
     )
-    parser.add_argument("--only", choices=["position"], help="run one part alone: position (part 5)")
+    parser.add_argument(
+        "--only",
+        choices=["position", "sensing"],
+        help="run one part alone: position (part 5), sensing (fc's realistic profile against the truth at"
+        " 250 Hz-4 kHz, and a 2 kHz campaign end to end: issue 25)",
+    )
     args = parser.parse_args()
+    if args.only == "sensing":
+        print("the proposed law, 20 ms motor lag, 5 m/s wind (the campaign: level 0.2, Dryden turbulence, a gust)")
+        report_sensing(args.flights, args.campaign_flights, args.workers)
+        return
     if args.only == "position":
         print("the proposed law (k2 = 0.2), 20 ms motor lag, 5 m/s wind; one core")
         report_position(args.flights)

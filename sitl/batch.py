@@ -106,8 +106,9 @@ SENSE_MAHONY, SENSE_EKF = 1, 2
     SENSE_GPS_WANDER_A,
     SENSE_GPS_DELAY,
     SENSE_MEMORY_SIZE,
-) = range(1 + IMU_SIZE, 11 + IMU_SIZE)
-SENSE_MEMORY = 11 + IMU_SIZE
+    SENSE_IMU_EVERY,
+) = range(1 + IMU_SIZE, 12 + IMU_SIZE)
+SENSE_MEMORY = 12 + IMU_SIZE
 SENSE_SIZE = SENSE_MEMORY  # and the memory after it
 
 TURBULENCE_RATE_HZ = 1000.0
@@ -213,6 +214,11 @@ def _sense(
     memory, then the truth's recent position and velocity (a ring of the delay's length), then the
     fix's wander.
 
+    The IMU reads the truth every tick; its noise is drawn at the profile's IMU rate (every
+    ``SENSE_IMU_EVERY`` ticks, held between: band-limited as a real IMU's low-pass filter makes
+    it), the baro's and the GPS's only on their own frames. A normal draw costs 40 ns here: 13 of
+    them a tick were 520 of the 790 ns a tick of sensing cost at 2 kHz, and held they are 1.2.
+
     Compiled once and called, not inlined into each law's loop: a law's sensing loop then compiles
     in 14 s instead of 20 s on this VM, and the call costs nothing measurable (2.69 M
     vehicle-steps/s at 250 Hz against 2.65 M inlined)."""
@@ -220,13 +226,19 @@ def _sense(
     derivative_into(x, state[STATE_SIZE:], vp, d_work)
     for i in range(3):
         sensed[4, i] = d_work[3 + i]
-    for i in range(13):
-        noise[i] = np.random.standard_normal()
+    if frame % int(sense[SENSE_IMU_EVERY]) == 0:
+        for i in range(9):
+            noise[i] = np.random.standard_normal()
     imu_measure(x, sensed[4], vp[P_G], sense[SENSE_IMU : SENSE_IMU + IMU_SIZE], noise, sensed[0], sensed[1], sensed[2])
     has_baro = frame % int(sense[SENSE_BARO_EVERY]) == 0
+    if has_baro:
+        noise[9] = np.random.standard_normal()
     baro = FIELD_ALTITUDE_MSL_M - x[2] + sense[SENSE_BARO_NOISE] * noise[9]
     every = int(sense[SENSE_GPS_EVERY])
     has_gps = every > 0 and frame % every == 0
+    if has_gps:
+        for i in range(3):
+            noise[10 + i] = np.random.standard_normal()
     # the fix of the truth SENSE_GPS_DELAY ticks ago: the ring's slot of this frame holds it
     size = int(sense[SENSE_MEMORY_SIZE])
     delay = int(sense[SENSE_GPS_DELAY])

@@ -3,7 +3,9 @@ plant, the truth exactly known. tests/test_ekf.py and bench/estimator_accuracy.p
 EKF2 tests drive the filter with a sensor simulator.
 
 The motion holds 2 m and banks to ``roll_deg`` from t = 1 s (reached in ``ramp_s``), accelerating
-sideways at ``g tan(roll)`` as a multicopter does when it holds its altitude in a bank.
+sideways at ``g tan(roll)`` as a multicopter does when it holds its altitude in a bank. A flight
+may begin with ``rest_s`` at rest, as fc's do (disarmed, the estimator told so: it fuses a zero
+velocity and averages the baro into its height origin); the motion's clock starts after it.
 """
 
 from __future__ import annotations
@@ -54,10 +56,11 @@ class EstimatorFlight:
     truth: np.ndarray
     estimator: Estimator
     position_error: np.ndarray
+    rest_s: float = 0.0
 
     def rms(self, series: np.ndarray, after_s: float = 5.0) -> float:
-        """The RMS of ``series`` from ``after_s`` on (the start's alignment left out)."""
-        values = series[self.t >= after_s]
+        """The RMS of ``series`` from ``after_s`` after the rest on (the start's alignment left out)."""
+        values = series[self.t >= self.rest_s + after_s]
         return float(np.sqrt(np.mean(values**2)))
 
 
@@ -69,23 +72,28 @@ def fly_estimator(
     kind: int = EST_EKF,
     ramp_s: float = 0.5,
     after: Callable[[Estimator, float], None] | None = None,
+    rest_s: float = 0.0,
 ) -> EstimatorFlight:
-    """The estimator of ``kind`` along the bank; ``after(estimator, t)`` runs after each frame (a
-    test injects its faults there)."""
+    """The estimator of ``kind`` along the bank, after ``rest_s`` at rest; ``after(estimator, t)``
+    runs after each frame (a test injects its faults there)."""
     sensors = SensorModel(profile, G, seed=seed)
     est = Estimator(G, SensorFigures.of(profile), kind)
     dt = 1.0 / profile.imu_rate_hz
     x = hover_state(START_ALTITUDE_M)
     top = math.radians(roll_deg)
-    n = round(seconds / dt)
+    n = round((rest_s + seconds) / dt)
+    est.set_at_rest(rest_s > 0.0)
     t_all, att, alt = np.empty(n), np.empty(n), np.empty(n)
     estimated, truth, horizontal = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2))
     for k in range(n):
         t = k * dt
-        if t < 1.0:
+        if rest_s > 0.0 and abs(t - rest_s) < 0.5 * dt:
+            est.set_at_rest(False)
+        t_motion = t - rest_s
+        if t_motion < 1.0:
             angle, rate = 0.0, 0.0
-        elif t < 1.0 + ramp_s:
-            angle, rate = top * (t - 1.0) / ramp_s, top / ramp_s
+        elif t_motion < 1.0 + ramp_s:
+            angle, rate = top * (t_motion - 1.0) / ramp_s, top / ramp_s
         else:
             angle, rate = top, 0.0
         accel_world = np.array([0.0, G * math.tan(angle), 0.0])
@@ -104,4 +112,4 @@ def fly_estimator(
         estimated[k] = np.degrees(quat_to_euler(np.ascontiguousarray(est.q)))
         truth[k] = np.degrees(quat_to_euler(x[6:10]))
         horizontal[k] = np.subtract(est.north_east, x[0:2]) if est.position_valid else np.nan
-    return EstimatorFlight(t_all, att, alt, estimated, truth, est, horizontal)
+    return EstimatorFlight(t_all, att, alt, estimated, truth, est, horizontal, rest_s)

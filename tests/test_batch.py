@@ -103,10 +103,11 @@ def test_the_realistic_profile_flies_the_controller_on_fcs_estimate_of_the_truth
 
 @pytest.mark.parametrize("estimator", ["ekf", "mahony"])
 def test_without_gps_a_sustained_bank_corrupts_the_estimate_and_the_flight_shows_it(estimator):
-    """Without GPS neither estimator can tell the bank's sideways acceleration from gravity: over
-    three seeds the roll step's median IAE grows. The complementary filter's estimate is pulled so
-    far that the truth overshoots by 9 % (3 % with GPS); the EKF reads gravity more weakly (within
-    5 % of 1 g, against its own covariance), and 10 s of bank pull it less far."""
+    """Without GPS neither estimator can tell the bank's sideways acceleration from gravity. The
+    complementary filter's estimate is pulled so far that the truth overshoots by 9-10 % (3 % with
+    GPS; its IAE grows by 2-5 % only, too little to tell from the seeds' spread); the EKF reads
+    gravity more weakly (within 5 % of 1 g, against its own covariance), and over three seeds the
+    roll step's median IAE grows by a third."""
     seeds = [4, 5, 6]
     aided = _roll_step("realistic", seeds, estimator=estimator)
     unaided = _roll_step("realistic-nogps", seeds, estimator=estimator)
@@ -114,9 +115,11 @@ def test_without_gps_a_sustained_bank_corrupts_the_estimate_and_the_flight_shows
     def median(batch, metric):
         return np.median([batch.channel(b, "roll")[metric] for b in range(len(seeds))])
 
-    assert median(unaided, "iae") > 1.05 * median(aided, "iae")
     if estimator == "mahony":
+        assert median(unaided, "overshoot_pct") > 2.0 * median(aided, "overshoot_pct")
         assert median(unaided, "overshoot_pct") > 3.0 > median(aided, "overshoot_pct")
+    else:
+        assert median(unaided, "iae") > 1.2 * median(aided, "iae")
 
 
 def test_the_realistic_engine_flies_what_gcs_sim_profile_realistic_flies():

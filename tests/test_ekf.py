@@ -13,11 +13,11 @@ import pytest
 from fc.estimation import ekf
 from fc.estimation.estimator import BAD_DATA_EVENTS, EVENT_TEXT, Estimator, SensorFigures
 from fc.model.atmosphere import pressure_altitude_m
-from fc.model.frames import attitude_angle, euler_to_quat, quat_to_euler
+from fc.model.frames import attitude_angle, euler_to_quat
 from fc.model.signals import hover_state
 from fc.process.profiles import load_profile
 from sitl.estimator_flight import fly_estimator, perfect
-from sitl.sensors import ABS_PRESSURE_BIT, SensorModel
+from sitl.sensors import ABS_PRESSURE_BIT, MAG_FIELD_NED, SensorModel
 
 G = 9.81
 
@@ -78,22 +78,33 @@ def test_an_uncompensated_gps_delay_is_what_the_horizon_removes():
     assert rms(wrong) > 2.0 * max(rms(told), 0.03)
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
+def unobservable_hover_error_deg(accel_bias: tuple[float, float, float]) -> float:
+    """The attitude error (deg, geodesic) no estimator can remove in a hover at a fixed heading:
+    the horizontal accelerometer bias reads as a tilt (the specific force's direction is all that
+    tells the tilt, ``b_x / g`` of pitch and ``b_y / g`` of roll), and the magnetometer, which sees
+    no rotation about the field's own direction, turns the roll's error into a heading error of
+    ``field_down / field_north`` times it (the 63 deg dip: twice). Only a yaw turn, or a
+    calibration, tells the bias from the tilt."""
+    north, _, down = MAG_FIELD_NED
+    roll, pitch = accel_bias[1] / G, accel_bias[0] / G
+    return math.degrees(math.sqrt(roll * roll + pitch * pitch + (roll * down / north) ** 2))
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5, 6])
 def test_hovering_on_the_realistic_profile_the_altitude_is_known_to_about_a_centimetre(seed):
-    """EKF2 hovering: altitude error RMS <= 1.2 cm (the baro's 5 cm of noise at 50 Hz, the
-    accelerometer's vertical bias learned). The attitude error is bounded by what the profile's
-    horizontal accelerometer bias makes unobservable in a hover (0.02 and 0.03 m/s^2 read as
-    0.1-0.2 deg of tilt, and the field's 63 deg dip turns that into twice as much heading):
-    docs/estimator.md."""
+    """EKF2 hovering: altitude error RMS <= 1.2 cm for every seed (the baro's 5 cm of noise at
+    50 Hz, its origin averaged over 10 s at rest before the flight, as fc's vehicle sits disarmed;
+    the accelerometer's vertical bias learned). Attitude: <= 0.3 deg, heading included, when the
+    accelerometer has no horizontal bias; with the profile's (0.02 and -0.03 m/s^2), what is left is
+    what that bias makes unobservable (``unobservable_hover_error_deg``: 0.41 deg), and no more."""
     profile = load_profile("realistic")
-    attitude, altitude, est = bank(profile, 0.0, 30.0, seed=seed)
-    assert rms(altitude) <= 0.02
-    # tilt: within 0.3 deg; what is left is the accelerometer's horizontal bias read as tilt
-    roll, pitch = (math.degrees(a) for a in quat_to_euler(est.q)[:2])
-    assert math.hypot(roll, pitch) <= 0.3
-    bias_tilt = math.degrees(math.hypot(*profile.accel_bias[:2]) / G)
-    assert abs(math.hypot(roll, pitch) - bias_tilt) <= 0.15
-    assert rms(attitude) <= 0.6  # heading included: the field's dip doubles the tilt's error there
+    flight = fly_estimator(profile, 0.0, 30.0, seed=seed, rest_s=10.0)
+    assert flight.rms(flight.altitude_error) <= 0.012
+    calibrated = replace(profile, accel_bias=(0.0, 0.0, profile.accel_bias[2]))
+    level = fly_estimator(calibrated, 0.0, 30.0, seed=seed, rest_s=10.0)
+    assert level.rms(level.attitude_error) <= 0.3
+    floor = unobservable_hover_error_deg(profile.accel_bias)
+    assert floor - 0.05 <= flight.rms(flight.attitude_error) <= floor + 0.15
 
 
 def test_a_gyro_bias_is_learned_within_thirty_seconds():

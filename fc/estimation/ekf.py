@@ -34,7 +34,8 @@ One step of the filter (EKF2's ``Ekf::update`` in one function, ``ekf_update``):
    complementary filter's gate), weakly: in a sustained bank nothing can tell thrust from gravity.
    While the caller says the vehicle is at rest (``K_AT_REST``: fc, disarmed), its velocity is
    fused as zero (EKF2's zero velocity update), which aligns the tilt and the gyro bias on the
-   ground before the flight.
+   ground before the flight, and every baro sample goes into the height's origin (up to
+   ``BARO_REST_SAMPLES``; in flight from the start, the first ``BARO_ORIGIN_SAMPLES`` set it).
 4. The output predictor is corrected toward the horizon's state: the attitude by a delta-angle
    correction of gain ``dt / (2 x delay)``, velocity and position by EKF2's third-order
    complementary filter of time constant ``TAU_VEL_S`` / ``TAU_POS_S`` (0.25 s, EKF2_TAU_VEL/POS).
@@ -72,6 +73,11 @@ ACCEL_BIAS_AXIS = 0.8  # EKF2: a body axis learns its accelerometer bias when |R
 ZERO_VELOCITY_R = 0.02**2  # (m/s)^2: at rest, the velocity is known this well
 GRAVITY_GATE = 0.05  # unaided, the accelerometer is gravity only within 5 % of 1 g
 BARO_ORIGIN_SAMPLES = 50  # the height origin averages this many baro samples (one would carry its noise)
+# ... and, at rest before the first flight, up to this many (10 s at 50 Hz): its velocity is
+# known to be zero, so every sample tells the origin's height, and the 5 cm of an MS5611's noise
+# averaged over 50 samples still left the origin 0.7 cm off (1 sigma), as much as the hover's own
+# error; once the vehicle has moved the origin is kept, as a drift in flight must not move it
+BARO_REST_SAMPLES = 500
 BARO_STUCK_SAMPLES = 25  # the same baro value this many times in a row: stuck (a real baro is noisy)
 SETTLE_S = 1.0  # the estimate is not valid before this much data
 TILT_ALIGNED_RAD = math.radians(3.0)  # EKF2's tilt alignment: the tilt's standard deviation below 3 deg
@@ -122,7 +128,12 @@ K_AT_REST = 99  # set by the caller: the vehicle is at rest (disarmed on the gro
 X_Q, X_V, X_P, X_BG, X_BA = 103, 107, 110, 113, 116
 O_Q, O_V, O_P = 119, 123, 126
 K_CLIPPED = 130  # a saturated gyro and accelerometer sample, clipped to the sensor's range (6)
-P0 = 136
+# what the output ring's velocities and positions have been moved by since they were written (6):
+# an entry holds its value less the shift of its time, so that a correction moves every entry
+# by one addition (at 2 kHz the ring is 240 frames, and moving each entry of it cost a third of
+# the filter's time)
+K_OUT_SHIFT = 136
+P0 = 142
 GPS0 = P0 + N * N  # ring of GPS fixes: time, position (3), velocity (3)
 GPS_RING, GPS_ENTRY = 8, 7
 IMU0 = GPS0 + GPS_RING * GPS_ENTRY  # ring of filter steps: dA, dV, dt, mag, has_mag, baro, baro age, has_baro
@@ -178,8 +189,12 @@ def ekf_configure(
     # an axis whose bias is not being learned, the integration's own error (1e-4 m^2/s^3 is 0.16
     # m/s^2 a frame at 250 Hz; EKF2's EKF2_ACC_NOISE 0.35 m/s^2 a 100 Hz step is for real vibration)
     m[K_VAR_ACCEL] = max(accel_noise**2 * frame, 1e-4)
-    m[K_VAR_BG] = 1e-5**2  # the biases' random walk, (rad/s)^2 and (m/s^2)^2 per second (EKF2_GYR_B_NOISE, ACC_B)
-    m[K_VAR_BA] = 3e-3**2
+    # the biases' random walk, (rad/s)^2 and (m/s^2)^2 per second: EKF2_GYR_B_NOISE's 1e-5, and a
+    # third of EKF2_ACC_B_NOISE's 3e-3 (sitl's biases are constant; EKF2's figure allows for a
+    # real board's warming up): at 3e-3 the vertical bias wandered with the baro's noise, and the
+    # hover's height with it (1.2 cm RMS, not 1.1, for the worst of ten seeds)
+    m[K_VAR_BG] = 1e-5**2
+    m[K_VAR_BA] = 1e-3**2
     m[K_R_GPS_VEL] = max(gps_velocity_noise, 0.01) ** 2
     # the fix wanders slowly (a Gauss-Markov error of some seconds), not as white noise: fused with
     # twice its figure, the position follows it loosely and leaves the velocity to the velocity
@@ -328,15 +343,12 @@ def _reset_block(m: np.ndarray, first: int, variance: float) -> None:
 @njit
 def _shift_output(m: np.ndarray, base: int, dx: float, dy: float, dz: float) -> None:
     """Move the output predictor's velocity (``base`` = 5, its place in a ring entry) or position
-    (8) by a correction or a reset's step, in every entry of its ring and at the present."""
-    frames = int(m[K_L_OUT])
-    start = IMU0 + int(m[K_L_IMU]) * IMU_ENTRY
-    for k in range(frames):
-        e = start + k * OUT_ENTRY + base
-        m[e] += dx
-        m[e + 1] += dy
-        m[e + 2] += dz
-    o = O_V if base == 5 else O_P
+    (8) by a correction or a reset's step, in every entry of its ring (``K_OUT_SHIFT``) and at the
+    present."""
+    o, shift = (O_V, K_OUT_SHIFT) if base == 5 else (O_P, K_OUT_SHIFT + 3)
+    m[shift] += dx
+    m[shift + 1] += dy
+    m[shift + 2] += dz
     m[o] += dx
     m[o + 1] += dy
     m[o + 2] += dz
@@ -346,12 +358,19 @@ def _shift_output(m: np.ndarray, base: int, dx: float, dy: float, dz: float) -> 
 def _turn(m: np.ndarray, q_at: int, ax: float, ay: float, az: float) -> None:
     """The quaternion at ``m[q_at]`` turned by the body-frame rotation vector ``a``: ``q (x) Exp(a)``,
     renormalised."""
-    angle = math.sqrt(ax * ax + ay * ay + az * az)
-    if angle > 0.0:
-        s = math.sin(0.5 * angle) / angle
-        qw, qx, qy, qz = quat_product(
-            m[q_at], m[q_at + 1], m[q_at + 2], m[q_at + 3], math.cos(0.5 * angle), s * ax, s * ay, s * az
-        )
+    a2 = ax * ax + ay * ay + az * az
+    if a2 > 0.0:
+        if a2 < 1e-4:
+            # a frame's turn (below 0.01 rad: 20 rad/s at 2 kHz): the series of cos(a/2) and
+            # sin(a/2)/a in a^2, exact to double precision there (the next terms are below 1e-17),
+            # without the sine, cosine and root a frame
+            c = 1.0 - a2 * (0.125 - a2 / 384.0)
+            s = 0.5 - a2 * (1.0 / 48.0 - a2 / 3840.0)
+        else:
+            angle = math.sqrt(a2)
+            c = math.cos(0.5 * angle)
+            s = math.sin(0.5 * angle) / angle
+        qw, qx, qy, qz = quat_product(m[q_at], m[q_at + 1], m[q_at + 2], m[q_at + 3], c, s * ax, s * ay, s * az)
         n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
         m[q_at], m[q_at + 1], m[q_at + 2], m[q_at + 3] = qw / n, qx / n, qy / n, qz / n
 
@@ -554,10 +573,17 @@ def _fuse_step(m: np.ndarray, e: int, an: float, ae: float, ad: float) -> None:
         if m[K_HAS_H0] == 0.0:  # the first baro after the start: the origin's height, where the filter is
             m[K_H0] = baro + m[X_P + 2]
             m[K_HAS_H0] = 1.0
-        averaging = m[K_BARO_N] < BARO_ORIGIN_SAMPLES
+        if m[K_AT_REST] == 0.0 and m[K_BARO_N] >= BARO_ORIGIN_SAMPLES:
+            m[K_BARO_N] = max(m[K_BARO_N], BARO_REST_SAMPLES)  # it has moved: the origin is set
+        averaging = m[K_BARO_N] < (BARO_REST_SAMPLES if m[K_AT_REST] != 0.0 else BARO_ORIGIN_SAMPLES)
         if averaging:  # the origin is the mean of the first samples, not one: they are not fused meanwhile
             m[K_BARO_N] += 1.0
             m[K_H0] += (baro + m[X_P + 2] - m[K_H0]) / (m[K_BARO_N] + 1.0)
+            if m[K_BARO_N] > BARO_ORIGIN_SAMPLES:
+                # at rest, a sample also tells the height about the origin it has just moved: the
+                # residual about the new mean is zero on average, so it is fused as zero (the
+                # covariance learns the height, the state stays where the mean put it)
+                _fuse(m, 8, -1.0, -1, 0.0, 0.0, m[K_R_BARO], True)
         if baro == m[K_BARO_LAST]:
             m[K_BARO_SAME] += 1.0
         else:
@@ -613,18 +639,20 @@ def _correct_output(m: np.ndarray) -> None:
     start = IMU0 + int(m[K_L_IMU]) * IMU_ENTRY
     t = m[K_T_HORIZON]
     newest = int(m[K_OUT_NEXT]) - 1
-    e = -1
-    for back in range(frames):  # the entry at the horizon: the newest not after it
-        k = (newest - back) % frames
-        if m[start + k * OUT_ENTRY] <= t + 1e-9:
-            e = start + k * OUT_ENTRY
-            break
-    if e < 0:
+    # the entry at the horizon: the newest not after it, looked for from where the frames' length
+    # puts it (a search from the newest walked 240 entries a step at 2 kHz)
+    frame = m[K_DT_IMU]
+    back = min(max(int((m[K_T_NOW] - t) / frame) - 1, 0), frames - 1)
+    while back > 0 and m[start + ((newest - back + 1) % frames) * OUT_ENTRY] <= t + 1e-9:
+        back -= 1
+    while back < frames and m[start + ((newest - back) % frames) * OUT_ENTRY] > t + 1e-9:
+        back += 1
+    if back == frames:
         return
+    e = start + ((newest - back) % frames) * OUT_ENTRY
     # attitude: q_err = q^* (x) q_out at the horizon; the output turns back by it, a little a frame
     ew, ex, ey, ez = quat_product(m[X_Q], -m[X_Q + 1], -m[X_Q + 2], -m[X_Q + 3], m[e + 1], m[e + 2], m[e + 3], m[e + 4])
     sign = -2.0 if ew >= 0.0 else 2.0
-    frame = m[K_DT_IMU]
     gain = 0.5 * frame / max(m[K_T_NOW] - t, frame)
     m[K_DANG_CORR] = sign * ex * gain
     m[K_DANG_CORR + 1] = sign * ey * gain
@@ -633,10 +661,13 @@ def _correct_output(m: np.ndarray) -> None:
     vel_gain = step / TAU_VEL_S
     pos_gain = step / TAU_POS_S
     # EKF2's third-order complementary filter: a proportional and a tenth of an integral correction
-    for base, state, integral, gain in ((5, X_V, K_VEL_INTEG, vel_gain), (8, X_P, K_POS_INTEG, pos_gain)):
-        ex = m[state] - m[e + base]
-        ey = m[state + 1] - m[e + base + 1]
-        ez = m[state + 2] - m[e + base + 2]
+    for base, state, integral, gain, shift in (
+        (5, X_V, K_VEL_INTEG, vel_gain, K_OUT_SHIFT),
+        (8, X_P, K_POS_INTEG, pos_gain, K_OUT_SHIFT + 3),
+    ):
+        ex = m[state] - m[e + base] - m[shift]
+        ey = m[state + 1] - m[e + base + 1] - m[shift + 1]
+        ez = m[state + 2] - m[e + base + 2] - m[shift + 2]
         m[integral] += ex
         m[integral + 1] += ey
         m[integral + 2] += ez
@@ -670,8 +701,8 @@ def _output_step(m: np.ndarray, gyro: np.ndarray, accel: np.ndarray, dt: float) 
     for i in range(4):
         m[e + 1 + i] = m[O_Q + i]
     for i in range(3):
-        m[e + 5 + i] = m[O_V + i]
-        m[e + 8 + i] = m[O_P + i]
+        m[e + 5 + i] = m[O_V + i] - m[K_OUT_SHIFT + i]
+        m[e + 8 + i] = m[O_P + i] - m[K_OUT_SHIFT + 3 + i]
     m[K_OUT_NEXT] = (k + 1) % frames
 
 

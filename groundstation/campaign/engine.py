@@ -46,6 +46,7 @@ from sitl.batch import (
     SENSE_GPS_WANDER,
     SENSE_GPS_WANDER_A,
     SENSE_IMU,
+    SENSE_IMU_EVERY,
     SENSE_MAHONY,
     SENSE_MEMORY,
     SENSE_MEMORY_SIZE,
@@ -141,9 +142,10 @@ def sensing(profile_name: str, rate_hz: float, estimator: str = "ekf") -> np.nda
     """The engine's sensors for a timing profile and fc's ``estimator`` (``ekf`` or ``mahony``,
     fc's EST_TYPE): none for a profile that flies on the truth.
 
-    The estimator runs every control tick on sensors sampled every tick, with the profile's noise
-    densities (its per-frame noise scaled by sqrt(rate / IMU rate): an IMU read at the loop rate,
-    as real ones are at 1-8 kHz), the baro and GPS at the profile's own rates, the fix as late as
+    The estimator runs every control tick on sensors sampled every tick (an IMU read at the loop
+    rate, as real ones are at 1-8 kHz), their noise the profile's, drawn at its IMU rate and held
+    between (band-limited, as an IMU's low-pass filter makes it; the estimator told the noise
+    density that is), the baro and GPS at the profile's own rates, the fix as late as
     the profile says (in whole ticks) and wandering as sitl's, and one second
     (fc.estimation.ekf.SETTLE_S) of the start hover before the flight begins, as fc has on the
     ground before it arms. The profile's motor lag and latency are not applied: they are the
@@ -156,14 +158,16 @@ def sensing(profile_name: str, rate_hz: float, estimator: str = "ekf") -> np.nda
     gps_every = max(1, round(rate_hz / profile.gps_rate_hz)) if profile.gps_rate_hz > 0 else 0
     delay_ticks = round(profile.gps_delay_s * rate_hz)
     kind = SENSE_EKF if ESTIMATOR_NAMES[estimator] == EST_EKF else SENSE_MAHONY
-    # the estimator as fc would make it for an IMU read every tick, the baro at the origin
-    scale = math.sqrt(rate_hz / profile.imu_rate_hz)  # as imu_figures scales the samples' noise
+    # the estimator as fc would make it for an IMU read every tick, the baro at the origin: the
+    # held noise integrates over a second as white noise of sqrt(rate / IMU rate) times the
+    # profile's figure a tick would; the magnetometer's last sample of a filter step is fused,
+    # and it carries the profile's figure
+    scale = math.sqrt(rate_hz / profile.imu_rate_hz)
     figures = replace(
         SensorFigures.of(profile),
         imu_rate_hz=rate_hz,
         gyro_noise=profile.gyro_noise * scale,
         accel_noise=profile.accel_noise * scale,
-        mag_noise=profile.mag_noise * scale,
         gps_delay_s=delay_ticks / rate_hz,
     )
     if kind == SENSE_EKF:
@@ -175,7 +179,8 @@ def sensing(profile_name: str, rate_hz: float, estimator: str = "ekf") -> np.nda
         memory[mahony.E_Q], memory[mahony.E_H0], memory[mahony.E_HAS_H0] = 1.0, FIELD_ALTITUDE_MSL_M, 1.0
     sense = np.zeros(SENSE_SIZE + memory.size)
     sense[SENSE_ON] = kind
-    sense[SENSE_IMU : SENSE_IMU + IMU_SIZE] = imu_figures(profile, scale)
+    sense[SENSE_IMU : SENSE_IMU + IMU_SIZE] = imu_figures(profile)
+    sense[SENSE_IMU_EVERY] = max(1, round(rate_hz / profile.imu_rate_hz))
     sense[SENSE_BARO_NOISE] = profile.baro_noise_m
     sense[SENSE_BARO_EVERY] = max(1, round(rate_hz / profile.baro_rate_hz))
     sense[SENSE_GPS_EVERY] = gps_every
