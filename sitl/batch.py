@@ -160,7 +160,7 @@ def _dryden_gains(air: np.ndarray, dt: float) -> tuple:
     )
 
 
-@njit(inline=True)
+@njit
 def _dryden_step(s: np.ndarray, air: np.ndarray, gains: tuple, noise: np.ndarray, dt: float) -> None:
     """Advance the turbulence filters one tick (state ``s``: u, v1, v2, w1, w2), driven by white
     noise of unit spectral density (``noise`` ~ N(0, 1), scaled by 1/sqrt(dt)); ``gains`` from
@@ -179,7 +179,7 @@ def _dryden_step(s: np.ndarray, air: np.ndarray, gains: tuple, noise: np.ndarray
         s[j + 1] += dt * dy
 
 
-@njit(inline=True)
+@njit
 def _wind(air: np.ndarray, turb: np.ndarray, t: float, c: float, s: float, out: np.ndarray) -> None:
     """The air's velocity (NED) at time ``t``: mean + turbulence (along/across the mean wind,
     whose heading has cosine ``c`` and sine ``s``, and vertical) + the 1-cos gust."""
@@ -268,7 +268,7 @@ def _sense(
         )  # fmt: skip
 
 
-@njit(inline=True)
+@njit
 def _start_sensing(state: np.ndarray, sense: np.ndarray, estimate: np.ndarray, kind: int) -> None:
     """The estimator's memory as ``sense`` gives it, the GPS ring full of the start (at rest: the
     truth's position and velocity), the fix's wander drawn stationary."""
@@ -287,7 +287,7 @@ def _start_sensing(state: np.ndarray, sense: np.ndarray, estimate: np.ndarray, k
         estimate[wander + i] = sigma * np.random.standard_normal() if sigma > 0.0 else 0.0
 
 
-@njit(inline=True)
+@njit
 def _estimated_state(estimate: np.ndarray, kind: int, x_est: np.ndarray) -> None:
     """What the controller flies on, from the estimator's memory (fc.estimation.estimator.Estimator.state)."""
     if kind == SENSE_EKF:
@@ -424,7 +424,12 @@ def flight_loop(tick: Callable, sensing: int, fallback: Callable | None = None, 
     numba inlines the laws' ticks into the loop, and prunes the estimator's branches from the ideal
     loop, the guard's from an unguarded one and the position loop's from an attitude scenario's
     (which compile as fast as before it). numba's on-disk cache keys the loop by all four (a tick
-    by its module and name: ``fc.control.law_loader`` names a file's module by its text's hash)."""
+    by its module and name: ``fc.control.law_loader`` names a file's module by its text's hash).
+
+    The plant's, the air's and the sensors' helpers (sitl.plant, this module) are compiled once
+    and called, not inlined by numba into each law's loop (LLVM still inlines them when it links
+    the loop): a law's sensing loop compiled in 20 s with them inlined and compiles in 13.5 s
+    now, and the loops fly as fast (docs/benchmarks.md)."""
     key = (tick, sensing, fallback, bool(positioning))
     if key not in _LOOPS:
         _LOOPS[key] = _flight_loop(*key)

@@ -71,12 +71,12 @@ def derivative_into(x: np.ndarray, w: np.ndarray, vp: np.ndarray, d: np.ndarray)
         d[i] = k[i]
 
 
-@njit(inline=True)
+@njit
 def _state_tuple(x: np.ndarray) -> tuple:
     return (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12])
 
 
-@njit(inline=True)
+@njit
 def _derivative_of(x: tuple, wrench: tuple, vp: np.ndarray) -> tuple:
     """``dx/dt`` (Eq. 2-5) of the state ``x`` (13 scalars) under the rotors' ``(T, tau_x, tau_y,
     tau_z, w_r)``. RK4 holds the rotor speeds over a step, so it computes the rotor wrench once
@@ -107,7 +107,7 @@ def _derivative_of(x: tuple, wrench: tuple, vp: np.ndarray) -> tuple:
     )
 
 
-@njit(inline=True)
+@njit
 def _plus(x: tuple, h: float, k: tuple) -> tuple:
     """``x + h k`` for 13-scalar states."""
     return (
@@ -127,7 +127,7 @@ def _plus(x: tuple, h: float, k: tuple) -> tuple:
     )
 
 
-@njit(inline=True)
+@njit
 def _rk4_of(x: tuple, wrench: tuple, vp: np.ndarray, dt: float) -> tuple:
     """One classical RK4 step of the 13 scalars ``x`` under the rotors' ``rotor_wrench``, held
     over the step (the rotor speeds are); the quaternion renormalised."""
@@ -169,7 +169,7 @@ def rk4_step(x: np.ndarray, w: np.ndarray, vp: np.ndarray, dt: float) -> np.ndar
     return out
 
 
-@njit(inline=True)
+@njit
 def motor_blend(vp: np.ndarray, dt: float) -> float:
     """The share of the way from speed to command a rotor goes in one step of ``dt`` (first-order
     lag, advanced exactly; 1 without lag)."""
@@ -184,7 +184,7 @@ def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, s
     return advance_blended(state, command, vp, dt, steps, ground, motor_blend(vp, dt))
 
 
-@njit(inline=True)
+@njit
 def advance_blended(
     state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, steps: int, ground: bool, blend: float
 ) -> int:

@@ -51,29 +51,40 @@ def free_udp_port() -> int:
     raise RuntimeError(f"no free port in {base}-{base + _PORTS_PER_WORKER - 1}")
 
 
-WALL_TOLERANCES = {"FS_SENS_TIMEOUT": (0.2, 5.0), "FS_GCS_TIMEOUT": (5.0, 600.0)}
+WALL_TOLERANCES = {"FS_SENS_TIMEOUT": (0.2, 5.0), "FS_GCS_TIMEOUT": (5.0, 600.0), "FS_SP_TIMEOUT": (1.0, 60.0)}
 """What a sped-up test vehicle tolerates, in wall time: the 1x defaults (parameter: default, its
-maximum). fc counts a silent plant (FS_SENS_TIMEOUT 0.2 s) and a silent ground station
-(FS_GCS_TIMEOUT 5 s) in vehicle time: at ``--speedup 4`` they are 50 ms and 1.25 s of wall time,
-for which a busy test machine starves a process, and fc then lands ("failsafe: sensors silent",
-"failsafe: no GCS heartbeat") in the middle of a test about something else. tests/test_faults.py
-flies both failsafes at their defaults (``tolerant=False``)."""
+maximum). fc counts a silent plant (FS_SENS_TIMEOUT 0.2 s), a silent ground station
+(FS_GCS_TIMEOUT 5 s) and a silent setpoint stream (FS_SP_TIMEOUT 1 s) in vehicle time: at
+``--speedup 4`` they are 50 ms, 1.25 s and 0.25 s of wall time, for which a busy test machine
+starves a process, and fc then lands or holds ("failsafe: sensors silent", "failsafe: no GCS
+heartbeat", "failsafe: setpoints silent") in the middle of a test about something else.
+tests/test_faults.py flies the failsafes at their defaults (``tolerant=False``)."""
+FREE_LOCKSTEP_SPEEDUP = 10.0
+"""How much faster than the wall clock a lockstep vehicle that does not wait for its ground
+station (no ``--gcs-sync``) may fly: 4-27x on the CI machine (docs/benchmarks.md). Its plant
+waits for it, so only the ground station's two timeouts are stretched."""
 
 
 def _stall_tolerant(args: tuple[str, ...], params: str | None) -> tuple[str | None, str | None]:
     """(params file to pass, temporary file to remove) with WALL_TOLERANCES scaled by the speedup
-    when ARGS run fc sped up in real time, for what the test has not set itself."""
-    if "--speedup" not in args or "--lockstep" in args:
+    when ARGS run fc sped up in real time, or in a lockstep that does not wait for the ground
+    station, for what the test has not set itself."""
+    tolerances = WALL_TOLERANCES
+    if "--lockstep" in args:
+        if "--gcs-sync" in args:
+            return params, None
+        speedup = FREE_LOCKSTEP_SPEEDUP
+        tolerances = {name: WALL_TOLERANCES[name] for name in ("FS_GCS_TIMEOUT", "FS_SP_TIMEOUT")}
+    elif "--speedup" in args:
+        speedup = float(args[args.index("--speedup") + 1])
+    else:
         return params, None
-    speedup = float(args[args.index("--speedup") + 1])
     if speedup <= 1.0:
         return params, None
     file = Path(params) if params is not None else None
     text = file.read_text() if file is not None and file.exists() else ""
     lines = "".join(
-        f"{name} {min(default * speedup, most):g}\n"
-        for name, (default, most) in WALL_TOLERANCES.items()
-        if name not in text
+        f"{name} {min(default * speedup, most):g}\n" for name, (default, most) in tolerances.items() if name not in text
     )
     if file is not None:
         file.write_text(text + ("" if not text or text.endswith("\n") else "\n") + lines)

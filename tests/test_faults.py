@@ -149,8 +149,16 @@ def test_a_killed_fc_takes_its_plant_with_it_and_a_new_fc_flies_on_the_same_port
 
 
 @pytest.mark.parametrize("speedup", [1, 5])
-def test_setpoint_loss_and_gcs_loss_failsafes_count_vehicle_time(speedup):
-    with fc_process("--profile", "ideal", "--speedup", str(speedup), tolerant=False) as (_proc, port):
+def test_setpoint_loss_and_gcs_loss_failsafes_count_vehicle_time(speedup, tmp_path):
+    # the two failsafes under test at their defaults; the plant's silence stretched by the speedup
+    # as fc_process stretches it (at 5x its 0.2 s is 40 ms of wall time: a loaded CI machine's
+    # stall landed the vehicle before the test began)
+    params = tmp_path / "fc.parm"
+    params.write_text(f"FS_SENS_TIMEOUT {min(0.2 * speedup, 5.0):g}\n")
+    with fc_process("--profile", "ideal", "--speedup", str(speedup), params=str(params), tolerant=False) as (
+        _proc,
+        port,
+    ):
         g = LiveGcs(port)
         g.take_off(2.0, timeout=60)
         stream_end = g.t + 1.0
@@ -175,7 +183,9 @@ def test_setpoint_loss_and_gcs_loss_failsafes_count_vehicle_time(speedup):
     # level ALT_HOLD; a busy machine widens the brackets, never shifts them
     tick = 1.0 / 250  # fc counts the silence in ticks of its loop: an edge may fall a tick either way
     assert fell_after - took_by - tick <= sp_timeout <= fell_by - took_after + tick
-    assert fell_by - took_after - (fell_after - took_by) < 0.5  # a bracket that still says something
+    # a bracket that still says something: half the timeout at 1x; a wall stall of the script
+    # widens it by the speedup times its length (0.54 s was seen at 5x on a loaded machine)
+    assert fell_by - took_after - (fell_after - took_by) < 0.5 * max(1.0, speedup / 2.5)
     assert g.last_heartbeat_t <= quiet_from
     assert land_t - g.last_heartbeat_t == pytest.approx(gcs_timeout, abs=0.1)
 

@@ -365,7 +365,7 @@ def run(
         progress(done, total)
     if not todo:
         return RunStats(workers or 0, 0.0, 0)
-    warm_up(campaign)  # compile the engine here once; the workers load it from numba's cache
+    warm_up(campaign, workers or os.cpu_count() or 1)  # compiled once; the workers load it from numba's cache
     cluster = None
     lost: list[Batch] = []
     if scheduler:
@@ -429,14 +429,38 @@ def run(
     return RunStats(n_workers, time.perf_counter() - start, len(todo))
 
 
-def warm_up(campaign: Campaign) -> None:
-    """One short flight of every controller, so the engine is compiled before the workers start."""
+def warm_up(campaign: Campaign, processes: int = 1) -> None:
+    """One short flight of every controller (and of each in a position scenario, if the campaign
+    has one: its loop is another kernel), so the engine is compiled before the workers start.
+
+    Each controller's loop is a kernel of its own (numba compiles a law's tick into it), and a
+    sensing loop takes about 15 s to compile on this VM: seven laws in one process were most of a
+    first campaign's wall time while the other cores waited. So the loops compile in up to
+    ``processes`` processes side by side, each writing numba's on-disk cache, which the
+    workers then load."""
+    kinds = [campaign.scenarios[0]]
+    kinds += [s for s in campaign.scenarios if s.flies_position != kinds[0].flies_position][:1]
+    jobs = [(scenario, controller) for controller in campaign.controllers for scenario in kinds]
+    if processes <= 1 or len(jobs) <= 1:
+        for scenario, controller in jobs:
+            _warm_one(campaign, scenario, controller)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawned, not forked: a fork of a process that has started numba's or Dask's threads may hang
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(processes, len(jobs)), mp_context=context) as pool:
+        for future in [pool.submit(_warm_one, campaign, scenario, controller) for scenario, controller in jobs]:
+            future.result()
+
+
+def _warm_one(campaign: Campaign, scenario: Scenario, controller: str) -> None:
+    """A hundredth of a second of ``scenario`` flown by ``controller`` on the nominal vehicle."""
     from dataclasses import replace
 
-    scenario = replace(campaign.scenarios[0], duration=0.01)
     nominal = Truth(campaign.vehicle, 0.0, np.zeros(AIR_SIZE), 0, {})
-    for controller in campaign.controllers:
-        fly_truths(campaign, scenario, controller, [nominal])
+    fly_truths(campaign, replace(scenario, duration=0.01), controller, [nominal])
 
 
 def stderr_progress() -> Callable[[int, int], None]:
