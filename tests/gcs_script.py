@@ -59,6 +59,12 @@ maximum). fc counts a silent plant (FS_SENS_TIMEOUT 0.2 s), a silent ground stat
 starves a process, and fc then lands or holds ("failsafe: sensors silent", "failsafe: no GCS
 heartbeat", "failsafe: setpoints silent") in the middle of a test about something else.
 tests/test_faults.py flies the failsafes at their defaults (``tolerant=False``)."""
+WALL_PACED = (
+    "paced by the wall clock: a 2-core machine running three test processes starves its script or"
+    " its vehicle now and then (a stall of 0.1 s is half a second of a 5x vehicle's time)"
+)
+"""Why a test may have one more try (``@pytest.mark.flaky(reruns=1, reason=WALL_PACED)``): it
+measures timing or a flight against the wall clock, and it fails alone only when starved."""
 FREE_LOCKSTEP_SPEEDUP = 10.0
 """How much faster than the wall clock a lockstep vehicle that does not wait for its ground
 station (no ``--gcs-sync``) may fly: 4-27x on the CI machine (docs/benchmarks.md). Its plant

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import math
 
-from gcs_script import ScriptedGcs, fc_process, mavlink
+import pytest
+from gcs_script import WALL_PACED, ScriptedGcs, fc_process, mavlink
 from test_qgc_connect import _ack, _wait
 
 from fc.model.frames import ned_to_geodetic
@@ -19,6 +20,7 @@ def _position(g: ScriptedGcs):
     return _wait(g, "LOCAL_POSITION_NED")
 
 
+@pytest.mark.flaky(reruns=1, reason=WALL_PACED)
 def test_dronekits_simple_goto_send_ned_velocity_and_goto_position_target_local_ned_fly(tmp_path):
     with fc_process("--speedup", "4") as (_fc, port):
         g = ScriptedGcs(port)

@@ -41,6 +41,8 @@ LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False}
 """The local cluster's workers do not run Dask's statistical profiler: it samples every worker
 thread's stack every 10 ms for a dashboard that gcs campaign does not start, on the cores the
 engine flies on."""
+COMPILED_S = 2.0
+"""A warm-up flight that took longer than this compiled its loop: the cache was cold."""
 BATCH_TIMEOUT_FLOOR_S = 60.0
 BATCH_TIMEOUT_FACTOR = 5.0
 SLOWEST_ENGINE_STEPS_PER_S = 1e5
@@ -376,7 +378,14 @@ def run(
         n = workers or os.cpu_count() or 1
         with dask.config.set(LOCAL_CLUSTER_CONFIG):  # the nannies hand it to the workers they start
             cluster = LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                # a worker's heartbeat that meets the scheduler already closed at the end logs an
+                # ERROR with a traceback (seen on a loaded machine) though nothing was lost; a
+                # batch's own failure comes back through its future, and is said in one line
+                silence_logs=logging.CRITICAL,
             )
         client = Client(cluster)
     try:
@@ -441,8 +450,14 @@ def warm_up(campaign: Campaign, processes: int = 1) -> None:
     kinds = [campaign.scenarios[0]]
     kinds += [s for s in campaign.scenarios if s.flies_position != kinds[0].flies_position][:1]
     jobs = [(scenario, controller) for controller in campaign.controllers for scenario in kinds]
-    if processes <= 1 or len(jobs) <= 1:
-        for scenario, controller in jobs:
+    # the first here: it compiles what every loop shares (the sensing step, the estimator), and
+    # says whether the cache was cold; warm, each loop loads in a fraction of a second and a
+    # process started for it would cost more than it saves
+    start = time.perf_counter()
+    _warm_one(campaign, *jobs[0])
+    rest = jobs[1:]
+    if processes <= 1 or not rest or time.perf_counter() - start < COMPILED_S:
+        for scenario, controller in rest:
             _warm_one(campaign, scenario, controller)
         return
     import multiprocessing
@@ -451,7 +466,7 @@ def warm_up(campaign: Campaign, processes: int = 1) -> None:
     # spawned, not forked: a fork of a process that has started numba's or Dask's threads may hang
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(processes, len(jobs)), mp_context=context) as pool:
-        for future in [pool.submit(_warm_one, campaign, scenario, controller) for scenario, controller in jobs]:
+        for future in [pool.submit(_warm_one, campaign, scenario, controller) for scenario, controller in rest]:
             future.result()
 
 
