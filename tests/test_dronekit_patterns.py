@@ -22,7 +22,9 @@ def _position(g: ScriptedGcs):
 
 @pytest.mark.flaky(reruns=1, reason=WALL_PACED)
 def test_dronekits_simple_goto_send_ned_velocity_and_goto_position_target_local_ned_fly(tmp_path):
-    with fc_process("--speedup", "4") as (_fc, port):
+    # at 2x, not 4x: the script sends its velocity once a second of the vehicle's clock, and at 4x
+    # a 0.5 s stall of a loaded CI machine was 2 s of vehicle time without it (8 m flown, not 12)
+    with fc_process("--speedup", "2") as (_fc, port):
         g = ScriptedGcs(port)
         try:
             _wait(g, "HEARTBEAT", timeout=60)
