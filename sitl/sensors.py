@@ -27,14 +27,14 @@ I_GYRO_NOISE, I_GYRO_BIAS, I_ACCEL_NOISE, I_ACCEL_BIAS, I_MAG_NOISE = 0, 1, 4, 5
 IMU_SIZE = 9
 
 
-def imu_figures(profile: Profile, noise_scale: float = 1.0) -> np.ndarray:
-    """``profile``'s noise (times ``noise_scale``) and biases in the layout of ``imu_measure``."""
+def imu_figures(profile: Profile) -> np.ndarray:
+    """``profile``'s noise and biases in the layout of ``imu_measure``."""
     out = np.zeros(IMU_SIZE)
-    out[I_GYRO_NOISE] = profile.gyro_noise * noise_scale
+    out[I_GYRO_NOISE] = profile.gyro_noise
     out[I_GYRO_BIAS : I_GYRO_BIAS + 3] = profile.gyro_bias
-    out[I_ACCEL_NOISE] = profile.accel_noise * noise_scale
+    out[I_ACCEL_NOISE] = profile.accel_noise
     out[I_ACCEL_BIAS : I_ACCEL_BIAS + 3] = profile.accel_bias
-    out[I_MAG_NOISE] = profile.mag_noise * noise_scale
+    out[I_MAG_NOISE] = profile.mag_noise
     return out
 
 

@@ -345,7 +345,7 @@ def _shift_output(m: np.ndarray, base: int, dx: float, dy: float, dz: float) -> 
     """Move the output predictor's velocity (``base`` = 5, its place in a ring entry) or position
     (8) by a correction or a reset's step, in every entry of its ring (``K_OUT_SHIFT``) and at the
     present."""
-    o, shift = (O_V, K_OUT_SHIFT) if base == 5 else (O_P, K_OUT_SHIFT + 3)
+    o, shift = (O_V if base == 5 else O_P), K_OUT_SHIFT + base - 5
     m[shift] += dx
     m[shift + 1] += dy
     m[shift + 2] += dz
@@ -661,10 +661,8 @@ def _correct_output(m: np.ndarray) -> None:
     vel_gain = step / TAU_VEL_S
     pos_gain = step / TAU_POS_S
     # EKF2's third-order complementary filter: a proportional and a tenth of an integral correction
-    for base, state, integral, gain, shift in (
-        (5, X_V, K_VEL_INTEG, vel_gain, K_OUT_SHIFT),
-        (8, X_P, K_POS_INTEG, pos_gain, K_OUT_SHIFT + 3),
-    ):
+    for base, state, integral, gain in ((5, X_V, K_VEL_INTEG, vel_gain), (8, X_P, K_POS_INTEG, pos_gain)):
+        shift = K_OUT_SHIFT + base - 5  # the ring's velocity (base 5) or position (8) shift
         ex = m[state] - m[e + base] - m[shift]
         ey = m[state + 1] - m[e + base + 1] - m[shift + 1]
         ez = m[state + 2] - m[e + base + 2] - m[shift + 2]
@@ -700,9 +698,8 @@ def _output_step(m: np.ndarray, gyro: np.ndarray, accel: np.ndarray, dt: float) 
     m[e] = m[K_T_NOW]
     for i in range(4):
         m[e + 1 + i] = m[O_Q + i]
-    for i in range(3):
+    for i in range(6):  # velocity and position (O_P follows O_V), less the shift so far
         m[e + 5 + i] = m[O_V + i] - m[K_OUT_SHIFT + i]
-        m[e + 8 + i] = m[O_P + i] - m[K_OUT_SHIFT + 3 + i]
     m[K_OUT_NEXT] = (k + 1) % frames
 
 

@@ -465,7 +465,7 @@ def warm_up(campaign: Campaign, processes: int = 1) -> None:
 
     # spawned, not forked: a fork of a process that has started numba's or Dask's threads may hang
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(processes, len(jobs)), mp_context=context) as pool:
+    with ProcessPoolExecutor(max_workers=min(processes, len(rest)), mp_context=context) as pool:
         for future in [pool.submit(_warm_one, campaign, scenario, controller) for scenario, controller in rest]:
             future.result()
 
