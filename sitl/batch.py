@@ -25,13 +25,14 @@ from collections.abc import Callable
 
 import numpy as np
 
+from fc.control.contract import ENGINE_TICK_SIGNATURE
 from fc.control.envelope import carrot
 from fc.control.guard import ENVELOPE_ALTITUDE, ENVELOPE_OK, ENVELOPE_RATE, ENVELOPE_TILT, envelope_violation
 from fc.control.mixer import mix_into
 from fc.estimation import ekf, mahony
 from fc.estimation.ekf import ekf_update
 from fc.estimation.mahony import estimator_update
-from fc.kernels.jit import njit
+from fc.kernels.jit import njit, pointer_kernel
 from fc.model.frames import quat_product, quat_to_euler_of
 from fc.model.signals import STATE_SIZE
 from fc.model.vehicle import P_G, P_KF, P_M, P_WIND_D, P_WIND_E, P_WIND_N
@@ -371,7 +372,8 @@ def fly_batch(
     guarding = guard is not None and guard[G_ON] != 0.0
     fallback_tick, fallback_gains = fallback if guarding and fallback is not None else (tick, gains)
     places, position_gains = position if position is not None else (np.zeros((0, 4)), np.zeros(1))
-    loop = flight_loop(tick, int(sense[SENSE_ON]), fallback_tick if guarding else None, places.shape[0] > 0)
+    loop = flight_loop(tick, sense[SENSE_ON] != 0.0, fallback_tick if guarding else None, places.shape[0] > 0)
+    law = 0 if guarding else pointer_kernel(tick, ENGINE_TICK_SIGNATURE)  # a guarded loop has its ticks in it
     memory_size = max(1, memory_size)
     with warnings.catch_warnings():
         if guarding:
@@ -379,8 +381,9 @@ def fly_batch(
             # loop ("variable ... is not in scope"); the code is right (tests/test_user_controller)
             warnings.filterwarnings("ignore", message=r".*variable .* is not in scope")  # after its ANSI bold
         return loop(
-            gains,
-            nominal_vp,
+            law,
+            np.ascontiguousarray(gains, dtype=float),
+            np.ascontiguousarray(nominal_vp, dtype=float),
             truth_vp,
             delay_ticks,
             air,
@@ -399,7 +402,7 @@ def fly_batch(
             status,
             trace,
             np.zeros(GUARD_SIZE) if guard is None else guard,
-            fallback_gains,
+            np.ascontiguousarray(fallback_gains, dtype=float),
             np.ascontiguousarray(places, dtype=float),
             np.ascontiguousarray(position_gains, dtype=float),
             memory_size,
@@ -412,38 +415,42 @@ def fly_batch(
         )
 
 
-_LOOPS: dict[tuple[Callable, int, Callable | None, bool], Callable] = {}
+_LOOPS: dict[tuple[Callable | None, bool, Callable | None, bool], Callable] = {}
 
 
-def flight_loop(tick: Callable, sensing: int, fallback: Callable | None = None, positioning: bool = False) -> Callable:
-    """fly_batch's flight loop for the law of ``tick``, with fc's estimator in it (``sensing``:
-    SENSE_MAHONY or SENSE_EKF) or on the truth (0), guarded by the law of ``fallback`` or not,
+def flight_loop(tick: Callable, sensing: bool, fallback: Callable | None = None, positioning: bool = False) -> Callable:
+    """fly_batch's flight loop, with fc's estimator in it (``sensing``: the one ``sense[SENSE_ON]``
+    names, SENSE_MAHONY or SENSE_EKF) or on the truth, guarded by the law of ``fallback`` or not,
     with fc's position loop over the law (a position scenario) or not; made once a process for each.
 
-    ``tick``, ``sensing``, ``fallback`` and ``positioning`` are constants of the compiled kernel:
-    numba inlines the laws' ticks into the loop, and prunes the estimator's branches from the ideal
-    loop, the guard's from an unguarded one and the position loop's from an attitude scenario's
-    (which compile as fast as before it). numba's on-disk cache keys the loop by all four (a tick
-    by its module and name: ``fc.control.law_loader`` names a file's module by its text's hash).
+    An unguarded loop is the same kernel for every law: it takes the law's tick as its first
+    argument, compiled alone (``fc.kernels.jit.pointer_kernel``), and calls it through its address.
+    A guarded loop has ``tick`` and ``fallback`` in it (its first argument unused): numba catches
+    what a called tick raises only when the call is compiled into the ``try``, so the guard sees a
+    raise as a trip; such a loop is compiled for each user's law (campaigns guard only those).
+    ``sensing``, ``fallback`` and ``positioning`` are constants of the compiled kernel: numba
+    prunes the estimator's branches from the ideal loop, the guard's from an unguarded one and the
+    position loop's from an attitude scenario's. numba's on-disk cache keys the loop by them (a
+    tick by its module and name: ``fc.control.law_loader`` names a file's module by its text's hash).
 
     The plant's, the air's and the sensors' helpers (sitl.plant, this module) are compiled once
     and called, not inlined by numba into each law's loop (LLVM still inlines them when it links
     the loop): a law's sensing loop compiled in 20 s with them inlined and compiles in 13.5 s
     now, and the loops fly as fast (docs/benchmarks.md)."""
-    key = (tick, sensing, fallback, bool(positioning))
+    key = (tick if fallback is not None else None, bool(sensing), fallback, bool(positioning))
     if key not in _LOOPS:
         _LOOPS[key] = _flight_loop(*key)
     return _LOOPS[key]
 
 
-def _flight_loop(tick: Callable, kind: int, fallback: Callable | None, positioning: bool) -> Callable:
-    sensing = kind != 0
+def _flight_loop(tick: Callable | None, sensing: bool, fallback: Callable | None, positioning: bool) -> Callable:
     guarding = fallback is not None
     judged = len(CHANNELS) if positioning else ATTITUDE_CHANNELS
     fallback_tick = fallback if guarding else tick
 
     @njit(refcounted=False)
     def fly_vehicles(
+        law: Callable | int,
         gains: np.ndarray,
         nominal_vp: np.ndarray,
         truth_vp: np.ndarray,
@@ -481,6 +488,9 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None, positioni
         estimator's scratch, ``sensing_scratch``)."""
         n = setpoints.shape[0]
         n_vehicles = truth_vp.shape[0]
+        # a variable, not a constant of the loop: the loop and its sensing kernels are compiled
+        # once for both estimators
+        estimator = np.int64(sense[SENSE_ON])
         dt = 1.0 / rate_hz
         plant_dt = dt / steps
         chatter_limit = max(1.0, CHATTER_S * rate_hz)
@@ -528,13 +538,15 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None, positioni
             np.random.seed(noise_seeds[b])
             heading_c, heading_s = math.cos(a[A_HEADING]), math.sin(a[A_HEADING])
             dryden = _dryden_gains(a, turbulence_dt)
-            frame = 0
+            frame = np.int64(0)  # not 0: numba types a constant argument by its value, and _sense would compile twice
             slot = 0
             turbulence_tick = 0
             if sensing:  # fc's estimator has had SETTLE_TICKS of the hover before the flight starts
-                _start_sensing(state, sense, estimate, kind)
+                _start_sensing(state, sense, estimate, estimator)
                 for _ in range(int(sense[SENSE_SETTLE_TICKS])):
-                    _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work, kind)
+                    _sense(
+                        state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work, estimator
+                    )
                     frame += 1
             # metrics, channel by channel: last sample outside the band, overshoot, IAE, max |e|
             for i in range(judged_all):
@@ -558,9 +570,11 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None, positioni
                 x = state
                 xc = x  # what the controller flies on: the truth, or fc's estimate of it
                 if sensing:
-                    _sense(state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work, kind)
+                    _sense(
+                        state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work, estimator
+                    )
                     frame += 1
-                    _estimated_state(estimate, kind, x_est)
+                    _estimated_state(estimate, estimator, x_est)
                     xc = x_est
                 # the response, as groundstation.metrics.response_channels reads a trace
                 roll, pitch, yaw = quat_to_euler_of(x[6], x[7], x[8], x[9])
@@ -616,28 +630,29 @@ def _flight_loop(tick: Callable, kind: int, fallback: Callable | None, positioni
                     c[10] = target
                     c[11] = 0.0
                     c[12] = 0.0
-                if guarding and guard_code == GUARD_NONE:  # fc.control.guard.GuardedController.update
-                    limits = guard[G_TILT_MAX_DEG], guard[G_RATE_MAX_DPS], guard[G_ALT_ERR_M]
-                    outside = envelope_violation(xc, c, limits[0], limits[1], limits[2])[0]
-                    outside_s = outside_s + dt if outside != GUARD_NONE else 0.0
-                    if outside != GUARD_NONE and outside_s >= guard[G_HOLD_S] - 1e-12:
-                        guard_code, guard_at = outside, t + dt  # in ticks flown, as the guard's clock
+                if guarding:  # a constant: numba prunes the branch not taken
+                    if guard_code == GUARD_NONE:  # fc.control.guard.GuardedController.update
+                        limits = guard[G_TILT_MAX_DEG], guard[G_RATE_MAX_DPS], guard[G_ALT_ERR_M]
+                        outside = envelope_violation(xc, c, limits[0], limits[1], limits[2])[0]
+                        outside_s = outside_s + dt if outside != GUARD_NONE else 0.0
+                        if outside != GUARD_NONE and outside_s >= guard[G_HOLD_S] - 1e-12:
+                            guard_code, guard_at = outside, t + dt  # in ticks flown, as the guard's clock
+                        else:
+                            raised = False
+                            try:  # a call (engine_tick(law, called=True)): numba catches what it raises
+                                tick(xc, c, last, gains, memory, dt, nominal_vp, wrench)
+                            except Exception:  # numba binds no exception object: the code says what happened
+                                raised = True
+                            if raised:
+                                guard_code, guard_at = GUARD_RAISED, t + dt
+                            elif not math.isfinite(wrench[0] + wrench[1] + wrench[2] + wrench[3]):
+                                guard_code, guard_at = GUARD_NOT_FINITE, t + dt
+                        if guard_code != GUARD_NONE:
+                            fallback_tick(xc, c, last, fallback_gains, memory, dt, nominal_vp, wrench)
                     else:
-                        raised = False
-                        try:  # a guarded tick is a call (engine_tick(law, called=True)): numba catches what it raises
-                            tick(xc, c, last, gains, memory, dt, nominal_vp, wrench)
-                        except Exception:  # numba binds no exception object: the code says what happened
-                            raised = True
-                        if raised:
-                            guard_code, guard_at = GUARD_RAISED, t + dt
-                        elif not math.isfinite(wrench[0] + wrench[1] + wrench[2] + wrench[3]):
-                            guard_code, guard_at = GUARD_NOT_FINITE, t + dt
-                    if guard_code != GUARD_NONE:
                         fallback_tick(xc, c, last, fallback_gains, memory, dt, nominal_vp, wrench)
-                elif guarding:
-                    fallback_tick(xc, c, last, fallback_gains, memory, dt, nominal_vp, wrench)
-                else:
-                    tick(xc, c, last, gains, memory, dt, nominal_vp, wrench)
+                else:  # the law through its address
+                    law(xc, c, last, gains, memory, dt, nominal_vp, wrench)
                 mix_into(wrench, nominal_vp, policy, command)
                 for i in range(4):
                     last[i] = command[i]

@@ -59,6 +59,9 @@ from fc.model.vehicle import (
 TICK_ARGUMENTS = ("state", "setpoint", "rotor_speeds", "gains", "memory", "dt", "vehicle", "out")
 TICK_SIGNATURE = "void(f8[:], f8[:], f8[:], f8[:], f8[:], f8, f8[:], f8[:])"
 """The numba signature of every tick, for the ahead-of-time kernels of ``fc``."""
+ENGINE_TICK_SIGNATURE = TICK_SIGNATURE.replace("f8[:]", "f8[::1]")
+"""The same, on the contiguous arrays of the batched engine, which calls a law through its address
+(``fc.kernels.jit.pointer_kernel``)."""
 DEFAULT_CLIMB_TIME_CONSTANT_S = 1.0
 
 

@@ -267,10 +267,24 @@ def _initialise(m: np.ndarray, accel: np.ndarray, mag: np.ndarray, baro_alt: flo
     m[K_STARTED] = 1.0
 
 
-@njit
+@njit(inline=True)
+def _inject(m: np.ndarray, gain: float) -> None:
+    """The error state ``dx = P H^T (residual / S)`` into the nominal state, then ``dx = 0``."""
+    pht = K_PHT
+    tx, ty, tz = gain * m[pht], gain * m[pht + 1], gain * m[pht + 2]
+    qw, qx, qy, qz = quat_product(m[X_Q], m[X_Q + 1], m[X_Q + 2], m[X_Q + 3], 1.0, 0.5 * tx, 0.5 * ty, 0.5 * tz)
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    m[X_Q], m[X_Q + 1], m[X_Q + 2], m[X_Q + 3] = qw / n, qx / n, qy / n, qz / n
+    for i in range(3):
+        m[X_V + i] += gain * m[pht + 3 + i]
+        m[X_P + i] += gain * m[pht + 6 + i]
+        m[X_BG + i] += gain * m[pht + 9 + i]
+        m[X_BA + i] += gain * m[pht + 12 + i]
+
+
+@njit(signature=("f8(f8[::1], i8, f8, i8, f8, f8, f8, b1, i8, f8)",))
 def _fuse(
-    m: np.ndarray, ia: int, ha: float, ib: int, hb: float, residual: float, r: float, apply: bool, ic: int = -1,
-    hc: float = 0.0,
+    m: np.ndarray, ia: int, ha: float, ib: int, hb: float, residual: float, r: float, apply: bool, ic: int, hc: float
 ) -> float:  # fmt: skip
     """One scalar measurement ``z = H dx + noise`` (variance ``r``), ``H`` non-zero at ``ia`` (and
     ``ib``, ``ic`` unless -1), ``residual = z - h(x)``: its innovation test ratio
@@ -308,22 +322,7 @@ def _fuse(
     return ratio
 
 
-@njit(inline=True)
-def _inject(m: np.ndarray, gain: float) -> None:
-    """The error state ``dx = P H^T (residual / S)`` into the nominal state, then ``dx = 0``."""
-    pht = K_PHT
-    tx, ty, tz = gain * m[pht], gain * m[pht + 1], gain * m[pht + 2]
-    qw, qx, qy, qz = quat_product(m[X_Q], m[X_Q + 1], m[X_Q + 2], m[X_Q + 3], 1.0, 0.5 * tx, 0.5 * ty, 0.5 * tz)
-    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-    m[X_Q], m[X_Q + 1], m[X_Q + 2], m[X_Q + 3] = qw / n, qx / n, qy / n, qz / n
-    for i in range(3):
-        m[X_V + i] += gain * m[pht + 3 + i]
-        m[X_P + i] += gain * m[pht + 6 + i]
-        m[X_BG + i] += gain * m[pht + 9 + i]
-        m[X_BA + i] += gain * m[pht + 12 + i]
-
-
-@njit
+@njit(signature=("void(f8[::1], i8, f8)",))
 def _reset_state(m: np.ndarray, i: int, variance: float) -> None:
     """State ``i`` set anew: its covariance row and column cleared, its variance ``variance`` (a
     reset forgets what the filter knew of it)."""
@@ -333,14 +332,14 @@ def _reset_state(m: np.ndarray, i: int, variance: float) -> None:
     m[P0 + i * N + i] = variance
 
 
-@njit
+@njit(signature=("void(f8[::1], i8, f8)",))
 def _reset_block(m: np.ndarray, first: int, variance: float) -> None:
     """States ``first .. first + 2`` set anew (``_reset_state``)."""
     for i in range(first, first + 3):
         _reset_state(m, i, variance)
 
 
-@njit
+@njit(signature=("void(f8[::1], i8, f8, f8, f8)",))
 def _shift_output(m: np.ndarray, base: int, dx: float, dy: float, dz: float) -> None:
     """Move the output predictor's velocity (``base`` = 5, its place in a ring entry) or position
     (8) by a correction or a reset's step, in every entry of its ring (``K_OUT_SHIFT``) and at the
@@ -463,13 +462,13 @@ def _fuse_gps(m: np.ndarray, age: float, pn: float, pe: float, pd: float, vn: fl
     residuals = (vn - (m[X_V] - an * age), ve - (m[X_V + 1] - ae * age), vd - (m[X_V + 2] - ad * age))
     worst = 0.0
     for i in range(3):
-        worst = max(worst, _fuse(m, 3 + i, 1.0, -1, 0.0, residuals[i], r_vel, False))
+        worst = max(worst, _fuse(m, 3 + i, 1.0, -1, 0.0, residuals[i], r_vel, False, -1, 0.0))
         m[K_INNOV_VEL + i] = residuals[i]
     m[K_TR_VEL] = worst
     if worst <= 1.0:
         for i in range(3):
             residual = (vn, ve, vd)[i] - (m[X_V + i] - (an, ae, ad)[i] * age)
-            _fuse(m, 3 + i, 1.0, -1, 0.0, residual, r_vel, True)
+            _fuse(m, 3 + i, 1.0, -1, 0.0, residual, r_vel, True, -1, 0.0)
         m[K_VEL_PASS_T] = t
         m[K_FAULTS] = int(m[K_FAULTS]) & ~FAULT_VEL_REJECTED
     else:
@@ -485,12 +484,14 @@ def _fuse_gps(m: np.ndarray, age: float, pn: float, pe: float, pd: float, vn: fl
     rn = pn - (m[X_P] - m[X_V] * age)
     re = pe - (m[X_P + 1] - m[X_V + 1] * age)
     m[K_INNOV_POS], m[K_INNOV_POS + 1] = rn, re
-    worst = max(_fuse(m, 6, 1.0, -1, 0.0, rn, r_pos, False), _fuse(m, 7, 1.0, -1, 0.0, re, r_pos, False))
+    worst = max(
+        _fuse(m, 6, 1.0, -1, 0.0, rn, r_pos, False, -1, 0.0), _fuse(m, 7, 1.0, -1, 0.0, re, r_pos, False, -1, 0.0)
+    )
     m[K_TR_POS] = worst
     faults = int(m[K_FAULTS])
     if worst <= 1.0:
-        _fuse(m, 6, 1.0, -1, 0.0, rn, r_pos, True)
-        _fuse(m, 7, 1.0, -1, 0.0, pe - (m[X_P + 1] - m[X_V + 1] * age), r_pos, True)
+        _fuse(m, 6, 1.0, -1, 0.0, rn, r_pos, True, -1, 0.0)
+        _fuse(m, 7, 1.0, -1, 0.0, pe - (m[X_P + 1] - m[X_V + 1] * age), r_pos, True, -1, 0.0)
         m[K_POS_PASS_T] = t
         if faults & FAULT_GPS_GLITCH:
             m[K_FAULTS] = faults & ~FAULT_GPS_GLITCH
@@ -511,7 +512,7 @@ def _fuse_gps(m: np.ndarray, age: float, pn: float, pe: float, pd: float, vn: fl
     # height from the GPS while the baro is out
     if faults & FAULT_BARO:
         residual = -(pd - m[K_GPS_HGT_OFFSET]) - (-(m[X_P + 2] - m[X_V + 2] * age))
-        _fuse(m, 8, -1.0, -1, 0.0, residual, m[K_R_GPS_HGT], True)
+        _fuse(m, 8, -1.0, -1, 0.0, residual, m[K_R_GPS_HGT], True, -1, 0.0)
     else:  # the offset between the GPS's height and the filter's, for when it is needed
         m[K_GPS_HGT_OFFSET] += 0.02 * ((pd - m[X_P + 2]) - m[K_GPS_HGT_OFFSET])
 
@@ -537,7 +538,7 @@ def _fuse_step(m: np.ndarray, e: int, an: float, ae: float, ad: float) -> None:
         m[K_EVENTS] = int(m[K_EVENTS]) | EV_GPS_LOST
     if m[K_AT_REST] != 0.0:  # at rest its velocity is zero, whatever the GPS says (EKF2's zero velocity update)
         for i in range(3):
-            _fuse(m, 3 + i, 1.0, -1, 0.0, -m[X_V + i], ZERO_VELOCITY_R, True)
+            _fuse(m, 3 + i, 1.0, -1, 0.0, -m[X_V + i], ZERO_VELOCITY_R, True, -1, 0.0)
     qw, qx, qy, qz = m[X_Q], m[X_Q + 1], m[X_Q + 2], m[X_Q + 3]
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(qw, qx, qy, qz)
     g = m[K_G]
@@ -557,7 +558,7 @@ def _fuse_step(m: np.ndarray, e: int, an: float, ae: float, ad: float) -> None:
                 # each row has two non-zero entries: the one on the diagonal is 0
                 ia, ib = (1, 2) if i == 0 else ((0, 2) if i == 1 else (0, 1))
                 residual = measured[i] - expected[i]
-                worst = max(worst, _fuse(m, ia, h[ia], ib, h[ib], residual, m[K_R_GRAVITY], True))
+                worst = max(worst, _fuse(m, ia, h[ia], ib, h[ib], residual, m[K_R_GRAVITY], True, -1, 0.0))
                 r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation_entries(
                     m[X_Q], m[X_Q + 1], m[X_Q + 2], m[X_Q + 3]
                 )
@@ -583,7 +584,7 @@ def _fuse_step(m: np.ndarray, e: int, an: float, ae: float, ad: float) -> None:
                 # at rest, a sample also tells the height about the origin it has just moved: the
                 # residual about the new mean is zero on average, so it is fused as zero (the
                 # covariance learns the height, the state stays where the mean put it)
-                _fuse(m, 8, -1.0, -1, 0.0, 0.0, m[K_R_BARO], True)
+                _fuse(m, 8, -1.0, -1, 0.0, 0.0, m[K_R_BARO], True, -1, 0.0)
         if baro == m[K_BARO_LAST]:
             m[K_BARO_SAME] += 1.0
         else:
@@ -604,7 +605,7 @@ def _fuse_step(m: np.ndarray, e: int, an: float, ae: float, ad: float) -> None:
             age = m[e + 12]
             residual = (baro - m[K_H0]) - (-(m[X_P + 2] - m[X_V + 2] * age))
             m[K_INNOV_HGT] = residual
-            ratio = _fuse(m, 8, -1.0, -1, 0.0, residual, m[K_R_BARO], True)
+            ratio = _fuse(m, 8, -1.0, -1, 0.0, residual, m[K_R_BARO], True, -1, 0.0)
             m[K_TR_HGT] = ratio
             if ratio <= 1.0:
                 m[K_HGT_PASS_T] = t
@@ -720,7 +721,7 @@ def _finite3(v: np.ndarray, limit: float = math.inf) -> bool:
     return abs(v[0]) <= limit and abs(v[1]) <= limit and abs(v[2]) <= limit
 
 
-@njit(export="void(f8[:], f8[:], f8[:], f8[:], f8, b1, f8[:], f8[:], b1, f8)")
+@njit(export="void(f8[::1], f8[::1], f8[::1], f8[::1], f8, b1, f8[::1], f8[::1], b1, f8)")
 def ekf_update(
     m: np.ndarray,
     gyro: np.ndarray,

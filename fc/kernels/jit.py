@@ -101,7 +101,12 @@ def use(name: str) -> None:
 
 
 def njit(
-    fn: Callable | None = None, *, export: str | None = None, inline: bool = False, refcounted: bool = True
+    fn: Callable | None = None,
+    *,
+    export: str | None = None,
+    inline: bool = False,
+    refcounted: bool = True,
+    signature: tuple[str, ...] = (),
 ) -> Any:
     """Decorator for hot-path kernels: compiled and cached, no fast-math (results must match the
     plain-Python reading of the same code), and numpy's error model (a division by zero, as in an
@@ -117,9 +122,13 @@ def njit(
     names twice, costs an atomic increment and decrement, and an atomic is a full barrier to the
     CPU's out-of-order execution: half of the batched engine's time went to them. Such a kernel
     cannot allocate (no ``np.empty``, no slice assignment, no ``copy``): its caller does.
+    ``signature``: the numba signatures the kernel is compiled for, when it is loaded (and no
+    others). For a kernel that other kernels call with constants (an index, a flag): numba types
+    a constant argument as its literal value and compiles the callee once for each value it meets
+    (the EKF's scalar fusion was compiled twelve times, 6 s of a cold start).
     """
     if fn is None:
-        return lambda f: njit(f, export=export, inline=inline, refcounted=refcounted)
+        return lambda f: njit(f, export=export, inline=inline, refcounted=refcounted, signature=signature)
     symbol = f"{fn.__module__}.{fn.__name__}".replace(".", "__")
     if export is not None:
         EXPORTS[symbol] = (export, fn)
@@ -134,7 +143,40 @@ def njit(
     options: dict[str, Any] = {"inline": "always" if inline else "never"}
     if not refcounted:
         options["_nrt"] = False
-    return numba_njit(cache=True, fastmath=False, nogil=True, error_model="numpy", **options)(fn)
+    compile_now = (list(signature),) if signature else ()
+    return numba_njit(*compile_now, cache=True, fastmath=False, nogil=True, error_model="numpy", **options)(fn)
+
+
+_POINTERS: dict[tuple[Callable, str], Any] = {}
+
+
+def pointer_kernel(fn: Callable, signature: str) -> Any:
+    """``fn`` (a plain function) compiled alone for ``signature`` (numba's ``cfunc``: cached on
+    disk, without reference counting), for a kernel that takes it as an argument and calls it
+    through its address (numba's first-class functions); under the ``python`` backend, ``fn``.
+
+    So the kernel is compiled once for every function of that signature: the batched engine's
+    loop had a law's tick inlined into it, and each law cost the loop's whole compile again (7 s
+    of its 12 s on the EKF's loop). The call costs about 20 ns where the inlined tick cost none.
+    Made once a process for each function."""
+    if backend() == "python":
+        return fn
+    key = (fn, signature)
+    if key not in _POINTERS:
+        point_numba_cache()
+        import types
+
+        from numba import cfunc
+
+        # a function of its own name in fn's module: numba's cache names a kernel's files by its
+        # qualified name, and the engine's inlined copy of fn is cached under fn's
+        clone = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
+        clone.__qualname__ = f"{fn.__qualname__}_by_address"
+        clone.__module__ = fn.__module__
+        _POINTERS[key] = cfunc(signature, cache=True, nopython=True, fastmath=False, error_model="numpy", _nrt=False)(
+            clone
+        )
+    return _POINTERS[key]
 
 
 _NUMBA_CACHE: str | None = None

@@ -14,7 +14,7 @@ Setpoint (13), what a controller tracks at one tick:
 import numpy as np
 
 from fc.kernels.jit import njit
-from fc.model.frames import euler_rate_matrix, euler_rate_matrix_derivative, euler_to_quat
+from fc.model.frames import euler_rate_matrix, euler_rate_matrix_derivative, euler_to_quat, mat_vec
 
 S_POS, S_VEL, S_Q, S_RATE = 0, 3, 6, 10
 STATE_SIZE = 13
@@ -54,9 +54,15 @@ def setpoints_from_euler(
         r, p, y = eta[i, 0], eta[i, 1], eta[i, 2]
         W = euler_rate_matrix(r, p)
         dW = euler_rate_matrix_derivative(r, p, deta[i, 0], deta[i, 1])
-        out[i, 0:4] = euler_to_quat(r, p, y)
-        out[i, 4:7] = W @ deta[i]
-        out[i, 7:10] = W @ ddeta[i] + dW @ deta[i]
+        q = euler_to_quat(r, p, y)
+        # mat_vec and entry by entry, not ``@`` and slices: numba's matmul and its shape checks took
+        # 4.5 s of a cold start to compile
+        rates, w_dd, dw_d = mat_vec(W, deta[i]), mat_vec(W, ddeta[i]), mat_vec(dW, deta[i])
+        for j in range(4):
+            out[i, j] = q[j]
+        for j in range(3):
+            out[i, 4 + j] = rates[j]
+            out[i, 7 + j] = w_dd[j] + dw_d[j]
         out[i, 10] = h[i]
         out[i, 11] = dh[i]
         out[i, 12] = ddh[i]

@@ -41,8 +41,6 @@ LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False}
 """The local cluster's workers do not run Dask's statistical profiler: it samples every worker
 thread's stack every 10 ms for a dashboard that gcs campaign does not start, on the cores the
 engine flies on."""
-COMPILED_S = 2.0
-"""A warm-up flight that took longer than this compiled its loop: the cache was cold."""
 BATCH_TIMEOUT_FLOOR_S = 60.0
 BATCH_TIMEOUT_FACTOR = 5.0
 SLOWEST_ENGINE_STEPS_PER_S = 1e5
@@ -367,7 +365,7 @@ def run(
         progress(done, total)
     if not todo:
         return RunStats(workers or 0, 0.0, 0)
-    warm_up(campaign, workers or os.cpu_count() or 1)  # compiled once; the workers load it from numba's cache
+    warm_up(campaign)
     cluster = None
     lost: list[Batch] = []
     if scheduler:
@@ -438,36 +436,21 @@ def run(
     return RunStats(n_workers, time.perf_counter() - start, len(todo))
 
 
-def warm_up(campaign: Campaign, processes: int = 1) -> None:
+def warm_up(campaign: Campaign) -> None:
     """One short flight of every controller (and of each in a position scenario, if the campaign
-    has one: its loop is another kernel), so the engine is compiled before the workers start.
+    has one: its loop is another kernel), so the engine is compiled before the workers start, and
+    they load it from numba's cache.
 
-    Each controller's loop is a kernel of its own (numba compiles a law's tick into it), and a
-    sensing loop takes about 15 s to compile on this VM: seven laws in one process were most of a
-    first campaign's wall time while the other cores waited. So the loops compile in up to
-    ``processes`` processes side by side, each writing numba's on-disk cache, which the
-    workers then load."""
+    The first flight compiles what every flight shares (the loop, the sensing step, the
+    estimator: about 35 s on this VM when the cache is cold); each law after it compiles only its
+    own tick (about 1 s, ``sitl.batch.flight_loop``), which is why this runs in one process: a
+    process started for it would cost more than it saves. A user's law, flown under fc's guard, is
+    compiled into a loop of its own (about 10 s)."""
     kinds = [campaign.scenarios[0]]
     kinds += [s for s in campaign.scenarios if s.flies_position != kinds[0].flies_position][:1]
-    jobs = [(scenario, controller) for controller in campaign.controllers for scenario in kinds]
-    # the first here: it compiles what every loop shares (the sensing step, the estimator), and
-    # says whether the cache was cold; warm, each loop loads in a fraction of a second and a
-    # process started for it would cost more than it saves
-    start = time.perf_counter()
-    _warm_one(campaign, *jobs[0])
-    rest = jobs[1:]
-    if processes <= 1 or not rest or time.perf_counter() - start < COMPILED_S:
-        for scenario, controller in rest:
+    for controller in campaign.controllers:
+        for scenario in kinds:
             _warm_one(campaign, scenario, controller)
-        return
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    # spawned, not forked: a fork of a process that has started numba's or Dask's threads may hang
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(processes, len(rest)), mp_context=context) as pool:
-        for future in [pool.submit(_warm_one, campaign, scenario, controller) for scenario, controller in rest]:
-            future.result()
 
 
 def _warm_one(campaign: Campaign, scenario: Scenario, controller: str) -> None:
