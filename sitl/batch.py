@@ -19,9 +19,10 @@ Dryden turbulence (MIL-F-8785C, low altitude) is generated here from seeded whit
 
 from __future__ import annotations
 
+import contextlib
 import math
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -32,7 +33,7 @@ from fc.control.mixer import mix_into
 from fc.estimation import ekf, mahony
 from fc.estimation.ekf import ekf_update
 from fc.estimation.mahony import estimator_update
-from fc.kernels.jit import njit, pointer_kernel
+from fc.kernels.jit import njit, pointer_cached, pointer_kernel
 from fc.model.frames import quat_product, quat_to_euler_of
 from fc.model.signals import STATE_SIZE
 from fc.model.vehicle import P_G, P_KF, P_M, P_WIND_D, P_WIND_E, P_WIND_N
@@ -195,7 +196,10 @@ def _wind(air: np.ndarray, turb: np.ndarray, t: float, c: float, s: float, out: 
         out[1] += g * air[A_GUST_E]
 
 
-@njit(refcounted=False)
+SENSE_SIGNATURE = "void(f8[::1], f8[::1], f8, f8[::1], i8, f8, f8[::1], f8[:, ::1], f8[::1], f8[::1], i8)"
+"""``_sense`` as the flight loop calls it, through its address (``sensing_kernel``)."""
+
+
 def _sense(
     state: np.ndarray,
     vp: np.ndarray,
@@ -220,9 +224,9 @@ def _sense(
     it), the baro's and the GPS's only on their own frames. A normal draw costs 40 ns here: 13 of
     them a tick were 520 of the 790 ns a tick of sensing cost at 2 kHz, and held they are 1.2.
 
-    Compiled once and called, not inlined into each law's loop: a law's sensing loop then compiles
-    in 14 s instead of 20 s on this VM, and the call costs nothing measurable (2.69 M
-    vehicle-steps/s at 250 Hz against 2.65 M inlined)."""
+    Compiled once and called, not inlined into the flight loop: the loop then compiled in 14 s
+    instead of 20 s on this VM, and the call costs nothing measurable (2.69 M vehicle-steps/s at
+    250 Hz against 2.65 M inlined)."""
     x = state[:STATE_SIZE]
     derivative_into(x, state[STATE_SIZE:], vp, d_work)
     for i in range(3):
@@ -307,6 +311,44 @@ def _estimated_state(estimate: np.ndarray, kind: int, x_est: np.ndarray) -> None
             x_est[10 + i] = estimate[mahony.E_RATE + i]
 
 
+def sensing_kernel() -> Callable:
+    """The sensing step, with fc's estimators in it, compiled alone (``fc.kernels.jit.pointer_kernel``)
+    for the flight loop, which calls it through its address: so the two compile apart, and side by
+    side (``compile_sensing``). A cold sensing loop took 36 s on this VM, 21 s of it this step."""
+    return pointer_kernel(_sense, SENSE_SIGNATURE)
+
+
+def compile_sensing() -> None:
+    """``sensing_kernel`` compiled (or loaded) into numba's cache: what the campaign's warm-up has
+    a process of its own do while it compiles the loop and the laws (``sensing_stand_in``)."""
+    sensing_kernel()
+
+
+_STAND_IN: list[Callable] = []
+
+
+@contextlib.contextmanager
+def sensing_stand_in() -> Iterator[None]:
+    """Within it, this process's sensing flights call a step that senses nothing (``_sense_nothing``)
+    in place of ``sensing_kernel``: a flight then compiles the loop, which is the same kernel
+    whichever step it is handed, without compiling the step (``compile_sensing`` does, aside).
+    What such a flight returns means nothing."""
+    _STAND_IN.append(pointer_kernel(_sense_nothing, SENSE_SIGNATURE))
+    try:
+        yield
+    finally:
+        _STAND_IN.pop()
+
+
+def _sense_nothing(state, vp, g_nominal, sense, frame, dt, estimate, sensed, noise, d_work, kind) -> None:
+    """``_sense``'s arguments, and nothing sensed."""
+
+
+def sensing_compiled() -> bool:
+    """Whether numba's cache holds the sensing step (``fc.kernels.jit.pointer_cached``)."""
+    return pointer_cached(_sense)
+
+
 def sensing_scratch(sense: np.ndarray) -> int:
     """Floats of a flight's estimator scratch: its memory, the GPS ring, the fix's wander."""
     if sense[SENSE_ON] == 0.0:
@@ -366,14 +408,15 @@ def fly_batch(
     for the hold time, hands the vehicle to the fallback law from that tick on. The fallback starts
     cold (it has no memory to keep warm), so it flies as fc's warm one does.
 
-    Allocates what the flight loop needs and flies it: the law's loop (``flight_loop``), compiled
+    Allocates what the flight loop needs and flies it: the loop (``flight_loop``), compiled
     without numba's reference counting (``fc.kernels.jit.njit``), the sensing loop too (fc's
-    estimator allocates nothing)."""
+    estimator allocates nothing), and the law's tick apart (``fc.kernels.jit.pointer_kernel``)."""
     guarding = guard is not None and guard[G_ON] != 0.0
     fallback_tick, fallback_gains = fallback if guarding and fallback is not None else (tick, gains)
     places, position_gains = position if position is not None else (np.zeros((0, 4)), np.zeros(1))
     loop = flight_loop(tick, sense[SENSE_ON] != 0.0, fallback_tick if guarding else None, places.shape[0] > 0)
     law = 0 if guarding else pointer_kernel(tick, ENGINE_TICK_SIGNATURE)  # a guarded loop has its ticks in it
+    sense_step = (_STAND_IN[-1] if _STAND_IN else sensing_kernel()) if sense[SENSE_ON] != 0.0 else 0
     memory_size = max(1, memory_size)
     with warnings.catch_warnings():
         if guarding:
@@ -382,6 +425,7 @@ def fly_batch(
             warnings.filterwarnings("ignore", message=r".*variable .* is not in scope")  # after its ANSI bold
         return loop(
             law,
+            sense_step,
             np.ascontiguousarray(gains, dtype=float),
             np.ascontiguousarray(nominal_vp, dtype=float),
             truth_vp,
@@ -434,9 +478,10 @@ def flight_loop(tick: Callable, sensing: bool, fallback: Callable | None = None,
     tick by its module and name: ``fc.control.law_loader`` names a file's module by its text's hash).
 
     The plant's, the air's and the sensors' helpers (sitl.plant, this module) are compiled once
-    and called, not inlined by numba into each law's loop (LLVM still inlines them when it links
-    the loop): a law's sensing loop compiled in 20 s with them inlined and compiles in 13.5 s
-    now, and the loops fly as fast (docs/benchmarks.md)."""
+    and called, not inlined by numba into the loop (LLVM still inlines them when it links the
+    loop): the sensing loop compiled in 20 s with them inlined and in 13.5 s without, and flies as
+    fast. With the law's tick out of it too, a law after the first compiles in about 1 s, not
+    10-14 s (docs/benchmarks.md, "A campaign's first run")."""
     key = (tick if fallback is not None else None, bool(sensing), fallback, bool(positioning))
     if key not in _LOOPS:
         _LOOPS[key] = _flight_loop(*key)
@@ -451,6 +496,7 @@ def _flight_loop(tick: Callable | None, sensing: bool, fallback: Callable | None
     @njit(refcounted=False)
     def fly_vehicles(
         law: Callable | int,
+        sense_step: Callable | int,
         gains: np.ndarray,
         nominal_vp: np.ndarray,
         truth_vp: np.ndarray,
@@ -544,7 +590,7 @@ def _flight_loop(tick: Callable | None, sensing: bool, fallback: Callable | None
             if sensing:  # fc's estimator has had SETTLE_TICKS of the hover before the flight starts
                 _start_sensing(state, sense, estimate, estimator)
                 for _ in range(int(sense[SENSE_SETTLE_TICKS])):
-                    _sense(
+                    sense_step(
                         state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work, estimator
                     )
                     frame += 1
@@ -570,7 +616,7 @@ def _flight_loop(tick: Callable | None, sensing: bool, fallback: Callable | None
                 x = state
                 xc = x  # what the controller flies on: the truth, or fc's estimate of it
                 if sensing:
-                    _sense(
+                    sense_step(
                         state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work, estimator
                     )
                     frame += 1

@@ -101,6 +101,29 @@ def test_the_realistic_profile_flies_the_controller_on_fcs_estimate_of_the_truth
     assert np.abs(roll - 45.0).max() < 2.5  # the last 2 s: held within the estimate's error
 
 
+def test_one_loop_flies_every_law_and_both_estimators_and_a_stand_in_step_compiles_it():
+    """The engine's loop takes the law and the sensing step by their addresses: a flight with the
+    stand-in step (what gcs campaign's warm-up compiles aside), then flights of two laws on either
+    estimator, are one compiled loop; and the stand-in senses nothing (its estimate stays put)."""
+    from sitl.batch import flight_loop, sensing_stand_in
+
+    s = replace(load_scenario(ROOT / "scenarios" / "roll-45-step.toml"), duration=0.5)
+    v = VehicleParams()
+    with sensing_stand_in():
+        blind = fly(s, "proposed", v, [v], 2000.0, profile="realistic", trace=True)
+    flights = [
+        fly(s, law, v, [v], 2000.0, profile="realistic", estimator=estimator, trace=True)
+        for law in ("proposed", "nonlinear3")
+        for estimator in ("ekf", "mahony")
+    ]
+    loop = flight_loop(None, True)
+    assert len(loop.signatures) == 1, loop.signatures
+    # blind, the law flies on the start's estimate (level, at rest) and never sees the roll it makes
+    assert blind.channel(0, "roll")["overshoot_pct"] > 100.0
+    assert all(f.diverged_reason(0) is None and f.channel(0, "roll")["overshoot_pct"] < 10.0 for f in flights)
+    assert flights[0].channel(0, "roll") != flights[1].channel(0, "roll")  # the estimators differ
+
+
 @pytest.mark.parametrize("estimator", ["ekf", "mahony"])
 def test_without_gps_a_sustained_bank_corrupts_the_estimate_and_the_flight_shows_it(estimator):
     """Without GPS neither estimator can tell the bank's sideways acceleration from gravity. The

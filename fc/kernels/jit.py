@@ -164,19 +164,36 @@ def pointer_kernel(fn: Callable, signature: str) -> Any:
     key = (fn, signature)
     if key not in _POINTERS:
         point_numba_cache()
-        import types
-
         from numba import cfunc
 
-        # a function of its own name in fn's module: numba's cache names a kernel's files by its
-        # qualified name, and the engine's inlined copy of fn is cached under fn's
-        clone = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
-        clone.__qualname__ = f"{fn.__qualname__}_by_address"
-        clone.__module__ = fn.__module__
-        _POINTERS[key] = cfunc(signature, cache=True, nopython=True, fastmath=False, error_model="numpy", _nrt=False)(
-            clone
-        )
+        options = {"cache": True, "nopython": True, "fastmath": False, "error_model": "numpy", "_nrt": False}
+        _POINTERS[key] = cfunc(signature, **options)(_by_address(fn))
     return _POINTERS[key]
+
+
+def pointer_cached(fn: Callable) -> bool:
+    """Whether numba's on-disk cache holds ``pointer_kernel(fn, ...)`` (loading it then takes a
+    fraction of a second); True when nothing is compiled, or numba's cache cannot be read."""
+    if backend() != "jit":
+        return True
+    point_numba_cache()
+    try:
+        from numba.core.caching import FunctionCache  # what numba's cfunc caches with
+
+        return Path(FunctionCache(_by_address(fn))._cache_file._index_path).exists()
+    except Exception:  # numba's cache layout is its own; not knowing, compile where asked
+        return True
+
+
+def _by_address(fn: Callable) -> Callable:
+    """``fn`` as a function of its own name in its module: numba's cache names a kernel's files by
+    its qualified name, and a kernel compiled from ``fn`` itself is cached under ``fn``'s."""
+    import types
+
+    clone = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
+    clone.__qualname__ = f"{fn.__qualname__}_by_address"
+    clone.__module__ = fn.__module__
+    return clone
 
 
 _NUMBA_CACHE: str | None = None

@@ -16,6 +16,7 @@ from groundstation.campaign import report
 from groundstation.campaign.draws import draw
 from groundstation.campaign.runner import (
     MANIFEST,
+    CompileAside,
     batch_path,
     batches,
     fly_truths,
@@ -37,7 +38,14 @@ def campaign_command(args) -> int:
         raise CampaignError(f"--workers {args.workers} must be at least 1")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    migrated = prepare_directory(campaign, out, args.resume)  # refused before anything is said or flown
+    aside = CompileAside(campaign)  # a cold cache's kernels compile while the directory is checked
+    if aside.process is not None:
+        print("gcs campaign: compiling the engine's kernels (numba; once, then cached)", file=sys.stderr, flush=True)
+    try:
+        migrated = prepare_directory(campaign, out, args.resume)  # refused before anything is said or flown
+    except BaseException:
+        aside.cancel()
+        raise
     if migrated:
         print(f"gcs campaign: {migrated}", file=sys.stderr, flush=True)
     workers = args.workers or os.cpu_count() or 1
@@ -59,6 +67,7 @@ def campaign_command(args) -> int:
         file=sys.stderr,
         flush=True,
     )
+    aside.done()
     stats = run(
         campaign,
         out,

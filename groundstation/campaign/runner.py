@@ -25,12 +25,13 @@ import numpy as np
 
 from fc.control.guard import Envelope
 from fc.control.law_loader import tick_seconds
+from fc.process.profiles import load_profile
 from groundstation.campaign.draws import Truth, draw
 from groundstation.campaign.engine import BatchResult, channel_judging, fly
 from groundstation.campaign.spec import Campaign, CampaignError
 from groundstation.campaign.watch import BatchWatch
 from groundstation.scenario import Scenario
-from sitl.batch import AIR_SIZE, CHANNELS, METRICS, STATUS_SIZE
+from sitl.batch import AIR_SIZE, CHANNELS, METRICS, STATUS_SIZE, compile_sensing, sensing_compiled, sensing_stand_in
 
 TASK_VEHICLE_STEPS = 4_000_000
 """About 4-8 s of work per task on one core: Dask's overhead per task stays small."""
@@ -97,10 +98,12 @@ def fly_truths(
     truths: list[Truth],
     trace: bool = False,
     status: np.ndarray | None = None,
+    floor: bool = True,
 ) -> BatchResult:
     """The engine's flights of ``controller`` through ``scenario``, one per drawn truth, as the
     campaign flies them: its rates, profile and gain set, and fc's guard over a user's law;
-    ``status``: where the flights' status rows go (``engine.fly``)."""
+    ``status``: where the flights' status rows go (``engine.fly``); ``floor``: judged with the
+    campaign's band floor (``Campaign.band_floor``; False for a flight whose judging means nothing)."""
     law = campaign.law(controller)
     return fly(
         scenario,
@@ -117,7 +120,7 @@ def fly_truths(
         guard=campaign_guard(law),
         gains=campaign.gains(controller),
         estimator=campaign.estimator,
-        band_floor=campaign.band_floor,
+        band_floor=campaign.band_floor if floor else None,
         status=status,
     )
 
@@ -442,15 +445,70 @@ def warm_up(campaign: Campaign) -> None:
     they load it from numba's cache.
 
     The first flight compiles what every flight shares (the loop, the sensing step, the
-    estimator: about 35 s on this VM when the cache is cold); each law after it compiles only its
-    own tick (about 1 s, ``sitl.batch.flight_loop``), which is why this runs in one process: a
-    process started for it would cost more than it saves. A user's law, flown under fc's guard, is
-    compiled into a loop of its own (about 10 s)."""
-    kinds = [campaign.scenarios[0]]
-    kinds += [s for s in campaign.scenarios if s.flies_position != kinds[0].flies_position][:1]
+    estimator: about 36 s on this VM when the cache is cold); each law after it compiles only its
+    own tick (about 1 s, ``sitl.batch.flight_loop``). A user's law, flown under fc's guard, is
+    compiled into a loop of its own (about 10 s). ``gcs campaign`` has had the loop and the laws
+    compiled aside (``CompileAside``) meanwhile; this then mostly loads them."""
     for controller in campaign.controllers:
-        for scenario in kinds:
+        for scenario in _loop_kinds(campaign):
             _warm_one(campaign, scenario, controller)
+
+
+class CompileAside:
+    """While ``gcs campaign``'s process compiles the estimator (the band floor flies it: 16-18 s
+    cold on this VM) and the sensing step (``sitl.batch.compile_sensing``), a process of its own
+    compiles the flight loop against a stand-in step (``sitl.batch.sensing_stand_in``) and the
+    laws' ticks: the two halves of a cold first run's compiling, side by side on two cores.
+    ``done`` finishes this process's half and waits for the other; ``cancel`` stops it. Nothing is
+    started on the truth's profile, or when the sensing step is already in numba's cache. If the
+    process fails, the warm-up compiles what it left (and numba says why on stderr)."""
+
+    def __init__(self, campaign: Campaign) -> None:
+        self.process = None
+        if load_profile(campaign.profile).truth_to_controller or sensing_compiled():
+            return
+        import multiprocessing
+
+        # spawned, not forked: a fork of a process that has started numba's threads may hang
+        context = multiprocessing.get_context("spawn")
+        self.process = context.Process(target=_compile_loop_and_laws, args=(campaign,), daemon=True)
+        self.process.start()
+
+    def done(self) -> None:
+        if self.process is None:
+            return
+        compile_sensing()
+        self.process.join()
+        self.process = None
+
+    def cancel(self) -> None:
+        if self.process is not None:
+            self.process.terminate()
+            self.process.join()
+            self.process = None
+
+
+def _compile_loop_and_laws(campaign: Campaign) -> None:
+    from dataclasses import replace
+
+    from fc.control.contract import ENGINE_TICK_SIGNATURE
+    from fc.control.law_loader import engine_tick
+    from fc.kernels.jit import pointer_kernel
+
+    nominal = Truth(campaign.vehicle, 0.0, np.zeros(AIR_SIZE), 0, {})
+    with sensing_stand_in():
+        for scenario in _loop_kinds(campaign):  # judged against no band floor: it would fly the estimator
+            fly_truths(campaign, replace(scenario, duration=0.01), campaign.controllers[0], [nominal], floor=False)
+    for controller in campaign.controllers:
+        law = campaign.law(controller)
+        if campaign_guard(law) is None:  # a guarded law is compiled into a loop of its own
+            pointer_kernel(engine_tick(law), ENGINE_TICK_SIGNATURE)
+
+
+def _loop_kinds(campaign: Campaign) -> list[Scenario]:
+    """A scenario of each loop the campaign flies: an attitude one, a position one, or both."""
+    kinds = [campaign.scenarios[0]]
+    return kinds + [s for s in campaign.scenarios if s.flies_position != kinds[0].flies_position][:1]
 
 
 def _warm_one(campaign: Campaign, scenario: Scenario, controller: str) -> None:
