@@ -18,6 +18,9 @@
    judged) against the roll step, the same law and air, at fc's 250 Hz over a 1 kHz plant and at
    1 kHz over 1 kHz (the loop runs every control tick): its speed as a fraction of the attitude
    scenario's (target, issue 23: at least 80 %). ``--only position`` runs this part alone.
+6. ``--only first-run`` (not part of the default run): campaigns/fc-realistic.toml with numba's
+   kernel cache emptied, then warm, ``--pairs`` times: the share of a first run spent compiling
+   (target, issue 25: at most a third). It empties this checkout's kernel cache.
 
 Targets (issue 10): 2 M vehicle-steps/s per core in the engine, 1.5 M per core end to end;
 (issue 16) a user's law as heavy as the proposed one at 80 % of the built-in's speed or more;
@@ -188,6 +191,43 @@ def report_sensing(flights: int, campaign_flights: int, workers: int) -> None:
           f" {real[0] / ideal[0]:.2f}x |")  # fmt: skip
 
 
+FIRST_RUN_CAMPAIGN = ROOT / "campaigns" / "fc-realistic.toml"
+
+
+def first_run_pair(workers: int) -> tuple[float, float]:
+    """Wall seconds of ``gcs campaign FIRST_RUN_CAMPAIGN`` with numba's kernel cache emptied, then
+    again with it warm (the whole command each time, from a process of its own)."""
+    import shutil
+
+    from fc.kernels import jit
+
+    walls = []
+    for cold in (True, False):
+        if cold:
+            shutil.rmtree(jit.cache_root("jit"), ignore_errors=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            cmd = [sys.executable, "-m", "groundstation.cli", "campaign", str(FIRST_RUN_CAMPAIGN), "--out", tmp]
+            start = time.perf_counter()
+            subprocess.run([*cmd, "--workers", str(workers)], capture_output=True, text=True, check=True)
+            walls.append(time.perf_counter() - start)
+    return walls[0], walls[1]
+
+
+def report_first_run(pairs: int, workers: int) -> None:
+    """Issue 25: a first campaign's compiling, as a share of its wall time (cold minus warm over
+    cold), pair by pair and of the pairs' means."""
+    print(f"\n{FIRST_RUN_CAMPAIGN.relative_to(ROOT)}, {workers} workers: first run (numba's cache emptied), then again")
+    print("| pair | first run | second run | compiling, share of the first run |")
+    print("| --- | --- | --- | --- |")
+    runs = []
+    for i in range(pairs):
+        cold, warm = first_run_pair(workers)
+        runs.append((cold, warm))
+        print(f"| {i + 1} | {cold:.1f} s | {warm:.1f} s | {100 * (cold - warm) / cold:.0f} % |", flush=True)
+    cold, warm = (float(np.mean(column)) for column in zip(*runs, strict=True))
+    print(f"| means | {cold:.1f} s | {warm:.1f} s | {100 * (cold - warm) / cold:.0f} % (target: at most 33 %) |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--flights", type=int, default=200, help="batched flights per rate (default 200)")
@@ -201,11 +241,17 @@ def main() -> None:
     )
     parser.add_argument(
         "--only",
-        choices=["position", "sensing"],
+        choices=["position", "sensing", "first-run"],
         help="run one part alone: position (part 5), sensing (fc's realistic profile against the truth at"
-        " 250 Hz-4 kHz, and a 2 kHz campaign end to end: issue 25)",
+        " 250 Hz-4 kHz, and a 2 kHz campaign end to end: issue 25), first-run (fc-realistic.toml with numba's"
+        " kernel cache emptied, then warm, --pairs times: its compiling's share; it empties this checkout's"
+        " kernel cache)",
     )
+    parser.add_argument("--pairs", type=int, default=2, help="first-run: cold and warm pairs (default 2)")
     args = parser.parse_args()
+    if args.only == "first-run":
+        report_first_run(args.pairs, args.workers)
+        return
     if args.only == "sensing":
         print("the proposed law, 20 ms motor lag, 5 m/s wind (the campaign: level 0.2, Dryden turbulence, a gust)")
         report_sensing(args.flights, args.campaign_flights, args.workers)
