@@ -314,14 +314,9 @@ def _estimated_state(estimate: np.ndarray, kind: int, x_est: np.ndarray) -> None
 def sensing_kernel() -> Callable:
     """The sensing step, with fc's estimators in it, compiled alone (``fc.kernels.jit.pointer_kernel``)
     for the flight loop, which calls it through its address: so the two compile apart, and side by
-    side (``compile_sensing``). A cold sensing loop took 36 s on this VM, 21 s of it this step."""
+    side (``groundstation.campaign.runner.CompileAside``). A cold sensing loop took 36 s on this
+    VM, 21 s of it this step."""
     return pointer_kernel(_sense, SENSE_SIGNATURE)
-
-
-def compile_sensing() -> None:
-    """``sensing_kernel`` compiled (or loaded) into numba's cache: what the campaign's warm-up has
-    a process of its own do while it compiles the loop and the laws (``sensing_stand_in``)."""
-    sensing_kernel()
 
 
 _STAND_IN: list[Callable] = []
@@ -331,8 +326,9 @@ _STAND_IN: list[Callable] = []
 def sensing_stand_in() -> Iterator[None]:
     """Within it, this process's sensing flights call a step that senses nothing (``_sense_nothing``)
     in place of ``sensing_kernel``: a flight then compiles the loop, which is the same kernel
-    whichever step it is handed, without compiling the step (``compile_sensing`` does, aside).
-    What such a flight returns means nothing."""
+    whichever step it is handed, without compiling the step (which
+    ``groundstation.campaign.runner.CompileAside`` has compiled aside). What such a flight returns
+    means nothing."""
     _STAND_IN.append(pointer_kernel(_sense_nothing, SENSE_SIGNATURE))
     try:
         yield
@@ -414,9 +410,10 @@ def fly_batch(
     guarding = guard is not None and guard[G_ON] != 0.0
     fallback_tick, fallback_gains = fallback if guarding and fallback is not None else (tick, gains)
     places, position_gains = position if position is not None else (np.zeros((0, 4)), np.zeros(1))
-    loop = flight_loop(tick, sense[SENSE_ON] != 0.0, fallback_tick if guarding else None, places.shape[0] > 0)
+    sensing = sense[SENSE_ON] != 0.0
+    loop = flight_loop(tick, sensing, fallback_tick if guarding else None, places.shape[0] > 0)
     law = 0 if guarding else pointer_kernel(tick, ENGINE_TICK_SIGNATURE)  # a guarded loop has its ticks in it
-    sense_step = (_STAND_IN[-1] if _STAND_IN else sensing_kernel()) if sense[SENSE_ON] != 0.0 else 0
+    sense_step = (_STAND_IN[-1] if _STAND_IN else sensing_kernel()) if sensing else 0
     memory_size = max(1, memory_size)
     with warnings.catch_warnings():
         if guarding:
@@ -534,9 +531,7 @@ def _flight_loop(tick: Callable | None, sensing: bool, fallback: Callable | None
         estimator's scratch, ``sensing_scratch``)."""
         n = setpoints.shape[0]
         n_vehicles = truth_vp.shape[0]
-        # a variable, not a constant of the loop: the loop and its sensing kernels are compiled
-        # once for both estimators
-        estimator = np.int64(sense[SENSE_ON])
+        estimator = int(sense[SENSE_ON])  # read, not a constant: one loop for both estimators
         dt = 1.0 / rate_hz
         plant_dt = dt / steps
         chatter_limit = max(1.0, CHATTER_S * rate_hz)
@@ -584,7 +579,7 @@ def _flight_loop(tick: Callable | None, sensing: bool, fallback: Callable | None
             np.random.seed(noise_seeds[b])
             heading_c, heading_s = math.cos(a[A_HEADING]), math.sin(a[A_HEADING])
             dryden = _dryden_gains(a, turbulence_dt)
-            frame = np.int64(0)  # not 0: numba types a constant argument by its value, and _sense would compile twice
+            frame = 0
             slot = 0
             turbulence_tick = 0
             if sensing:  # fc's estimator has had SETTLE_TICKS of the hover before the flight starts

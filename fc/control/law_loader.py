@@ -327,8 +327,10 @@ def _register_law(law: ControlLaw) -> None:
 
 
 def engine_tick(law: ControlLaw, called: bool = False) -> Callable:
-    """The tick as the batched engine inlines it: a plain function numba knows (a dispatcher in
-    the engine's closure would key numba's cache by a random id, so it would never be reused).
+    """The tick as the batched engine takes it: a plain function numba knows, which the engine
+    compiles alone and calls through its address (``fc.kernels.jit.pointer_kernel``) or, guarded,
+    compiles into its loop (a dispatcher in the engine's closure would key numba's cache by a
+    random id, so it would never be reused).
 
     ``called``: the tick as a call the engine does not inline, for a guarded law. numba's
     try/except catches what a called function raises, not what is inlined into the try; so the

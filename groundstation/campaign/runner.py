@@ -31,7 +31,7 @@ from groundstation.campaign.engine import BatchResult, channel_judging, fly
 from groundstation.campaign.spec import Campaign, CampaignError
 from groundstation.campaign.watch import BatchWatch
 from groundstation.scenario import Scenario
-from sitl.batch import AIR_SIZE, CHANNELS, METRICS, STATUS_SIZE, compile_sensing, sensing_compiled, sensing_stand_in
+from sitl.batch import AIR_SIZE, CHANNELS, METRICS, STATUS_SIZE, sensing_compiled, sensing_kernel, sensing_stand_in
 
 TASK_VEHICLE_STEPS = 4_000_000
 """About 4-8 s of work per task on one core: Dask's overhead per task stays small."""
@@ -456,7 +456,7 @@ def warm_up(campaign: Campaign) -> None:
 
 class CompileAside:
     """While ``gcs campaign``'s process compiles the estimator (the band floor flies it: 16-18 s
-    cold on this VM) and the sensing step (``sitl.batch.compile_sensing``), a process of its own
+    cold on this VM) and the sensing step (``sitl.batch.sensing_kernel``), a process of its own
     compiles the flight loop against a stand-in step (``sitl.batch.sensing_stand_in``) and the
     laws' ticks: the two halves of a cold first run's compiling, side by side on two cores.
     ``done`` finishes this process's half and waits for the other; ``cancel`` stops it. Nothing is
@@ -477,7 +477,7 @@ class CompileAside:
     def done(self) -> None:
         if self.process is None:
             return
-        compile_sensing()
+        sensing_kernel()  # compiled into numba's cache, or loaded
         self.process.join()
         self.process = None
 
@@ -489,16 +489,13 @@ class CompileAside:
 
 
 def _compile_loop_and_laws(campaign: Campaign) -> None:
-    from dataclasses import replace
-
     from fc.control.contract import ENGINE_TICK_SIGNATURE
     from fc.control.law_loader import engine_tick
     from fc.kernels.jit import pointer_kernel
 
-    nominal = Truth(campaign.vehicle, 0.0, np.zeros(AIR_SIZE), 0, {})
     with sensing_stand_in():
         for scenario in _loop_kinds(campaign):  # judged against no band floor: it would fly the estimator
-            fly_truths(campaign, replace(scenario, duration=0.01), campaign.controllers[0], [nominal], floor=False)
+            _warm_one(campaign, scenario, campaign.controllers[0], floor=False)
     for controller in campaign.controllers:
         law = campaign.law(controller)
         if campaign_guard(law) is None:  # a guarded law is compiled into a loop of its own
@@ -511,12 +508,13 @@ def _loop_kinds(campaign: Campaign) -> list[Scenario]:
     return kinds + [s for s in campaign.scenarios if s.flies_position != kinds[0].flies_position][:1]
 
 
-def _warm_one(campaign: Campaign, scenario: Scenario, controller: str) -> None:
-    """A hundredth of a second of ``scenario`` flown by ``controller`` on the nominal vehicle."""
+def _warm_one(campaign: Campaign, scenario: Scenario, controller: str, floor: bool = True) -> None:
+    """A hundredth of a second of ``scenario`` flown by ``controller`` on the nominal vehicle
+    (``floor``: as ``fly_truths``)."""
     from dataclasses import replace
 
     nominal = Truth(campaign.vehicle, 0.0, np.zeros(AIR_SIZE), 0, {})
-    fly_truths(campaign, replace(scenario, duration=0.01), controller, [nominal])
+    fly_truths(campaign, replace(scenario, duration=0.01), controller, [nominal], floor=floor)
 
 
 def stderr_progress() -> Callable[[int, int], None]:
