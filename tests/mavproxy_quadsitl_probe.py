@@ -6,7 +6,7 @@ prints one ``PROBE`` line per step for the test to read: the parameters listed (
 after the first heartbeat), ``param show FC_CTRL``, ``bat`` (its battery module's report, once a
 BATTERY_STATUS came), ``status GLOBAL_POSITION_INT`` (the position its map draws, once one came:
 a profile with a GPS), ``status EKF_STATUS_REPORT`` (fc's EKF as ArduPilot reports it, once one
-came: a sensing profile), ``mode GUIDED``, ``arm throttle``,
+came with the attitude and velocities: a sensing profile, aligned), ``mode GUIDED``, ``arm throttle``,
 ``disarm``, then ``PROBE done``. With ``QUADSITL_PROBE_SET="NAME VALUE"`` in the environment, it
 types ``param set NAME VALUE`` while armed and waits for fc's PARAM_VALUE before it disarms.
 """
@@ -20,6 +20,8 @@ from MAVProxy.modules.lib import mp_module
 from pymavlink import mavutil
 
 STEP_TIMEOUT_S = 20.0
+EKF_WAIT_S = 15.0
+"""How long the probe waits for a converged EKF_STATUS_REPORT (then the test finds none, and fails)."""
 
 
 class QuadsitlProbe(mp_module.MPModule):
@@ -64,7 +66,9 @@ class QuadsitlProbe(mp_module.MPModule):
             self.battery_seen = True
         elif kind == "GLOBAL_POSITION_INT":
             self.position_seen = True
-        elif kind == "EKF_STATUS_REPORT":
+        elif kind == "EKF_STATUS_REPORT" and m.flags & 0b111 == 0b111:
+            # a report once fc's EKF has its attitude and velocities: before, it is aligning (flags 0),
+            # and a loaded machine brings the parameters in before the plant connects
             self.ekf_seen = True
 
     def idle_task(self) -> None:
@@ -85,7 +89,7 @@ class QuadsitlProbe(mp_module.MPModule):
             if self.position_seen:
                 self.command("status GLOBAL_POSITION_INT")
             self.next("ekf")
-        elif self.step == "ekf" and (self.ekf_seen or now - self.step_t > 3.0):
+        elif self.step == "ekf" and (self.ekf_seen or now - self.step_t > EKF_WAIT_S):
             if self.ekf_seen:
                 self.command("status EKF_STATUS_REPORT")
             self.next("guided")
