@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import pytest
 from pymavlink import mavutil
 
 mavlink = mavutil.mavlink
@@ -65,6 +66,18 @@ WALL_PACED = (
 )
 """Why a test may have one more try (``@pytest.mark.flaky(reruns=1, reason=WALL_PACED)``): it
 measures timing or a flight against the wall clock, and it fails alone only when starved."""
+
+
+def wall_paced(test):
+    """Mark TEST as one whose numbers depend on the wall clock (WALL_PACED): it has one more try,
+    and the README's test command runs it in a second, serial pass (``-m wall_paced``), after the
+    parallel pass has left the machine idle. On a 2-core CI machine running two other test
+    processes, a real-time vehicle is starved often enough that its flight is no longer the flight
+    under test (a flood moved it 0.37 m, a real-time roll step settled 8 % late, a 2 kHz loop read
+    836 Hz), and a retry in the same crowd is starved alike."""
+    return pytest.mark.wall_paced(pytest.mark.flaky(reruns=1, reason=WALL_PACED)(test))
+
+
 FREE_LOCKSTEP_SPEEDUP = 10.0
 """How much faster than the wall clock a lockstep vehicle that does not wait for its ground
 station (no ``--gcs-sync``) may fly: 4-27x on the CI machine (docs/benchmarks.md). Its plant

@@ -6,8 +6,7 @@ from __future__ import annotations
 
 import math
 
-import pytest
-from gcs_script import WALL_PACED, ScriptedGcs, fc_process, mavlink
+from gcs_script import ScriptedGcs, fc_process, mavlink, wall_paced
 from test_qgc_connect import _ack, _wait
 
 from fc.model.frames import ned_to_geodetic
@@ -20,7 +19,7 @@ def _position(g: ScriptedGcs):
     return _wait(g, "LOCAL_POSITION_NED")
 
 
-@pytest.mark.flaky(reruns=1, reason=WALL_PACED)
+@wall_paced
 def test_dronekits_simple_goto_send_ned_velocity_and_goto_position_target_local_ned_fly(tmp_path):
     # at 2x, not 4x: the script sends its velocity once a second of the vehicle's clock, and at 4x
     # a 0.5 s stall of a loaded CI machine was 2 s of vehicle time without it (8 m flown, not 12)

@@ -11,7 +11,7 @@ import sys
 import time
 
 import pytest
-from gcs_script import SYNC_S, WALL_PACED, LiveGcs, ScriptedGcs, fc_process, free_udp_port, mavlink
+from gcs_script import SYNC_S, LiveGcs, ScriptedGcs, fc_process, free_udp_port, mavlink, wall_paced
 
 from fc.estimation import ekf
 from fc.estimation.estimator import BAD_DATA_EVENTS, EVENT_TEXT
@@ -148,7 +148,7 @@ def test_a_killed_fc_takes_its_plant_with_it_and_a_new_fc_flies_on_the_same_port
     assert _wait_gone(plant, 5.0) is not None
 
 
-@pytest.mark.flaky(reruns=1, reason=WALL_PACED)
+@wall_paced
 @pytest.mark.parametrize("speedup", [1, 5])
 def test_setpoint_loss_and_gcs_loss_failsafes_count_vehicle_time(speedup, tmp_path):
     # the two failsafes under test at their defaults; the plant's silence stretched by the speedup

@@ -5,7 +5,7 @@ import subprocess
 import sys
 
 import pytest
-from gcs_script import WALL_PACED, ScriptedGcs, fc_process, free_udp_port
+from gcs_script import ScriptedGcs, fc_process, free_udp_port, wall_paced
 
 from fc.process.link import gcs_bind_address, is_loopback
 
@@ -19,7 +19,7 @@ def _fc(*args: str) -> subprocess.CompletedProcess:
     )
 
 
-@pytest.mark.flaky(reruns=1, reason=WALL_PACED)
+@wall_paced
 @pytest.mark.parametrize("rate", [100, 1000, 2000])
 def test_every_accepted_control_rate_flies_in_real_time(rate):
     with fc_process("--rate", str(rate)) as (_proc, port):

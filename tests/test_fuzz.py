@@ -13,7 +13,7 @@ import socket
 from collections import Counter
 
 import pytest
-from gcs_script import SYNC_S, LiveGcs, ScriptedGcs, fc_process, mavlink
+from gcs_script import SYNC_S, LiveGcs, ScriptedGcs, fc_process, mavlink, wall_paced
 
 from fc.process.params import SPECS
 from fc.process.refusals import REASONS
@@ -107,6 +107,7 @@ def test_100k_bad_datagrams_while_hovering_change_nothing():
     assert len(after) > 50  # telemetry still flows at 50 Hz
 
 
+@wall_paced
 def test_a_flood_in_real_time_neither_moves_the_vehicle_nor_floods_the_ground_station():
     """The short form of bench/bench_flood.py (whose figures are in docs/reliability.md)."""
     seconds, rate = 3.0, 20_000.0

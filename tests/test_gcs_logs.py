@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 import pytest
-from gcs_script import WALL_PACED, fc_process
+from gcs_script import fc_process, wall_paced
 
 from groundstation.link.tlog import TlogError, flight_report, read_tlog
 
@@ -235,7 +235,7 @@ def test_replay_refly_flies_the_recorded_setpoints_again_with_another_controller
     assert text.returncode == 2 and "no ground-station setpoints" in text.stderr  # gcs record sends nothing
 
 
-@pytest.mark.flaky(reruns=1, reason=WALL_PACED)
+@wall_paced
 @pytest.mark.parametrize("clock", [("--lockstep",), ("--speedup", "2")])
 def test_gcs_fly_flies_a_lockstep_or_sped_up_vehicle_to_the_same_metrics(flown, tmp_path, clock):
     """Paced by the vehicle's clock, heartbeats by it too: the GCS-loss failsafe, which counts
