@@ -21,6 +21,9 @@
 6. ``--only first-run`` (not part of the default run): campaigns/fc-realistic.toml with numba's
    kernel cache emptied, then warm, ``--pairs`` times: the share of a first run spent compiling
    (target, issue 25: at most a third). It empties this checkout's kernel cache.
+7. ``--only cold-sensing`` (not part of the default run): ``--campaign-flights`` at 2 kHz on the
+   truth and on fc's realistic sensing, each from numba's cache emptied, then warm: realistic over
+   ideal end to end, as issue 25's user measured it (target: at least half). It empties the cache.
 
 Targets (issue 10): 2 M vehicle-steps/s per core in the engine, 1.5 M per core end to end;
 (issue 16) a user's law as heavy as the proposed one at 80 % of the built-in's speed or more;
@@ -213,6 +216,28 @@ def first_run_pair(workers: int) -> tuple[float, float]:
     return walls[0], walls[1]
 
 
+def report_cold_end_to_end(flights: int, workers: int) -> None:
+    """Issue 25, as its user tried it: the same campaign at 2 kHz on the truth (ideal) and on fc's
+    realistic sensing, each from numba's cache emptied, then each again warm: vehicle-steps per
+    second per worker, and realistic over ideal, cold and warm."""
+    import shutil
+
+    from fc.kernels import jit
+
+    print(f"\n{flights:,} flights at 2 kHz, {workers} workers: ideal and realistic, numba's cache emptied, then warm")
+    print("| numba's cache | ideal | realistic | realistic / ideal |")
+    print("| --- | --- | --- | --- |")
+    for cold in (True, False):
+        rates = {}
+        for profile in ("ideal", "realistic"):
+            if cold:
+                shutil.rmtree(jit.cache_root("jit"), ignore_errors=True)
+            rates[profile] = campaign_rate(flights, workers, 2000.0, profile)
+        ideal, real = rates["ideal"], rates["realistic"]
+        print(f"| {'emptied' if cold else 'warm'} | {ideal[0] / 1e6:.2f} M per worker ({ideal[1]:.1f} s) |"
+              f" {real[0] / 1e6:.2f} M ({real[1]:.1f} s) | {real[0] / ideal[0]:.2f}x |", flush=True)  # fmt: skip
+
+
 def report_first_run(pairs: int, workers: int) -> None:
     """Issue 25: a first campaign's compiling, as a share of its wall time (cold minus warm over
     cold), pair by pair and of the pairs' means."""
@@ -241,16 +266,20 @@ def main() -> None:
     )
     parser.add_argument(
         "--only",
-        choices=["position", "sensing", "first-run"],
+        choices=["position", "sensing", "first-run", "cold-sensing"],
         help="run one part alone: position (part 5), sensing (fc's realistic profile against the truth at"
         " 250 Hz-4 kHz, and a 2 kHz campaign end to end: issue 25), first-run (fc-realistic.toml with numba's"
         " kernel cache emptied, then warm, --pairs times: its compiling's share; it empties this checkout's"
-        " kernel cache)",
+        " kernel cache), cold-sensing (--campaign-flights at 2 kHz on the truth and on fc's realistic sensing,"
+        " each from numba's cache emptied, then warm: realistic over ideal end to end; it empties the cache)",
     )
     parser.add_argument("--pairs", type=int, default=2, help="first-run: cold and warm pairs (default 2)")
     args = parser.parse_args()
     if args.only == "first-run":
         report_first_run(args.pairs, args.workers)
+        return
+    if args.only == "cold-sensing":
+        report_cold_end_to_end(args.campaign_flights, args.workers)
         return
     if args.only == "sensing":
         print("the proposed law, 20 ms motor lag, 5 m/s wind (the campaign: level 0.2, Dryden turbulence, a gust)")

@@ -13,6 +13,11 @@ from gcs_script import fc_process, wall_paced
 
 from groundstation.link.tlog import TlogError, flight_report, read_tlog
 
+# the module's flight (`flown`) is one flight in real time, and its tests assert what it did (its
+# setpoints at 50 Hz, its settling time): the serial pass flies it (gcs_script.wall_paced); CI's
+# crowded pass once let it send 138 setpoints in 4 s, not more than 150
+pytestmark = pytest.mark.wall_paced
+
 SCENARIO = """\
 name = "roll-20-step"
 duration = 4.0
