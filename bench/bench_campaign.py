@@ -48,7 +48,7 @@ from fc.model.signals import hover_state
 from fc.model.vehicle import VehicleParams
 from groundstation.campaign.engine import fly
 from groundstation.scenario import load_scenario
-from sitl.batch import A_MEAN_N, AIR_SIZE
+from sitl.batch.layout import A_MEAN_N, AIR_SIZE
 from sitl.lockstep import fly as fly_lockstep
 from sitl.plant import Plant
 

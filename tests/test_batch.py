@@ -13,7 +13,7 @@ from fc.model.vehicle import VehicleParams
 from groundstation.campaign.engine import fly
 from groundstation.scenario import load_scenario
 from groundstation.sim import SimConfig, simulate
-from sitl.batch import ATTITUDE_CHANNELS, CHANNELS, METRICS
+from sitl.batch.layout import ATTITUDE_CHANNELS, CHANNELS, METRICS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -105,7 +105,8 @@ def test_one_loop_flies_every_law_and_both_estimators_and_a_stand_in_step_compil
     """The engine's loop takes the law and the sensing step by their addresses: a flight with the
     stand-in step (what gcs campaign's warm-up compiles aside), then flights of two laws on either
     estimator, are one compiled loop; and the stand-in senses nothing (its estimate stays put)."""
-    from sitl.batch import flight_loop, sensing_stand_in
+    from sitl.batch.loop import flight_loop
+    from sitl.batch.sensing import sensing_stand_in
 
     s = replace(load_scenario(ROOT / "scenarios" / "roll-45-step.toml"), duration=0.5)
     v = VehicleParams()
@@ -196,7 +197,7 @@ def test_the_realistic_engine_flies_what_gcs_sim_profile_realistic_flies():
 
 
 def test_the_engines_estimator_is_fcs_frame_for_frame():
-    """The batched engine's sensing (sitl.batch._sense: the truth's sensors into fc's EKF) against
+    """The batched engine's sensing (sitl.batch.sensing._sense: the truth's sensors into fc's EKF) against
     fc's own Estimator fed the very samples the engine drew, every frame for 10 s of a roll step's
     motion: the two filters' memories agree to 1e-9 (relative), the delayed horizon, the rings
     and the output predictor included. One source, compiled once, flies both."""
@@ -206,7 +207,8 @@ def test_the_engines_estimator_is_fcs_frame_for_frame():
     from fc.model.signals import hover_state
     from fc.process.profiles import load_profile
     from groundstation.campaign.engine import sensing
-    from sitl.batch import SENSE_BARO_EVERY, SENSE_ON, _sense, _start_sensing, sensing_scratch
+    from sitl.batch.layout import SENSE_BARO_EVERY, SENSE_ON
+    from sitl.batch.sensing import _sense, sensing_scratch, start_sensing
     from sitl.plant import PLANT_STATE_SIZE
     from sitl.sensors import FIELD_ALTITUDE_MSL_M
 
@@ -222,7 +224,7 @@ def test_the_engines_estimator_is_fcs_frame_for_frame():
     scratch = np.zeros(sensing_scratch(sense))
     sensed, noise, d = np.zeros((6, 3)), np.zeros(13), np.zeros(13)
     np.random.seed(7)
-    _start_sensing(state, sense, scratch, kind)
+    start_sensing(state, sense, scratch, kind)
     fc_side = Estimator(v.g, SensorFigures.of(profile))
     fc_side.memory[ekf.K_H0], fc_side.memory[ekf.K_HAS_H0] = FIELD_ALTITUDE_MSL_M, 1.0  # as the engine's
     fc_side.memory[ekf.K_BARO_N] = ekf.BARO_ORIGIN_SAMPLES

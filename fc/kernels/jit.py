@@ -64,7 +64,10 @@ KERNEL_MODULES = (
     "fc.control.controllers.cascade",
     "sitl.plant",
     "sitl.sensors",
-    "sitl.batch",
+    "sitl.batch.layout",
+    "sitl.batch.air",
+    "sitl.batch.sensing",
+    "sitl.batch.loop",
 )
 """Every module with ``@njit`` kernels: the ahead-of-time build imports them all, and its cache key
 hashes their source."""

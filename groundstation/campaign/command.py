@@ -118,7 +118,7 @@ def refly(campaign, index: int, plot: str | None, trace: str | None, as_json: bo
     """Fly flight ``index`` again, alone, with its drawn truth and air: the same metrics as its row."""
     from groundstation.plots import plot_flight
     from groundstation.sim import SimConfig, SimResult, write_trace
-    from sitl.batch import ATTITUDE_CHANNELS, CHANNELS
+    from sitl.batch.layout import ATTITUDE_CHANNELS, CHANNELS
     from sitl.lockstep import FlightRecord
     from sitl.plant import PLANT_STATE_SIZE
 

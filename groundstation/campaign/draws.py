@@ -21,7 +21,7 @@ import numpy as np
 
 from fc.model.vehicle import VehicleParams
 from groundstation.campaign.spec import RELATIVE, Campaign, Flight
-from sitl.batch import (
+from sitl.batch.layout import (
     A_GUST_AMP,
     A_GUST_E,
     A_GUST_LEN,

@@ -29,7 +29,8 @@ from fc.process.profiles import load_profile
 from groundstation.campaign.spec import refuse_position_without_fix
 from groundstation.metrics import FIXED_BAND, Judging, attitude_error_deg, judging, response_channels
 from groundstation.scenario import Scenario
-from sitl.batch import (
+from sitl.batch import Autopilot, Course, Fleet, Results, fly_batch
+from sitl.batch.layout import (
     AIR_SIZE,
     CHANNELS,
     DIVERGED_REASONS,
@@ -54,7 +55,6 @@ from sitl.batch import (
     SENSE_SETTLE_TICKS,
     SENSE_SIZE,
     STATUS_SIZE,
-    fly_batch,
 )
 from sitl.lockstep import substeps
 from sitl.plant import PLANT_STATE_SIZE
@@ -250,35 +250,24 @@ def fly(
         guard_array = np.array([1.0, guard.tilt_max_deg, guard.rate_max_dps, guard.altitude_error_max_m, guard.hold_s])
         fallback = (engine_tick(trusted.law), trusted.gain_array)
         tau = max(tau, trusted.climb_time_constant)  # as GuardedController's
-    position = None
+    places, loop_gains = np.zeros((0, 4)), np.zeros(1)
     if scenario.flies_position:
         refuse_position_without_fix(scenario, profile, estimator)
-        loop_gains = replace(PositionGains(), **(position_gains or {}))
-        position = (scenario.position_references(rate_hz), gain_array(loop_gains, nominal.g))
-    flown = fly_batch(
+        places = scenario.position_references(rate_hz)
+        loop_gains = gain_array(replace(PositionGains(), **(position_gains or {})), nominal.g)
+    autopilot = Autopilot(
         engine_tick(controller.law, called=guard is not None),
         controller.law.memory_size,
         controller.gain_array,
         nominal.as_array(),
-        truth_vp,
-        delay_ticks,
-        air,
-        seeds,
-        x0,
-        setpoints,
-        references,
-        judge,
-        float(rate_hz),
-        steps,
         SATURATION_POLICIES[saturation],
         carrot_reach(climb_rate_max, tau),
         nominal.hover_rotor_speed,
-        sensing(profile, rate_hz, estimator),
-        out,
-        status,
-        path,
         guard_array,
         fallback,
-        position,
+        loop_gains,
     )
+    course = Course(setpoints, references, judge, float(rate_hz), steps, x0, places)
+    fleet = Fleet(truth_vp, delay_ticks, air, seeds)
+    flown = fly_batch(autopilot, course, fleet, sensing(profile, rate_hz, estimator), Results(out, status, path))
     return BatchResult(out, status, int(flown), path if trace else None)

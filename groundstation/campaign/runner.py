@@ -31,7 +31,8 @@ from groundstation.campaign.engine import BatchResult, channel_judging, fly
 from groundstation.campaign.spec import Campaign, CampaignError
 from groundstation.campaign.watch import BatchWatch
 from groundstation.scenario import Scenario
-from sitl.batch import AIR_SIZE, CHANNELS, METRICS, STATUS_SIZE, sensing_compiled, sensing_kernel, sensing_stand_in
+from sitl.batch.layout import AIR_SIZE, CHANNELS, METRICS, STATUS_SIZE
+from sitl.batch.sensing import sensing_compiled, sensing_kernel, sensing_stand_in
 
 TASK_VEHICLE_STEPS = 4_000_000
 """About 4-8 s of work per task on one core: Dask's overhead per task stays small."""
@@ -446,7 +447,7 @@ def warm_up(campaign: Campaign) -> None:
 
     The first flight compiles what every flight shares (the loop, the sensing step, the
     estimator: about 36 s on this VM when the cache is cold); each law after it compiles only its
-    own tick (about 1 s, ``sitl.batch.flight_loop``). A user's law, flown under fc's guard, is
+    own tick (about 1 s, ``sitl.batch.loop.flight_loop``). A user's law, flown under fc's guard, is
     compiled into a loop of its own (about 10 s). ``gcs campaign`` has had the loop and the laws
     compiled aside (``CompileAside``) meanwhile; this then mostly loads them."""
     for controller in campaign.controllers:
@@ -456,8 +457,8 @@ def warm_up(campaign: Campaign) -> None:
 
 class CompileAside:
     """While ``gcs campaign``'s process compiles the estimator (the band floor flies it: 16-18 s
-    cold on this VM) and the sensing step (``sitl.batch.sensing_kernel``), a process of its own
-    compiles the flight loop against a stand-in step (``sitl.batch.sensing_stand_in``) and the
+    cold on this VM) and the sensing step (``sitl.batch.sensing.sensing_kernel``), a process of its own
+    compiles the flight loop against a stand-in step (``sitl.batch.sensing.sensing_stand_in``) and the
     laws' ticks: the two halves of a cold first run's compiling, side by side on two cores.
     ``done`` finishes this process's half and waits for the other; ``cancel`` stops it. Nothing is
     started on the truth's profile, or when the sensing step is already in numba's cache. If the

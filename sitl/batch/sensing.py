@@ -1,0 +1,198 @@
+"""The batched engine's sensing step: the truth's sensors (sitl.sensors) into fc's estimator
+(fc.estimation), one frame a tick, compiled alone and called by the flight loop through its address."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Callable, Iterator
+
+import numpy as np
+
+from fc.estimation import ekf, mahony
+from fc.estimation.ekf import ekf_update
+from fc.estimation.mahony import estimator_update
+from fc.kernels.jit import njit, pointer_cached, pointer_kernel
+from fc.model.signals import STATE_SIZE
+from fc.model.vehicle import P_G
+from sitl.batch.layout import (
+    SENSE_BARO_DT,
+    SENSE_BARO_EVERY,
+    SENSE_BARO_NOISE,
+    SENSE_EKF,
+    SENSE_GPS_DELAY,
+    SENSE_GPS_EVERY,
+    SENSE_GPS_NOISE,
+    SENSE_GPS_WANDER,
+    SENSE_GPS_WANDER_A,
+    SENSE_IMU,
+    SENSE_IMU_EVERY,
+    SENSE_MAHONY,
+    SENSE_MEMORY,
+    SENSE_MEMORY_SIZE,
+    SENSE_ON,
+)
+from sitl.plant import (
+    derivative_into,
+)
+from sitl.sensors import FIELD_ALTITUDE_MSL_M, IMU_SIZE, imu_measure
+
+SENSE_SIGNATURE = "void(f8[::1], f8[::1], f8, f8[::1], i8, f8, f8[::1], f8[:, ::1], f8[::1], f8[::1], i8)"
+"""``_sense`` as the flight loop calls it, through its address (``sensing_kernel``)."""
+
+
+def _sense(
+    state: np.ndarray,
+    vp: np.ndarray,
+    g_nominal: float,
+    sense: np.ndarray,
+    frame: int,
+    dt: float,
+    estimate: np.ndarray,
+    sensed: np.ndarray,
+    noise: np.ndarray,
+    d_work: np.ndarray,
+    kind: int,
+) -> None:
+    """One frame of the truth's sensors (sitl.sensors: IMU every tick, the baro and the GPS every
+    so many, the fix ``SENSE_GPS_DELAY`` ticks late and wandering as sitl's) into fc's estimator
+    (``kind``: fc.estimation.mahony's or fc.estimation.ekf's). ``estimate`` holds the estimator's
+    memory, then the truth's recent position and velocity (a ring of the delay's length), then the
+    fix's wander.
+
+    The IMU reads the truth every tick; its noise is drawn at the profile's IMU rate (every
+    ``SENSE_IMU_EVERY`` ticks, held between: band-limited as a real IMU's low-pass filter makes
+    it), the baro's and the GPS's only on their own frames. A normal draw costs 40 ns here: 13 of
+    them a tick were 520 of the 790 ns a tick of sensing cost at 2 kHz, and held they are 1.2.
+
+    Compiled once and called, not inlined into the flight loop: the loop then compiled in 14 s
+    instead of 20 s on this VM, and the call costs nothing measurable (2.69 M vehicle-steps/s at
+    250 Hz against 2.65 M inlined)."""
+    x = state[:STATE_SIZE]
+    derivative_into(x, state[STATE_SIZE:], vp, d_work)
+    for i in range(3):
+        sensed[4, i] = d_work[3 + i]
+    if frame % int(sense[SENSE_IMU_EVERY]) == 0:
+        for i in range(9):
+            noise[i] = np.random.standard_normal()
+    imu_measure(x, sensed[4], vp[P_G], sense[SENSE_IMU : SENSE_IMU + IMU_SIZE], noise, sensed[0], sensed[1], sensed[2])
+    has_baro = frame % int(sense[SENSE_BARO_EVERY]) == 0
+    if has_baro:
+        noise[9] = np.random.standard_normal()
+    baro = FIELD_ALTITUDE_MSL_M - x[2] + sense[SENSE_BARO_NOISE] * noise[9]
+    every = int(sense[SENSE_GPS_EVERY])
+    has_gps = every > 0 and frame % every == 0
+    if has_gps:
+        for i in range(3):
+            noise[10 + i] = np.random.standard_normal()
+    # the fix of the truth SENSE_GPS_DELAY ticks ago: the ring's slot of this frame holds it
+    size = int(sense[SENSE_MEMORY_SIZE])
+    delay = int(sense[SENSE_GPS_DELAY])
+    ring = size
+    wander = size + 6 * max(delay, 1)
+    slot = ring + 6 * (frame % max(delay, 1))
+    for i in range(3):
+        then_p, then_v = x[i], x[3 + i]
+        if delay > 0:
+            then_p, then_v = estimate[slot + i], estimate[slot + 3 + i]
+            estimate[slot + i], estimate[slot + 3 + i] = x[i], x[3 + i]
+        sensed[3, i] = then_v + sense[SENSE_GPS_NOISE] * noise[10 + i]
+        sensed[5, i] = then_p + estimate[wander + i]
+    if has_gps and sense[SENSE_GPS_WANDER] > 0.0:  # sitl.sensors.SensorModel._gps_wander
+        a = sense[SENSE_GPS_WANDER_A]
+        for i in range(3):
+            sigma = sense[SENSE_GPS_WANDER] * (1.5 if i == 2 else 1.0)
+            estimate[wander + i] = (
+                a * estimate[wander + i] + math.sqrt(1.0 - a * a) * sigma * np.random.standard_normal()
+            )
+    if kind == SENSE_EKF:
+        ekf_update(estimate, sensed[0], sensed[1], sensed[2], baro, has_baro, sensed[5], sensed[3], has_gps, dt)
+    else:
+        estimator_update(
+            estimate, sensed[0], sensed[1], sensed[2], baro, has_baro, sensed[3], has_gps, dt, sense[SENSE_BARO_DT],
+            g_nominal,
+        )  # fmt: skip
+
+
+@njit
+def start_sensing(state: np.ndarray, sense: np.ndarray, estimate: np.ndarray, kind: int) -> None:
+    """The estimator's memory as ``sense`` gives it, the GPS ring full of the start (at rest: the
+    truth's position and velocity), the fix's wander drawn stationary."""
+    size = int(sense[SENSE_MEMORY_SIZE])
+    for i in range(size):
+        estimate[i] = sense[SENSE_MEMORY + i]
+    if kind == SENSE_MAHONY:
+        estimate[mahony.E_H] = -state[2]
+    delay = max(int(sense[SENSE_GPS_DELAY]), 1)
+    for k in range(delay):
+        for i in range(6):
+            estimate[size + 6 * k + i] = state[i]
+    wander = size + 6 * delay
+    for i in range(3):
+        sigma = sense[SENSE_GPS_WANDER] * (1.5 if i == 2 else 1.0)
+        estimate[wander + i] = sigma * np.random.standard_normal() if sigma > 0.0 else 0.0
+
+
+@njit
+def estimated_state(estimate: np.ndarray, kind: int, x_est: np.ndarray) -> None:
+    """What the controller flies on, from the estimator's memory (fc.estimation.estimator.Estimator.state)."""
+    if kind == SENSE_EKF:
+        for i in range(3):
+            x_est[i] = estimate[ekf.O_P + i]
+            x_est[3 + i] = estimate[ekf.O_V + i]
+            x_est[10 + i] = estimate[ekf.K_RATE + i]
+        for i in range(4):
+            x_est[6 + i] = estimate[ekf.O_Q + i]
+    else:
+        x_est[2] = -estimate[mahony.E_H]
+        x_est[5] = -estimate[mahony.E_DH]
+        for i in range(4):
+            x_est[6 + i] = estimate[mahony.E_Q + i]
+        for i in range(3):
+            x_est[10 + i] = estimate[mahony.E_RATE + i]
+
+
+def sensing_kernel() -> Callable:
+    """The sensing step, with fc's estimators in it, compiled alone (``fc.kernels.jit.pointer_kernel``)
+    for the flight loop, which calls it through its address: so the two compile apart, and side by
+    side (``groundstation.campaign.runner.CompileAside``). A cold sensing loop took 36 s on this
+    VM, 21 s of it this step."""
+    return pointer_kernel(_sense, SENSE_SIGNATURE)
+
+
+_STAND_IN: list[Callable] = []
+
+
+@contextlib.contextmanager
+def sensing_stand_in() -> Iterator[None]:
+    """Within it, this process's sensing flights call a step that senses nothing (``_sense_nothing``)
+    in place of ``sensing_kernel``: a flight then compiles the loop, which is the same kernel
+    whichever step it is handed, without compiling the step (which
+    ``groundstation.campaign.runner.CompileAside`` has compiled aside). What such a flight returns
+    means nothing."""
+    _STAND_IN.append(pointer_kernel(_sense_nothing, SENSE_SIGNATURE))
+    try:
+        yield
+    finally:
+        _STAND_IN.pop()
+
+
+def _sense_nothing(state, vp, g_nominal, sense, frame, dt, estimate, sensed, noise, d_work, kind) -> None:
+    """``_sense``'s arguments, and nothing sensed."""
+
+
+def sensing_step() -> Callable:
+    """The step a sensing flight calls: ``sensing_kernel``'s, or within ``sensing_stand_in`` its stand-in's."""
+    return _STAND_IN[-1] if _STAND_IN else sensing_kernel()
+
+
+def sensing_compiled() -> bool:
+    """Whether numba's cache holds the sensing step (``fc.kernels.jit.pointer_cached``)."""
+    return pointer_cached(_sense)
+
+
+def sensing_scratch(sense: np.ndarray) -> int:
+    """Floats of a flight's estimator scratch: its memory, the GPS ring, the fix's wander."""
+    if sense[SENSE_ON] == 0.0:
+        return 0
+    return int(sense[SENSE_MEMORY_SIZE]) + 6 * max(int(sense[SENSE_GPS_DELAY]), 1) + 3
