@@ -117,12 +117,36 @@ def test_one_loop_flies_every_law_and_both_estimators_and_a_stand_in_step_compil
         for law in ("proposed", "nonlinear3")
         for estimator in ("ekf", "mahony")
     ]
-    loop = flight_loop(None, True)
+    loop = flight_loop(True)
     assert len(loop.signatures) == 1, loop.signatures
     # blind, the law flies on the start's estimate (level, at rest) and never sees the roll it makes
     assert blind.channel(0, "roll")["overshoot_pct"] > 100.0
     assert all(f.diverged_reason(0) is None and f.channel(0, "roll")["overshoot_pct"] < 10.0 for f in flights)
     assert flights[0].channel(0, "roll") != flights[1].channel(0, "roll")  # the estimators differ
+
+
+def test_every_guarded_law_flies_one_loop_and_a_raise_in_its_tick_is_a_trip_on_that_tick(tmp_path):
+    """A guarded law's tick is caught in its own compiled try and called through its address, as
+    the trusted law's is: two users' laws are one compiled loop; the one that raises after 1 s
+    hands the flight to the trusted law on that tick, and the other is never tripped."""
+    from test_campaign import RAISING_LAW
+
+    from fc.control.guard import Envelope
+    from sitl.batch.loop import flight_loop
+
+    (tmp_path / "gives_up.py").write_text(RAISING_LAW)
+    s = replace(load_scenario(ROOT / "scenarios" / "roll-45-step.toml"), duration=1.5)
+    v = VehicleParams()
+    rate = 4000.0
+    raised, steady = (
+        fly(s, str(law), v, [v], rate, guard=Envelope())
+        for law in (tmp_path / "gives_up.py", ROOT / "bench" / "user_proposed.py")
+    )
+    assert len(flight_loop(False, True).signatures) == 1
+    reason, at = raised.guard_trip(0)
+    assert reason.startswith("raised") and 1.0 < at <= 1.0 + 2.0 / rate
+    assert raised.diverged_reason(0) is None  # the trusted law flew on
+    assert steady.guard_trip(0) is None and steady.channel(0, "roll")["max_error"] == pytest.approx(45.0, abs=0.5)
 
 
 @pytest.mark.parametrize("estimator", ["ekf", "mahony"])

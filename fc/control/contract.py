@@ -62,6 +62,9 @@ TICK_SIGNATURE = "void(f8[:], f8[:], f8[:], f8[:], f8[:], f8, f8[:], f8[:])"
 ENGINE_TICK_SIGNATURE = TICK_SIGNATURE.replace("f8[:]", "f8[::1]")
 """The same, on the contiguous arrays of the batched engine, which calls a law through its address
 (``fc.kernels.jit.pointer_kernel``)."""
+CAUGHT_TICK_SIGNATURE = ENGINE_TICK_SIGNATURE.replace("void(", "i8(", 1)
+"""A guarded law's tick in the batched engine (``fc.control.law_loader.engine_tick(law, caught=True)``):
+the same arguments, and 1 when the tick raised (0 when it returned)."""
 DEFAULT_CLIMB_TIME_CONSTANT_S = 1.0
 
 

@@ -326,18 +326,20 @@ def _register_law(law: ControlLaw) -> None:
     _register_jitable(py_tick)
 
 
-def engine_tick(law: ControlLaw, called: bool = False) -> Callable:
+def engine_tick(law: ControlLaw, caught: bool = False) -> Callable:
     """The tick as the batched engine takes it: a plain function numba knows, which the engine
-    compiles alone and calls through its address (``fc.kernels.jit.pointer_kernel``) or, guarded,
-    compiles into its loop (a dispatcher in the engine's closure would key numba's cache by a
-    random id, so it would never be reused).
+    compiles alone and calls through its address (``fc.kernels.jit.pointer_kernel``); a function of
+    the law's own module, so numba's cache keys it by name (a dispatcher in the engine's closure
+    would key it by a random id, and it would never be reused).
 
-    ``called``: the tick as a call the engine does not inline, for a guarded law. numba's
-    try/except catches what a called function raises, not what is inlined into the try; so the
-    guard sees a raise as a trip. A function of the law's own module, so the cache keys it by name."""
+    ``caught``: for a guarded law, the tick inside a try, returning 1 when it raised and 0 when it
+    returned (``fc.control.contract.CAUGHT_TICK_SIGNATURE``): the engine's guard sees a raise as a
+    trip. numba's try/except catches what a called function raises, not what is inlined into the
+    try, so the tick is called from it (``_called_tick``)."""
     _register_law(law)
-    if called:
-        return _called_tick(law)
+    _restore_copy(law)
+    if caught:
+        return _caught_tick(law)
     py_tick = getattr(law.tick, "py_func", law.tick)
     if py_tick is not law.tick:
         # a compiled tick (the built-ins'): its module's name for it is the dispatcher, so the plain
@@ -350,20 +352,48 @@ def engine_tick(law: ControlLaw, called: bool = False) -> Callable:
     return py_tick
 
 
+def _restore_copy(law: ControlLaw) -> None:
+    """numba caches a compiled tick by its source file, which must exist where it compiles: a file
+    law's copy (``law_from_text``) removed since it was loaded, by the pruning of another process or
+    by hand, is written again from the law's text."""
+    module = sys.modules.get(getattr(law.tick, "py_func", law.tick).__module__)
+    path = getattr(module, "__file__", None)
+    if law.file_text is not None and path and not os.path.exists(path):
+        with contextlib.suppress(OSError):
+            Path(path).write_text(law.file_text, encoding="utf-8")
+
+
+_TICK_CALL = "x, sp, w, gains, memory, dt, vp, out"
+
+
 def _called_tick(law: ControlLaw) -> Callable:
+    """The law's tick as a call numba does not inline, in the law's module."""
     py_tick = getattr(law.tick, "py_func", law.tick)
     module = sys.modules[py_tick.__module__]
     name = f"_quadsitl_called_{py_tick.__name__}"
     if name not in vars(module):
-        arguments = "x, sp, w, gains, memory, dt, vp, out"
-        source = f"def {name}({arguments}):\n    {py_tick.__name__}({arguments})\n"
         if not hasattr(module, py_tick.__name__):  # an aliased built-in: call it by its alias
             setattr(module, py_tick.__name__, py_tick)
-        exec(compile(source, getattr(module, "__file__", "<law>") or "<law>", "exec"), vars(module))
+        _define(module, f"def {name}({_TICK_CALL}):\n    {py_tick.__name__}({_TICK_CALL})\n")
         from numba.extending import register_jitable
 
         register_jitable(inline="never")(vars(module)[name])
     return vars(module)[name]
+
+
+def _caught_tick(law: ControlLaw) -> Callable:
+    """``_called_tick`` inside a try, in the law's module: 1 when it raised, 0 when it returned."""
+    called = _called_tick(law)
+    module = sys.modules[called.__module__]
+    name = called.__name__.replace("_quadsitl_called_", "_quadsitl_caught_", 1)
+    if name not in vars(module):
+        body = f"try:\n        {called.__name__}({_TICK_CALL})\n    except Exception:\n        return 1\n    return 0\n"
+        _define(module, f"def {name}({_TICK_CALL}):\n    {body}")
+    return vars(module)[name]
+
+
+def _define(module, source: str) -> None:
+    exec(compile(source, getattr(module, "__file__", "<law>") or "<law>", "exec"), vars(module))
 
 
 _COMPILED: dict[int, Callable] = {}

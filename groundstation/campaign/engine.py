@@ -256,7 +256,7 @@ def fly(
         places = scenario.position_references(rate_hz)
         loop_gains = gain_array(replace(PositionGains(), **(position_gains or {})), nominal.g)
     autopilot = Autopilot(
-        engine_tick(controller.law, called=guard is not None),
+        engine_tick(controller.law, caught=guard is not None),
         controller.law.memory_size,
         controller.gain_array,
         nominal.as_array(),

@@ -383,7 +383,9 @@ def run(
                 n_workers=n,
                 threads_per_worker=1,
                 processes=True,
-                dashboard_address=None,
+                # no dashboard, but the scheduler's HTTP routes (health, metrics) still take a port:
+                # any free one, so that two campaigns at once do not warn that 8787 is in use
+                dashboard_address=":0",
                 # a worker's heartbeat that meets the scheduler already closed at the end logs an
                 # ERROR with a traceback (seen on a loaded machine) though nothing was lost; a
                 # batch's own failure comes back through its future, and is said in one line
@@ -447,9 +449,10 @@ def warm_up(campaign: Campaign) -> None:
 
     The first flight compiles what every flight shares (the loop, the sensing step, the
     estimator: about 36 s on this VM when the cache is cold); each law after it compiles only its
-    own tick (about 1 s, ``sitl.batch.loop.flight_loop``). A user's law, flown under fc's guard, is
-    compiled into a loop of its own (about 10 s). ``gcs campaign`` has had the loop and the laws
-    compiled aside (``CompileAside``) meanwhile; this then mostly loads them."""
+    own tick (about 1 s, ``sitl.batch.loop.flight_loop``). A user's law, flown under fc's guard,
+    flies the guarded loop (another kernel, which every guarded law shares) and compiles its tick
+    caught, in about a second too. ``gcs campaign`` has had the loops and the laws compiled aside
+    (``CompileAside``) meanwhile; this then mostly loads them."""
     for controller in campaign.controllers:
         for scenario in _loop_kinds(campaign):
             _warm_one(campaign, scenario, controller)
@@ -490,17 +493,23 @@ class CompileAside:
 
 
 def _compile_loop_and_laws(campaign: Campaign) -> None:
-    from fc.control.contract import ENGINE_TICK_SIGNATURE
+    from fc.control.contract import CAUGHT_TICK_SIGNATURE, ENGINE_TICK_SIGNATURE
     from fc.control.law_loader import engine_tick
     from fc.kernels.jit import pointer_kernel
 
+    guarded_or_not = {}  # a law of each loop: the guarded one and the unguarded one
+    for controller in campaign.controllers:
+        guarded_or_not.setdefault(campaign_guard(campaign.law(controller)) is None, controller)
     with sensing_stand_in():
-        for scenario in _loop_kinds(campaign):  # judged against no band floor: it would fly the estimator
-            _warm_one(campaign, scenario, campaign.controllers[0], floor=False)
+        for controller in guarded_or_not.values():
+            for scenario in _loop_kinds(campaign):  # judged against no band floor: it would fly the estimator
+                _warm_one(campaign, scenario, controller, floor=False)
     for controller in campaign.controllers:
         law = campaign.law(controller)
-        if campaign_guard(law) is None:  # a guarded law is compiled into a loop of its own
+        if campaign_guard(law) is None:
             pointer_kernel(engine_tick(law), ENGINE_TICK_SIGNATURE)
+        else:
+            pointer_kernel(engine_tick(law, caught=True), CAUGHT_TICK_SIGNATURE)
 
 
 def _loop_kinds(campaign: Campaign) -> list[Scenario]:

@@ -26,13 +26,12 @@ metrics go).
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
 
-from fc.control.contract import ENGINE_TICK_SIGNATURE
+from fc.control.contract import CAUGHT_TICK_SIGNATURE, ENGINE_TICK_SIGNATURE
 from fc.kernels.jit import pointer_kernel
 from sitl.batch.layout import CHANNELS, G_ON, GUARD_SIZE, SENSE_ON, WORK_COLS, WORK_ROWS
 from sitl.batch.loop import flight_loop
@@ -70,7 +69,8 @@ class Fleet(NamedTuple):
 
 class Autopilot(NamedTuple):
     """What flies them, as fc.control.flight_controller.FlightController does: the law's ``tick``
-    (``fc.control.contract``; a plain function numba knows, ``fc.control.law_loader.engine_tick``)
+    (``fc.control.contract``; a plain function numba knows, ``fc.control.law_loader.engine_tick``,
+    caught when guarded)
     with ``memory_size`` floats of memory and ``gains``, designed on the nominal vehicle
     ``nominal_vp``; the mixer's saturation ``policy``; the altitude carrot's ``reach``; the
     nominal ``hover_speed`` (the controller's idea of its last command before the first tick, as
@@ -116,14 +116,17 @@ def fly_batch(autopilot: Autopilot, course: Course, fleet: Fleet, sense: np.ndar
 
     Allocates what the flight loop needs and flies it: the loop (``sitl.batch.loop.flight_loop``),
     compiled without numba's reference counting (``fc.kernels.jit.njit``), the sensing step apart
-    (``sitl.batch.sensing.sensing_kernel``), and the law's tick apart
-    (``fc.kernels.jit.pointer_kernel``); both are called through their addresses."""
+    (``sitl.batch.sensing.sensing_kernel``), and the law's tick and the fallback's apart
+    (``fc.kernels.jit.pointer_kernel``); all are called through their addresses."""
     a, c, f = autopilot, course, fleet
     guarding = a.guard is not None and a.guard[G_ON] != 0.0
-    fallback_tick, fallback_gains = a.fallback if guarding and a.fallback is not None else (a.tick, a.gains)
     sensing = sense[SENSE_ON] != 0.0
-    loop = flight_loop(a.tick, sensing, fallback_tick if guarding else None, c.places.shape[0] > 0)
-    law = 0 if guarding else pointer_kernel(a.tick, ENGINE_TICK_SIGNATURE)  # a guarded loop has its ticks in it
+    loop = flight_loop(sensing, guarding, c.places.shape[0] > 0)
+    law = pointer_kernel(a.tick, CAUGHT_TICK_SIGNATURE if guarding else ENGINE_TICK_SIGNATURE)
+    fallback, fallback_gains = 0, a.gains
+    if guarding:
+        fallback_tick, fallback_gains = a.fallback
+        fallback = pointer_kernel(fallback_tick, ENGINE_TICK_SIGNATURE)
     memory_size = max(1, a.memory_size)
     flying = (
         np.ascontiguousarray(a.gains, dtype=float),
@@ -145,18 +148,14 @@ def fly_batch(autopilot: Autopilot, course: Course, fleet: Fleet, sense: np.ndar
         np.empty((6, 3)),  # C-contiguous rows of the sensors: gyro, accel, mag, GPS velocity, acceleration, fix
         np.zeros(max(1, sensing_scratch(sense))),
     )
-    with warnings.catch_warnings():
-        if guarding:
-            # numba's SSA check is pedantic about the fallback's tick inlined into a branch of the
-            # loop ("variable ... is not in scope"); the code is right (tests/test_user_controller)
-            warnings.filterwarnings("ignore", message=r".*variable .* is not in scope")  # after its ANSI bold
-        return loop(
-            law,
-            sensing_step() if sensing else 0,
-            sense,
-            flown_course,
-            (f.truth_vp, f.delay_ticks, f.air, f.noise_seeds, c.initial_state),
-            flying,
-            tuple(results),
-            scratch,
-        )
+    return loop(
+        law,
+        fallback,
+        sensing_step() if sensing else 0,
+        sense,
+        flown_course,
+        (f.truth_vp, f.delay_ticks, f.air, f.noise_seeds, c.initial_state),
+        flying,
+        tuple(results),
+        scratch,
+    )

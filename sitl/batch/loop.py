@@ -74,30 +74,30 @@ from sitl.plant import (
     motor_blend,
 )
 
-_LOOPS: dict[tuple[Callable | None, bool, Callable | None, bool], Callable] = {}
+_LOOPS: dict[tuple[bool, bool, bool], Callable] = {}
 
 
-def flight_loop(tick: Callable, sensing: bool, fallback: Callable | None = None, positioning: bool = False) -> Callable:
+def flight_loop(sensing: bool, guarding: bool = False, positioning: bool = False) -> Callable:
     """fly_batch's flight loop, with fc's estimator in it (``sensing``: the one ``sense[SENSE_ON]``
-    names, SENSE_MAHONY or SENSE_EKF) or on the truth, guarded by the law of ``fallback`` or not,
-    with fc's position loop over the law (a position scenario) or not; made once a process for each.
+    names, SENSE_MAHONY or SENSE_EKF) or on the truth, the law under fc's guard or not, with fc's
+    position loop over the law (a position scenario) or not; made once a process for each.
 
-    An unguarded loop is the same kernel for every law: it takes the law's tick as its first
-    argument, compiled alone (``fc.kernels.jit.pointer_kernel``), and calls it through its address.
-    A guarded loop has ``tick`` and ``fallback`` in it (its first argument unused): numba catches
-    what a called tick raises only when the call is compiled into the ``try``, so the guard sees a
-    raise as a trip; such a loop is compiled for each user's law (campaigns guard only those).
-    ``sensing``, ``fallback`` and ``positioning`` are constants of the compiled kernel: numba
-    prunes the estimator's branches from the ideal loop, the guard's from an unguarded one and the
-    position loop's from an attitude scenario's. numba's on-disk cache keys the loop by them (a
-    tick by its module and name: ``fc.control.law_loader`` names a file's module by its text's hash).
+    A loop is the same kernel for every law: it takes the law's tick as its first argument,
+    compiled alone (``fc.kernels.jit.pointer_kernel``), and calls it through its address. A guarded
+    loop takes the tick caught (``fc.control.law_loader.engine_tick(law, caught=True)``: it says
+    whether the tick raised, which the guard counts as a trip) and the fallback law's tick, both by
+    their addresses; so a user's law, which campaigns guard, compiles in about a second, as a
+    built-in law does, not the 10-30 s of a loop of its own. ``sensing``, ``guarding`` and
+    ``positioning`` are constants of the compiled kernel: numba prunes the estimator's branches
+    from the ideal loop, the guard's from an unguarded one and the position loop's from an
+    attitude scenario's.
 
-    The plant's, the air's and the sensors' helpers (sitl.plant, this module) are compiled once
+    The plant's, the air's and the sensors' helpers (sitl.plant, this package) are compiled once
     and called, not inlined by numba into the loop (LLVM still inlines them when it links the
     loop): the sensing loop compiled in 20 s with them inlined and in 13.5 s without, and flies as
     fast. With the law's tick out of it too, a law after the first compiles in about 1 s, not
     10-14 s (docs/benchmarks.md, "A campaign's first run")."""
-    key = (tick if fallback is not None else None, bool(sensing), fallback, bool(positioning))
+    key = (bool(sensing), bool(guarding), bool(positioning))
     if key not in _LOOPS:
         _LOOPS[key] = _flight_loop(*key)
     return _LOOPS[key]
@@ -235,14 +235,13 @@ def _delayed(queue: np.ndarray, slot: int, delay: int, command: np.ndarray, appl
     return slot
 
 
-def _flight_loop(tick: Callable | None, sensing: bool, fallback: Callable | None, positioning: bool) -> Callable:
-    guarding = fallback is not None
+def _flight_loop(sensing: bool, guarding: bool, positioning: bool) -> Callable:
     judged = len(CHANNELS) if positioning else ATTITUDE_CHANNELS
-    fallback_tick = fallback if guarding else tick
 
     @njit(refcounted=False)
     def fly_vehicles(
-        law: Callable | int,
+        law: Callable,
+        fallback: Callable | int,
         sense_step: Callable | int,
         sense: np.ndarray,
         course: tuple,
@@ -374,20 +373,14 @@ def _flight_loop(tick: Callable | None, sensing: bool, fallback: Callable | None
                         outside_s = outside_s + dt if outside != GUARD_NONE else 0.0
                         if outside != GUARD_NONE and outside_s >= guard[G_HOLD_S] - 1e-12:
                             guard_code, guard_at = outside, t + dt  # in ticks flown, as the guard's clock
-                        else:
-                            raised = False
-                            try:  # a call (engine_tick(law, called=True)): numba catches what it raises
-                                tick(xc, c, last, gains, memory, dt, nominal_vp, wrench)
-                            except Exception:  # numba binds no exception object: the code says what happened
-                                raised = True
-                            if raised:
-                                guard_code, guard_at = GUARD_RAISED, t + dt
-                            elif not math.isfinite(wrench[0] + wrench[1] + wrench[2] + wrench[3]):
-                                guard_code, guard_at = GUARD_NOT_FINITE, t + dt
+                        elif law(xc, c, last, gains, memory, dt, nominal_vp, wrench) != 0:  # it raised
+                            guard_code, guard_at = GUARD_RAISED, t + dt
+                        elif not math.isfinite(wrench[0] + wrench[1] + wrench[2] + wrench[3]):
+                            guard_code, guard_at = GUARD_NOT_FINITE, t + dt
                         if guard_code != GUARD_NONE:
-                            fallback_tick(xc, c, last, fallback_gains, memory, dt, nominal_vp, wrench)
+                            fallback(xc, c, last, fallback_gains, memory, dt, nominal_vp, wrench)
                     else:
-                        fallback_tick(xc, c, last, fallback_gains, memory, dt, nominal_vp, wrench)
+                        fallback(xc, c, last, fallback_gains, memory, dt, nominal_vp, wrench)
                 else:  # the law through its address
                     law(xc, c, last, gains, memory, dt, nominal_vp, wrench)
                 mix_into(wrench, nominal_vp, policy, command)
