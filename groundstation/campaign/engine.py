@@ -250,11 +250,6 @@ def fly(
         guard_array = np.array([1.0, guard.tilt_max_deg, guard.rate_max_dps, guard.altitude_error_max_m, guard.hold_s])
         fallback = (engine_tick(trusted.law), trusted.gain_array)
         tau = max(tau, trusted.climb_time_constant)  # as GuardedController's
-    places, loop_gains = np.zeros((0, 4)), np.zeros(1)
-    if scenario.flies_position:
-        refuse_position_without_fix(scenario, profile, estimator)
-        places = scenario.position_references(rate_hz)
-        loop_gains = gain_array(replace(PositionGains(), **(position_gains or {})), nominal.g)
     autopilot = Autopilot(
         engine_tick(controller.law, caught=guard is not None),
         controller.law.memory_size,
@@ -265,9 +260,13 @@ def fly(
         nominal.hover_rotor_speed,
         guard_array,
         fallback,
-        loop_gains,
     )
-    course = Course(setpoints, references, judge, float(rate_hz), steps, x0, places)
+    course = Course(setpoints, references, judge, float(rate_hz), steps, x0)
+    if scenario.flies_position:
+        refuse_position_without_fix(scenario, profile, estimator)
+        course = course._replace(places=scenario.position_references(rate_hz))
+        loop_gains = replace(PositionGains(), **(position_gains or {}))
+        autopilot = autopilot._replace(position_gains=gain_array(loop_gains, nominal.g))
     fleet = Fleet(truth_vp, delay_ticks, air, seeds)
     flown = fly_batch(autopilot, course, fleet, sensing(profile, rate_hz, estimator), Results(out, status, path))
     return BatchResult(out, status, int(flown), path if trace else None)
