@@ -8,7 +8,8 @@ Thrust and torque come from the rotor speeds through ``fc.model.allocation``. Ro
 to [0, rotor_max]; with ``motor_tau > 0`` they follow the command through a first-order lag,
 advanced exactly (``w += (w_cmd - w)(1 - exp(-dt/tau))``) once per step and held through the RK4
 stages. The quaternion is renormalised after every step. An optional flat ground at z = 0 stops
-the vehicle (no bounce, no slide); the paper's runs switch it off.
+the vehicle (no bounce; a slide slows by friction); the paper's runs switch it off. On the ground the vehicle
+settles level at its heading in ``SETTLING_TIME_S``, turning as its gyro sees.
 
 The plant state is the 13-element ``fc.model.signals`` state followed by the 4 rotor speeds.
 """
@@ -21,6 +22,7 @@ import numpy as np
 
 from fc.kernels.jit import njit
 from fc.model.allocation import rotor_wrench, rotor_wrench_of
+from fc.model.frames import rotation_entries
 from fc.model.signals import STATE_SIZE, hover_state
 from fc.model.vehicle import (
     P_G,
@@ -177,6 +179,37 @@ def motor_blend(vp: np.ndarray, dt: float) -> float:
     return 1.0 if tau <= 0.0 else 1.0 - math.exp(-dt / tau)
 
 
+GROUND_FRICTION = 0.5
+"""The ground's friction coefficient: a sliding vehicle slows at this many g (rubber feet on grass,
+about; a 1 m/s touchdown drift stops within 0.2 s and 10 cm)."""
+SETTLING_TIME_S = 0.05
+"""How fast a vehicle on the ground settles level on its legs (the time constant of its tilt)."""
+
+
+@njit
+def _slide(state: np.ndarray, slowing: float) -> None:
+    """Take ``slowing`` (m/s) off the horizontal velocity ``state[3:5]``, to rest at most."""
+    speed = math.hypot(state[3], state[4])
+    if speed <= slowing:
+        state[3] = 0.0
+        state[4] = 0.0
+    else:
+        state[3] *= 1.0 - slowing / speed
+        state[4] *= 1.0 - slowing / speed
+
+
+@njit
+def _settle_on_legs(state: np.ndarray, dt: float) -> None:
+    """Body rates that turn a vehicle on flat ground level at its heading, as a rotation its gyro
+    sees: ``Omega = k (e3 x g_B)`` with ``g_B = R(q)^T e3`` the down direction in the body, which
+    drives ``g_B`` to ``e3`` at ``k = 1 / SETTLING_TIME_S`` (capped for stability at ``0.5 / dt``)."""
+    _, _, _, _, _, _, r20, r21, _ = rotation_entries(state[6], state[7], state[8], state[9])
+    k = min(1.0 / SETTLING_TIME_S, 0.5 / dt)
+    state[10] = -k * r21
+    state[11] = k * r20
+    state[12] = 0.0
+
+
 @njit(export="i8(f8[:], f8[:], f8[:], f8, i8, b1)")
 def advance(state: np.ndarray, command: np.ndarray, vp: np.ndarray, dt: float, steps: int, ground: bool) -> int:
     """Advance the plant state (17, in place) by ``steps`` steps of ``dt`` under a rotor command;
@@ -222,18 +255,23 @@ def advance_blended(
             finite &= math.isfinite(x[i])
         if not finite:
             return event | EVENT_NOT_FINITE
+        standing = ground and state[2] >= 0.0 and state[3] == 0.0 and state[4] == 0.0
+        n, e = state[0], state[1]
         for i in range(STATE_SIZE):
             state[i] = x[i]
         if ground and x[2] >= 0.0:
-            # Flat ground at z = 0: no penetration, no bounce, no slide, no spin.
+            # Flat ground at z = 0: no penetration, no bounce, no spin; a slide slows by friction
+            # (stopped within a step, it read as thousands of m/s^2 to the accelerometer); the
+            # vehicle settles on its legs, level at its heading (zeroing the rates alone let the
+            # rotors' torque turn it a little each step: an uneven rotor tilted it 0.1 deg a second
+            # on the ground, and a vehicle that touched down tilted sat tilted)
             state[2] = 0.0
             if x[5] > 0.0:
                 state[5] = 0.0
-            state[3] = 0.0
-            state[4] = 0.0
-            state[10] = 0.0
-            state[11] = 0.0
-            state[12] = 0.0
+            _slide(state, GROUND_FRICTION * vp[P_G] * dt)
+            if standing:  # where it stood, not where one step's tilted thrust moved it
+                state[0], state[1] = n, e
+            _settle_on_legs(state, dt)
             event |= EVENT_GROUND_CONTACT
     return event
 

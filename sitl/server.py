@@ -41,8 +41,6 @@ LOCKSTEP_FLAG = 1  # HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
-IMPACT_MPS = 0.05
-"""A touchdown that stops more than this (m/s) within a frame is a shock the accelerometer reads."""
 BATTERY_RATE_HZ = 10.0
 """BATTERY_STATUS on the plant link, as a power module reports."""
 
@@ -96,19 +94,21 @@ class PlantServer:
         self.pending: deque[np.ndarray] = deque([np.zeros(4)] * profile.actuator_latency_frames)
         self.frame = 0
         self.stop = False
-        self.impact = np.zeros(3)  # the ground's shock of the last frame, for the next IMU sample
+        self.ground_accel: np.ndarray | None = None  # the last frame's mean acceleration, when it touched the ground
         self.wind = Wind(seed)  # SIM_WIND_*, as fc sends them (sitl.wind)
         self._windy = False
 
     def frame_messages(self, time_usec: int) -> tuple:
         x = self.plant.body
-        accel = body_derivative(x, self.plant.rotor_speeds, self.vp)[3:6]
-        if self.plant.ground and x[2] >= 0.0 and accel[2] > 0.0:
-            accel = np.zeros(3)  # resting on the ground: the ground pushes back
-        # a touchdown: the ground took the vehicle's velocity away during the last frame, and an
-        # accelerometer feels that as the frame's mean acceleration (a shock a real IMU reads)
-        accel = accel + self.impact
-        self.impact = np.zeros(3)
+        if self.ground_accel is not None:
+            # the ground acted during the last frame (a touchdown's shock, the friction of a slide,
+            # or holding it at rest): the accelerometer reads the frame's mean acceleration, as a real
+            # IMU's delta velocity does; the forces of the rotors alone would miss what the ground did
+            accel, self.ground_accel = self.ground_accel, None
+        else:
+            accel = body_derivative(x, self.plant.rotor_speeds, self.vp)[3:6]
+            if self.plant.ground and x[2] >= 0.0 and accel[2] > 0.0:
+                accel = np.zeros(3)  # resting on the ground: the ground pushes back
         s = self.sensors.measure(x, accel)
         s, x = self.sensor_faults.apply(self.frame * self.frame_dt, s, x)
         odometry = mavlink.MAVLink_odometry_message(
@@ -207,9 +207,7 @@ class PlantServer:
             self._windy = not self.wind.calm
         event = self.plant.step(self.command, self.steps)
         if event & EVENT_GROUND_CONTACT:
-            stopped = self.plant.body[3:6] - before  # what the ground took (0 while it rests)
-            if np.abs(stopped).max() > IMPACT_MPS:
-                self.impact = stopped / self.frame_dt
+            self.ground_accel = (self.plant.body[3:6] - before) / self.frame_dt
         self.battery.step(self.plant.rotor_speeds, self.vehicle.kM, self.frame_dt)
         self.frame += 1
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from fc.model.frames import quat_to_euler, quat_to_rotation
+from fc.model.frames import euler_to_quat, quat_to_euler, quat_to_rotation
 from fc.model.signals import hover_state
 from fc.model.vehicle import VehicleParams
 from sitl.plant import EVENT_GROUND_CONTACT, EVENT_ROTOR_JUMP, Plant, rk4_step
@@ -135,6 +135,43 @@ def test_ground_holds_a_resting_vehicle_and_reports_contact(vehicle):
     plant, events = _fly_open_loop(vehicle, [0.0] * 4, 1.0, state=hover_state(0.0), ground=True)
     assert plant.body[2] == 0.0 and plant.body[5] == 0.0
     assert events & EVENT_GROUND_CONTACT
+
+
+def test_a_vehicle_on_the_ground_stays_level_and_put_under_uneven_rotors_and_settles_level_after_a_tilted_landing(
+    vehicle,
+):
+    w = vehicle.hover_rotor_speed
+    uneven = [0.9 * w, 0.88 * w, 0.9 * w, 0.92 * w]  # below its weight, with roll and yaw torque
+    # 2 s idling: zeroing the rates alone let each step's torque turn it 0.1 deg a second (0.2 deg here)
+    plant, events = _fly_open_loop(vehicle, uneven, 2.0, state=hover_state(0.0), ground=True)
+    assert events & EVENT_GROUND_CONTACT
+    roll, pitch, yaw = np.degrees(quat_to_euler(plant.body[6:10]))
+    assert max(abs(roll), abs(pitch), abs(yaw)) < 0.01
+    assert plant.body[0] == 0.0 and plant.body[1] == 0.0 and plant.body[2] == 0.0
+    # touching down at 8 deg of roll and 5 of pitch, heading 30 deg: level at 30 deg a second later,
+    # turned by body rates (a gyro sees it), not put there
+    start = hover_state(0.05)
+    start[6:10] = euler_to_quat(math.radians(8.0), math.radians(5.0), math.radians(30.0))
+    start[5] = 1.0
+    plant, _ = _fly_open_loop(vehicle, uneven, 0.06, state=start, ground=True)
+    assert plant.body[2] == 0.0 and plant.body[10] < -1.0 and plant.body[11] < -0.5  # rolling and pitching back
+    plant, _ = _fly_open_loop(vehicle, uneven, 1.0, state=start, ground=True)
+    roll, pitch, yaw = np.degrees(quat_to_euler(plant.body[6:10]))
+    assert abs(roll) < 0.01 and abs(pitch) < 0.01
+    assert yaw == pytest.approx(30.0, abs=0.5)  # it yawed a little in the air
+
+
+def test_a_vehicle_touching_down_with_a_drift_slides_to_rest_at_half_a_g(vehicle):
+    start = hover_state(0.0)
+    start[3] = 3.0  # 3 m/s north, on the ground, rotors off
+    # dv/dt = -a - c v: friction a = 0.5 g and the paper's drag c = k_tx / m (Eq. 4)
+    a, c = 0.5 * vehicle.g, vehicle.ktx / vehicle.m
+    plant, _ = _fly_open_loop(vehicle, [0.0] * 4, 0.3, state=start, ground=True)
+    assert plant.body[3] == pytest.approx((3.0 + a / c) * math.exp(-c * 0.3) - a / c, abs=2e-3)  # not stopped at once
+    stop = math.log(1.0 + 3.0 * c / a) / c
+    plant, _ = _fly_open_loop(vehicle, [0.0] * 4, stop + 0.01, state=start, ground=True)
+    assert plant.body[3] == 0.0
+    assert plant.body[0] == pytest.approx((3.0 - a * stop) / c, abs=0.01)  # the integral of v to rest
 
 
 @pytest.mark.parametrize("ground", [True, False])
