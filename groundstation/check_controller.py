@@ -4,7 +4,7 @@
 2. in the batched engine of campaigns (``sitl.batch``), at the same rates: the same arithmetic,
    so their metrics must agree to 1e-9;
 3. fc's autopilot in process (``gcs sim --profile ideal``: the guard, the modes, 250 Hz) and
-4. ``fc --lockstep --profile ideal --controller LAW`` over MAVLink, flown by ``gcs fly``: the
+4. ``fc --lockstep --gcs-sync 0.02 --profile ideal --controller LAW`` over MAVLink, flown by ``gcs fly``: the
    same flight through sockets, so the commanded channels must agree to 1 %, as
    ``tests/test_sim_profile.py`` holds the paper's laws to, or to what the MAVLink path can
    resolve where that is more: it judges the flight against the targets the vehicle reports,
@@ -66,6 +66,8 @@ TARGET_PERIOD_S = {
 }
 """How precisely the MAVLink path knows when a channel's reference moved (the module docstring)."""
 FC_TIMEOUT_S = 240.0
+GCS_SYNC_S = 0.02
+"""fc waits for gcs fly every this much vehicle time: a setpoint period (gcs fly sends 50 a second)."""
 UNTIMED_BUDGET_MS = 1000.0
 """GRD_BUDGET_MS of both fc paths: the check compares the law's flights, not how long its ticks took."""
 
@@ -180,6 +182,9 @@ def fly_over_mavlink(spec: str, scenario_text: str, params: str | None = None) -
     runs them; both processes are stopped whatever happens."""
     port = _free_udp_port()
     fc_cmd = [sys.executable, "-m", "fc.cli", "--udp", str(port), "--lockstep", "--profile", "ideal"]
+    # paced by gcs fly (it answers TIMESYNC): on a loaded host a free lockstep vehicle outran its
+    # heartbeats into the ground-station failsafe
+    fc_cmd += ["--gcs-sync", str(GCS_SYNC_S)]
     fc_cmd += ["--controller", str(spec), *(["--params", params] if params else [])]
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "scenario.toml"

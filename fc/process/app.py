@@ -40,10 +40,13 @@ hold; past it a loop falls behind for good and the pair cannot keep time (use --
 PLANT_POLL_S = 0.1
 """Lockstep: how long fc waits on its links before it looks at the plant process again."""
 PLANT_WAIT_S = 10.0
+"""How long fc waits for the first frame from the plant (or, with --gcs-sync, for a ground
+station's answer) before it gives up."""
+GCS_SYNC_RETRY_S = 0.5
+"""--gcs-sync asks again this often (wall time) until a ground station answers."""
 PLANT_SETTINGS_S = 2.0
 """The plant's parameters go out again this often (vehicle time) while any is set."""
 PLANT_DEFAULTS = tuple(BY_NAME[name].default for name in PLANT_PARAMETERS)
-"""How long fc waits for the first frame from the plant before it gives up."""
 GCS_DATAGRAMS_PER_WAIT = 4
 SPIN_S = 5e-4
 """The real-time loop spins (no select) for the last 0.5 ms before a tick: select wakes up late."""
@@ -378,12 +381,18 @@ class FlightControllerProcess:
         and go no further until a ground station echoes it. Whatever it sends before the echo is
         applied at exactly this vehicle time, so the same script gives the same flight."""
         token = round(self.vehicle_time * 1e9)
-        self.gcs.send(mavlink.MAVLink_timesync_message(0, token))
-        deadline = time.monotonic() + PLANT_WAIT_S
+        request = mavlink.MAVLink_timesync_message(0, token)
+        self.gcs.send(request)
+        asked = time.monotonic()
+        deadline = asked + PLANT_WAIT_S
         while not self.stop:
             if not wait_readable([self.gcs.sock], 0.1, spin=LOCKSTEP_SPIN_S):
-                if time.monotonic() > deadline:
+                now = time.monotonic()
+                if now > deadline:
                     raise FcError(f"--gcs-sync: no ground station answered TIMESYNC for {PLANT_WAIT_S:g} s")
+                if now - asked >= GCS_SYNC_RETRY_S:  # UDP: the request or its answer may be lost, or
+                    self.gcs.send(request)  # nobody was listening yet
+                    asked = now
                 continue
             echoed = False
             for msg in self._link_messages(self.gcs):  # what came with the echo is applied now too, not lost

@@ -63,6 +63,7 @@ class Vehicle:
         if signing_key is not None:  # sign what we send; take only what is signed with the same key
             self.conn.setup_signing(signing_key, sign_outgoing=True)
         self.statustexts: list[str] = []
+        self._timesync_requests: list[int] = []  # the vehicle's stamps, answered by answer_timesync
         self._refusals: dict[int, str] = {}  # command -> the reason the vehicle last gave for refusing it
         self.recording: list | None = None  # (unix time, message) in and out, once record() is called
         self._last_heartbeat = 0.0
@@ -84,6 +85,7 @@ class Vehicle:
         end = time.monotonic() + timeout
         booting_since = None
         while time.monotonic() < end:
+            self.answer_timesync()
             self.keepalive()
             m = self.receive(0.5)
             if m is None:
@@ -146,10 +148,21 @@ class Vehicle:
             if self.vehicle_time is not None:
                 self._last_heartbeat_vehicle = self.vehicle_time
 
+    def answer_timesync(self) -> None:
+        """Answer the vehicle's TIMESYNC requests (MAVLink's time synchronisation, as MAVProxy and
+        MAVSDK answer them: our clock, its stamp). Answered when we come back to read, not when
+        read: `fc --lockstep --gcs-sync S` waits for the answer and applies what came before it at
+        the request's vehicle time, so what a caller sends on reading the telemetry that came with
+        the request lands at that time, and a script flies the same flight twice."""
+        for stamp in self._timesync_requests:
+            self.mav.timesync_send(time.time_ns(), stamp)
+        self._timesync_requests.clear()
+
     def pump(self, seconds: float, kind: str | None = None, condition=None):
         """Receive for up to ``seconds``; return the first ``kind`` message meeting ``condition``."""
         end = time.monotonic() + seconds
         while time.monotonic() < end:
+            self.answer_timesync()
             self.keepalive()
             m = self.receive(min(0.2, max(end - time.monotonic(), 0.01)))
             if m is None:
@@ -190,6 +203,8 @@ class Vehicle:
             self.keepalive()
         elif kind == "HEARTBEAT" and is_vehicle_heartbeat(m):
             self.vehicle_heartbeat = m
+        elif kind == "TIMESYNC" and m.tc1 == 0:
+            self._timesync_requests.append(m.ts1)
         elif kind == "STATUSTEXT":
             if m.id and m.chunk_seq > 0 and self.statustexts:  # MAVLink 2 chunks: one text again
                 self.statustexts[-1] += m.text

@@ -54,6 +54,7 @@ class SimulatedVehicle(Vehicle):
         self.core = core
         self.conn = _Connection(core)
         self.statustexts: list[str] = []
+        self._timesync_requests: list[int] = []
         self._refusals: dict[int, str] = {}
         self.recording: list | None = None
         self.vehicle_time: float | None = None

@@ -115,6 +115,7 @@ def watch(v: Vehicle, seconds: float | None = None) -> int:
             while time.monotonic() < end and not stop.is_set():
                 tick_end = time.monotonic() + 1.0 / REFRESH_HZ
                 while (left := tick_end - time.monotonic()) > 0 and not stop.is_set():
+                    v.answer_timesync()
                     v.keepalive()
                     m = v.receive(left)
                     if m is not None:
