@@ -21,9 +21,10 @@
 6. ``--only first-run`` (not part of the default run): campaigns/fc-realistic.toml with numba's
    kernel cache emptied, then warm, ``--pairs`` times: the share of a first run spent compiling
    (target, issue 25: at most a third). It empties this checkout's kernel cache.
-7. ``--only cold-sensing`` (not part of the default run): ``--campaign-flights`` at 2 kHz on the
-   truth and on fc's realistic sensing, each from numba's cache emptied, then warm: realistic over
-   ideal end to end, as issue 25's user measured it (target: at least half). It empties the cache.
+7. ``--only cold-sensing`` (not part of the default run): ``--campaign-flights`` at each of
+   ``--rates`` (fc's 250 Hz over 1 kHz, 1 kHz, 2 kHz) on the truth and on fc's realistic sensing,
+   each from numba's cache emptied, then warm: realistic over ideal end to end, as issue 25's user
+   measured it (target: at least half, at any control rate). It empties the cache.
 
 Targets (issue 10): 2 M vehicle-steps/s per core in the engine, 1.5 M per core end to end;
 (issue 16) a user's law as heavy as the proposed one at 80 % of the built-in's speed or more;
@@ -57,6 +58,8 @@ SCENARIO = ROOT / "scenarios" / "roll-45-step.toml"
 POSITION_SCENARIO = ROOT / "scenarios" / "north-10m-step.toml"
 USER_LAW = ROOT / "bench" / "user_proposed.py"
 WIND_MPS = 5.0
+PAPER_GAINS_MIN_HZ = 1540.0
+"""The paper's k2 = 4 flies the yaw axis from this control rate up (PAPER_NOTES section 3)."""
 REPEATS = 5
 """The engine's figure is the median of this many runs: this VM's speed wanders by +-20 % from
 one minute to the next."""
@@ -152,10 +155,19 @@ gust_mps = 6.0
 """
 
 
-def campaign_rate(samples: int, workers: int, rate: float = 4000.0, profile: str = "ideal") -> tuple[float, float, int]:
+def campaign_rate(
+    samples: int, workers: int, rate: float = 4000.0, profile: str = "ideal", plant_rate: float | None = None
+) -> tuple[float, float, int]:
+    """Vehicle-steps per second per worker of ``gcs campaign`` on the bench campaign, its wall time
+    and its vehicle-steps. Under 1.5 kHz of control it flies fc's real-time gains (the paper's are
+    unstable there, PAPER_NOTES section 3), over a ``plant_rate`` plant when one is given."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.toml"
         top = f'rate_hz = {rate:g}\nprofile = "{profile}"'  # before the first table, where the keys are the campaign's
+        if plant_rate is not None:
+            top += f"\nplant_rate_hz = {plant_rate:g}"
+        if rate < PAPER_GAINS_MIN_HZ:
+            top += '\ngain_set = "realtime"'
         path.write_text(CAMPAIGN.format(scenario=SCENARIO, samples=samples).replace("rate_hz = 4000", top))
         start = time.perf_counter()
         cmd = [sys.executable, "-m", "groundstation.cli", "campaign", str(path), "--out", str(Path(tmp) / "out")]
@@ -216,26 +228,40 @@ def first_run_pair(workers: int) -> tuple[float, float]:
     return walls[0], walls[1]
 
 
-def report_cold_end_to_end(flights: int, workers: int) -> None:
-    """Issue 25, as its user tried it: the same campaign at 2 kHz on the truth (ideal) and on fc's
-    realistic sensing, each from numba's cache emptied, then each again warm: vehicle-steps per
-    second per worker, and realistic over ideal, cold and warm."""
+def report_cold_end_to_end(flights: int, workers: int, rates: list[tuple[float, float | None]]) -> None:
+    """Issue 25, as its user tried it: the same campaign at each control (and plant) rate on the
+    truth (ideal) and on fc's realistic sensing, each from numba's cache emptied, then each again
+    warm: vehicle-steps per second per worker, and realistic over ideal, cold and warm."""
     import shutil
 
     from fc.kernels import jit
 
-    print(f"\n{flights:,} flights at 2 kHz, {workers} workers: ideal and realistic, numba's cache emptied, then warm")
-    print("| numba's cache | ideal | realistic | realistic / ideal |")
-    print("| --- | --- | --- | --- |")
-    for cold in (True, False):
-        rates = {}
-        for profile in ("ideal", "realistic"):
-            if cold:
-                shutil.rmtree(jit.cache_root("jit"), ignore_errors=True)
-            rates[profile] = campaign_rate(flights, workers, 2000.0, profile)
-        ideal, real = rates["ideal"], rates["realistic"]
-        print(f"| {'emptied' if cold else 'warm'} | {ideal[0] / 1e6:.2f} M per worker ({ideal[1]:.1f} s) |"
-              f" {real[0] / 1e6:.2f} M ({real[1]:.1f} s) | {real[0] / ideal[0]:.2f}x |", flush=True)  # fmt: skip
+    print(f"\n{flights:,} flights, {workers} workers: ideal and realistic, numba's cache emptied, then warm")
+    print("| control / plant rate | numba's cache | ideal | realistic | realistic / ideal |")
+    print("| --- | --- | --- | --- | --- |")
+    for rate, plant_rate in rates:
+        for cold in (True, False):
+            figures = {}
+            for profile in ("ideal", "realistic"):
+                if cold:
+                    shutil.rmtree(jit.cache_root("jit"), ignore_errors=True)
+                figures[profile] = campaign_rate(flights, workers, rate, profile, plant_rate)
+            ideal, real = figures["ideal"], figures["realistic"]
+            print(f"| {rate:g} / {plant_rate or rate:g} Hz | {'emptied' if cold else 'warm'} |"
+                  f" {ideal[0] / 1e6:.2f} M per worker ({ideal[1]:.1f} s) |"
+                  f" {real[0] / 1e6:.2f} M ({real[1]:.1f} s) | {real[0] / ideal[0]:.2f}x |", flush=True)  # fmt: skip
+
+
+def _rates(text: str) -> list[tuple[float, float | None]]:
+    """``250/1000,1000,2000`` -> [(250, 1000), (1000, None), (2000, None)]: control / plant rates."""
+    out = []
+    for item in text.split(","):
+        control, _, plant = item.strip().partition("/")
+        try:
+            out.append((float(control), float(plant) if plant else None))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{item!r}: want CONTROL or CONTROL/PLANT in Hz, as 250/1000") from None
+    return out
 
 
 def report_first_run(pairs: int, workers: int) -> None:
@@ -270,16 +296,23 @@ def main() -> None:
         help="run one part alone: position (part 5), sensing (fc's realistic profile against the truth at"
         " 250 Hz-4 kHz, and a 2 kHz campaign end to end: issue 25), first-run (fc-realistic.toml with numba's"
         " kernel cache emptied, then warm, --pairs times: its compiling's share; it empties this checkout's"
-        " kernel cache), cold-sensing (--campaign-flights at 2 kHz on the truth and on fc's realistic sensing,"
-        " each from numba's cache emptied, then warm: realistic over ideal end to end; it empties the cache)",
+        " kernel cache), cold-sensing (--campaign-flights at each of --rates on the truth and on fc's realistic"
+        " sensing, each from numba's cache emptied, then warm: realistic over ideal end to end; it empties the cache)",
     )
     parser.add_argument("--pairs", type=int, default=2, help="first-run: cold and warm pairs (default 2)")
+    parser.add_argument(
+        "--rates",
+        type=_rates,
+        default=_rates("250/1000,1000,2000"),
+        help="cold-sensing: control rates, each with its plant's after a slash (default 250/1000,1000,2000:"
+        " fc's, 1 kHz, and the paper's gains at 2 kHz; under 1.5 kHz fc's real-time gains fly)",
+    )
     args = parser.parse_args()
     if args.only == "first-run":
         report_first_run(args.pairs, args.workers)
         return
     if args.only == "cold-sensing":
-        report_cold_end_to_end(args.campaign_flights, args.workers)
+        report_cold_end_to_end(args.campaign_flights, args.workers, args.rates)
         return
     if args.only == "sensing":
         print("the proposed law, 20 ms motor lag, 5 m/s wind (the campaign: level 0.2, Dryden turbulence, a gust)")
