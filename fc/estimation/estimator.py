@@ -21,10 +21,10 @@ ESTIMATOR_NAMES = {"mahony": EST_MAHONY, "ekf": EST_EKF}
 """The estimators by name (a profile's or a campaign's ``estimator`` key) and EST_TYPE value."""
 
 EVENT_TEXT = {
-    ekf.EV_BAD_IMU: "EKF: IMU sample not finite, flying on the last good one",
-    ekf.EV_BAD_MAG: "EKF: compass sample not finite, ignored",
-    ekf.EV_BAD_BARO: "EKF: baro sample not finite, ignored",
-    ekf.EV_BAD_GPS: "EKF: GPS sample not finite, ignored",
+    ekf.EV_BAD_IMU: "EKF: IMU sample not finite or far out of range, flying on the last good one",
+    ekf.EV_BAD_MAG: "EKF: compass sample not finite or out of range, ignored",
+    ekf.EV_BAD_BARO: "EKF: baro sample not finite or out of range, ignored",
+    ekf.EV_BAD_GPS: "EKF: GPS sample not finite or out of range, ignored",
     ekf.EV_GPS_START: "EKF: GPS aiding started",
     ekf.EV_GPS_LOST: "EKF: GPS lost, attitude from the accelerometer",
     ekf.EV_GPS_GLITCH: "EKF: GPS Glitch, position rejected",
