@@ -144,8 +144,8 @@ def _cmd_status(args: argparse.Namespace) -> int:
         print(json.dumps(state))
     else:
 
-        def f(v, unit):
-            return "?" if v is None else f"{v:.1f}{unit}"
+        def f(v, unit):  # -0.04 reads as 0.0, not -0.0
+            return "?" if v is None else f"{round(v, 1) + 0.0:.1f}{unit}"
 
         print(
             f"{state['mode']}, {'ARMED' if state['armed'] else 'disarmed'}, altitude {f(state['altitude_m'], ' m')}"
