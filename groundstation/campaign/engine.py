@@ -19,9 +19,6 @@ from fc.control.envelope import CLIMB_RATE_MAX_MPS, carrot_reach
 from fc.control.guard import Envelope
 from fc.control.law_loader import engine_tick
 from fc.control.mixer import SATURATION_POLICIES
-from fc.estimation import ekf, mahony
-from fc.estimation.ekf import SETTLE_S
-from fc.estimation.estimator import EST_EKF, ESTIMATOR_NAMES, SensorFigures, configured_ekf
 from fc.model.signals import hover_state
 from fc.model.vehicle import VehicleParams
 from fc.navigation.position_control import PositionGains, gain_array
@@ -37,28 +34,11 @@ from sitl.batch.layout import (
     GUARD_REASONS,
     JUDGE_SIZE,
     METRICS,
-    SENSE_BARO_DT,
-    SENSE_BARO_EVERY,
-    SENSE_BARO_NOISE,
-    SENSE_EKF,
-    SENSE_GPS_DELAY,
-    SENSE_GPS_EVERY,
-    SENSE_GPS_NOISE,
-    SENSE_GPS_WANDER,
-    SENSE_GPS_WANDER_A,
-    SENSE_IMU,
-    SENSE_IMU_EVERY,
-    SENSE_MAHONY,
-    SENSE_MEMORY,
-    SENSE_MEMORY_SIZE,
-    SENSE_ON,
-    SENSE_SETTLE_TICKS,
-    SENSE_SIZE,
     STATUS_SIZE,
 )
+from sitl.batch.sensing import sense_array
 from sitl.lockstep import substeps
 from sitl.plant import PLANT_STATE_SIZE
-from sitl.sensors import FIELD_ALTITUDE_MSL_M, IMU_SIZE, imu_figures
 
 
 def channel_judging(
@@ -139,60 +119,9 @@ def fallback_controller(nominal: VehicleParams, rate_hz: float):
 
 
 def sensing(profile_name: str, rate_hz: float, estimator: str = "ekf") -> np.ndarray:
-    """The engine's sensors for a timing profile and fc's ``estimator`` (``ekf`` or ``mahony``,
-    fc's EST_TYPE): none for a profile that flies on the truth.
-
-    The estimator runs every control tick on sensors sampled every tick (an IMU read at the loop
-    rate, as real ones are at 1-8 kHz), their noise the profile's, drawn at its IMU rate and held
-    between (band-limited, as an IMU's low-pass filter makes it; the estimator told the noise
-    density that is), the baro and GPS at the profile's own rates, the fix as late as
-    the profile says (in whole ticks) and wandering as sitl's, and one second
-    (fc.estimation.ekf.SETTLE_S) of the start hover before the flight begins, as fc has on the
-    ground before it arms. The profile's motor lag and latency are not applied: they are the
-    campaign's own uncertainties."""
-    if estimator not in ESTIMATOR_NAMES:
-        raise ValueError(f"unknown estimator '{estimator}'; choose one of {', '.join(ESTIMATOR_NAMES)}")
-    profile = load_profile(profile_name)
-    if profile.truth_to_controller:
-        return np.zeros(SENSE_SIZE)
-    gps_every = max(1, round(rate_hz / profile.gps_rate_hz)) if profile.gps_rate_hz > 0 else 0
-    delay_ticks = round(profile.gps_delay_s * rate_hz)
-    kind = SENSE_EKF if ESTIMATOR_NAMES[estimator] == EST_EKF else SENSE_MAHONY
-    # the estimator as fc would make it for an IMU read every tick, the baro at the origin: the
-    # held noise integrates over a second as white noise of sqrt(rate / IMU rate) times the
-    # profile's figure a tick would; the magnetometer's last sample of a filter step is fused,
-    # and it carries the profile's figure
-    scale = math.sqrt(rate_hz / profile.imu_rate_hz)
-    figures = replace(
-        SensorFigures.of(profile),
-        imu_rate_hz=rate_hz,
-        gyro_noise=profile.gyro_noise * scale,
-        accel_noise=profile.accel_noise * scale,
-        gps_delay_s=delay_ticks / rate_hz,
-    )
-    if kind == SENSE_EKF:
-        memory = configured_ekf(figures, VehicleParams().g)
-        memory[ekf.K_H0], memory[ekf.K_HAS_H0] = FIELD_ALTITUDE_MSL_M, 1.0  # h is altitude, as fc's on the ground
-        memory[ekf.K_BARO_N] = ekf.BARO_ORIGIN_SAMPLES
-    else:
-        memory = np.zeros(mahony.ESTIMATOR_SIZE)
-        memory[mahony.E_Q], memory[mahony.E_H0], memory[mahony.E_HAS_H0] = 1.0, FIELD_ALTITUDE_MSL_M, 1.0
-    sense = np.zeros(SENSE_SIZE + memory.size)
-    sense[SENSE_ON] = kind
-    sense[SENSE_IMU : SENSE_IMU + IMU_SIZE] = imu_figures(profile)
-    sense[SENSE_IMU_EVERY] = max(1, round(rate_hz / profile.imu_rate_hz))
-    sense[SENSE_BARO_NOISE] = profile.baro_noise_m
-    sense[SENSE_BARO_EVERY] = max(1, round(rate_hz / profile.baro_rate_hz))
-    sense[SENSE_GPS_EVERY] = gps_every
-    sense[SENSE_GPS_NOISE] = profile.gps_velocity_noise
-    sense[SENSE_BARO_DT] = sense[SENSE_BARO_EVERY] / rate_hz
-    sense[SENSE_SETTLE_TICKS] = round(SETTLE_S * rate_hz)
-    sense[SENSE_GPS_WANDER] = profile.gps_position_noise
-    sense[SENSE_GPS_WANDER_A] = math.exp(-gps_every / rate_hz / profile.gps_position_tau) if gps_every else 0.0
-    sense[SENSE_GPS_DELAY] = delay_ticks
-    sense[SENSE_MEMORY_SIZE] = memory.size
-    sense[SENSE_MEMORY:] = memory
-    return sense
+    """The engine's sensors for the timing profile ``profile_name`` and fc's ``estimator``
+    (``sitl.batch.sensing.sense_array``)."""
+    return sense_array(load_profile(profile_name), rate_hz, estimator)
 
 
 def fly(
