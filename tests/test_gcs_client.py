@@ -8,8 +8,6 @@ from pathlib import Path
 import pytest
 from gcs_script import fc_process, free_udp_port
 
-from groundstation.check_controller import WIRE_TOLERANCE, wire_allowance
-
 ROLL_STEP = Path(__file__).resolve().parents[1] / "scenarios" / "roll-45-step.toml"
 
 TIMEOUT = 120
@@ -47,17 +45,17 @@ def test_demo_flies_a_first_flight_and_the_commands_report_the_vehicles_answers(
         assert altitude == pytest.approx(1.5, abs=0.1) and roll == pytest.approx(20.0, abs=2.0)
 
 
-def test_gcs_fly_answers_timesync_so_fc_gcs_sync_waits_for_it_and_two_flights_agree_within_the_wire_tolerance():
+def test_gcs_fly_answers_timesync_so_fc_gcs_sync_flies_the_same_scenario_twice_to_the_bit():
     # fc stops at every barrier until gcs fly answers (unanswered for 10 s, fc exits and gcs fly fails);
-    # the answer follows what gcs fly sent on the telemetry before it, so the setpoints land at the
-    # vehicle times they answer. Not to the bit: gcs fly arms and takes off on wall-clock waits.
+    # while fc asks, gcs fly reads each stretch up to its barrier and what it sends goes out with the
+    # answer, so every command and setpoint lands at the same vehicle time whatever the wall clock did
     reports = []
     for _ in range(2):
-        with fc_process("--lockstep", "--gcs-sync", "0.02", "--profile", "ideal") as (proc, port):
+        with fc_process("--lockstep", "--gcs-sync", "0.02", "--profile", "realistic", "--seed", "3") as (proc, port):
             out = gcs("fly", str(ROLL_STEP), "--json", "--connect", f"udpin:127.0.0.1:{port}")
             assert out.returncode == 0, out.stderr
             assert proc.poll() is None  # still flying: every barrier was answered
-        reports.append(json.loads(out.stdout)["channels"])
-    for metric in ("iae", "settling_time", "max_error"):  # the commanded channel, as check-controller holds it
-        a, b = reports[0]["roll"][metric], reports[1]["roll"][metric]
-        assert a > 0.0 and b == pytest.approx(a, rel=WIRE_TOLERANCE, abs=wire_allowance("roll", metric, 45.0)), metric
+        reports.append(json.loads(out.stdout))
+    assert reports[0]["channels"]["roll"]["iae"] > 1.0  # it flew the step
+    assert reports[0]["channels"] == reports[1]["channels"]
+    assert reports[0]["events"] == reports[1]["events"]

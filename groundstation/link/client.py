@@ -27,6 +27,9 @@ RECEIVE_BUFFER_BYTES = 4 << 20
 COMMAND_ATTEMPTS = 3
 """COMMAND_LONG is sent again (confirmation + 1) when its ACK does not come, as the MAVLink
 command protocol says: on UDP either may be lost."""
+PACED_S = 0.5
+"""A vehicle that asked for TIMESYNC within this (wall time) is waiting for our answers (fc --gcs-sync
+asks again every 0.5 s while it waits), so what we send is held for the next answer."""
 RESULTS = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed", 5: "in progress"}
 
 
@@ -64,6 +67,10 @@ class Vehicle:
             self.conn.setup_signing(signing_key, sign_outgoing=True)
         self.statustexts: list[str] = []
         self._timesync_requests: list[int] = []  # the vehicle's stamps, answered by answer_timesync
+        self._held: list[bytes] = []  # what we sent while paced, out with the next answer
+        self._paced_until = -math.inf  # wall time: till then the vehicle waits for our answers
+        self._write = self.conn.write
+        self.conn.write = self._send_or_hold  # pymavlink writes every packet through it
         self._refusals: dict[int, str] = {}  # command -> the reason the vehicle last gave for refusing it
         self.recording: list | None = None  # (unix time, message) in and out, once record() is called
         self._last_heartbeat = 0.0
@@ -150,13 +157,33 @@ class Vehicle:
 
     def answer_timesync(self) -> None:
         """Answer the vehicle's TIMESYNC requests (MAVLink's time synchronisation, as MAVProxy and
-        MAVSDK answer them: our clock, its stamp). Answered when we come back to read, not when
-        read: `fc --lockstep --gcs-sync S` waits for the answer and applies what came before it at
-        the request's vehicle time, so what a caller sends on reading the telemetry that came with
-        the request lands at that time, and a script flies the same flight twice."""
+        MAVSDK answer them: our clock, its stamp), when we come back to read, not on reading one.
+
+        A vehicle that asks (`fc --lockstep --gcs-sync S`) stops until it is answered and applies
+        what came before the answer at the request's vehicle time. So while it asks, what we send
+        is held and goes out just before the answer: every command and setpoint lands at a barrier,
+        whatever the wall clock did, and the same script flies the same flight. When it has not
+        asked for PACED_S, packets go out as they are sent again."""
+        if not self._timesync_requests:
+            if self._held and time.monotonic() >= self._paced_until:
+                self._release()
+            return
+        self._release()
         for stamp in self._timesync_requests:
-            self.mav.timesync_send(time.time_ns(), stamp)
+            self._write(self.mav.timesync_encode(time.time_ns(), stamp).pack(self.mav))
         self._timesync_requests.clear()
+
+    def _send_or_hold(self, buf: bytes) -> None:
+        if time.monotonic() < self._paced_until:
+            self._held.append(buf)
+            return
+        self._release()
+        self._write(buf)
+
+    def _release(self) -> None:
+        for buf in self._held:
+            self._write(buf)
+        self._held.clear()
 
     def pump(self, seconds: float, kind: str | None = None, condition=None):
         """Receive for up to ``seconds``; return the first ``kind`` message meeting ``condition``."""
@@ -183,10 +210,17 @@ class Vehicle:
 
     def latest(self, kind: str, timeout: float = 2.0):
         """The newest ``kind`` message: the next one, then whatever is already queued behind it,
-        so that a caller paced by the vehicle's clock does not fall behind it."""
+        so that a caller paced by the vehicle's clock does not fall behind it. A vehicle that waits
+        for our TIMESYNC answers (``answer_timesync``) is read up to its next request, the end of
+        the stretch it flies between two: what was queued would depend on the wall clock."""
         m = self.pump(timeout, kind)
         while m is not None:
-            queued = self.receive(None)
+            if time.monotonic() < self._paced_until:
+                if self._timesync_requests:
+                    break
+                queued = self.receive(PACED_S)
+            else:
+                queued = self.receive(None)
             if queued is None:
                 break
             self._take(queued)
@@ -205,6 +239,7 @@ class Vehicle:
             self.vehicle_heartbeat = m
         elif kind == "TIMESYNC" and m.tc1 == 0:
             self._timesync_requests.append(m.ts1)
+            self._paced_until = time.monotonic() + PACED_S
         elif kind == "STATUSTEXT":
             if m.id and m.chunk_seq > 0 and self.statustexts:  # MAVLink 2 chunks: one text again
                 self.statustexts[-1] += m.text

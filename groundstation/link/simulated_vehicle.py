@@ -54,7 +54,9 @@ class SimulatedVehicle(Vehicle):
         self.core = core
         self.conn = _Connection(core)
         self.statustexts: list[str] = []
-        self._timesync_requests: list[int] = []
+        self._timesync_requests: list[int] = []  # never asked in memory: nothing is held
+        self._held: list[bytes] = []
+        self._paced_until = -1e9
         self._refusals: dict[int, str] = {}
         self.recording: list | None = None
         self.vehicle_time: float | None = None
