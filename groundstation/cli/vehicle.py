@@ -31,7 +31,7 @@ def add_commands(sub) -> None:
         p = sub.add_parser(
             name,
             help=help_text,
-            description=help_text.capitalize() + ".",
+            description=help_text[0].upper() + help_text[1:] + ".",  # capitalize() would lower MAVLink, GUIDED
             epilog=VEHICLE_EPILOG,
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
@@ -104,6 +104,11 @@ def add_commands(sub) -> None:
         "fly",
         "fly a scenario file over MAVLink (arm, take off, GUIDED setpoints, land) and print its metrics",
         _cmd_fly,
+    )
+    p.description += (
+        "\n\nAgainst `fc --lockstep --gcs-sync 0.02` the same scenario flies the same flight every time, to\n"
+        "the bit (fc waits for our answer to its TIMESYNC every 20 ms of its time); against a free\n"
+        "`fc --lockstep` or in real time the setpoints land a frame or two apart from run to run."
     )
     p.add_argument(
         "scenario",
