@@ -128,7 +128,7 @@ class Commands:
                 self._ack(c, TEMPORARILY_REJECTED, "land: not armed", t)
             else:
                 if self.mode != LAND:
-                    self._set_mode(LAND, t)
+                    self.set_mode(LAND, t)
                 self._ack(c, ACCEPTED)
         elif c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             msgid = whole_number(p[0])
@@ -186,11 +186,11 @@ class Commands:
             last = max((s.t for s in (self.attitude_target, self.altitude_target) if s is not None), default=-math.inf)
             if t - last > self.params["FS_SP_TIMEOUT"]:  # as PX4: no OFFBOARD without a setpoint stream
                 return DENIED, "OFFBOARD refused: stream setpoints first (none within FS_SP_TIMEOUT)"
-            self._set_mode(mode, t, keep_setpoints=True)
+            self.set_mode(mode, t, keep_setpoints=True)
         elif mode != self.mode or request.hold != self.hold_label:
-            self._set_mode(mode, t, hold_label=request.hold)
+            self.set_mode(mode, t, hold_label=request.hold)
         if request.text:  # how it is flown, said once here (an ACCEPTED ack's text would say it again)
-            self._event(request.text)
+            self.event(request.text)
         return ACCEPTED, ""
 
     def _takeoff(self, altitude: float, t: float) -> tuple[int, str]:
@@ -201,14 +201,14 @@ class Commands:
             return DENIED, f"takeoff refused: {outside or f'altitude {altitude:g} m is not above the ground'}"
         if self.dialect.name == "px4":  # PX4's takeoff climbs, then holds (AUTO.LOITER): no setpoints fly
             if self.position_known():
-                self._set_mode(LOITER, t)
+                self.set_mode(LOITER, t)
             else:
-                self._set_mode(ALT_HOLD, t, hold_label=True)
+                self.set_mode(ALT_HOLD, t, hold_label=True)
         elif self.mode not in SETPOINT_MODES:  # ArduCopter's: GUIDED, which flies setpoints at once
-            self._set_mode(GUIDED, t)
+            self.set_mode(GUIDED, t)
         self.climb = (self.altitude(), float(altitude), t)
         self.altitude_target = None
-        self._event(f"takeoff to {altitude:g} m")
+        self.event(f"takeoff to {altitude:g} m")
         return ACCEPTED, ""
 
     def _name_of(self, msgid: int) -> str | None:

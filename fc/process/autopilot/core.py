@@ -4,7 +4,9 @@ It takes decoded MAVLink messages and sensor frames, and gives back the messages
 each tick, the rotor command of the one ``FlightController.tick`` that also flies in process.
 Time is vehicle time in seconds since boot, given by the caller (the plant's clock in lockstep,
 the wall clock in real time), so every timeout counts vehicle time. Its parts are mixins, one
-module each: commands, setpoints, parameters, streams (telemetry out), failsafes.
+module each: commands, setpoints, parameters, streams (telemetry out); the failsafes are a part
+with their own memory (``self.failsafes``), which reads the vehicle through the autopilot's
+queries and acts through its calls (``set_mode``, ``event``, ``disarm``).
 """
 
 from __future__ import annotations
@@ -80,7 +82,7 @@ def plausible_state(x: np.ndarray) -> bool:
     )
 
 
-class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Failsafes):
+class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams):
     def __init__(
         self,
         params: ParamTable,
@@ -106,10 +108,7 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
         self.gps_fix_t = -math.inf
         self.battery: BatteryReading | None = None  # the plant's power module (fc.process.power)
         self.battery_t = -math.inf
-        self.battery_low_since: float | None = None  # below a BATT_LOW_* threshold since then
-        self.battery_failsafe = False  # fired: once per flight, as ArduPilot's
         self.last_sensor_t: float | None = None
-        self.sensors_silent_from: float | None = None  # the last frame before a silence that fired
         self.gcs_heartbeat_t: float | None = None
         self.attitude_target: AttitudeTarget | None = None
         self.altitude_target: AltitudeTarget | None = None
@@ -117,13 +116,11 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
         self.vertical = ""  # what commands the vertical axis in a setpoint mode (fc.process.autopilot.setpoints)
         self.thrust_climb: tuple[float, float] | None = None  # (altitude target, time) of a climb-rate thrust
         self.thrust_command: float | None = None  # a direct collective thrust (N), this tick
-        self.fence_breached = False
         self.hold_label = False  # ALT_HOLD as a hold (PX4's AUTO.LOITER; fc.process.dialects)
         self.hold_altitude = 0.0
         self.hold_yaw = 0.0
         self.climb: tuple[float, float, float] | None = None  # (start h, target h, start t) of a takeoff
         self.land_start: tuple[float, float] | None = None  # (start h, start t)
-        self.touchdown_since: float | None = None
         self.setpoint = np.zeros(SETPOINT_SIZE)
         self.command = np.zeros(4)
         self.health = LoopHealth(params["FC_RATE_HZ"])
@@ -132,12 +129,13 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
         self.outbox: list = []  # to every link: events (STATUSTEXT), HOME_POSITION at arming
         self.replies: list = []  # to the link whose message is being handled: acks, parameters
         self._statustext_id = 0
-        self.refusals = Refusals(say=lambda text: self._event(text, mavlink.MAV_SEVERITY_WARNING))
+        self.refusals = Refusals(say=lambda text: self.event(text, mavlink.MAV_SEVERITY_WARNING))
         self.guard = GuardState()  # a user's law's trips (fc.control.guard), across parameter changes
         self._link_counts: dict[int, tuple[int, int, int]] = {}  # each link's bad, unsigned, all datagrams
         self.gcs_datagrams = 0  # datagrams read on the ground-station links (NAMED_VALUE_INT GCS_RX)
         self.param_list_t = -math.inf  # when the last full parameter list went out
         self.boot_wall = time.time()
+        self.failsafes = Failsafes(self)
         self.fc = self._flight_controller(params.values)
         self.missions = MissionStore()
         self._navigation_init()
@@ -244,7 +242,7 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
             frame.gyro, frame.accel, frame.mag, frame.baro_alt, frame.dt, frame.gps_velocity, position
         )
         for text, warning in self.estimator.drain_events():
-            self._event(text, mavlink.MAV_SEVERITY_WARNING if warning else mavlink.MAV_SEVERITY_INFO)
+            self.event(text, mavlink.MAV_SEVERITY_WARNING if warning else mavlink.MAV_SEVERITY_INFO)
         events = self.estimator.last_events
         if events & (POSITION_RESET | POSITION_REGAINED):
             after = self.estimator.north_east
@@ -287,11 +285,11 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
             ident = self._statustext_id if len(chunks) > 1 else 0
             self.outbox.append(mavlink.MAVLink_statustext_message(severity, chunk.encode(), ident, seq))
 
-    def _event(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
+    def event(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         self.log(text)
         self.statustext(severity, text)
 
-    def _set_mode(
+    def set_mode(
         self, mode: int, t: float, why: str = "", keep_setpoints: bool = False, hold_label: bool = False
     ) -> None:
         """Fly ``mode`` from here. ``keep_setpoints``: the setpoints streamed before the switch fly at
@@ -310,8 +308,8 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
         self.vertical = ""
         self.thrust_climb = None
         self.land_start = (self.hold_altitude, t) if mode == LAND else None
-        self.touchdown_since = None
-        self._event(
+        self.failsafes.mode_changed()
+        self.event(
             f"mode {MODE_NAMES[mode]}" + (f": {why}" if why else ""),
             mavlink.MAV_SEVERITY_WARNING if why else mavlink.MAV_SEVERITY_INFO,
         )
@@ -342,8 +340,8 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
         self.armed = True
         self.home = self.here()[0:2]
         self.outbox.append(self._build("HOME_POSITION", t))  # home is set at arming, as PX4 and ArduPilot say
-        self._set_mode(self.mode, t)
-        self._event("armed" + (" (forced)" if force else ""))
+        self.set_mode(self.mode, t)
+        self.event("armed" + (" (forced)" if force else ""))
         return ACCEPTED, ""
 
     def disarm(self, t: float, force: bool = False, why: str = "") -> tuple[int, str]:
@@ -353,12 +351,12 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
             return DENIED, "refusing to disarm in the air (force with param2 = 21196)"
         self.armed = False
         self.command = np.zeros(4)
-        self._event("disarmed" + (f": {why}" if why else ""))
+        self.event("disarmed" + (f": {why}" if why else ""))
         return ACCEPTED, ""
 
     def tick(self, t: float) -> np.ndarray:
         """One control period: failsafes, the setpoint of the mode, the controller; rotor speeds."""
-        self._failsafes(t)
+        self.failsafes.check(t)
         self.refusals.flush(t)
         if self.missions.upload is not None:
             self.outbox.extend(self.missions.service(t))
@@ -374,7 +372,7 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
             self.log(text)
             self.statustext(mavlink.MAV_SEVERITY_CRITICAL, text)
         if self.land_start is not None:  # LAND, or the landing of RTL and of a mission
-            self._touchdown(t)
+            self.failsafes.touchdown(t)
         return self.command
 
     def handle(self, msg, t: float, dialect: Dialect | None = None) -> None:
@@ -410,7 +408,7 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams, Fai
 
     def _mission_events(self, t: float = 0.0) -> None:
         for text in self.missions.events:
-            self._event(text)
+            self.event(text)
         for text in self.missions.refused:
             self.refusals.refuse("RJ_MISSION", text, t)
         self.missions.events, self.missions.refused = [], []

@@ -1,8 +1,12 @@
-"""Failsafes: silent setpoints, a silent ground station, silent sensors; touchdown in LAND."""
+"""Failsafes: silent setpoints, a silent ground station, silent sensors, a low battery, the fence;
+touchdown in LAND. A part of the autopilot with its own memory (what fired, since when): it reads
+the vehicle through the autopilot's queries and acts through its calls (set a mode, say an event,
+disarm)."""
 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -12,25 +16,44 @@ from fc.process.autopilot.base import (
 )
 from fc.process.modes import ALT_HOLD, LAND, RTL, SETPOINT_MODES
 
+if TYPE_CHECKING:
+    from fc.process.autopilot.core import Autopilot
+    from fc.process.params import ParamTable
+
 
 class Failsafes:
-    """A part of ``Autopilot`` (fc.process.autopilot.core), on its state."""
+    """The failsafes of ``autopilot`` (fc.process.autopilot.core), checked every tick (``check``)."""
 
-    def _failsafes(self, t: float) -> None:
+    def __init__(self, autopilot: Autopilot) -> None:
+        self.ap = autopilot
+        self.battery_low_since: float | None = None  # below a BATT_LOW_* threshold since then
+        self.battery_fired = False  # once per flight, as ArduPilot's
+        self.sensors_silent_from: float | None = None  # the last frame before a silence that fired
+        self.fence_breached = False
+        self.touchdown_since: float | None = None  # landing: on the ground and still since then
+
+    @property
+    def params(self) -> ParamTable:
+        """The autopilot's parameters (FS_*, BATT_*, FENCE_*), as they are now."""
+        return self.ap.params
+
+    def check(self, t: float) -> None:
+        """Every failsafe, at vehicle time ``t``."""
+        ap = self.ap
         self._sensor_failsafe(t)
         self._fence_failsafe(t)
         self._battery_failsafe(t)
-        if self.armed and self.mode in SETPOINT_MODES and self.setpoint_stream_seen:
-            last = max(s.t for s in (self.attitude_target, self.altitude_target) if s is not None)
+        if ap.armed and ap.mode in SETPOINT_MODES and ap.setpoint_stream_seen:
+            last = max(s.t for s in (ap.attitude_target, ap.altitude_target) if s is not None)
             if t - last > self.params["FS_SP_TIMEOUT"]:
-                self._set_mode(ALT_HOLD, t, f"failsafe: setpoints silent for {self.params['FS_SP_TIMEOUT']:g} s")
+                ap.set_mode(ALT_HOLD, t, f"failsafe: setpoints silent for {self.params['FS_SP_TIMEOUT']:g} s")
         action = int(self.params["FS_GCS_ENABLE"])
         if (
             action
-            and self.armed
-            and self.mode not in (LAND, RTL)
-            and self.gcs_heartbeat_t is not None
-            and t - self.gcs_heartbeat_t > self.params["FS_GCS_TIMEOUT"]
+            and ap.armed
+            and ap.mode not in (LAND, RTL)
+            and ap.gcs_heartbeat_t is not None
+            and t - ap.gcs_heartbeat_t > self.params["FS_GCS_TIMEOUT"]
         ):
             self._failsafe_action(action == 1, t, f"failsafe: no GCS heartbeat for {self.params['FS_GCS_TIMEOUT']:g} s")
 
@@ -39,11 +62,12 @@ class Failsafes:
         below BATT_LOW_MAH (0: that check off), for BATT_LOW_TIMER seconds on end while armed (a
         sag under a climb is not a low battery): said as a CRITICAL STATUSTEXT, and BATT_FS_LOW_ACT
         1 lands. Once per flight, as ArduPilot's."""
-        b = self.battery_now(t)
-        if not self.armed or b is None:
+        ap = self.ap
+        b = ap.battery_now(t)
+        if not ap.armed or b is None:
             self.battery_low_since = None
-            if not self.armed:
-                self.battery_failsafe = False
+            if not ap.armed:
+                self.battery_fired = False
             return
         volt, mah = self.params["BATT_LOW_VOLT"], self.params["BATT_LOW_MAH"]
         capacity = self.params["BATT_CAPACITY"]
@@ -54,12 +78,12 @@ class Failsafes:
             return
         if self.battery_low_since is None:
             self.battery_low_since = t
-        if self.battery_failsafe or t - self.battery_low_since < self.params["BATT_LOW_TIMER"]:
+        if self.battery_fired or t - self.battery_low_since < self.params["BATT_LOW_TIMER"]:
             return
-        self.battery_failsafe = True
-        self._event(f"battery low: {b.voltage_v:.2f} V, {max(left, 0.0):.0f} mAh left", mavlink.MAV_SEVERITY_CRITICAL)
+        self.battery_fired = True
+        ap.event(f"battery low: {b.voltage_v:.2f} V, {max(left, 0.0):.0f} mAh left", mavlink.MAV_SEVERITY_CRITICAL)
         action = int(self.params["BATT_FS_LOW_ACT"])
-        if action and self.mode not in (LAND, RTL):
+        if action and ap.mode not in (LAND, RTL):
             self._failsafe_action(action == 2, t, "failsafe: battery low (BATT_FS_LOW_ACT)")
 
     def _fence_failsafe(self, t: float) -> None:
@@ -68,61 +92,65 @@ class Failsafes:
         Targets beyond the fence are refused before they fly, so a breach comes from thrust the
         script flies itself, an attitude stream, an overshoot or the wind. Said again when the
         vehicle is back inside."""
-        if not self.armed:
+        ap = self.ap
+        if not ap.armed:
             self.fence_breached = False
             return
         why = self.fence_breach()
         if why and not self.fence_breached:
             self.fence_breached = True
-            self._event(f"fence breach: {why}", mavlink.MAV_SEVERITY_CRITICAL)
+            ap.event(f"fence breach: {why}", mavlink.MAV_SEVERITY_CRITICAL)
             action = int(self.params["FENCE_ACTION"])
-            if action != 0 and self.mode not in (LAND, RTL):
+            if action != 0 and ap.mode not in (LAND, RTL):
                 self._failsafe_action(action == 1, t, "fence breach (FENCE_ACTION)")
         elif not why and self.fence_breached:
             self.fence_breached = False
-            self._event("back inside the fence")
+            ap.event("back inside the fence")
 
     def fence_breach(self) -> str | None:
         """How the vehicle is outside the fence now, or None."""
         fence = self.params["FENCE_ALT_MAX"]
-        north, east, altitude = self.here()  # one look at the estimate for both fences
+        north, east, altitude = self.ap.here()  # one look at the estimate for both fences
         if altitude > fence:
             return f"altitude {altitude:.1f} m above FENCE_ALT_MAX {fence:g} m"
-        if self.position_known():
-            away = math.hypot(north - self.home[0], east - self.home[1])
+        if self.ap.position_known():
+            away = math.hypot(north - self.ap.home[0], east - self.ap.home[1])
             if away > self.params["FENCE_RADIUS"]:
                 return f"{away:.0f} m from home, beyond FENCE_RADIUS {self.params['FENCE_RADIUS']:g} m"
         return None
 
     def _failsafe_action(self, rtl: bool, t: float, why: str) -> None:
         """RTL when asked for and the position is known (ArduPilot's RTL-or-LAND), else LAND."""
-        if rtl and self.position_known():
-            self._set_mode(RTL, t, why)
-        else:
-            self._set_mode(LAND, t, why)
+        self.ap.set_mode(RTL if rtl and self.ap.position_known() else LAND, t, why)
 
     def _sensor_failsafe(self, t: float) -> None:
         """Sensor frames silent for FS_SENS_TIMEOUT: CRITICAL, and LAND if armed (on the last
         estimate, which is all there is); said again when frames return. Vehicle time: in
         lockstep a silent plant stops the clock, so this fires only in real time."""
-        if self.last_sensor_t is None:
+        ap = self.ap
+        if ap.last_sensor_t is None:
             return
-        silent = t - self.last_sensor_t > self.params["FS_SENS_TIMEOUT"]
+        silent = t - ap.last_sensor_t > self.params["FS_SENS_TIMEOUT"]
         if silent and self.sensors_silent_from is None:
-            self.sensors_silent_from = self.last_sensor_t
+            self.sensors_silent_from = ap.last_sensor_t
             timeout = self.params["FS_SENS_TIMEOUT"]
-            self._event(f"no sensor data for {timeout:g} s", mavlink.MAV_SEVERITY_CRITICAL)
-            if self.armed and self.mode != LAND:
-                self._set_mode(LAND, t, f"failsafe: sensors silent for {timeout:g} s")
+            ap.event(f"no sensor data for {timeout:g} s", mavlink.MAV_SEVERITY_CRITICAL)
+            if ap.armed and ap.mode != LAND:
+                ap.set_mode(LAND, t, f"failsafe: sensors silent for {timeout:g} s")
         elif not silent and self.sensors_silent_from is not None:
-            self._event(f"sensor data back after {self.last_sensor_t - self.sensors_silent_from:.2f} s of silence")
+            ap.event(f"sensor data back after {ap.last_sensor_t - self.sensors_silent_from:.2f} s of silence")
             self.sensors_silent_from = None
 
-    def _touchdown(self, t: float) -> None:
-        if self.altitude() < ON_GROUND_ALTITUDE_M and abs(self.climb_rate()) < 0.2:
+    def mode_changed(self) -> None:
+        """A new mode: a landing's touchdown is timed afresh."""
+        self.touchdown_since = None
+
+    def touchdown(self, t: float) -> None:
+        """Landing: on the ground (below ON_GROUND_ALTITUDE_M, still) for TOUCHDOWN_S disarms."""
+        if self.ap.altitude() < ON_GROUND_ALTITUDE_M and abs(self.ap.climb_rate()) < 0.2:
             if self.touchdown_since is None:
                 self.touchdown_since = t
             elif t - self.touchdown_since >= TOUCHDOWN_S:
-                self.disarm(t, why="landed")
+                self.ap.disarm(t, why="landed")
         else:
             self.touchdown_since = None

@@ -147,7 +147,7 @@ class Navigation:
             return
         dt = 1.0 / self.rate_hz
         if target.moving and t - target.t > target.expires_s:  # ArduCopter's GUID_TIMEOUT: a silent velocity stops
-            self._event(f"GUIDED: no new velocity target for {target.expires_s:g} s (GUID_TIMEOUT): stopping")
+            self.event(f"GUIDED: no new velocity target for {target.expires_s:g} s (GUID_TIMEOUT): stopping")
             self.horizontal_target = None
             self.nav.hold(self.altitude(), None, t)
             target = self.nav.target
@@ -179,7 +179,7 @@ class Navigation:
 
     def _nav_events(self, t: float) -> None:
         for text in self.nav.events:
-            self._event(text)
+            self.event(text)
         self.nav.events = []
         for seq in self.nav.reached:
             self.outbox.append(mavlink.MAVLink_mission_item_reached_message(seq))
@@ -229,7 +229,7 @@ class Navigation:
             return DENIED, f"{what} refused: {why}"
         mode = LOITER if self.dialect.name == "px4" else GUIDED
         if self.mode != mode:
-            self._set_mode(mode, t)
+            self.set_mode(mode, t)
         self.horizontal_target = None
         self.attitude_target = None
         self.altitude_target = None
@@ -240,7 +240,7 @@ class Navigation:
         yaw = math.radians(yaw_deg) if math.isfinite(yaw_deg) and self.dialect.name == "px4" else None
         speed = speed if math.isfinite(speed) and speed > 0 else None
         self.nav.go_to((north, east), altitude, t, speed, yaw)
-        self._event(f"{what}: to {north:.1f} m N, {east:.1f} m E, {altitude:.1f} m up")
+        self.event(f"{what}: to {north:.1f} m N, {east:.1f} m E, {altitude:.1f} m up")
         return ACCEPTED, ""
 
     def return_command(self, t: float) -> tuple[int, str]:
@@ -250,14 +250,14 @@ class Navigation:
         if why:
             return DENIED, f"RTL refused: {why}; use LAND"
         if self.mode != RTL:
-            self._set_mode(RTL, t)
+            self.set_mode(RTL, t)
         return ACCEPTED, ""
 
     def change_speed_command(self, speed: float) -> tuple[int, str]:
         if not (math.isfinite(speed) and 0.0 < speed <= self.params["MPC_XY_VEL_MAX"]):
             return DENIED, f"change speed: {speed:g} m/s is not within (0, MPC_XY_VEL_MAX]"
         self.nav.set_speed(speed)
-        self._event(f"speed {speed:g} m/s")
+        self.event(f"speed {speed:g} m/s")
         return ACCEPTED, ""
 
     def condition_yaw_command(self, angle: float, rate: float, direction: float, relative: float) -> tuple[int, str]:

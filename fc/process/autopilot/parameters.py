@@ -60,7 +60,7 @@ class ParameterProtocol:
             self.apply_params()
             if rearm and self.guard.tripped and self.guarded is not None:
                 self.guarded.rearm()  # the user's memory restarts from zero
-                self._event(f"guard: {self.params.law.name} re-armed, its memory restarted")
+                self.event(f"guard: {self.params.law.name} re-armed, its memory restarted")
             self.log(f"parameter {name} = {self.params[name]:g}")
         self.outbox.append(self._param_value(name))  # to every link: each GCS sees the new value
 

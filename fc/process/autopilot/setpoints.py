@@ -243,7 +243,7 @@ class Setpoints:
         source = self._vertical_source(t)
         if source != self.vertical:
             if source in VERTICAL_TEXT and (self.vertical or source != "hold"):  # when it changes, or starts streamed
-                self._event(f"vertical axis: {VERTICAL_TEXT[source]}")
+                self.event(f"vertical axis: {VERTICAL_TEXT[source]}")
             if source == "climb":
                 alt = self.altitude_target
                 self.thrust_climb = (alt.h if alt is not None and alt.h is not None else self.hold_altitude, t)
@@ -293,7 +293,7 @@ class Setpoints:
                 self.hold_altitude = target
                 if self.nav.target is not None and self.nav.target.altitude is not None:
                     self.nav.target.altitude = target  # the hold goes on up there
-                self._event(f"takeoff complete at {target:g} m")
+                self.event(f"takeoff complete at {target:g} m")
                 sp[10] = target
             else:
                 sp[10], sp[11] = h, speed

@@ -104,7 +104,7 @@ class Streams:
                 healthy |= mavlink.MAV_SYS_STATUS_AHRS
             # the altitude fence is a sensor in MAVLink's sense: MAVProxy says "fence breach" unless healthy
             sensors |= mavlink.MAV_SYS_STATUS_GEOFENCE
-            if self.fence_breach() is None:
+            if self.failsafes.fence_breach() is None:
                 healthy |= mavlink.MAV_SYS_STATUS_GEOFENCE
             if self.profile.gps_rate_hz > 0:  # MAVSDK's "global position ok" reads this bit
                 sensors |= mavlink.MAV_SYS_STATUS_SENSOR_GPS
@@ -117,7 +117,7 @@ class Streams:
             battery = self.battery_now(t)
             if battery is not None:  # the plant's power module: a battery sensor, healthy while it reports
                 sensors |= mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
-                if not self.battery_failsafe:
+                if not self.failsafes.battery_fired:
                     healthy |= mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
             volts, amps, remaining = sys_status_battery(battery)  # "no battery" without a reading
             # errors_comm: datagrams that were not MAVLink for us; errors_count1: every refused input;
