@@ -156,8 +156,8 @@ class Vehicle:
                 self._last_heartbeat_vehicle = self.vehicle_time
 
     def answer_timesync(self) -> None:
-        """Answer the vehicle's TIMESYNC requests (MAVLink's time synchronisation, as MAVProxy and
-        MAVSDK answer them: our clock, its stamp), when we come back to read, not on reading one.
+        """Answer the vehicle's TIMESYNC requests (MAVLink's time synchronisation: our clock, its
+        stamp), when we come back to read, not on reading one.
 
         A vehicle that asks (`fc --lockstep --gcs-sync S`) stops until it is answered and applies
         what came before the answer at the request's vehicle time. So while it asks, what we send
