@@ -45,6 +45,7 @@ import numpy as np
 
 from fc.control.controllers import make_controller
 from fc.control.flight_controller import FlightController
+from fc.control.gains import GainError
 from fc.model.signals import hover_state
 from fc.model.vehicle import VehicleParams
 from groundstation.campaign.engine import fly
@@ -58,8 +59,6 @@ SCENARIO = ROOT / "scenarios" / "roll-45-step.toml"
 POSITION_SCENARIO = ROOT / "scenarios" / "north-10m-step.toml"
 USER_LAW = ROOT / "bench" / "user_proposed.py"
 WIND_MPS = 5.0
-PAPER_GAINS_MIN_HZ = 1540.0
-"""The paper's k2 = 4 flies the yaw axis from this control rate up (PAPER_NOTES section 3)."""
 REPEATS = 5
 """The engine's figure is the median of this many runs: this VM's speed wanders by +-20 % from
 one minute to the next."""
@@ -155,18 +154,28 @@ gust_mps = 6.0
 """
 
 
+def _paper_gains_fly(rate: float) -> bool:
+    """Whether the proposed law's paper gains are stable sampled at ``rate`` (fc.control.gains)."""
+    try:
+        make_controller("proposed", VehicleParams(), rate).check_rate(rate)
+    except GainError:
+        return False
+    return True
+
+
 def campaign_rate(
     samples: int, workers: int, rate: float = 4000.0, profile: str = "ideal", plant_rate: float | None = None
 ) -> tuple[float, float, int]:
     """Vehicle-steps per second per worker of ``gcs campaign`` on the bench campaign, its wall time
-    and its vehicle-steps. Under 1.5 kHz of control it flies fc's real-time gains (the paper's are
-    unstable there, PAPER_NOTES section 3), over a ``plant_rate`` plant when one is given."""
+    and its vehicle-steps. Where the paper's gains cannot fly the rate (fc.control.gains refuses
+    them: under 1.54 kHz, PAPER_NOTES section 3) it flies fc's real-time gains; over a
+    ``plant_rate`` plant when one is given."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.toml"
         top = f'rate_hz = {rate:g}\nprofile = "{profile}"'  # before the first table, where the keys are the campaign's
         if plant_rate is not None:
             top += f"\nplant_rate_hz = {plant_rate:g}"
-        if rate < PAPER_GAINS_MIN_HZ:
+        if not _paper_gains_fly(rate):
             top += '\ngain_set = "realtime"'
         path.write_text(CAMPAIGN.format(scenario=SCENARIO, samples=samples).replace("rate_hz = 4000", top))
         start = time.perf_counter()

@@ -190,12 +190,9 @@ SETTLING_TIME_S = 0.05
 def _slide(state: np.ndarray, slowing: float) -> None:
     """Take ``slowing`` (m/s) off the horizontal velocity ``state[3:5]``, to rest at most."""
     speed = math.hypot(state[3], state[4])
-    if speed <= slowing:
-        state[3] = 0.0
-        state[4] = 0.0
-    else:
-        state[3] *= 1.0 - slowing / speed
-        state[4] *= 1.0 - slowing / speed
+    kept = max(0.0, 1.0 - slowing / speed) if speed > 0.0 else 0.0
+    state[3] *= kept
+    state[4] *= kept
 
 
 @njit

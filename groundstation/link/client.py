@@ -165,7 +165,7 @@ class Vehicle:
         whatever the wall clock did, and the same script flies the same flight. When it has not
         asked for PACED_S, packets go out as they are sent again."""
         if not self._timesync_requests:
-            if self._held and time.monotonic() >= self._paced_until:
+            if self._held and not self._paced():
                 self._release()
             return
         self._release()
@@ -173,8 +173,12 @@ class Vehicle:
             self._write(self.mav.timesync_encode(time.time_ns(), stamp).pack(self.mav))
         self._timesync_requests.clear()
 
+    def _paced(self) -> bool:
+        """Whether the vehicle asked for TIMESYNC within PACED_S: it waits for our answers."""
+        return time.monotonic() < self._paced_until
+
     def _send_or_hold(self, buf: bytes) -> None:
-        if time.monotonic() < self._paced_until:
+        if self._paced():
             self._held.append(buf)
             return
         self._release()
@@ -215,7 +219,7 @@ class Vehicle:
         the stretch it flies between two: what was queued would depend on the wall clock."""
         m = self.pump(timeout, kind)
         while m is not None:
-            if time.monotonic() < self._paced_until:
+            if self._paced():
                 if self._timesync_requests:
                     break
                 queued = self.receive(PACED_S)
