@@ -106,7 +106,7 @@ class InProcessVehicle:
             between_frames(self)
         if self.gcs is not None:
             self.service_gcs()
-        out = ap.telemetry(self.t)
+        out = ap.streams.due(self.t)
         out.extend(ap.replies)  # one link here: the answers and the events go the same way
         out.extend(ap.outbox)
         ap.replies = []

@@ -89,7 +89,7 @@ def _stream(thrust, q=LEVEL, mask=ATTITUDE_AND_THRUST):
 def _heartbeat_mode(v, dialect: str) -> str:
     """The autopilot's heartbeat in ``dialect``, packed and parsed again, named by pymavlink."""
     packer = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-    (msg,) = mavlink.MAVLink(None).parse_buffer(v.autopilot.heartbeat(DIALECTS[dialect]).pack(packer))
+    (msg,) = mavlink.MAVLink(None).parse_buffer(v.autopilot.streams.heartbeat(DIALECTS[dialect]).pack(packer))
     assert msg.autopilot == DIALECTS[dialect].autopilot
     return mavutil.mode_string_v10(msg)
 

@@ -182,6 +182,6 @@ def test_a_gain_set_in_flight_keeps_the_laws_memory_and_a_rearm_restarts_it():
     assert list(ap.guarded.user.memory) == [0.1, -0.2, 0.3, 0.05]
     ap.guard.tripped = True
     msg = mavlink.MAVLink_param_set_message(1, 1, b"GRD_REARM", 1.0, mavlink.MAV_PARAM_TYPE_REAL32)
-    ap._on_param_set(msg, 1.0)
+    ap.handle(msg, 1.0)
     assert not ap.guard.tripped and list(ap.guarded.user.memory) == [0.0, 0.0, 0.0, 0.0]
     assert ap.params["GRD_REARM"] == 0.0

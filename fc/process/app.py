@@ -282,13 +282,14 @@ class FlightControllerProcess:
 
     def _telemetry(self) -> None:
         self._plant_settings()
-        messages = self.autopilot.telemetry(self.vehicle_time)
+        streams = self.autopilot.streams
+        messages = streams.due(self.vehicle_time)
         if not messages:
             return
         for link, dialect in self.links:
             out = messages
             if dialect is not self.gcs_dialect:  # the same streams; the heartbeat in the link's dialect
-                out = [self.autopilot.heartbeat(dialect) if m.get_type() == "HEARTBEAT" else m for m in messages]
+                out = [streams.heartbeat(dialect) if m.get_type() == "HEARTBEAT" else m for m in messages]
             link.send(*out)
 
     # ---- loops -----------------------------------------------------------------------------

@@ -14,8 +14,8 @@ from fc.process.autopilot.base import (
     FORCE_MAGIC,
     TEMPORARILY_REJECTED,
     UNSUPPORTED,
-    default_interval,
 )
+from fc.process.autopilot.streams import message_name
 from fc.process.dialects import ModeRequest
 from fc.process.modes import (
     ALT_HOLD,
@@ -29,7 +29,6 @@ from fc.process.modes import (
     RTL,
     SETPOINT_MODES,
 )
-from fc.process.telemetry import STREAM_RATES_HZ
 
 
 def whole_number(value: float) -> int | None:
@@ -57,14 +56,14 @@ class Commands:
         """COMMAND_INT: as COMMAND_LONG, its x and y (degrees times 1e7 in the global frames) as
         param5 and param6, its frame said (MAVSDK's goto_location and QGroundControl's Go to
         location send DO_REPOSITION so)."""
-        if not self._for_us(msg):
+        if not self.for_us(msg):
             return
         scale = 1e-7 if msg.frame in GLOBAL_FRAMES else 1e-4
         self._command(msg, msg.command, (msg.param1, msg.param2, msg.param3, msg.param4,
                       msg.x * scale, msg.y * scale, msg.z), msg.frame, t)  # fmt: skip
 
     def _on_command_long(self, msg, t: float) -> None:
-        if not self._for_us(msg):
+        if not self.for_us(msg):
             return
         params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         # a COMMAND_LONG's place: above home on ArduCopter's link (ArduPilot converts it so), AMSL on PX4's
@@ -135,10 +134,10 @@ class Commands:
             if msgid is None or not math.isfinite(p[1]):
                 self._ack(c, DENIED, "set_message_interval: param1 and param2 must be numbers", t)
             else:
-                self._ack(c, *self._set_interval(msgid, p[1]), t)
+                self._ack(c, *self.streams.set_interval(msgid, p[1], self.rate_hz), t)
         elif c == mavlink.MAV_CMD_REQUEST_MESSAGE:
             msgid = whole_number(p[0])
-            built = None if msgid is None else self._build(self._name_of(msgid), t)
+            built = None if msgid is None else self.streams.build(message_name(msgid), t)
             if msgid is None or not 0 <= msgid < 2**24:
                 self._ack(c, DENIED, f"request_message: {p[0]:g} is no message id", t)
             elif built is None:  # a message fc does not send (QGroundControl asks for AVAILABLE_MODES,
@@ -148,7 +147,7 @@ class Commands:
                 self.replies.extend(built if isinstance(built, list) else [built])
         elif c == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self._ack(c, ACCEPTED)
-            self.replies.append(self._build("AUTOPILOT_VERSION", t))
+            self.replies.append(self.streams.build("AUTOPILOT_VERSION", t))
         else:
             self._ack(c, UNSUPPORTED)
 
@@ -209,20 +208,4 @@ class Commands:
         self.climb = (self.altitude(), float(altitude), t)
         self.altitude_target = None
         self.event(f"takeoff to {altitude:g} m")
-        return ACCEPTED, ""
-
-    def _name_of(self, msgid: int) -> str | None:
-        cls = mavlink.mavlink_map.get(msgid)
-        return None if cls is None else cls.msgname
-
-    def _set_interval(self, msgid: int, interval_us: float) -> tuple[int, str]:
-        name = self._name_of(msgid)
-        if name not in STREAM_RATES_HZ:
-            return DENIED, f"set_message_interval: message {msgid} is not a stream of this vehicle"
-        if interval_us < 0:
-            self.intervals[name] = math.inf
-        elif interval_us == 0:
-            self.intervals[name] = default_interval(name)
-        else:
-            self.intervals[name] = max(interval_us * 1e-6, 1.0 / self.rate_hz)
         return ACCEPTED, ""

@@ -3,10 +3,13 @@
 It takes decoded MAVLink messages and sensor frames, and gives back the messages to send and,
 each tick, the rotor command of the one ``FlightController.tick`` that also flies in process.
 Time is vehicle time in seconds since boot, given by the caller (the plant's clock in lockstep,
-the wall clock in real time), so every timeout counts vehicle time. Its parts are mixins, one
-module each: commands, setpoints, parameters, streams (telemetry out); the failsafes are a part
-with their own memory (``self.failsafes``), which reads the vehicle through the autopilot's
-queries and acts through its calls (``set_mode``, ``event``, ``disarm``).
+the wall clock in real time), so every timeout counts vehicle time. Its parts are modules of
+their own. Commands, setpoints and navigation are still mixins on the autopilot's state. The failsafes
+(``self.failsafes``: what fired and since when), the telemetry streams (``self.streams``: each
+stream's interval and when it is next due) and the parameter protocol (``self.parameters``:
+when the last list went out) are parts with their own memory. They read the vehicle through
+the autopilot's queries and act through its calls (``set_mode``, ``event``, ``disarm``,
+``apply_params``).
 """
 
 from __future__ import annotations
@@ -37,7 +40,6 @@ from fc.process.autopilot.base import (
     AltitudeTarget,
     AttitudeTarget,
     SensorInput,
-    default_interval,
 )
 from fc.process.autopilot.commands import Commands
 from fc.process.autopilot.failsafes import Failsafes
@@ -55,7 +57,6 @@ from fc.process.position import GPS_TIMEOUT_S, GpsFix
 from fc.process.power import BATTERY_TIMEOUT_S, BatteryReading
 from fc.process.profiles import Profile
 from fc.process.refusals import Refusals
-from fc.process.telemetry import STREAM_RATES_HZ
 
 
 def guard_envelope(values: dict[str, float]) -> Envelope:
@@ -82,7 +83,7 @@ def plausible_state(x: np.ndarray) -> bool:
     )
 
 
-class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams):
+class Autopilot(Commands, Setpoints, Navigation):
     def __init__(
         self,
         params: ParamTable,
@@ -124,8 +125,6 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams):
         self.setpoint = np.zeros(SETPOINT_SIZE)
         self.command = np.zeros(4)
         self.health = LoopHealth(params["FC_RATE_HZ"])
-        self.intervals = {name: default_interval(name) for name in STREAM_RATES_HZ}
-        self.next_due = dict.fromkeys(STREAM_RATES_HZ, 0.0)
         self.outbox: list = []  # to every link: events (STATUSTEXT), HOME_POSITION at arming
         self.replies: list = []  # to the link whose message is being handled: acks, parameters
         self._statustext_id = 0
@@ -133,9 +132,11 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams):
         self.guard = GuardState()  # a user's law's trips (fc.control.guard), across parameter changes
         self._link_counts: dict[int, tuple[int, int, int]] = {}  # each link's bad, unsigned, all datagrams
         self.gcs_datagrams = 0  # datagrams read on the ground-station links (NAMED_VALUE_INT GCS_RX)
-        self.param_list_t = -math.inf  # when the last full parameter list went out
         self.boot_wall = time.time()
         self.failsafes = Failsafes(self)
+        self.streams = Streams(self)
+        self.parameters = ParameterProtocol(self)
+        self._part_handlers = self.parameters.handlers()
         self.fc = self._flight_controller(params.values)
         self.missions = MissionStore()
         self._navigation_init()
@@ -339,7 +340,7 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams):
         self.guard.clock_s = 0.0
         self.armed = True
         self.home = self.here()[0:2]
-        self.outbox.append(self._build("HOME_POSITION", t))  # home is set at arming, as PX4 and ArduPilot say
+        self.outbox.append(self.streams.build("HOME_POSITION", t))  # home is set at arming, as PX4 and ArduPilot say
         self.set_mode(self.mode, t)
         self.event("armed" + (" (forced)" if force else ""))
         return ACCEPTED, ""
@@ -379,7 +380,7 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams):
         """A decoded message from a ground station, read in its link's ``dialect`` (default the
         GCS link's); answers go to ``replies`` (for that link), events to ``outbox``."""
         kind = msg.get_type()
-        handler = getattr(self, f"_on_{kind.lower()}", None)
+        handler = self._part_handlers.get(kind) or getattr(self, f"_on_{kind.lower()}", None)
         if kind in MISSION_MESSAGES:
             handler = self._on_mission_message
         if handler is None:
@@ -395,7 +396,7 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams):
     def _on_mission_message(self, msg, t: float) -> None:
         """The mission protocol (``fc.process.missions``); a MISSION_ITEM with current = 2 is
         ArduPilot's guided go-to (DroneKit's simple_goto), 3 a change of altitude."""
-        if not self._for_us(msg):
+        if not self.for_us(msg):
             return
         kind = msg.get_type()
         if kind in ("MISSION_ITEM", "MISSION_ITEM_INT") and msg.current in (2, 3):
@@ -414,9 +415,10 @@ class Autopilot(Commands, Setpoints, Navigation, ParameterProtocol, Streams):
         self.missions.events, self.missions.refused = [], []
         if self.missions.changed:
             self.missions.changed = False
-            self.outbox.append(self._build("MISSION_CURRENT", 0.0))
+            self.outbox.append(self.streams.build("MISSION_CURRENT", 0.0))
 
-    def _for_us(self, msg) -> bool:
+    def for_us(self, msg) -> bool:
+        """Whether ``msg`` is addressed to this vehicle (or to every one)."""
         return getattr(msg, "target_system", self.system_id) in (0, self.system_id) and getattr(
             msg, "target_component", COMPONENT_ID
         ) in (0, COMPONENT_ID)

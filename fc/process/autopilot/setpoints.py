@@ -64,7 +64,7 @@ class Setpoints:
         return False
 
     def _on_set_attitude_target(self, msg, t: float) -> None:
-        if not self._for_us(msg) or not self._setpoint_mode("SET_ATTITUDE_TARGET", t):
+        if not self.for_us(msg) or not self._setpoint_mode("SET_ATTITUDE_TARGET", t):
             return
         mask = int(msg.type_mask)
         q = np.array(msg.q, dtype=float)
@@ -91,7 +91,7 @@ class Setpoints:
 
     def _on_set_position_target_local_ned(self, msg, t: float) -> None:
         kind = "SET_POSITION_TARGET_LOCAL_NED"
-        if not self._for_us(msg) or not self._setpoint_mode(kind, t):
+        if not self.for_us(msg) or not self._setpoint_mode(kind, t):
             return
         frame = int(msg.coordinate_frame)
         if frame not in LOCAL_FRAMES:
@@ -107,7 +107,7 @@ class Setpoints:
 
     def _on_set_position_target_global_int(self, msg, t: float) -> None:
         kind = "SET_POSITION_TARGET_GLOBAL_INT"
-        if not self._for_us(msg) or not self._setpoint_mode(kind, t):
+        if not self.for_us(msg) or not self._setpoint_mode(kind, t):
             return
         frame = int(msg.coordinate_frame)
         if frame not in GLOBAL_FRAMES:
