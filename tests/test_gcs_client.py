@@ -59,3 +59,26 @@ def test_gcs_fly_answers_timesync_so_fc_gcs_sync_flies_the_same_scenario_twice_t
     assert reports[0]["channels"]["roll"]["iae"] > 1.0  # it flew the step
     assert reports[0]["channels"] == reports[1]["channels"]
     assert reports[0]["events"] == reports[1]["events"]
+
+
+def test_gcs_goto_flies_to_a_place_at_the_altitude_its_takeoff_reached_and_refuses_one_beyond_the_fence():
+    with fc_process("--speedup", "2") as (_, port):
+        connect = ("--connect", f"udpin:127.0.0.1:{port}")
+        steps = [("param", "set", "FS_GCS_TIMEOUT", "60"), ("arm",), ("takeoff", "3")]
+        for step in steps:
+            done = gcs(*step, *connect)
+            assert done.returncode == 0, done.stderr
+        # at once, while it climbs: no --altitude, so it waits for the climb and flies at 3 m
+        went = gcs("goto", "8", "-4", *connect)
+        assert went.returncode == 0, went.stderr
+        there = went.stdout.strip().splitlines()[-1]  # "there: 7.9 m N, -3.8 m E, 3.0 m up"
+        north, east, up = (float(word) for word in there.replace(",", "").split()[1::3])
+        assert abs(north - 8.0) <= 1.0 and abs(east + 4.0) <= 1.0 and abs(up - 3.0) <= 0.5, went.stdout
+        status = json.loads(gcs("status", "--json", *connect).stdout)
+        assert status["mode"] == "GUIDED" and abs(status["north_m"] - 8.0) < 1.5 and abs(status["east_m"] + 4.0) < 1.5
+        far = gcs("goto", "400", "0", *connect)
+        assert far.returncode == 1 and "beyond the fence" in far.stderr and "Traceback" not in far.stderr
+        nowhere = gcs("goto", "nan", "0", *connect)
+        assert nowhere.returncode != 0 and "finite" in nowhere.stderr and "Traceback" not in nowhere.stderr
+        landed = gcs("land", "--wait", *connect)
+        assert landed.returncode == 0 and "landed and disarmed" in landed.stdout, landed.stderr

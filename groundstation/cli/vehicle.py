@@ -9,6 +9,7 @@ import sys
 import time
 
 from fc.process.inputs import positive_number, signing_key, system_id
+from fc.process.modes import MODE_BY_NAME
 from groundstation.cli.common import EXIT_DIVERGED, EXIT_OK, check_writable
 from groundstation.cli.logs import cmd_record
 
@@ -74,10 +75,35 @@ def add_commands(sub) -> None:
     p.add_argument("--force", action="store_true", help="skip the pre-arm checks (param2 = 21196)")
     p = add("disarm", "disarm the vehicle (refused in the air unless --force)", _cmd_disarm)
     p.add_argument("--force", action="store_true")
-    p = add("mode", "switch mode: ALT_HOLD, GUIDED, GUIDED_NOGPS, LAND (or their numbers)", _cmd_mode)
+    p = add("mode", f"switch mode: {', '.join(MODE_BY_NAME)} (or their numbers)", _cmd_mode)
     p.add_argument("name")
     p = add("takeoff", "climb to an altitude (m) in GUIDED", _cmd_takeoff)
     p.add_argument("altitude", type=float)
+    p = add(
+        "goto",
+        "fly to a place (m north and east of the origin, LOCAL_POSITION_NED's frame) in GUIDED and hold it there",
+        _cmd_goto,
+    )
+    p.description += (
+        "\n\nSent as QGroundControl's \"Go to location\" and MAVProxy's `guided` send it (DO_REPOSITION),\n"
+        "so fc's position loop flies there on its estimate. The vehicle must be armed (gcs takeoff\n"
+        "first); a place beyond the fence (FENCE_RADIUS about home) is refused."
+    )
+    p.add_argument("north", type=float, help="metres north of the origin")
+    p.add_argument("east", type=float, help="metres east of the origin")
+    p.add_argument(
+        "--altitude",
+        type=float,
+        default=None,
+        metavar="M",
+        help="above home (default: where it is, once a takeoff's climb has ended)",
+    )
+    p.add_argument(
+        "--no-wait",
+        action="store_true",
+        help="return once the vehicle has taken the place, not when it is there (within 1 m and 0.5 m of"
+        " the altitude, and stopped): fc then lands after FS_GCS_TIMEOUT without a ground station",
+    )
     p = add("land", "land, and disarm on touchdown", _cmd_land)
     p.add_argument("--wait", action="store_true", help="wait until the vehicle has disarmed")
     p = add(
@@ -154,8 +180,9 @@ def _cmd_status(args: argparse.Namespace) -> int:
 
         print(
             f"{state['mode']}, {'ARMED' if state['armed'] else 'disarmed'}, altitude {f(state['altitude_m'], ' m')}"
-            f" (climb {f(state['climb_mps'], ' m/s')}), roll {f(state['roll_deg'], ' deg')},"
-            f" pitch {f(state['pitch_deg'], ' deg')}, yaw {f(state['yaw_deg'], ' deg')}"
+            f" (climb {f(state['climb_mps'], ' m/s')}), at {f(state['north_m'], ' m')} N {f(state['east_m'], ' m')} E,"
+            f" roll {f(state['roll_deg'], ' deg')}, pitch {f(state['pitch_deg'], ' deg')},"
+            f" yaw {f(state['yaw_deg'], ' deg')}"
         )
     return EXIT_OK
 
@@ -183,6 +210,17 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
     v = _vehicle(args)
     v.command(22, 0, 0, 0, 0, 0, 0, args.altitude)
     print(f"taking off to {args.altitude:g} m")
+    return EXIT_OK
+
+
+def _cmd_goto(args: argparse.Namespace) -> int:
+    from groundstation.link.client import fly_to
+
+    for name in ("north", "east", "altitude"):
+        value = getattr(args, name)
+        if value is not None and not math.isfinite(value):
+            raise ValueError(f"{name} must be a finite number of metres")
+    fly_to(_vehicle(args), args.north, args.east, args.altitude, not args.no_wait)
     return EXIT_OK
 
 

@@ -13,7 +13,7 @@ import time
 from pymavlink import mavutil
 
 from fc.kernels.jit import BUILD_TIMEOUT_S
-from fc.model.frames import euler_to_quat
+from fc.model.frames import euler_to_quat, ned_to_geodetic
 from fc.process.dialects import px4_mode_name
 from fc.process.modes import MODE_BY_NAME, MODE_NAMES
 
@@ -30,6 +30,12 @@ command protocol says: on UDP either may be lost."""
 PACED_S = 0.5
 """A vehicle that asked for TIMESYNC within this (wall time) is waiting for our answers (fc --gcs-sync
 asks again every 0.5 s while it waits), so what we send is held for the next answer."""
+ARRIVED_M, ARRIVED_ALT_M, ARRIVED_SPEED_MPS = 1.0, 0.5, 0.3
+"""``gcs goto``: there, horizontally and in altitude (the GPS wanders by about a metre), and stopped."""
+CLIMBING_MPS = 0.2
+"""``gcs goto`` without --altitude flies at the altitude a vehicle climbing (or sinking) faster than this reaches."""
+ARRIVAL_SPEED_MPS, ARRIVAL_MARGIN_S = 1.0, 30.0
+"""How long ``gcs goto`` waits: the way at this speed (fc cruises faster) and a margin."""
 RESULTS = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed", 5: "in progress"}
 
 
@@ -253,12 +259,34 @@ class Vehicle:
     def command(self, command: int, *params: float, timeout: float = 3.0) -> None:
         """COMMAND_LONG and its ACK, sent up to COMMAND_ATTEMPTS times within ``timeout``; a
         refusal raises with the vehicle's own reason."""
-        before = len(self.statustexts)
         p = [*params, 0, 0, 0, 0, 0, 0, 0][:7]
+
+        def send(confirmation: int) -> None:
+            self.mav.command_long_send(self.conn.target_system, self.conn.target_component, command, confirmation, *p)
+
+        self._acknowledged(command, send, timeout)
+
+    def command_int(
+        self, command: int, frame: int, params: tuple[float, float, float, float], x: int, y: int, z: float,
+        timeout: float = 3.0,
+    ) -> None:  # fmt: skip
+        """COMMAND_INT (a place in ``frame``: ``x`` and ``y`` latitude and longitude in 1e-7 deg in a
+        global frame, ``z`` m) and its ACK, as ``command``. COMMAND_INT has no confirmation field:
+        a resend is the same packet, as the protocol says."""
+
+        def send(_: int) -> None:
+            self.mav.command_int_send(
+                self.conn.target_system, self.conn.target_component, frame, command, 0, 0, *params, x, y, z
+            )
+
+        self._acknowledged(command, send, timeout)
+
+    def _acknowledged(self, command: int, send, timeout: float) -> None:
+        before = len(self.statustexts)
         self.keepalive(now=True)  # the link is alive before arming: a fresh heartbeat first
         ack = None
         for confirmation in range(COMMAND_ATTEMPTS):
-            self.mav.command_long_send(self.conn.target_system, self.conn.target_component, command, confirmation, *p)
+            send(confirmation)
             ack = self.pump(timeout / COMMAND_ATTEMPTS, "COMMAND_ACK", lambda m: m.command == command)
             if ack is not None:
                 break
@@ -277,6 +305,21 @@ class Vehicle:
                 reasons = "no reason given"
             raise VehicleError(f"{RESULTS.get(ack.result, ack.result)}: {reasons}")
 
+    def go_to(self, north: float, east: float, altitude: float) -> None:
+        """Fly to ``north``, ``east`` (m, LOCAL_POSITION_NED's frame: about the origin, which is
+        GPS_ORIGIN's place) at ``altitude`` (m above home): DO_REPOSITION as COMMAND_INT, as
+        QGroundControl's "Go to location" and MAVProxy's ``guided`` send it. The vehicle takes GUIDED
+        and holds the place when there."""
+        lat, lon, _ = ned_to_geodetic(north, east, 0.0)
+        self.command_int(
+            mavlink.MAV_CMD_DO_REPOSITION,
+            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            (-1.0, 0.0, 0.0, math.nan),  # the default speed; param4 NaN: the heading as the vehicle flies it
+            round(lat * 1e7),
+            round(lon * 1e7),
+            altitude,
+        )
+
     def state(self) -> dict:
         hb = self.pump(2.0, "HEARTBEAT", is_vehicle_heartbeat) or self.heartbeat
         att = self.pump(1.0, "ATTITUDE")
@@ -288,6 +331,8 @@ class Vehicle:
             "pitch_deg": None if att is None else math.degrees(att.pitch),
             "yaw_deg": None if att is None else math.degrees(att.yaw),
             "altitude_m": None if pos is None else -pos.z,
+            "north_m": None if pos is None else pos.x,
+            "east_m": None if pos is None else pos.y,
             "climb_mps": None if pos is None else -pos.vz,
         }
 
@@ -412,6 +457,37 @@ def take_off(v: Vehicle, altitude: float, say=print) -> float:
         raise VehicleError(f"did not reach {altitude:g} m within 60 s")
     v.sleep(1.0)
     return -top.z
+
+
+def fly_to(v: Vehicle, north: float, east: float, altitude: float | None, wait: bool, say=print) -> None:
+    """``Vehicle.go_to`` at ``altitude`` (None: where the vehicle is, once it stops climbing); with
+    ``wait``, until it is within ARRIVED_M of the place and ARRIVED_ALT_M of the altitude, and
+    slower than ARRIVED_SPEED_MPS. A vehicle that is not there after the way at ARRIVAL_SPEED_MPS and
+    ARRIVAL_MARGIN_S raises, saying where it is."""
+    start = v.latest("LOCAL_POSITION_NED")
+    if start is None:
+        raise VehicleError("no LOCAL_POSITION_NED from the vehicle: where it is is not known")
+    if altitude is None and abs(start.vz) > CLIMBING_MPS:  # a takeoff's climb: fly at the altitude it reaches
+        say("waiting for the climb to end (or give --altitude)")
+        start = v.pump(60.0, "LOCAL_POSITION_NED", lambda m: abs(m.vz) <= CLIMBING_MPS) or start
+    altitude = -start.z if altitude is None else altitude
+    v.go_to(north, east, altitude)
+    say(f"flying to {north:.1f} m N, {east:.1f} m E, {altitude:.1f} m up")
+    if not wait:
+        return
+    distance = math.hypot(north - start.x, east - start.y) + abs(altitude + start.z)
+    timeout = ARRIVAL_MARGIN_S + distance / ARRIVAL_SPEED_MPS
+
+    def there(m) -> bool:  # and stopped: a vehicle passing through at cruise speed is not there yet
+        close = math.hypot(m.x - north, m.y - east) <= ARRIVED_M and abs(-m.z - altitude) <= ARRIVED_ALT_M
+        return close and math.hypot(m.vx, m.vy) <= ARRIVED_SPEED_MPS
+
+    arrived = v.pump(timeout, "LOCAL_POSITION_NED", there)
+    if arrived is None:
+        now = v.latest("LOCAL_POSITION_NED", 1.0)
+        where = "" if now is None else f"; it is at {now.x:.1f} m N, {now.y:.1f} m E, {-now.z:.1f} m up"
+        raise VehicleError(f"not there within {timeout:.0f} s{where}")
+    say(f"there: {arrived.x:.1f} m N, {arrived.y:.1f} m E, {-arrived.z:.1f} m up")
 
 
 def land_and_wait(v: Vehicle, say=print, timeout: float = 120.0) -> None:
