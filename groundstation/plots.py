@@ -7,6 +7,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
+import numpy as np
 
 from groundstation.metrics import response_channels
 
@@ -72,13 +73,15 @@ def _label(group: list[tuple[float, str]], longest: int) -> tuple[float, str]:
     return group[0][0], first + (f" (+{len(group) - 1} more)" if len(group) > 1 else "")
 
 
-def plot_telemetry(messages: list, path: str, title: str = "", position: bool = False) -> None:
+def plot_telemetry(messages: list, path: str, title: str = "", position: bool | None = None) -> None:
     """A recorded flight (tlog records, or ``gcs fly``'s recording): attitude and altitude
-    against the targets the vehicle reported (with ``position``, north and east too), the rotor
-    outputs, and the modes (shaded) and events (marked) on the vehicle's time axis."""
+    against the targets the vehicle reported (with ``position``, north and east too; None: when
+    the vehicle flew to a place), the rotor outputs, and the modes (shaded) and events (marked)
+    on the vehicle's time axis."""
     from groundstation.link.tlog import _held, telemetry_series
 
     s = telemetry_series(messages)
+    position = bool(s["horizontal_targeted"].any()) if position is None else position
     if len(s["t"]) < 2:
         raise ValueError("no ATTITUDE telemetry to plot")
     fig, axes = plt.subplots(6 if position else 5, 1, figsize=(10, 14 if position else 12), sharex=True)
@@ -110,7 +113,9 @@ def plot_telemetry(messages: list, path: str, title: str = "", position: bool = 
         ax = axes[4]
         for i, name in enumerate(("north", "east")):
             if len(s["t_position_target"]):
-                target = _held(s["t_position_target"], s["horizontal_target"][:, i], s["t_position"])
+                # where the vehicle reported no place, no target line
+                placed = np.where(s["horizontal_targeted"], s["horizontal_target"][:, i], np.nan)
+                target = _held(s["t_position_target"], placed, s["t_position"])
                 ax.step(s["t_position"], target, "--", color=f"C{2 * i}", lw=1, where="post", label=f"{name} target")
             ax.plot(s["t_position"], s["horizontal"][:, i], lw=1.3, color=f"C{2 * i + 1}", label=name)
         ax.set_ylabel("north, east (m)")

@@ -61,8 +61,9 @@ def test_gcs_fly_answers_timesync_so_fc_gcs_sync_flies_the_same_scenario_twice_t
     assert reports[0]["events"] == reports[1]["events"]
 
 
-def test_gcs_goto_flies_to_a_place_at_the_altitude_its_takeoff_reached_and_refuses_one_beyond_the_fence():
-    with fc_process("--speedup", "2") as (_, port):
+def test_gcs_goto_flies_to_a_place_at_the_altitude_its_takeoff_reached_and_refuses_one_beyond_the_fence(tmp_path):
+    tlog = tmp_path / "goto.tlog"
+    with fc_process("--speedup", "2", "--tlog", str(tlog)) as (_, port):
         connect = ("--connect", f"udpin:127.0.0.1:{port}")
         steps = [("param", "set", "FS_GCS_TIMEOUT", "60"), ("arm",), ("takeoff", "3")]
         for step in steps:
@@ -82,3 +83,14 @@ def test_gcs_goto_flies_to_a_place_at_the_altitude_its_takeoff_reached_and_refus
         assert nowhere.returncode != 0 and "finite" in nowhere.stderr and "Traceback" not in nowhere.stderr
         landed = gcs("land", "--wait", *connect)
         assert landed.returncode == 0 and "landed and disarmed" in landed.stdout, landed.stderr
+    # the flight's tlog: the refusal (longer than a STATUSTEXT's 50 characters, sent in chunks) is
+    # one event, and the plot draws north and east because the vehicle flew to a place
+    from groundstation.link.tlog import read_tlog, telemetry_series
+
+    report = gcs("report", str(tlog), "--json", "--plot", str(tmp_path / "goto.png"))
+    assert report.returncode == 0, report.stderr
+    events = [text for _, text in json.loads(report.stdout)["events"]]
+    assert "go to location refused: 400 m from home is beyond the fence (FENCE_RADIUS 300 m)" in events, events
+    series = telemetry_series(read_tlog(str(tlog)).messages)
+    assert series["horizontal_targeted"].any() and not series["horizontal_targeted"].all()
+    assert (tmp_path / "goto.png").stat().st_size > 10_000

@@ -251,7 +251,7 @@ class Vehicle:
             self._timesync_requests.append(m.ts1)
             self._paced_until = time.monotonic() + PACED_S
         elif kind == "STATUSTEXT":
-            if m.id and m.chunk_seq > 0 and self.statustexts:  # MAVLink 2 chunks: one text again
+            if statustext_continues(m) and self.statustexts:
                 self.statustexts[-1] += m.text
             else:
                 self.statustexts.append(m.text)
@@ -423,6 +423,12 @@ def mode_name(heartbeat) -> str:
         mode = heartbeat.custom_mode
         return px4_mode_name((mode >> 16) & 0xFF, (mode >> 24) & 0xFF)
     return MODE_NAMES.get(heartbeat.custom_mode, str(heartbeat.custom_mode))
+
+
+def statustext_continues(m) -> bool:
+    """Whether STATUSTEXT ``m`` is the next 50 characters of the text before it (MAVLink 2's
+    ``id`` and ``chunk_seq``: fc sends a longer text so), not a text of its own."""
+    return bool(m.id) and m.chunk_seq > 0
 
 
 def mode_number(name: str) -> int:

@@ -13,7 +13,7 @@ import threading
 import time
 from collections import deque
 
-from groundstation.link.client import Vehicle, is_armed, is_vehicle_heartbeat, mode_name
+from groundstation.link.client import Vehicle, is_armed, is_vehicle_heartbeat, mode_name, statustext_continues
 
 REFRESH_HZ = 10.0
 TEXT_LINES = 6
@@ -56,7 +56,10 @@ class Watch:
         elif kind == "SYS_STATUS":
             self.values["load"] = m.load / 10.0
         elif kind == "STATUSTEXT":
-            self.texts.append(m.text)
+            if statustext_continues(m) and self.texts:
+                self.texts[-1] += m.text
+            else:
+                self.texts.append(m.text)
 
     def rate(self) -> float:
         now = time.monotonic()
