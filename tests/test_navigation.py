@@ -310,6 +310,26 @@ def test_a_mission_uploads_downloads_and_flies_takeoff_waypoints_and_land_then_d
     assert any("item 4 (command 183) skipped" in line for line in v.lines)
 
 
+def test_a_missions_rtl_item_is_announced_before_what_rtl_then_says():
+    v = InProcessVehicle("ideal", gcs_socket=False)
+    v.run(1.0)
+    items = [
+        _item(0, mavlink.MAV_CMD_NAV_WAYPOINT),
+        _item(1, mavlink.MAV_CMD_NAV_TAKEOFF, altitude=3.0, here=True),
+        _item(2, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH),
+    ]
+    _Planner(v).upload(items)
+    assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, AUTO) == mavlink.MAV_RESULT_ACCEPTED
+    assert _command(v, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    for _ in range(60):
+        v.run(1.0)
+        if any(line.startswith("RTL: climbing") for line in v.lines):
+            break
+    item = v.lines.index("mission: item 2 RETURN_TO_LAUNCH")
+    climbing = next(i for i, line in enumerate(v.lines) if line.startswith("RTL: climbing"))
+    assert item < climbing, v.lines
+
+
 def test_a_broken_upload_leaves_the_old_plan_and_a_bad_item_gets_its_error_code():
     v = InProcessVehicle("ideal", gcs_socket=False)
     v.run(0.5)

@@ -224,6 +224,7 @@ class Navigator:
             north, east, altitude = item.ned()
             if item.here:
                 north, east = here[0], here[1]
+            self.events.append(f"mission: item {item.seq} {item.name}")  # before what the item says it does
             if item.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
                 self._rtl_start(here, t)
             elif item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
@@ -232,7 +233,6 @@ class Navigator:
                 if item.command == mavlink.MAV_CMD_NAV_LAND and item.here:
                     altitude = here[2]
                 self.target = Target((north, east), altitude=altitude, speed=self.speed, t=t)
-            self.events.append(f"mission: item {item.seq} {item.name}")
             return
         self._finish(here, t)
 
