@@ -123,3 +123,25 @@ def test_a_north_step_flies_as_the_position_loops_step_response_in_gcs_sim_and_i
         for metric, value in channels[name].items():
             assert value == windy[-1][f"{name}_{metric}"], (name, metric)
     assert (tmp_path / "f.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("seed", [1, 3])
+def test_on_a_noisy_profile_a_position_scenario_starts_from_the_hold_point_without_a_tilt_step(seed, tmp_path):
+    # the scenario's places are about GUIDED's hold point; about where the noisy estimate happened
+    # to be (10-20 cm off) its first target stepped, and the position loop tilted 6-7 deg for a
+    # tenth of a second before the step the scenario gives at 1 s
+    import numpy as np
+
+    from fc.model.frames import quat_to_euler
+    from groundstation.link.tlog import read_tlog
+
+    tlog = tmp_path / "north.tlog"
+    out = gcs("sim", str(NORTH_STEP), "--profile", "realistic", "--seed", str(seed), "--json", "--tlog", str(tlog))
+    assert out.returncode == 0, out.stderr
+    start = json.loads(out.stdout)["window_s"][0]
+    tilts = [
+        np.degrees(np.abs(quat_to_euler(np.array(m.q))[:2])).max()
+        for _, m in read_tlog(str(tlog)).messages
+        if m.get_type() == "ATTITUDE_TARGET" and start - 0.1 <= m.time_boot_ms * 1e-3 <= start + 0.9
+    ]
+    assert len(tilts) > 50 and max(tilts) < 3.0, max(tilts)

@@ -22,6 +22,7 @@ import numpy as np
 
 from fc.model.frames import quat_to_euler
 from fc.process.autopilot import ATT_IGNORE_THRUST, POS_PLACE, POS_VERTICAL_ONLY
+from fc.process.autopilot.base import POS_IGNORE_X, POS_IGNORE_Y
 from groundstation.link.client import (
     Vehicle,
     arm_when_ready,
@@ -109,10 +110,7 @@ def _fly_armed(v: Vehicle, scenario: Scenario, table, places, base: float, land:
             send_setpoint(v, sp, offset)
 
     else:  # north and east from where the scenario starts: the hold point after the settle
-        here = v.latest("LOCAL_POSITION_NED")
-        if here is None:
-            raise RuntimeError("no LOCAL_POSITION_NED from the vehicle: is its stream off?")
-        origin = (here.x, here.y)
+        origin = _hold_point(v)
 
         def send(sp, place) -> None:
             send_place(v, sp, place, origin, offset)
@@ -255,6 +253,20 @@ def _loop_rate(v: Vehicle) -> float | None:
         if m.get_type() == "PARAM_VALUE" and m.param_id == "FC_RATE_HZ":
             return float(m.param_value)
     return None
+
+
+def _hold_point(v: Vehicle) -> tuple[float, float]:
+    """Where GUIDED holds the vehicle (POSITION_TARGET_LOCAL_NED's place), or where it is when the
+    vehicle reports none. Not where its estimate is at the moment: on a noisy profile that is 10-20
+    cm from the hold point, and the scenario's first target would step there (a 6 deg tilt for a
+    tenth of a second, before the scenario's own first change)."""
+    target = v.latest("POSITION_TARGET_LOCAL_NED")
+    if target is not None and not target.type_mask & (POS_IGNORE_X | POS_IGNORE_Y):
+        return target.x, target.y
+    here = v.latest("LOCAL_POSITION_NED")
+    if here is None:
+        raise RuntimeError("no LOCAL_POSITION_NED from the vehicle: is its stream off?")
+    return here.x, here.y
 
 
 def _judged_streams(v: Vehicle, rate_hz: float | None) -> None:
