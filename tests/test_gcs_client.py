@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 from gcs_script import fc_process, free_udp_port
 
+from groundstation.link.client import VehicleError
+
 ROLL_STEP = Path(__file__).resolve().parents[1] / "scenarios" / "roll-45-step.toml"
 
 TIMEOUT = 120
@@ -94,3 +96,28 @@ def test_gcs_goto_flies_to_a_place_at_the_altitude_its_takeoff_reached_and_refus
     series = telemetry_series(read_tlog(str(tlog)).messages)
     assert series["horizontal_targeted"].any() and not series["horizontal_targeted"].all()
     assert (tmp_path / "goto.png").stat().st_size > 10_000
+
+
+def test_a_refusals_reason_is_what_the_vehicle_warned_not_what_else_it_said_meanwhile():
+    # `gcs goto 10 0 --altitude 200` right after `gcs takeoff 2` answered "denied: ... above the
+    # fence (FENCE_ALT_MAX 100 m); takeoff complete at 2 m; vertical axis: holding the altitude"
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from groundstation.link.simulated_vehicle import SimulatedVehicle
+    from sitl.inprocess import InProcessVehicle
+
+    v = SimulatedVehicle(InProcessVehicle(profile="ideal", gcs_socket=False))
+    parser, packer = mavlink.MAVLink(None), mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    before = len(v.statustexts)
+    refused = "go to location refused: altitude 200 m is above the fence (FENCE_ALT_MAX 100 m)"
+    texts = [(mavlink.MAV_SEVERITY_WARNING, refused), (mavlink.MAV_SEVERITY_INFO, "takeoff complete at 2 m")]
+    for severity, text in texts:
+        ident = 7 if len(text) > 50 else 0
+        for seq, i in enumerate(range(0, len(text), 50)):  # as fc chunks a long text
+            chunk = mavlink.MAVLink_statustext_message(severity, text[i : i + 50].encode(), ident, seq)
+            (m,) = parser.parse_buffer(chunk.pack(packer))
+            v._take(m)
+    assert v._reasons_since(before) == refused
+    assert v._reasons_since(before + 1) == "takeoff complete at 2 m"  # nothing warned: all that was said
+    with pytest.raises(VehicleError, match="no place this vehicle flies to"):
+        v.go_to(1e9, 0.0, 5.0)  # not a traceback from packing a latitude of 9,000 deg

@@ -14,6 +14,7 @@ from pymavlink import mavutil
 
 from fc.kernels.jit import BUILD_TIMEOUT_S
 from fc.model.frames import euler_to_quat, ned_to_geodetic
+from fc.navigation.targets import POSITION_LIMIT_M
 from fc.process.dialects import px4_mode_name
 from fc.process.modes import MODE_BY_NAME, MODE_NAMES
 
@@ -71,19 +72,24 @@ class Vehicle:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
         if signing_key is not None:  # sign what we send; take only what is signed with the same key
             self.conn.setup_signing(signing_key, sign_outgoing=True)
+        self._start_session()
+        self._write = self.conn.write
+        self.conn.write = self._send_or_hold  # pymavlink writes every packet through it
+        self.heartbeat = self._wait_heartbeat(connect, timeout)
+
+    def _start_session(self) -> None:
+        """What a session remembers of its vehicle, empty (``SimulatedVehicle`` starts one too)."""
         self.statustexts: list[str] = []
+        self._warnings: set[int] = set()  # indices of the statustexts said at WARNING or worse
         self._timesync_requests: list[int] = []  # the vehicle's stamps, answered by answer_timesync
         self._held: list[bytes] = []  # what we sent while paced, out with the next answer
         self._paced_until = -math.inf  # wall time: till then the vehicle waits for our answers
-        self._write = self.conn.write
-        self.conn.write = self._send_or_hold  # pymavlink writes every packet through it
         self._refusals: dict[int, str] = {}  # command -> the reason the vehicle last gave for refusing it
         self.recording: list | None = None  # (unix time, message) in and out, once record() is called
         self._last_heartbeat = 0.0
         self.vehicle_time: float | None = None  # the vehicle's clock: its newest ATTITUDE
         self.vehicle_heartbeat = None  # the vehicle's newest HEARTBEAT
         self._last_heartbeat_vehicle = -math.inf
-        self.heartbeat = self._wait_heartbeat(connect, timeout)
 
     def record(self) -> list:
         """From now on keep every message received and sent (a tlog's worth) in ``recording``."""
@@ -254,6 +260,8 @@ class Vehicle:
             if statustext_continues(m) and self.statustexts:
                 self.statustexts[-1] += m.text
             else:
+                if m.severity <= mavlink.MAV_SEVERITY_WARNING:
+                    self._warnings.add(len(self.statustexts))
                 self.statustexts.append(m.text)
 
     def command(self, command: int, *params: float, timeout: float = 3.0) -> None:
@@ -294,7 +302,7 @@ class Vehicle:
             raise VehicleError(f"no answer to command {command} within {timeout:g} s")
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
             self.pump(0.2)
-            reasons = "; ".join(self.statustexts[before:])
+            reasons = self._reasons_since(before)
             if reasons:
                 self._refusals[command] = reasons
             elif command in self._refusals:
@@ -305,11 +313,24 @@ class Vehicle:
                 reasons = "no reason given"
             raise VehicleError(f"{RESULTS.get(ack.result, ack.result)}: {reasons}")
 
+    def _reasons_since(self, before: int) -> str:
+        """What the vehicle said since text ``before`` that reads as a reason: its warnings (fc
+        says a refusal so), or everything when it warned of nothing. A takeoff's "complete"
+        arriving meanwhile is no reason for a refusal."""
+        said = range(before, len(self.statustexts))
+        warned = [self.statustexts[i] for i in said if i in self._warnings]
+        return "; ".join(warned or [self.statustexts[i] for i in said])
+
     def go_to(self, north: float, east: float, altitude: float) -> None:
         """Fly to ``north``, ``east`` (m, LOCAL_POSITION_NED's frame: about the origin, which is
         GPS_ORIGIN's place) at ``altitude`` (m above home): DO_REPOSITION as COMMAND_INT, as
         QGroundControl's "Go to location" and MAVProxy's ``guided`` send it. The vehicle takes GUIDED
         and holds the place when there."""
+        if not math.hypot(north, east) <= POSITION_LIMIT_M:
+            raise VehicleError(
+                f"{north:g} m N, {east:g} m E is no place this vehicle flies to: farther than"
+                f" {POSITION_LIMIT_M / 1000:g} km from the origin"
+            )
         lat, lon, _ = ned_to_geodetic(north, east, 0.0)
         self.command_int(
             mavlink.MAV_CMD_DO_REPOSITION,
@@ -400,10 +421,10 @@ class Vehicle:
         )
         m = self.pump(3.0, "PARAM_VALUE", lambda m: m.param_id == name)
         if m is None:
-            raise VehicleError(f"no answer for {name} (unknown parameter?) {'; '.join(self.statustexts[before:])}")
+            raise VehicleError(f"no answer for {name} (unknown parameter?) {self._reasons_since(before)}")
         if not math.isclose(m.param_value, value, rel_tol=1e-6, abs_tol=1e-9):
             self.pump(0.2)
-            reasons = "; ".join(self.statustexts[before:]) or "no reason given"
+            reasons = self._reasons_since(before) or "no reason given"
             raise VehicleError(f"{name} kept {m.param_value:g}: {reasons}")
         return m.param_value
 

@@ -53,15 +53,7 @@ class SimulatedVehicle(Vehicle):
     def __init__(self, core: InProcessVehicle) -> None:
         self.core = core
         self.conn = _Connection(core)
-        self.statustexts: list[str] = []
-        self._timesync_requests: list[int] = []  # never asked in memory: nothing is held
-        self._held: list[bytes] = []
-        self._paced_until = -1e9
-        self._refusals: dict[int, str] = {}
-        self.recording: list | None = None
-        self.vehicle_time: float | None = None
-        self.vehicle_heartbeat = None
-        self._last_heartbeat_vehicle = -1e9
+        self._start_session()  # never asked for TIMESYNC in memory: nothing is held
         self._inbox: deque = deque()
         self._packer = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
         self._parser = mavlink.MAVLink(None)
