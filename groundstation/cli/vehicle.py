@@ -18,7 +18,8 @@ A first flight (fc in one terminal, gcs in another; `env` because bash's own `fc
 would answer a bare `fc`):
   env fc --udp 14550
   gcs demo                 # arm, take off to 2 m, hold roll 20 deg for 5 s, land
-Or step by step: gcs status, gcs arm, gcs takeoff 2, gcs attitude --roll 20, gcs land --wait.
+Or step by step: gcs status, gcs arm, gcs takeoff 2, gcs attitude --roll 20, gcs goto 10 0,
+gcs land --wait.
 Each gcs command is a ground station that comes and goes: while armed, fc lands when no ground
 station has sent a heartbeat for FS_GCS_TIMEOUT (5 s), so chain them quickly or raise it first
 (gcs param set FS_GCS_TIMEOUT 60).
