@@ -14,7 +14,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
-from groundstation.campaign.report import clopper_pearson
+from groundstation.campaign.report import clopper_pearson, flights_to_show_robust
 from groundstation.campaign.runner import prepare_directory
 from groundstation.campaign.spec import load_campaign
 
@@ -120,6 +120,10 @@ def test_a_campaign_writes_its_table_summary_report_and_figures(one_worker):
     assert json.loads((out / "summary.json").read_text()) == summary
     report = (out / "robustness.md").read_text()
     assert "Success rate" in report and "## Verdicts" in report
+    # 60 of 60 bound the rate only above 94.0 %: the verdict says the sample was too small, not the law
+    assert g["level"] == 0.0 and clopper_pearson(60, 60)[0] < 0.95 <= clopper_pearson(72, 72)[0]
+    assert flights_to_show_robust() == 72
+    assert f"{g['controller']}**: {g['scenario']}: all 60 flights on the nominal model succeeded, too few" in report
     for png in ("success-rate.png", "settling-time-box.png", "iae-box.png", "settling-ecdf.png"):
         assert (out / png).stat().st_size > 10_000 and f"]({png})" in report
     assert "batches" in one_worker["stderr"]  # progress was shown

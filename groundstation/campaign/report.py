@@ -94,6 +94,25 @@ def write_summary(path: Path, doc: dict) -> None:
     path.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
 
 
+def flights_to_show_robust(confidence: float = CONFIDENCE) -> int:
+    """The fewest flights a level needs for its success interval, all of them successes, to reach
+    ROBUST_SUCCESS (72 at 95 %): with fewer, no outcome can show a controller robust."""
+    n = 1
+    while clopper_pearson(n, n, confidence)[0] < ROBUST_SUCCESS - 1e-12:
+        n += 1
+    return n
+
+
+def _first_short_level(groups: list[dict], scenario: str, controller: str) -> dict | None:
+    """The lowest level whose interval falls short of ROBUST_SUCCESS, or None."""
+    for g in sorted(
+        (g for g in groups if g["scenario"] == scenario and g["controller"] == controller), key=lambda g: g["level"]
+    ):
+        if not (g["flights"] and g["ci95"][0] >= ROBUST_SUCCESS - 1e-12):
+            return g
+    return None
+
+
 def robust_level(groups: list[dict], scenario: str, controller: str) -> float | None:
     """The highest level up to which every level's success interval stays at or above ROBUST_SUCCESS."""
     best = None
@@ -210,6 +229,32 @@ def figures(campaign: Campaign, table, groups: list[dict], out: Path) -> list[st
     return names
 
 
+def _timing_and_air(campaign: Campaign) -> list[str]:
+    """What a flight draws of the motors' timing and of the air, in words; what the campaign does
+    not draw is left out (a campaign without a gust has no "gust of level x 0 m/s")."""
+    u, wind = campaign.uncertainty, campaign.wind
+    timing = []
+    if "motor_time_constant_s" in u:
+        timing.append(f"motor time constant up to level x {u['motor_time_constant_s']:g} s")
+    if "delay_s" in u:
+        timing.append(f"actuator delay up to level x {u['delay_s']:g} s")
+    air = []
+    if wind.mean_mps:
+        air.append(f"a mean wind of level x {wind.mean_mps:g} m/s from a random heading")
+    if wind.turbulence != "none":
+        air.append(f"{wind.turbulence} turbulence" if air else f"{wind.turbulence} turbulence in that wind")
+    if wind.gust_mps:
+        air.append(f"a 1 s 1-cos gust of level x {wind.gust_mps:g} m/s")
+    words = [" and ".join(timing)] if timing else []
+    if len(air) == 3:  # the published campaigns' sentence, word for word
+        words.append(f"{air[0]} with {air[1]} and {air[2]}")
+    elif air:
+        words.append(" and ".join(air))
+    else:
+        words.append("still air")
+    return words
+
+
 def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], command: str) -> str:
     groups = doc["groups"]
     u = campaign.uncertainty
@@ -236,11 +281,7 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
         + ". Do not edit by hand: run the command again.",
         "",
         f"Each flight draws the plant's truth (controllers keep the nominal vehicle) at its uncertainty"
-        f" level: {relative}; motor time constant up to level x"
-        f" {u.get('motor_time_constant_s', 0):g} s and actuator delay up to level x {u.get('delay_s', 0):g} s;"
-        " a mean wind of level x"
-        f" {campaign.wind.mean_mps:g} m/s from a random heading with {campaign.wind.turbulence} turbulence and a 1 s"
-        f" 1-cos gust of level x {campaign.wind.gust_mps:g} m/s. Control at {campaign.rate_hz:g} Hz, {flown_on}."
+        f" level: {'; '.join([relative, *_timing_and_air(campaign)])}. Control at {campaign.rate_hz:g} Hz, {flown_on}."
         " A flight succeeds"
         " when it does not diverge and every channel its scenario commands settles (2 % band) before the end."
         " All controllers fly the same drawn vehicles and air (paired).",
@@ -295,12 +336,26 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
         parts = []
         for scenario in campaign.scenarios:
             level = robust_level(groups, scenario.name, controller)
-            if level is None:
+            short = _first_short_level(groups, scenario.name, controller)
+            # a level short of the mark with every flight a success says the sample was too small
+            too_few = short is not None and short["flights"] > 0 and short["successes"] == short["flights"]
+            enough = flights_to_show_robust()
+            if too_few and level is None:
+                verdict = (
+                    f"all {short['flights']} flights on the nominal model succeeded, too few to call it"
+                    f" robust ({enough} a level could)"
+                )
+            elif level is None:
                 verdict = "not robust even on the nominal model"
             elif level == 0:
                 verdict = "robust only on the nominal model"
             else:
                 verdict = f"robust up to level {100 * level:g} %"
+            if too_few and level is not None:
+                verdict += (
+                    f"; all {short['flights']} flights at level {100 * short['level']:g} % succeeded, too few"
+                    f" to show more ({enough} a level could)"
+                )
             parts.append(f"{scenario.name}: {verdict}")
         lines.append(
             f"- **{controller}**: "
