@@ -16,6 +16,8 @@ from groundstation.campaign.spec import Campaign
 CONFIDENCE = 0.95
 PERCENTILES = (50, 90, 99)
 ROBUST_SUCCESS = 0.95
+COUNT_BAND = 0.16
+"""The share of a box plot's height kept under its boxes for the count of flights each holds."""
 """A controller is called robust at a level when the lower end of its success interval reaches this."""
 
 
@@ -177,6 +179,9 @@ def figures(campaign: Campaign, table, groups: list[dict], out: Path) -> list[st
             # box (35 labels of "controller level" piled up into an unreadable strip)
             n_levels = len(campaign.levels)
             colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.85, n_levels))
+            # a box holds only the flights that settled: under each, how many of its flights that is
+            # (1 of 50 settling draws a tight line that reads as the best box of all)
+            under = ax.get_xaxis_transform()
             for j, lv in enumerate(campaign.levels):
                 data, positions = [], []
                 for i, controller in enumerate(campaign.controllers):
@@ -184,6 +189,10 @@ def figures(campaign: Campaign, table, groups: list[dict], out: Path) -> list[st
                     v = values[mask]
                     data.append(v[~np.isnan(v)])
                     positions.append(i * (n_levels + 1) + j)
+                    shown, flown = len(data[-1]), int(mask.sum())
+                    if shown < flown:
+                        ax.text(positions[-1], 0.01, f"{shown}/{flown}", transform=under, rotation=90,
+                                ha="center", va="bottom", fontsize=6, color="0.3")  # fmt: skip
                 parts = ax.boxplot(
                     data, positions=positions, widths=0.8, showfliers=False, patch_artist=True, manage_ticks=False
                 )
@@ -198,6 +207,15 @@ def figures(campaign: Campaign, table, groups: list[dict], out: Path) -> list[st
             ax.set_xticks(centres, list(campaign.controllers), rotation=30, ha="right", fontsize=8)
             ax.set_ylabel(label)
             ax.set_title(f"{scenario.name}: {channel} {label}")
+            if ax.texts:  # a band of its own under the boxes for the counts, so that none covers a box
+                lo, hi = ax.get_ylim()
+                ticks = [v for v in ax.get_yticks() if lo <= v <= hi]
+                if ax.get_yscale() == "log":
+                    ax.set_ylim(lo / (hi / lo) ** COUNT_BAND, hi)
+                else:
+                    ax.set_ylim(lo - COUNT_BAND * (hi - lo), hi)
+                    ax.set_yticks(ticks)  # no tick in the band: no negative settling time
+                ax.set_xlabel("k/N under a box: of its N flights, the k it holds (those that settled)", fontsize=7)
             ax.grid(alpha=0.3)
         axes[0][0].legend(fontsize=7)
         fig.tight_layout()
