@@ -32,11 +32,11 @@ first flight (bash and zsh answer a bare `fc` with their history builtin: use en
 
 two links, two dialects (docs/sitl.md, "Dialects"), as PX4's SITL:
   GCS link (--udp, 14550): ArduCopter's (--dialect): modes ALT_HOLD 2, AUTO 3, GUIDED 4,
-    LOITER 5, RTL 6, LAND 9, POSHOLD 16, BRAKE 17, GUIDED_NOGPS 20 (the position modes need a
+    LOITER 5, RTL 6, CIRCLE 7, LAND 9, POSHOLD 16, BRAKE 17, GUIDED_NOGPS 20 (the position modes need a
     position estimate: the truth with --profile ideal, the EKF's GPS with realistic);
     SET_ATTITUDE_TARGET thrust is a climb rate (0.5 holds) unless GUID_OPTIONS has bit 3 (8).
     MAVProxy, QGroundControl, pymavlink.
-  offboard API link (--api, 14540 + instance): PX4's: OFFBOARD, ALTCTL, POSCTL, AUTO.LAND,
+  offboard API link (--api, 14540 + instance): PX4's: OFFBOARD, ALTCTL, POSCTL, ORBIT, AUTO.LAND,
     AUTO.LOITER, AUTO.TAKEOFF, AUTO.RTL, AUTO.MISSION; thrust is the collective thrust over its
     maximum. MAVSDK's examples (udpin://0.0.0.0:14540) connect here as to PX4's SITL.
   An altitude setpoint stream, while fresh, commands the vertical axis; else the thrust field.

@@ -216,11 +216,11 @@ class Fuzzer:
 
     def _crossed_mode(self) -> bytes:
         """PX4's mode numbers in ArduCopter's field, and the other way round, where they mean a mode
-        this vehicle refuses: DO_SET_MODE with PX4's MANUAL (1), POSCTL (3), STABILIZED (7),
-        RATTITUDE (8), which are ArduCopter's ACRO, AUTO (refused: no mission uploaded), CIRCLE and
-        nothing; SET_MODE with PX4's encoding and its reserved low bits set; PX4's main mode in the
-        low bits. (PX4's OFFBOARD, 6, is ArduCopter's RTL, which flies.)"""
-        main = int(self.rng.choice([1, 3, 7, 8]))
+        this vehicle refuses: DO_SET_MODE with PX4's MANUAL (1), POSCTL (3), RATTITUDE (8), which
+        are ArduCopter's ACRO, AUTO (refused: no mission uploaded) and nothing; SET_MODE with PX4's
+        encoding and its reserved low bits set; PX4's main mode in the low bits. (PX4's OFFBOARD, 6,
+        and STABILIZED, 7, are ArduCopter's RTL and CIRCLE, which fly.)"""
+        main = int(self.rng.choice([1, 3, 8]))
         sub = int(self.rng.integers(0, 10))
         choices = (
             mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, main, sub, 0, 0, 0, 0),

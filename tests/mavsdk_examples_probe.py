@@ -1,5 +1,5 @@
 """MAVSDK-Python's own examples against fc, each driven as the example drives it (examples/goto.py,
-mission.py, offboard_position_ned.py, offboard_velocity_body.py, offboard_velocity_ned.py,
+do_orbit.py, mission.py, offboard_position_ned.py, offboard_velocity_body.py, offboard_velocity_ned.py,
 return_to_launch.py), on fc's offboard API port where the examples listen for PX4's SITL. Smaller
 distances and heights than the examples' so that a test takes seconds; the calls are theirs.
 One JSON line a step, for tests/test_mavsdk_examples.py.
@@ -13,6 +13,7 @@ import asyncio
 import sys
 
 from mavsdk_grpc import System
+from mavsdk_grpc.action import OrbitYawBehavior
 from mavsdk_grpc.mission import MissionItem, MissionPlan
 from mavsdk_grpc.offboard import PositionNedYaw, VelocityBodyYawspeed, VelocityNedYaw
 from mavsdk_probe import first, say
@@ -119,6 +120,30 @@ async def _offboard_velocity(drone, send, make) -> None:
     await _down(drone)
 
 
+async def do_orbit(drone) -> None:
+    """examples/do_orbit.py: a 10 m circle at 2 m/s facing its centre; here 6 m about a point 8 m
+    north of home, 4 m up, watched for a turn, then home (the example's return_to_launch)."""
+    await _up(drone)
+    home = await first(drone.telemetry.home())
+    lat, lon = home.latitude_deg + 8.0 / 111_195.0, home.longitude_deg
+    await drone.action.do_orbit(
+        radius_m=6, velocity_ms=2, yaw_behavior=OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER, latitude_deg=lat,
+        longitude_deg=lon, absolute_altitude_m=home.absolute_altitude_m + 4.0,
+    )  # fmt: skip
+    await asyncio.sleep(8.0)  # to the circle, and onto it
+    mode = await first(drone.telemetry.flight_mode())
+    for _ in range(12):
+        p = await _ned(drone)
+        heading = await first(drone.telemetry.heading())
+        say(step="orbiting", north=p.north_m, east=p.east_m, down=p.down_m, heading=heading.heading_deg,
+            mode=str(mode))  # fmt: skip
+        await asyncio.sleep(0.5)
+    await drone.action.return_to_launch()
+    await asyncio.wait_for(first(drone.telemetry.armed(), lambda a: not a), 2 * STEP_S)
+    await _report(drone, "home")
+    say(step="landed")
+
+
 async def offboard_velocity_body(drone) -> None:
     await _offboard_velocity(drone, drone.offboard.set_velocity_body,
                              lambda forward, up: VelocityBodyYawspeed(forward, 0.0, -up, 0.0))  # fmt: skip
@@ -142,7 +167,7 @@ async def return_to_launch(drone) -> None:
     say(step="landed")
 
 
-EXAMPLES = {f.__name__: f for f in (goto, mission, offboard_position_ned, offboard_velocity_body,
+EXAMPLES = {f.__name__: f for f in (goto, do_orbit, mission, offboard_position_ned, offboard_velocity_body,
                                     offboard_velocity_ned, return_to_launch)}  # fmt: skip
 
 

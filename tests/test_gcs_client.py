@@ -34,8 +34,8 @@ def test_demo_flies_a_first_flight_and_the_commands_report_the_vehicles_answers(
         assert '"mode": "ALT_HOLD"' in status.stdout and '"armed": false' in status.stdout
         refused = gcs("param", "set", "ATT_K2", "100", *connect)
         assert refused.returncode == 1 and "kept 0.2" in refused.stderr and "sampled-data bound" in refused.stderr
-        bad_mode = gcs("mode", "CIRCLE", *connect)
-        assert bad_mode.returncode == 1 and "unknown mode 'CIRCLE'" in bad_mode.stderr
+        bad_mode = gcs("mode", "FLIP", *connect)
+        assert bad_mode.returncode == 1 and "unknown mode 'FLIP'" in bad_mode.stderr
         demo = gcs("demo", *connect, "--altitude", "1.5", "--hold", "3")
         if demo.returncode != 0:
             proc.terminate()

@@ -4,6 +4,7 @@ ending landed and disarmed where the example should leave the vehicle."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import subprocess
@@ -22,9 +23,11 @@ def _fly(example: str, tmp_path, speedup: int = 4) -> dict:
         cmd = [sys.executable, str(HERE / "mavsdk_examples_probe.py"), str(fc.api_port), str(free_udp_port()), example]
         done = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300)
         assert fc.poll() is None
-    steps = {e["step"]: e for e in map(json.loads, (x for x in done.stdout.splitlines() if x.startswith("{")))}
+    lines = [json.loads(x) for x in done.stdout.splitlines() if x.startswith("{")]
+    steps = {e["step"]: e for e in lines}
     assert "done" in steps and "landed" in steps, done.stdout + done.stderr + fc.output[-3000:]
     steps["fc says"] = fc.output[-3000:]  # in an assertion's message: what the vehicle did
+    steps["every"] = lines  # a step said more than once (do_orbit's watch of the turn)
     return steps
 
 
@@ -53,4 +56,22 @@ def test_mavsdks_mission_and_return_to_launch_examples_fly_and_land_home(tmp_pat
     assert math.hypot(steps["home"]["north"], steps["home"]["east"]) < 1.5, steps
     steps = _fly("return_to_launch", tmp_path)
     assert math.hypot(steps["away"]["north"] - 6.0, steps["away"]["east"] + 4.0) < 1.5, steps
+    assert math.hypot(steps["home"]["north"], steps["home"]["east"]) < 1.5, steps
+
+
+def test_mavsdks_do_orbit_example_flies_round_its_centre_facing_it_and_returns_home(tmp_path):
+    steps = _fly("do_orbit", tmp_path)
+    seen = [e for e in steps["every"] if e["step"] == "orbiting"]
+    assert len(seen) == 12, steps
+    centre = (8.0, 0.0)  # about home, which is where the vehicle armed (the origin, to the GPS's wander)
+    for e in seen:
+        radius = math.hypot(e["north"] - centre[0], e["east"] - centre[1])
+        assert abs(radius - 6.0) < 1.5 and abs(-e["down"] - 4.0) < 0.5, (e, steps["fc says"])
+        facing = math.degrees(math.atan2(centre[1] - e["east"], centre[0] - e["north"]))
+        assert abs(math.remainder(e["heading"] - facing, 360.0)) < 15.0, e
+    bearings = [math.atan2(e["east"] - centre[1], e["north"] - centre[0]) for e in seen]
+    # clockwise (the radius is positive) from sample to sample, and well round: half a second of wall
+    # time is about 2 s of the vehicle's, 38 deg of a 6 m circle at 2 m/s (not asserted: the wall clock)
+    turns = [math.remainder(b - a, 2 * math.pi) for a, b in itertools.pairwise(bearings)]
+    assert all(turn > 0.0 for turn in turns) and sum(turns) > math.pi, turns
     assert math.hypot(steps["home"]["north"], steps["home"]["east"]) < 1.5, steps

@@ -13,7 +13,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from fc.model.frames import euler_to_quat, ned_to_geodetic, quat_product, quat_to_euler
 from fc.model.vehicle import P_WIND_E
 from fc.navigation.position_control import sqrt_controller, tilt_of
-from fc.process.modes import ALT_HOLD, AUTO, GUIDED, LOITER, RTL
+from fc.process.modes import ALT_HOLD, AUTO, CIRCLE, GUIDED, LOITER, RTL
 from sitl.inprocess import InProcessVehicle
 
 POSITION_ONLY = 0b110111111000  # x, y, z
@@ -433,3 +433,67 @@ def test_wp_yaw_behavior_faces_a_go_to_turning_at_60_deg_per_s_and_rtl_as_it_say
     home_bearing = bearing - 180.0  # from the go-to's place back to the origin
     facing_home = np.abs(back[:, 1] - home_bearing) < 2.0
     assert facing_home.any() == (behaviour == 1)
+
+
+def _orbit(v: InProcessVehicle, radius: float, speed: float, yaw: float, centre: tuple, altitude: float,
+           angle: float = 0.0) -> int:  # fmt: skip
+    """MAVSDK's do_orbit: DO_ORBIT as COMMAND_INT in GLOBAL_INT (AMSL), as its example sends it."""
+    lat, lon, amsl = ned_to_geodetic(centre[0], centre[1], -altitude)
+    command = mavlink.MAVLink_command_int_message(
+        1, 1, mavlink.MAV_FRAME_GLOBAL_INT, mavlink.MAV_CMD_DO_ORBIT, 0, 0, radius, speed, yaw, angle,
+        round(lat * 1e7), round(lon * 1e7), amsl,
+    )  # fmt: skip
+    v.autopilot.handle(command, v.t)
+    return v.autopilot.replies.pop().result
+
+
+@pytest.mark.parametrize(("radius", "behaviour"), [(10.0, 0), (-6.0, 3)])
+def test_do_orbit_flies_to_the_circle_then_round_it_at_its_speed_and_heading(radius, behaviour):
+    v = _airborne(dialect="px4")
+    centre = (12.0, -5.0)
+    assert _orbit(v, radius, 2.0, behaviour, centre, 6.0) == mavlink.MAV_RESULT_ACCEPTED
+    assert v.autopilot.mode == CIRCLE
+    v.run(25.0)  # the approach (about 9 m) and a settle on the circle
+    rows: list = []
+    v.on_tick = lambda t: rows.append((*v.state[0:2], *v.state[3:5], -v.state[2], quat_to_euler(v.state[6:10])[2]))
+    v.run(20.0)  # more than half a turn at 2 m/s
+    n, e, vn, ve, up, yaw = np.array(rows).T
+    dn, de = n - centre[0], e - centre[1]
+    assert np.abs(np.hypot(dn, de) - abs(radius)).max() < 0.3  # on the circle
+    assert np.abs(np.hypot(vn, ve) - 2.0).max() < 0.15 and np.abs(up - 6.0).max() < 0.1
+    # the way round: clockwise (seen from above) when the radius is positive
+    turning = np.sign(dn * ve - de * vn)  # NED: +1 clockwise
+    assert np.all(turning == np.sign(radius))
+    wanted = np.arctan2(-de, -dn) if behaviour == 0 else np.arctan2(ve, vn)  # the centre, or along
+    assert np.degrees(np.abs(np.angle(np.exp(1j * (yaw - wanted))))).max() < 4.0
+    assert any(line.startswith("orbit: on the circle") for line in v.lines)
+
+
+def test_do_orbit_refuses_what_it_cannot_fly_and_an_angle_ends_in_a_hold():
+    v = _airborne(dialect="px4")
+    far = (290.0, 0.0)
+    assert _orbit(v, 20.0, 1.0, 0, far, 5.0) == mavlink.MAV_RESULT_DENIED  # the circle leaves the fence
+    assert any("circle reaches 310 m from home, beyond the fence" in line for line in v.lines), v.lines[-3:]
+    assert _orbit(v, 0.5, 1.0, 0, (5.0, 0.0), 5.0) == mavlink.MAV_RESULT_DENIED  # under 1 m
+    assert _orbit(v, 5.0, -1.0, 0, (5.0, 0.0), 5.0) == mavlink.MAV_RESULT_DENIED
+    assert v.autopilot.mode != CIRCLE
+    # a quarter turn from where the vehicle meets the circle: then it holds there
+    assert _orbit(v, 5.0, 2.0, 1, (0.0, 5.0), 5.0, math.pi / 2) == mavlink.MAV_RESULT_ACCEPTED
+    for _ in range(40):
+        v.run(1.0)
+        if v.autopilot.nav.task == "hold":
+            break
+    assert v.autopilot.nav.task == "hold" and any("deg flown, holding" in line for line in v.lines)
+    assert math.degrees(v.autopilot.nav.turned) == pytest.approx(90.0, abs=3.0)
+    landed = InProcessVehicle("ideal", gcs_socket=False)
+    landed.run(1.0)
+    assert _orbit(landed, 10.0, 1.0, 0, (0.0, 0.0), 5.0) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # not armed
+
+
+def test_an_orbits_circle_moves_with_the_estimate_when_it_jumps():
+    from fc.navigation.navigator import Limits, Navigator
+
+    nav = Navigator(Limits())
+    nav.orbit((10.0, -5.0), 6.0, 2.0, 4.0, 0, math.inf, 0.0)
+    nav.shift(1.5, -2.0)  # an EKF reset to the GPS moved the estimate's frame
+    assert nav.orbit_spec[0] == (11.5, -7.0) and nav.home == (1.5, -2.0)

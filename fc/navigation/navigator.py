@@ -9,7 +9,9 @@ Tasks, each what the anchors' flight modes do with a place:
 - ``follow``: a ground station's own target (velocity, acceleration, position), flown as sent;
 - ``return_to_launch``: climb to the RTL altitude (unless higher), fly home, descend, land
   (ArduCopter's RTL, PX4's AUTO.RTL);
-- ``fly_mission``: the items of ``fc.navigation.mission`` in order, from a current one.
+- ``fly_mission``: the items of ``fc.navigation.mission`` in order, from a current one;
+- ``orbit``: fly to the nearest point of a circle, then around it at a speed, facing its centre
+  or as told, for ever or for an angle (PX4's Orbit, MAV_CMD_DO_ORBIT; ArduCopter's CIRCLE).
 
 No I/O: ``step`` takes the time and the estimate and gives the target, and what happened goes to
 ``events`` (sentences) and ``reached`` (mission items), which the autopilot sends on.
@@ -40,6 +42,11 @@ YAW_DIST_MIN_M = 2.0
 last metres, and GPS noise over the point, do not spin the vehicle: it keeps the heading it had."""
 YAW_LOOK_AHEAD_MIN_SPEED_MPS = 1.0
 """Facing the direction of travel needs at least this speed (ArduCopter's YAW_LOOK_AHEAD_MIN_SPEED)."""
+ORBIT_ON_CIRCLE_M = 1.0
+"""An orbit's approach ends, and its turn begins, this close to the circle."""
+ORBIT_FACE_CENTRE, ORBIT_INITIAL_HEADING, ORBIT_UNCONTROLLED, ORBIT_TANGENT, ORBIT_RC = range(5)
+"""MAVLink's ORBIT_YAW_BEHAVIOUR: face the centre (PX4's default), keep the heading the orbit began
+with, leave it (kept here too), face along the circle, or the pilot's (no sticks here: the centre)."""
 AUTO_YAW_SLEW_RADPS = math.radians(60.0)
 """The heading turns to what WP_YAW_BEHAVIOR gives at most this fast (ArduCopter's AUTO_YAW_SLEW_RATE,
 60 deg/s): a waypoint behind the vehicle is a half turn, not a 180 deg step for the law."""
@@ -84,9 +91,15 @@ class Navigator:
         """Where the vehicle stops from a position and velocity (the position loop's, set by its owner)."""
         self.leg: tuple[tuple[float, float] | None, tuple[float, float] | None] = (None, None)
         """Where the present leg began and where it goes (WP_YAW_BEHAVIOR faces along it)."""
+        self.orbit_spec: tuple = ((0.0, 0.0), 0.0, 0.0, 0.0, 0, math.inf)
+        """An orbit's centre, radius (signed), speed, altitude, ORBIT_YAW_BEHAVIOUR and angle."""
+        self.turned = 0.0  # how far an orbit has gone round (rad)
+        self._orbit_bearing = 0.0  # where an orbit's point is on its circle (rad from north)
         self.heading: float | None = None
         """WP_YAW_BEHAVIOR's heading this tick (rad) for a target that names none; None: keep it.
         The owner turns to it at AUTO_YAW_SLEW_RADPS (``turn_toward``)."""
+        self.heading_rate: float | None = None
+        """How fast that heading turns (rad/s), fed forward to the law (an orbit's); None: not known."""
 
     # -- what the autopilot asks for ---------------------------------------------------------
 
@@ -122,9 +135,30 @@ class Navigator:
         self.task, self.plan, self.index = "mission", plan, index
         self._start_item(here, t)
 
+    def orbit(
+        self,
+        centre: tuple[float, float],
+        radius: float,
+        speed: float,
+        altitude: float,
+        yaw_behaviour: int,
+        angle: float,
+        t: float,
+    ) -> None:
+        """Fly to the circle of ``radius`` (m; positive clockwise seen from above, negative
+        counter-clockwise) about ``centre`` (NE) at ``altitude``, then around it at ``speed`` (m/s)
+        for ``angle`` (rad; inf: for ever), then hold there."""
+        self.task, self.phase, self.phase_t = "orbit", "approach", t
+        self.orbit_spec = (tuple(centre), radius, speed, altitude, yaw_behaviour, angle)
+        self.turned = 0.0
+        self.target = Target(tuple(centre), altitude=altitude, speed=self.speed, t=t)
+
     def shift(self, north: float, east: float) -> None:
         """The position estimate jumped by (north, east): the target (and home) jump with it."""
         self.home = (self.home[0] + north, self.home[1] + east)
+        if self.task == "orbit":  # the circle moves with the estimate, as the target does
+            (cn, ce), *rest = self.orbit_spec
+            self.orbit_spec = ((cn + north, ce + east), *rest)
         if self.target is not None and self.target.position is not None:
             n, e = self.target.position
             self.target = replace(self.target, position=(n + north, e + east))
@@ -149,14 +183,20 @@ class Navigator:
             self._rtl_step(t, position, velocity)
         elif self.task == "mission":
             self._mission_step(t, position, velocity)
+        elif self.task == "orbit":
+            self._orbit_step(t, position)
         target = self.target
         names_heading = target is None or target.yaw is not None or target.yaw_rate is not None
         self.heading = None if names_heading else self._auto_yaw(position, velocity)
+        circling = self.task == "orbit" and self.phase == "circle" and self.heading is not None
+        self.heading_rate = self._orbit_rate() if circling else None
         return target
 
     def _auto_yaw(self, position: tuple[float, float, float], velocity: tuple[float, float, float]) -> float | None:
         """The heading WP_YAW_BEHAVIOR gives a target that names none, on the way to a place
         (a go-to, a position target, a mission's leg, RTL's return), or None: keep the heading."""
+        if self.task == "orbit":
+            return self._orbit_heading(position)
         behaviour, target = self.limits.yaw_behaviour, self.target
         returning = self.phase == "return"  # RTL's, or a mission's RTL item
         travelling = self.task in ("goto", "follow") or (self.task == "mission" and self.phase == "go") or returning
@@ -177,6 +217,62 @@ class Navigator:
         if math.hypot(n1 - n0, e1 - e0) <= YAW_DIST_MIN_M or left <= YAW_DIST_MIN_M:
             return None
         return math.atan2(e1 - e0, n1 - n0)
+
+    # -- orbit -------------------------------------------------------------------------------
+
+    def _orbit_step(self, t: float, p: tuple[float, float, float]) -> None:
+        """One tick of an orbit. The approach flies to the circle's nearest point. On the circle the
+        target is a point that goes round at the orbit's speed, with that speed tangentially and the
+        centripetal acceleration ``v^2 / R`` fed forward: a vehicle that drags behind the point is
+        pulled on by the position loop, so it goes round at the speed asked (fed forward alone, the
+        drag left it at 1.84 m/s of 2)."""
+        (cn, ce), radius, speed, altitude, _, angle = self.orbit_spec
+        r = abs(radius)
+        if self.phase == "approach":
+            dn, de = p[0] - cn, p[1] - ce
+            distance = math.hypot(dn, de)
+            un, ue = (dn / distance, de / distance) if distance > 1e-6 else (1.0, 0.0)
+            self.target = replace(self.target, position=(cn + r * un, ce + r * ue), speed=self.speed)
+            if abs(distance - r) <= ORBIT_ON_CIRCLE_M:
+                self.phase, self.phase_t = "circle", t
+                self._orbit_bearing = math.atan2(ue, un)  # where the point starts round
+                self.events.append(f"orbit: on the circle, {'clockwise' if radius > 0 else 'counter-clockwise'}")
+            return
+        step = speed / r * max(t - self.phase_t, 0.0)
+        self.phase_t = t
+        self.turned += step
+        if self.turned >= angle:
+            self.events.append(f"orbit: {math.degrees(self.turned):.0f} deg flown, holding")
+            self.hold(altitude, None, t)
+            return
+        direction = 1.0 if radius > 0 else -1.0  # clockwise from above: from north toward east
+        bearing = self._orbit_bearing = self._orbit_bearing + direction * step
+        un, ue = math.cos(bearing), math.sin(bearing)
+        tn, te = -ue * direction, un * direction
+        a = speed * speed / r
+        self.target = Target(
+            (cn + r * un, ce + r * ue), (speed * tn, speed * te), (-a * un, -a * ue), altitude=altitude,
+            t=self.target.t,
+        )  # fmt: skip
+
+    def _orbit_rate(self) -> float:
+        """How fast an orbit's heading turns on the circle (rad/s): the point's own turn, whether it
+        faces the centre or along the circle."""
+        _, radius, speed, _, _, _ = self.orbit_spec
+        return math.copysign(speed / abs(radius), radius)
+
+    def _orbit_heading(self, p: tuple[float, float, float]) -> float | None:
+        """The heading an orbit's ORBIT_YAW_BEHAVIOUR gives, or None: keep it."""
+        (cn, ce), radius, _, _, behaviour, _ = self.orbit_spec
+        dn, de = p[0] - cn, p[1] - ce
+        if math.hypot(dn, de) < ORBIT_ON_CIRCLE_M:  # at the centre no direction is the centre's
+            return None
+        if behaviour in (ORBIT_FACE_CENTRE, ORBIT_RC):
+            return math.atan2(-de, -dn)
+        if behaviour == ORBIT_TANGENT:
+            direction = 1.0 if radius > 0 else -1.0
+            return math.atan2(dn * direction, -de * direction)
+        return None
 
     # -- return to launch --------------------------------------------------------------------
 

@@ -21,12 +21,25 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.process.modes import ALT_HOLD, AUTO, BRAKE, GUIDED, GUIDED_NOGPS, LAND, LOITER, MODE_NAMES, POSHOLD, RTL
+from fc.process.modes import (
+    ALT_HOLD,
+    AUTO,
+    BRAKE,
+    CIRCLE,
+    GUIDED,
+    GUIDED_NOGPS,
+    LAND,
+    LOITER,
+    MODE_NAMES,
+    POSHOLD,
+    RTL,
+)
 
 # PX4's custom modes (PX4's src/modules/commander/px4_custom_mode.h)
 PX4_MANUAL, PX4_ALTCTL, PX4_POSCTL, PX4_AUTO, PX4_ACRO, PX4_OFFBOARD, PX4_STABILIZED, PX4_RATTITUDE = range(1, 9)
 PX4_AUTO_READY, PX4_AUTO_TAKEOFF, PX4_AUTO_LOITER, PX4_AUTO_MISSION, PX4_AUTO_RTL, PX4_AUTO_LAND = range(1, 7)
 PX4_AUTO_RTGS = 7  # return to ground station
+PX4_POSCTL_ORBIT = 1  # POSCTL's sub mode: Orbit (MAV_CMD_DO_ORBIT)
 PX4_MAIN_NAMES = {
     PX4_MANUAL: "MANUAL",
     PX4_ALTCTL: "ALTCTL",
@@ -53,7 +66,6 @@ PX4_AUTO_NAMES = {
 COPTER_OTHER = {
     0: "STABILIZE",
     1: "ACRO",
-    7: "CIRCLE",
     11: "DRIFT",
     13: "SPORT",
     14: "FLIP",
@@ -65,7 +77,7 @@ GUID_OPTIONS_THRUST = 8
 """GUID_OPTIONS bit 3, as ArduCopter's: SET_ATTITUDE_TARGET thrust is thrust, not a climb rate."""
 
 NO_STICKS = "needs a pilot's sticks, and fc has no RC input"
-COPTER_FLOWN = (ALT_HOLD, AUTO, GUIDED, LOITER, RTL, LAND, POSHOLD, BRAKE, GUIDED_NOGPS)
+COPTER_FLOWN = (ALT_HOLD, AUTO, GUIDED, LOITER, RTL, CIRCLE, LAND, POSHOLD, BRAKE, GUIDED_NOGPS)
 
 
 @dataclass(frozen=True)
@@ -85,6 +97,8 @@ def px4_custom_mode(main: int, sub: int = 0) -> int:
 
 def px4_mode_name(main: int, sub: int) -> str:
     name = PX4_MAIN_NAMES.get(main, str(main))
+    if main == PX4_POSCTL and sub == PX4_POSCTL_ORBIT:
+        return "ORBIT"
     return f"AUTO.{PX4_AUTO_NAMES.get(sub, sub)}" if main == PX4_AUTO else name
 
 
@@ -95,6 +109,8 @@ def px4_request(main: int, sub: int) -> ModeRequest:
         return ModeRequest(GUIDED)
     if main == PX4_ALTCTL:
         return ModeRequest(ALT_HOLD)
+    if main == PX4_POSCTL and sub == PX4_POSCTL_ORBIT:  # PX4 enters it by DO_ORBIT; asked for, a circle ahead
+        return ModeRequest(CIRCLE, name=name)
     if main == PX4_POSCTL:  # with no sticks, a hold of the position
         return ModeRequest(POSHOLD, name=name)
     if main == PX4_AUTO and sub == PX4_AUTO_LOITER:
@@ -119,8 +135,6 @@ def copter_request(number: int) -> ModeRequest:
     name = COPTER_OTHER.get(number)
     if name == "SMART_RTL":  # ArduCopter's own fallback for it when it has no path: RTL
         return ModeRequest(RTL, "SMART_RTL flies as RTL (fc keeps no path)", name=name)
-    if name == "CIRCLE":
-        return ModeRequest(None, f"{name} refused: not flown here")
     if name is not None:
         return ModeRequest(None, f"{name} refused: it {NO_STICKS}")
     flown = ", ".join(f"{n} {MODE_NAMES[n]}" for n in COPTER_FLOWN)
@@ -187,6 +201,8 @@ class Px4(Dialect):
             return px4_custom_mode(PX4_AUTO, PX4_AUTO_RTL)
         if mode == AUTO:
             return px4_custom_mode(PX4_AUTO, PX4_AUTO_MISSION)
+        if mode == CIRCLE:
+            return px4_custom_mode(PX4_POSCTL, PX4_POSCTL_ORBIT)
         return px4_custom_mode(PX4_AUTO, PX4_AUTO_LOITER) if hold else px4_custom_mode(PX4_ALTCTL)
 
     def do_set_mode(self, param2: int, param3: int | None) -> ModeRequest:

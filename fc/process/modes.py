@@ -6,6 +6,7 @@ AUTO = 3  # fly the mission (fc.navigation.mission)
 GUIDED = 4  # follow the ground station's setpoints; hold the position without any
 LOITER = 5  # hold the position and the altitude
 RTL = 6  # climb to RTL_ALT, fly home, land, disarm
+CIRCLE = 7  # fly around a centre (DO_ORBIT, PX4's Orbit; set as a mode: ArduCopter's CIRCLE, a centre ahead)
 LAND = 9  # descend at LAND_SPEED over the position, disarm on touchdown
 POSHOLD = 16  # as LOITER here (no sticks)
 BRAKE = 17  # stop, then hold where stopped
@@ -17,6 +18,7 @@ MODE_NAMES = {
     GUIDED: "GUIDED",
     LOITER: "LOITER",
     RTL: "RTL",
+    CIRCLE: "CIRCLE",
     LAND: "LAND",
     POSHOLD: "POSHOLD",
     BRAKE: "BRAKE",
@@ -25,5 +27,5 @@ MODE_NAMES = {
 MODE_BY_NAME = {name: number for number, name in MODE_NAMES.items()}
 SETPOINT_MODES = (GUIDED, GUIDED_NOGPS)
 HOLD_MODES = (LOITER, POSHOLD, BRAKE)
-POSITION_MODES = (AUTO, LOITER, RTL, POSHOLD, BRAKE)
+POSITION_MODES = (AUTO, LOITER, RTL, CIRCLE, POSHOLD, BRAKE)
 """The modes that need a horizontal position estimate (refused, or flown as ALT_HOLD, without one)."""

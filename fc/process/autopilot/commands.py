@@ -20,6 +20,7 @@ from fc.process.dialects import ModeRequest
 from fc.process.modes import (
     ALT_HOLD,
     AUTO,
+    CIRCLE,
     GUIDED,
     HOLD_MODES,
     LAND,
@@ -76,6 +77,8 @@ class Commands:
             self._ack(c, *self.go_to_command(north, east, altitude, t, p[0], p[3], "go to location"), t)
         elif c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self._ack(c, *self.return_command(t), t)
+        elif c == mavlink.MAV_CMD_DO_ORBIT:
+            self._ack(c, *self.orbit_command(p, frame, t), t)
         elif c == mavlink.MAV_CMD_DO_CHANGE_SPEED:
             self._ack(c, *self.change_speed_command(p[1]), t)
         elif c == mavlink.MAV_CMD_CONDITION_YAW:
@@ -178,7 +181,7 @@ class Commands:
                 return DENIED, f"{name} refused: {why}" + ("; use LAND" if mode != AUTO else "")
             elif mode == AUTO and len(self.missions.flight_plan()[0]) <= self.missions.flight_plan()[1]:
                 return DENIED, f"{name} refused: no mission (upload one first)"
-            elif mode == RTL and not self.armed:
+            elif mode in (RTL, CIRCLE) and not self.armed:
                 return TEMPORARILY_REJECTED, f"{name}: not armed"
         offboard = mode in SETPOINT_MODES and self.dialect.name == "px4"
         if offboard and not (self.mode in SETPOINT_MODES and self.setpoint_stream_seen):

@@ -51,7 +51,7 @@ from fc.process.dialects import DIALECTS, Dialect
 from fc.process.loop_health import LoopHealth
 from fc.process.missions import MESSAGES as MISSION_MESSAGES
 from fc.process.missions import MissionStore
-from fc.process.modes import ALT_HOLD, AUTO, LAND, MODE_NAMES, RTL
+from fc.process.modes import ALT_HOLD, AUTO, CIRCLE, LAND, MODE_NAMES, RTL
 from fc.process.params import CONTROLLER_BY_INDEX, PLANT_PARAMETERS, REARM_PARAMETER, ParamTable, gains_for
 from fc.process.position import GPS_TIMEOUT_S, GpsFix
 from fc.process.power import BATTERY_TIMEOUT_S, BatteryReading
@@ -319,8 +319,8 @@ class Autopilot(Commands, Setpoints, Navigation):
     def arm(self, t: float, force: bool = False) -> tuple[int, str]:
         if self.armed:
             return ACCEPTED, "already armed"
-        if self.mode == RTL:  # as ArduCopter: RTL is not armable
-            return DENIED, "arm: RTL is not an armable mode; choose another first"
+        if self.mode in (RTL, CIRCLE):  # as ArduCopter: RTL and CIRCLE are not armable
+            return DENIED, f"arm: {MODE_NAMES[self.mode]} is not an armable mode; choose another first"
         if not force:
             if not self.plant_alive(t):
                 return TEMPORARILY_REJECTED, "pre-arm: no data from the plant"

@@ -13,14 +13,21 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_product, wrap_angle
+from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_product, quat_to_euler, wrap_angle
 from fc.navigation.navigator import AUTO_YAW_SLEW_RADPS, YAW_KEEP, Limits, Navigator, turn_toward
 from fc.navigation.position_control import PositionController, PositionGains, heading_of
 from fc.navigation.targets import GLOBAL_AMSL, POSITION_LIMIT_M, Target
 from fc.process.autopilot.base import ACCEPTED, DENIED, TEMPORARILY_REJECTED
-from fc.process.modes import AUTO, GUIDED, HOLD_MODES, LAND, LOITER, POSITION_MODES, RTL
+from fc.process.autopilot.commands import whole_number
+from fc.process.modes import AUTO, CIRCLE, GUIDED, HOLD_MODES, LAND, LOITER, POSITION_MODES, RTL
 
 NAV_FLOWN = (*POSITION_MODES, GUIDED, LAND)
+ORBIT_RADIUS_M = 10.0
+"""An orbit's radius when DO_ORBIT gives none, and CIRCLE's (ArduCopter's CIRCLE_RADIUS default, 10 m)."""
+ORBIT_SPEED_MPS = 1.0
+"""An orbit's speed when DO_ORBIT gives none (PX4's Orbit: "a slow (1 m/s) clockwise orbit")."""
+ORBIT_RADIUS_MIN_M, ORBIT_RADIUS_MAX_M = 1.0, 1000.0
+"""The radii an orbit takes (PX4's Orbit: 1 m, and MC_ORBIT_RAD_MAX's default)."""
 """The modes in which the position loop flies (when the position is known)."""
 
 
@@ -44,6 +51,7 @@ class Navigation:
         self.nav = Navigator(navigator_limits(self.params.values, self.gcs_dialect.name))
         self.nav.stopping_point = self.position_loop.stopping_point
         self.horizontal_target: Target | None = None  # GUIDED's own target, from SET_POSITION_TARGET_*
+        self._orbit_asked: tuple | None = None  # DO_ORBIT's circle, for CIRCLE to fly when it starts
 
     def _navigation_params(self) -> None:
         """Parameters changed: the loop's gains and the navigator's limits, keeping their state."""
@@ -93,6 +101,9 @@ class Navigation:
             plan, first = self.missions.flight_plan()
             self.missions.complete = False
             self.nav.fly_mission(plan, max(self.missions.current, first), self.here(), t)
+        elif mode == CIRCLE:
+            self.nav.orbit(*(self._orbit_asked or self._circle_ahead()), t)
+            self._orbit_asked = None
         elif mode in (*HOLD_MODES, GUIDED, LAND):
             self.nav.hold(self.hold_altitude, None, t)
         else:
@@ -155,6 +166,8 @@ class Navigation:
             self.hold_yaw = target.yaw
         elif self.nav.heading is not None:  # WP_YAW_BEHAVIOR's, turned to at ArduCopter's slew
             self.hold_yaw = turn_toward(self.hold_yaw, self.nav.heading, AUTO_YAW_SLEW_RADPS * dt)
+            if self.nav.heading_rate is not None:  # an orbit's steady turn: the law leads it, not lags it
+                sp[6] = self.nav.heading_rate
         if target.yaw_rate is not None:
             self.hold_yaw = float(wrap_angle(self.hold_yaw + target.yaw_rate * dt))
             sp[6] = target.yaw_rate
@@ -166,7 +179,7 @@ class Navigation:
             target.velocity,
             target.accel,
             target.speed,
-            self.nav.limits.accel if self.nav.task in ("goto", "rtl", "mission") else None,
+            self.nav.limits.accel if self.nav.task in ("goto", "rtl", "mission", "orbit") else None,
             dt,
         )
         sp[0:4] = quat_product(*euler_to_quat(0.0, 0.0, self.hold_yaw), *tilt)
@@ -242,6 +255,62 @@ class Navigation:
         self.nav.go_to((north, east), altitude, t, speed, yaw)
         self.event(f"{what}: to {north:.1f} m N, {east:.1f} m E, {altitude:.1f} m up")
         return ACCEPTED, ""
+
+    def orbit_command(self, p: tuple, frame: int, t: float) -> tuple[int, str]:
+        """MAV_CMD_DO_ORBIT: radius (m, negative counter-clockwise; NaN ORBIT_RADIUS_M), tangential
+        speed (m/s; NaN ORBIT_SPEED_MPS), ORBIT_YAW_BEHAVIOUR (NaN: face the centre), the angle to
+        fly (rad; 0 or NaN: for ever), and the centre (NaN: where the vehicle is) and altitude (NaN:
+        its own) in ``frame``. Flown in CIRCLE (PX4's Orbit), a speed no faster than the turn's
+        acceleration allows (WPNAV_ACCEL)."""
+        if not self.armed:
+            return TEMPORARILY_REJECTED, "orbit: not armed"
+        why = self.position_refusal("orbit")
+        if why:
+            return DENIED, f"orbit refused: {why}"
+        radius = ORBIT_RADIUS_M if math.isnan(p[0]) else p[0]
+        speed = ORBIT_SPEED_MPS if math.isnan(p[1]) else p[1]
+        behaviour = 0 if math.isnan(p[2]) else whole_number(p[2])
+        angle = math.inf if math.isnan(p[3]) or p[3] == 0.0 else p[3]
+        if not ORBIT_RADIUS_MIN_M <= abs(radius) <= ORBIT_RADIUS_MAX_M:
+            bounds = f"{ORBIT_RADIUS_MIN_M:g}-{ORBIT_RADIUS_MAX_M:g} m"
+            return DENIED, f"orbit refused: radius {radius:g} m is not within {bounds}"
+        if not 0.0 < speed <= self.params["MPC_XY_VEL_MAX"]:
+            return DENIED, f"orbit refused: speed {speed:g} m/s is not within (0, MPC_XY_VEL_MAX]"
+        if behaviour not in range(5) or not angle > 0.0:
+            return DENIED, f"orbit refused: yaw behaviour {p[2]:g} (0-4) or angle {p[3]:g} rad (above 0) is none"
+        if self.dialect.name == "px4":  # PX4's Orbit reads the altitude as AMSL whatever the frame says,
+            frame = mavlink.MAV_FRAME_GLOBAL  # and MAVSDK's do_orbit sends AMSL in its default relative frame
+        north, east, altitude = self._place(p[4], p[5], p[6], frame)
+        why = self.place_refusal(north, east, altitude)
+        reach = math.hypot(north - self.home[0], east - self.home[1]) + abs(radius)
+        if why is None and reach > self.params["FENCE_RADIUS"]:
+            fence = self.params["FENCE_RADIUS"]
+            why = f"the circle reaches {reach:.0f} m from home, beyond the fence (FENCE_RADIUS {fence:g} m)"
+        if why:
+            return DENIED, f"orbit refused: {why}"
+        turning = math.sqrt(self.nav.limits.accel * abs(radius))  # v^2 / R within the navigator's acceleration
+        if speed > turning:
+            self.event(f"orbit: {speed:g} m/s is faster than a {abs(radius):g} m turn allows: {turning:.1f} m/s")
+            speed = turning
+        self._orbit_asked = ((north, east), radius, speed, altitude, behaviour, angle)
+        self.event(
+            f"orbit: {abs(radius):g} m about {north:.1f} m N, {east:.1f} m E at {speed:.1f} m/s,"
+            f" {'clockwise' if radius > 0 else 'counter-clockwise'}, {altitude:.1f} m up"
+        )
+        if self.mode == CIRCLE:  # a new circle while orbiting: flown from here
+            self._nav_on_mode(CIRCLE, t, False)
+        else:
+            self.set_mode(CIRCLE, t)
+        return ACCEPTED, ""
+
+    def _circle_ahead(self) -> tuple:
+        """CIRCLE asked for as a mode (ArduCopter's): a circle of ORBIT_RADIUS_M whose centre is that
+        far ahead of the vehicle, at ORBIT_SPEED_MPS, facing the centre, where it is."""
+        north, east, altitude = self.here()
+        x = self.state()
+        yaw = 0.0 if x is None else float(quat_to_euler(x[6:10])[2])
+        centre = (north + ORBIT_RADIUS_M * math.cos(yaw), east + ORBIT_RADIUS_M * math.sin(yaw))
+        return centre, ORBIT_RADIUS_M, ORBIT_SPEED_MPS, altitude, 0, math.inf
 
     def return_command(self, t: float) -> tuple[int, str]:
         if not self.armed:
