@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.model.frames import euler_to_quat, ned_to_geodetic, quat_product, quat_to_euler
+from fc.model.frames import euler_to_quat, geodetic_to_ned, ned_to_geodetic, quat_product, quat_to_euler
 from fc.model.vehicle import P_WIND_E
 from fc.navigation.position_control import sqrt_controller, tilt_of
 from fc.process.modes import ALT_HOLD, AUTO, CIRCLE, GUIDED, LOITER, RTL
@@ -450,6 +450,7 @@ def _orbit(v: InProcessVehicle, radius: float, speed: float, yaw: float, centre:
 @pytest.mark.parametrize(("radius", "behaviour"), [(10.0, 0), (-6.0, 3)])
 def test_do_orbit_flies_to_the_circle_then_round_it_at_its_speed_and_heading(radius, behaviour):
     v = _airborne(dialect="px4")
+    assert not v.messages("ORBIT_EXECUTION_STATUS")  # only while orbiting
     centre = (12.0, -5.0)
     assert _orbit(v, radius, 2.0, behaviour, centre, 6.0) == mavlink.MAV_RESULT_ACCEPTED
     assert v.autopilot.mode == CIRCLE
@@ -467,6 +468,10 @@ def test_do_orbit_flies_to_the_circle_then_round_it_at_its_speed_and_heading(rad
     wanted = np.arctan2(-de, -dn) if behaviour == 0 else np.arctan2(ve, vn)  # the centre, or along
     assert np.degrees(np.abs(np.angle(np.exp(1j * (yaw - wanted))))).max() < 4.0
     assert any(line.startswith("orbit: on the circle") for line in v.lines)
+    status = v.messages("ORBIT_EXECUTION_STATUS")[-1]  # the circle, as PX4 says it (QGroundControl draws it)
+    north, east, down = geodetic_to_ned(status.x * 1e-7, status.y * 1e-7, status.z)
+    assert status.radius == radius and status.frame == mavlink.MAV_FRAME_GLOBAL_INT
+    assert (north, east, -down) == pytest.approx((*centre, 6.0), abs=0.02)
 
 
 def test_do_orbit_refuses_what_it_cannot_fly_and_an_angle_ends_in_a_hold():

@@ -23,6 +23,7 @@ STREAM_RATES_HZ: dict[str, float] = {
     "HOME_POSITION": 0.5,  # as PX4's GCS link; also sent at arming and when asked (REQUEST_MESSAGE)
     "ESTIMATOR_STATUS": 1.0,  # the EKF's flags, test ratios and accuracies (a sensing profile only)
     "EKF_STATUS_REPORT": 1.0,  # ArduPilot's form of the same, which MAVProxy and QGroundControl show
+    "ORBIT_EXECUTION_STATUS": 2.0,  # while in CIRCLE (DO_ORBIT): the circle, which QGroundControl draws
     "NAMED_VALUE_INT": 1.0,  # GCS_RX: datagrams read on the GCS link; and refused input so far,
     # one per reason that has any (fc.process.refusals.REASONS)
 }

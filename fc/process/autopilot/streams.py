@@ -22,7 +22,7 @@ from fc.process.autopilot.base import (
     default_interval,
 )
 from fc.process.dialects import Dialect
-from fc.process.modes import AUTO
+from fc.process.modes import AUTO, CIRCLE
 from fc.process.position import global_position_int, gps_raw_int
 from fc.process.power import battery_status, sys_status_battery
 from fc.process.telemetry import STREAM_RATES_HZ
@@ -235,6 +235,14 @@ class Streams:
             else:
                 state = mavlink.MISSION_STATE_ACTIVE if ap.mode == AUTO else mavlink.MISSION_STATE_NOT_STARTED
             return mavlink.MAVLink_mission_current_message(ap.missions.current, len(plan), state)
+        if name == "ORBIT_EXECUTION_STATUS":  # the circle flown (PX4's, while in its Orbit)
+            if ap.mode != CIRCLE or ap.nav.task != "orbit":
+                return None
+            (north, east), radius, _, altitude, _, _ = ap.nav.orbit_spec
+            lat, lon, amsl = ned_to_geodetic(north, east, -altitude)
+            return mavlink.MAVLink_orbit_execution_status_message(
+                int(t * 1e6), radius, mavlink.MAV_FRAME_GLOBAL_INT, round(lat * 1e7), round(lon * 1e7), amsl
+            )
         if name == "EXTENDED_SYS_STATE":  # the landed state, which MAVSDK and QGC show
             landed = (
                 mavlink.MAV_LANDED_STATE_IN_AIR
