@@ -121,3 +121,21 @@ def test_a_refusals_reason_is_what_the_vehicle_warned_not_what_else_it_said_mean
     assert v._reasons_since(before + 1) == "takeoff complete at 2 m"  # nothing warned: all that was said
     with pytest.raises(VehicleError, match="no place this vehicle flies to"):
         v.go_to(1e9, 0.0, 5.0)  # not a traceback from packing a latitude of 9,000 deg
+
+
+def test_gcs_orbit_circles_a_place_for_the_turns_asked_then_the_vehicle_holds():
+    with fc_process("--speedup", "2") as (_, port):
+        connect = ("--connect", f"udpin:127.0.0.1:{port}")
+        for step in [("param", "set", "FS_GCS_TIMEOUT", "60"), ("arm",), ("takeoff", "3")]:
+            done = gcs(*step, *connect)
+            assert done.returncode == 0, done.stderr
+        went = gcs("orbit", "6", "0", "--radius", "4", "--speed", "1.5", "--turns", "0.25", "--watch", "90", *connect)
+        assert went.returncode == 0, went.stderr
+        lines = went.stdout.strip().splitlines()
+        assert lines[0] == "orbiting 6 m N, 0 m E at 4 m, clockwise" and lines[-1] == "orbit: 90 deg flown, holding"
+        watched = [float(line.split()[0]) for line in lines if "m from the centre" in line]
+        assert watched and abs(watched[-1] - 4.0) < 1.0, lines  # on the circle by the end (the GPS wanders)
+        tight = gcs("orbit", "6", "0", "--radius", "0.5", *connect)
+        assert tight.returncode == 1 and "radius 0.5 m is not within 1-1000 m" in tight.stderr
+        landed = gcs("land", "--wait", *connect)
+        assert landed.returncode == 0, landed.stderr

@@ -222,10 +222,9 @@ class Navigator:
 
     def _orbit_step(self, t: float, p: tuple[float, float, float]) -> None:
         """One tick of an orbit. The approach flies to the circle's nearest point. On the circle the
-        target is a point that goes round at the orbit's speed, with that speed tangentially and the
-        centripetal acceleration ``v^2 / R`` fed forward: a vehicle that drags behind the point is
-        pulled on by the position loop, so it goes round at the speed asked (fed forward alone, the
-        drag left it at 1.84 m/s of 2)."""
+        target is a point that goes round at the orbit's speed, with that speed tangentially fed
+        forward: a vehicle that drags behind the point is pulled on by the position loop, so it goes
+        round at the speed asked (fed forward alone, the drag left it at 1.84 m/s of 2)."""
         (cn, ce), radius, speed, altitude, _, angle = self.orbit_spec
         r = abs(radius)
         if self.phase == "approach":
@@ -249,11 +248,10 @@ class Navigator:
         bearing = self._orbit_bearing = self._orbit_bearing + direction * step
         un, ue = math.cos(bearing), math.sin(bearing)
         tn, te = -ue * direction, un * direction
-        a = speed * speed / r
-        self.target = Target(
-            (cn + r * un, ce + r * ue), (speed * tn, speed * te), (-a * un, -a * ue), altitude=altitude,
-            t=self.target.t,
-        )  # fmt: skip
+        # no acceleration fed: the position loop feeds its velocity command's own slope forward,
+        # which for this turning velocity is the centripetal v^2 / R (fed as well, it counted twice
+        # and pulled the vehicle 0.3 m inside a 5 m circle at 2 m/s)
+        self.target = Target((cn + r * un, ce + r * ue), (speed * tn, speed * te), altitude=altitude, t=self.target.t)
 
     def _orbit_rate(self) -> float:
         """How fast an orbit's heading turns on the circle (rad/s): the point's own turn, whether it

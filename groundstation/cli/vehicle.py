@@ -90,8 +90,7 @@ def add_commands(sub) -> None:
         "so fc's position loop flies there on its estimate. The vehicle must be armed (gcs takeoff\n"
         "first); a place beyond the fence (FENCE_RADIUS about home) is refused."
     )
-    p.add_argument("north", type=float, help="metres north of the origin")
-    p.add_argument("east", type=float, help="metres east of the origin")
+    _place_arguments(p, "")
     p.add_argument(
         "--altitude",
         type=float,
@@ -105,6 +104,22 @@ def add_commands(sub) -> None:
         help="return once the vehicle has taken the place, not when it is there (within 1 m and 0.5 m of"
         " the altitude, and stopped): fc then lands after FS_GCS_TIMEOUT without a ground station",
     )
+    p = add(
+        "orbit",
+        "circle a place (m north and east of the origin) at a radius and speed, facing its centre",
+        _cmd_orbit,
+    )
+    p.description += (
+        "\n\nSent as QGroundControl's Orbit and MAVSDK's do_orbit send it (DO_ORBIT): fc flies to the\n"
+        "circle, then round it in CIRCLE. The vehicle must be armed (gcs takeoff first). gcs orbit\n"
+        "watches for --watch seconds (or until --turns are flown); fc lands FS_GCS_TIMEOUT after it leaves."
+    )
+    _place_arguments(p, "the centre, ")
+    p.add_argument("--radius", type=float, default=10.0, metavar="M", help="negative: counter-clockwise (default 10)")
+    p.add_argument("--speed", type=positive_number, default=None, metavar="M/S", help="default: the vehicle's (1 m/s)")
+    p.add_argument("--altitude", type=float, default=None, metavar="M", help="above home (default: where it is)")
+    p.add_argument("--turns", type=positive_number, default=None, metavar="N", help="then hold (default: for ever)")
+    p.add_argument("--watch", type=positive_number, default=30.0, metavar="S", help="how long to watch (default 30)")
     p = add("land", "land, and disarm on touchdown", _cmd_land)
     p.add_argument("--wait", action="store_true", help="wait until the vehicle has disarmed")
     p = add(
@@ -158,6 +173,19 @@ def add_commands(sub) -> None:
     p = add("record", "write every packet the vehicle sends to a tlog, until Ctrl-C or --duration", cmd_record)
     p.add_argument("file", help="tlog to append to")
     p.add_argument("--duration", type=positive_number, default=None, metavar="S")
+
+
+def _place_arguments(p: argparse.ArgumentParser, what: str) -> None:
+    """NORTH and EAST, in metres about the origin (LOCAL_POSITION_NED's frame)."""
+    p.add_argument("north", type=float, help=f"{what}metres north of the origin")
+    p.add_argument("east", type=float, help=f"{what}metres east of the origin")
+
+
+def _finite_metres(args: argparse.Namespace, *names: str) -> None:
+    for name in names:
+        value = getattr(args, name)
+        if value is not None and not math.isfinite(value):
+            raise ValueError(f"{name} must be a finite number of metres")
 
 
 def _vehicle(args: argparse.Namespace):
@@ -217,11 +245,18 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
 def _cmd_goto(args: argparse.Namespace) -> int:
     from groundstation.link.client import fly_to
 
-    for name in ("north", "east", "altitude"):
-        value = getattr(args, name)
-        if value is not None and not math.isfinite(value):
-            raise ValueError(f"{name} must be a finite number of metres")
+    _finite_metres(args, "north", "east", "altitude")
     fly_to(_vehicle(args), args.north, args.east, args.altitude, not args.no_wait)
+    return EXIT_OK
+
+
+def _cmd_orbit(args: argparse.Namespace) -> int:
+    from groundstation.link.client import circle
+
+    _finite_metres(args, "north", "east", "radius", "altitude")
+    speed = math.nan if args.speed is None else args.speed
+    turns = 0.0 if args.turns is None else args.turns
+    circle(_vehicle(args), args.north, args.east, args.radius, speed, args.altitude, turns, args.watch)
     return EXIT_OK
 
 

@@ -313,6 +313,30 @@ class Vehicle:
                 reasons = "no reason given"
             raise VehicleError(f"{RESULTS.get(ack.result, ack.result)}: {reasons}")
 
+    def orbit(self, north: float, east: float, radius: float, speed: float, altitude: float, turns: float) -> None:
+        """Circle ``north``, ``east`` (m, as ``go_to``) at ``radius`` (m, negative counter-clockwise)
+        and ``speed`` (m/s; NaN the vehicle's default) at ``altitude`` (m above home; NaN where it
+        is), ``turns`` times round (0: for ever): DO_ORBIT as COMMAND_INT, as QGroundControl's Orbit
+        and MAVSDK's do_orbit send it."""
+        self._check_place(north, east)
+        lat, lon, _ = ned_to_geodetic(north, east, 0.0)
+        self.command_int(
+            mavlink.MAV_CMD_DO_ORBIT,
+            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            (radius, speed, 0.0, 2.0 * math.pi * turns),  # yaw behaviour 0: facing the centre
+            round(lat * 1e7),
+            round(lon * 1e7),
+            altitude,
+        )
+
+    @staticmethod
+    def _check_place(north: float, east: float) -> None:
+        if not math.hypot(north, east) <= POSITION_LIMIT_M:
+            raise VehicleError(
+                f"{north:g} m N, {east:g} m E is no place this vehicle flies to: farther than"
+                f" {POSITION_LIMIT_M / 1000:g} km from the origin"
+            )
+
     def _reasons_since(self, before: int) -> str:
         """What the vehicle said since text ``before`` that reads as a reason: its warnings (fc
         says a refusal so), or everything when it warned of nothing. A takeoff's "complete"
@@ -326,11 +350,7 @@ class Vehicle:
         GPS_ORIGIN's place) at ``altitude`` (m above home): DO_REPOSITION as COMMAND_INT, as
         QGroundControl's "Go to location" and MAVProxy's ``guided`` send it. The vehicle takes GUIDED
         and holds the place when there."""
-        if not math.hypot(north, east) <= POSITION_LIMIT_M:
-            raise VehicleError(
-                f"{north:g} m N, {east:g} m E is no place this vehicle flies to: farther than"
-                f" {POSITION_LIMIT_M / 1000:g} km from the origin"
-            )
+        self._check_place(north, east)
         lat, lon, _ = ned_to_geodetic(north, east, 0.0)
         self.command_int(
             mavlink.MAV_CMD_DO_REPOSITION,
@@ -515,6 +535,26 @@ def fly_to(v: Vehicle, north: float, east: float, altitude: float | None, wait: 
         where = "" if now is None else f"; it is at {now.x:.1f} m N, {now.y:.1f} m E, {-now.z:.1f} m up"
         raise VehicleError(f"not there within {timeout:.0f} s{where}")
     say(f"there: {arrived.x:.1f} m N, {arrived.y:.1f} m E, {-arrived.z:.1f} m up")
+
+
+def circle(v: Vehicle, north: float, east: float, radius: float, speed: float, altitude: float | None,
+           turns: float, watch_s: float, say=print) -> None:  # fmt: skip
+    """``Vehicle.orbit``, then once a second for ``watch_s`` (or until ``turns`` are flown) how far
+    the vehicle is from the centre and how fast it goes round."""
+    before = len(v.statustexts)
+    v.orbit(north, east, radius, speed, math.nan if altitude is None else altitude, turns)
+    way = "clockwise" if radius > 0 else "counter-clockwise"
+    say(f"orbiting {north:g} m N, {east:g} m E at {abs(radius):g} m, {way}")
+    end = time.monotonic() + watch_s
+    while time.monotonic() < end:
+        v.pump(1.0)
+        m = v.latest("LOCAL_POSITION_NED", 1.0)
+        if m is not None:
+            say(f"{math.hypot(m.x - north, m.y - east):.1f} m from the centre at {math.hypot(m.vx, m.vy):.1f} m/s")
+        done = [text for text in v.statustexts[before:] if "flown, holding" in text]
+        if done:
+            say(done[0])
+            return
 
 
 def land_and_wait(v: Vehicle, say=print, timeout: float = 120.0) -> None:

@@ -26,6 +26,10 @@ ORBIT_RADIUS_M = 10.0
 """An orbit's radius when DO_ORBIT gives none, and CIRCLE's (ArduCopter's CIRCLE_RADIUS default, 10 m)."""
 ORBIT_SPEED_MPS = 1.0
 """An orbit's speed when DO_ORBIT gives none (PX4's Orbit: "a slow (1 m/s) clockwise orbit")."""
+ORBIT_TURN_RATE_MAX = 0.4
+"""The fastest an orbit goes round (rad/s, 23 deg/s; ArduCopter's CIRCLE_RATE is 20 deg/s by default):
+measured, fc's position loop then holds the circle within 2-3 % of its radius (a 5 m circle at
+2 m/s 0.11 m outside it); a 2 m circle at 2 m/s (1 rad/s) was flown 0.9 m wide of it."""
 ORBIT_RADIUS_MIN_M, ORBIT_RADIUS_MAX_M = 1.0, 1000.0
 """The radii an orbit takes (PX4's Orbit: 1 m, and MC_ORBIT_RAD_MAX's default)."""
 """The modes in which the position loop flies (when the position is known)."""
@@ -261,7 +265,7 @@ class Navigation:
         speed (m/s; NaN ORBIT_SPEED_MPS), ORBIT_YAW_BEHAVIOUR (NaN: face the centre), the angle to
         fly (rad; 0 or NaN: for ever), and the centre (NaN: where the vehicle is) and altitude (NaN:
         its own) in ``frame``. Flown in CIRCLE (PX4's Orbit), a speed no faster than the turn's
-        acceleration allows (WPNAV_ACCEL)."""
+        acceleration (WPNAV_ACCEL) and ORBIT_TURN_RATE_MAX allow."""
         if not self.armed:
             return TEMPORARILY_REJECTED, "orbit: not armed"
         why = self.position_refusal("orbit")
@@ -288,7 +292,8 @@ class Navigation:
             why = f"the circle reaches {reach:.0f} m from home, beyond the fence (FENCE_RADIUS {fence:g} m)"
         if why:
             return DENIED, f"orbit refused: {why}"
-        turning = math.sqrt(self.nav.limits.accel * abs(radius))  # v^2 / R within the navigator's acceleration
+        # v^2 / R within the navigator's acceleration, and v / R within what the position loop follows
+        turning = min(math.sqrt(self.nav.limits.accel * abs(radius)), ORBIT_TURN_RATE_MAX * abs(radius))
         if speed > turning:
             self.event(f"orbit: {speed:g} m/s is faster than a {abs(radius):g} m turn allows: {turning:.1f} m/s")
             speed = turning
