@@ -122,7 +122,8 @@ async def _offboard_velocity(drone, send, make) -> None:
 
 async def do_orbit(drone) -> None:
     """examples/do_orbit.py: a 10 m circle at 2 m/s facing its centre; here 6 m about a point 8 m
-    north of home, 4 m up, watched for a turn, then home (the example's return_to_launch)."""
+    north of home, 4 m up, watched going round, then down where it is (the example returns to
+    launch, which return_to_launch flies; a landing keeps this one short)."""
     await _up(drone)
     home = await first(drone.telemetry.home())
     lat, lon = home.latitude_deg + 8.0 / 111_195.0, home.longitude_deg
@@ -138,10 +139,7 @@ async def do_orbit(drone) -> None:
         say(step="orbiting", north=p.north_m, east=p.east_m, down=p.down_m, heading=heading.heading_deg,
             mode=str(mode))  # fmt: skip
         await asyncio.sleep(0.5)
-    await drone.action.return_to_launch()
-    await asyncio.wait_for(first(drone.telemetry.armed(), lambda a: not a), 2 * STEP_S)
-    await _report(drone, "home")
-    say(step="landed")
+    await _down(drone)
 
 
 async def offboard_velocity_body(drone) -> None:

@@ -59,7 +59,7 @@ def test_mavsdks_mission_and_return_to_launch_examples_fly_and_land_home(tmp_pat
     assert math.hypot(steps["home"]["north"], steps["home"]["east"]) < 1.5, steps
 
 
-def test_mavsdks_do_orbit_example_flies_round_its_centre_facing_it_and_returns_home(tmp_path):
+def test_mavsdks_do_orbit_example_flies_round_its_centre_facing_it(tmp_path):
     steps = _fly("do_orbit", tmp_path)
     seen = [e for e in steps["every"] if e["step"] == "orbiting"]
     assert len(seen) == 12, steps
@@ -74,4 +74,3 @@ def test_mavsdks_do_orbit_example_flies_round_its_centre_facing_it_and_returns_h
     # time is about 2 s of the vehicle's, 38 deg of a 6 m circle at 2 m/s (not asserted: the wall clock)
     turns = [math.remainder(b - a, 2 * math.pi) for a, b in itertools.pairwise(bearings)]
     assert all(turn > 0.0 for turn in turns) and sum(turns) > math.pi, turns
-    assert math.hypot(steps["home"]["north"], steps["home"]["east"]) < 1.5, steps
