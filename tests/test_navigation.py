@@ -496,9 +496,9 @@ def test_do_orbit_refuses_what_it_cannot_fly_and_an_angle_ends_in_a_hold():
 
 
 def test_an_orbits_circle_moves_with_the_estimate_when_it_jumps():
-    from fc.navigation.navigator import Limits, Navigator
+    from fc.navigation.navigator import Limits, Navigator, Orbit
 
     nav = Navigator(Limits())
-    nav.orbit((10.0, -5.0), 6.0, 2.0, 4.0, 0, math.inf, 0.0)
+    nav.orbit(Orbit((10.0, -5.0), 6.0, 2.0, 4.0, 0, math.inf), 0.0)
     nav.shift(1.5, -2.0)  # an EKF reset to the GPS moved the estimate's frame
     assert nav.orbit_spec[0] == (11.5, -7.0) and nav.home == (1.5, -2.0)

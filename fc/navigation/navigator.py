@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -63,6 +64,28 @@ class Limits:
     yaw_behaviour: int = YAW_KEEP  # WP_YAW_BEHAVIOR (YAW_*)
 
 
+class Orbit(NamedTuple):
+    """A circle to fly: its centre (NE, m), radius (m; positive clockwise seen from above, negative
+    counter-clockwise), speed (m/s), altitude (m up), ORBIT_YAW_BEHAVIOUR and the angle to fly
+    (rad; inf: for ever)."""
+
+    centre: tuple[float, float] = (0.0, 0.0)
+    radius: float = 1.0
+    speed: float = 0.0
+    altitude: float = 0.0
+    yaw_behaviour: int = ORBIT_FACE_CENTRE
+    angle: float = math.inf
+
+    @property
+    def direction(self) -> float:
+        """1 clockwise (from north toward east), -1 counter-clockwise."""
+        return 1.0 if self.radius > 0 else -1.0
+
+    @property
+    def way(self) -> str:
+        return "clockwise" if self.radius > 0 else "counter-clockwise"
+
+
 def turn_toward(heading: float, toward: float, most: float) -> float:
     """``heading`` turned toward ``toward`` (rad) the short way, by at most ``most`` (rad)."""
     turn = math.remainder(toward - heading, 2.0 * math.pi)
@@ -91,8 +114,7 @@ class Navigator:
         """Where the vehicle stops from a position and velocity (the position loop's, set by its owner)."""
         self.leg: tuple[tuple[float, float] | None, tuple[float, float] | None] = (None, None)
         """Where the present leg began and where it goes (WP_YAW_BEHAVIOR faces along it)."""
-        self.orbit_spec: tuple = ((0.0, 0.0), 0.0, 0.0, 0.0, 0, math.inf)
-        """An orbit's centre, radius (signed), speed, altitude, ORBIT_YAW_BEHAVIOUR and angle."""
+        self.orbit_spec = Orbit()  # the circle an orbit flies
         self.turned = 0.0  # how far an orbit has gone round (rad)
         self._orbit_bearing = 0.0  # where an orbit's point is on its circle (rad from north)
         self.heading: float | None = None
@@ -135,30 +157,19 @@ class Navigator:
         self.task, self.plan, self.index = "mission", plan, index
         self._start_item(here, t)
 
-    def orbit(
-        self,
-        centre: tuple[float, float],
-        radius: float,
-        speed: float,
-        altitude: float,
-        yaw_behaviour: int,
-        angle: float,
-        t: float,
-    ) -> None:
-        """Fly to the circle of ``radius`` (m; positive clockwise seen from above, negative
-        counter-clockwise) about ``centre`` (NE) at ``altitude``, then around it at ``speed`` (m/s)
-        for ``angle`` (rad; inf: for ever), then hold there."""
+    def orbit(self, orbit: Orbit, t: float) -> None:
+        """Fly to ``orbit``'s circle, then round it for its angle, then hold there."""
         self.task, self.phase, self.phase_t = "orbit", "approach", t
-        self.orbit_spec = (tuple(centre), radius, speed, altitude, yaw_behaviour, angle)
+        self.orbit_spec = orbit
         self.turned = 0.0
-        self.target = Target(tuple(centre), altitude=altitude, speed=self.speed, t=t)
+        self.target = Target(orbit.centre, altitude=orbit.altitude, speed=self.speed, t=t)
 
     def shift(self, north: float, east: float) -> None:
         """The position estimate jumped by (north, east): the target (and home) jump with it."""
         self.home = (self.home[0] + north, self.home[1] + east)
         if self.task == "orbit":  # the circle moves with the estimate, as the target does
-            (cn, ce), *rest = self.orbit_spec
-            self.orbit_spec = ((cn + north, ce + east), *rest)
+            cn, ce = self.orbit_spec.centre
+            self.orbit_spec = self.orbit_spec._replace(centre=(cn + north, ce + east))
         if self.target is not None and self.target.position is not None:
             n, e = self.target.position
             self.target = replace(self.target, position=(n + north, e + east))
@@ -189,7 +200,8 @@ class Navigator:
         names_heading = target is None or target.yaw is not None or target.yaw_rate is not None
         self.heading = None if names_heading else self._auto_yaw(position, velocity)
         circling = self.task == "orbit" and self.phase == "circle" and self.heading is not None
-        self.heading_rate = self._orbit_rate() if circling else None
+        # on the circle either heading turns with the point: its rate, fed forward to the law
+        self.heading_rate = self.orbit_spec.speed / self.orbit_spec.radius if circling else None
         return target
 
     def _auto_yaw(self, position: tuple[float, float, float], velocity: tuple[float, float, float]) -> float | None:
@@ -225,8 +237,8 @@ class Navigator:
         target is a point that goes round at the orbit's speed, with that speed tangentially fed
         forward: a vehicle that drags behind the point is pulled on by the position loop, so it goes
         round at the speed asked (fed forward alone, the drag left it at 1.84 m/s of 2)."""
-        (cn, ce), radius, speed, altitude, _, angle = self.orbit_spec
-        r = abs(radius)
+        o = self.orbit_spec
+        (cn, ce), r = o.centre, abs(o.radius)
         if self.phase == "approach":
             dn, de = p[0] - cn, p[1] - ce
             distance = math.hypot(dn, de)
@@ -235,41 +247,34 @@ class Navigator:
             if abs(distance - r) <= ORBIT_ON_CIRCLE_M:
                 self.phase, self.phase_t = "circle", t
                 self._orbit_bearing = math.atan2(ue, un)  # where the point starts round
-                self.events.append(f"orbit: on the circle, {'clockwise' if radius > 0 else 'counter-clockwise'}")
+                self.events.append(f"orbit: on the circle, {o.way}")
             return
-        step = speed / r * max(t - self.phase_t, 0.0)
+        step = o.speed / r * max(t - self.phase_t, 0.0)
         self.phase_t = t
         self.turned += step
-        if self.turned >= angle:
+        if self.turned >= o.angle:
             self.events.append(f"orbit: {math.degrees(self.turned):.0f} deg flown, holding")
-            self.hold(altitude, None, t)
+            self.hold(o.altitude, None, t)
             return
-        direction = 1.0 if radius > 0 else -1.0  # clockwise from above: from north toward east
-        bearing = self._orbit_bearing = self._orbit_bearing + direction * step
+        bearing = self._orbit_bearing = self._orbit_bearing + o.direction * step
         un, ue = math.cos(bearing), math.sin(bearing)
-        tn, te = -ue * direction, un * direction
+        tn, te = -ue * o.direction, un * o.direction
         # no acceleration fed: the position loop feeds its velocity command's own slope forward,
         # which for this turning velocity is the centripetal v^2 / R (fed as well, it counted twice
         # and pulled the vehicle 0.3 m inside a 5 m circle at 2 m/s)
-        self.target = Target((cn + r * un, ce + r * ue), (speed * tn, speed * te), altitude=altitude, t=self.target.t)
-
-    def _orbit_rate(self) -> float:
-        """How fast an orbit's heading turns on the circle (rad/s): the point's own turn, whether it
-        faces the centre or along the circle."""
-        _, radius, speed, _, _, _ = self.orbit_spec
-        return math.copysign(speed / abs(radius), radius)
+        self.target = Target((cn + r * un, ce + r * ue), (o.speed * tn, o.speed * te), altitude=o.altitude,
+                             t=self.target.t)  # fmt: skip
 
     def _orbit_heading(self, p: tuple[float, float, float]) -> float | None:
         """The heading an orbit's ORBIT_YAW_BEHAVIOUR gives, or None: keep it."""
-        (cn, ce), radius, _, _, behaviour, _ = self.orbit_spec
-        dn, de = p[0] - cn, p[1] - ce
+        o = self.orbit_spec
+        dn, de = p[0] - o.centre[0], p[1] - o.centre[1]
         if math.hypot(dn, de) < ORBIT_ON_CIRCLE_M:  # at the centre no direction is the centre's
             return None
-        if behaviour in (ORBIT_FACE_CENTRE, ORBIT_RC):
+        if o.yaw_behaviour in (ORBIT_FACE_CENTRE, ORBIT_RC):
             return math.atan2(-de, -dn)
-        if behaviour == ORBIT_TANGENT:
-            direction = 1.0 if radius > 0 else -1.0
-            return math.atan2(dn * direction, -de * direction)
+        if o.yaw_behaviour == ORBIT_TANGENT:
+            return math.atan2(dn * o.direction, -de * o.direction)
         return None
 
     # -- return to launch --------------------------------------------------------------------

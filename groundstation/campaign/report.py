@@ -105,27 +105,23 @@ def flights_to_show_robust(confidence: float = CONFIDENCE) -> int:
     return n
 
 
-def _first_short_level(groups: list[dict], scenario: str, controller: str) -> dict | None:
-    """The lowest level whose interval falls short of ROBUST_SUCCESS, or None."""
-    for g in sorted(
-        (g for g in groups if g["scenario"] == scenario and g["controller"] == controller), key=lambda g: g["level"]
-    ):
-        if not (g["flights"] and g["ci95"][0] >= ROBUST_SUCCESS - 1e-12):
-            return g
-    return None
-
-
-def robust_level(groups: list[dict], scenario: str, controller: str) -> float | None:
-    """The highest level up to which every level's success interval stays at or above ROBUST_SUCCESS."""
+def _robust_walk(groups: list[dict], scenario: str, controller: str) -> tuple[float | None, dict | None]:
+    """Level by level from the lowest: the highest level up to which every level's success interval
+    stays at or above ROBUST_SUCCESS (None: not even the lowest), and the first level that falls
+    short of it (None: none does)."""
     best = None
     for g in sorted(
         (g for g in groups if g["scenario"] == scenario and g["controller"] == controller), key=lambda g: g["level"]
     ):
-        if g["flights"] and g["ci95"][0] >= ROBUST_SUCCESS - 1e-12:
-            best = g["level"]
-        else:
-            break
-    return best
+        if not (g["flights"] and g["ci95"][0] >= ROBUST_SUCCESS - 1e-12):
+            return best, g
+        best = g["level"]
+    return best, None
+
+
+def robust_level(groups: list[dict], scenario: str, controller: str) -> float | None:
+    """The highest level up to which every level's success interval stays at or above ROBUST_SUCCESS."""
+    return _robust_walk(groups, scenario, controller)[0]
 
 
 def figures(campaign: Campaign, table, groups: list[dict], out: Path) -> list[str]:
@@ -257,20 +253,12 @@ def _timing_and_air(campaign: Campaign) -> list[str]:
     if "delay_s" in u:
         timing.append(f"actuator delay up to level x {u['delay_s']:g} s")
     air = []
-    if wind.mean_mps:
-        air.append(f"a mean wind of level x {wind.mean_mps:g} m/s from a random heading")
-    if wind.turbulence != "none":
-        air.append(f"{wind.turbulence} turbulence" if air else f"{wind.turbulence} turbulence in that wind")
+    if wind.mean_mps:  # the turbulence scales with the mean wind: none without it
+        turbulence = f" with {wind.turbulence} turbulence" if wind.turbulence != "none" else ""
+        air.append(f"a mean wind of level x {wind.mean_mps:g} m/s from a random heading{turbulence}")
     if wind.gust_mps:
         air.append(f"a 1 s 1-cos gust of level x {wind.gust_mps:g} m/s")
-    words = [" and ".join(timing)] if timing else []
-    if len(air) == 3:  # the published campaigns' sentence, word for word
-        words.append(f"{air[0]} with {air[1]} and {air[2]}")
-    elif air:
-        words.append(" and ".join(air))
-    else:
-        words.append("still air")
-    return words
+    return [*([" and ".join(timing)] if timing else []), " and ".join(air) or "still air"]
 
 
 def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], command: str) -> str:
@@ -353,16 +341,14 @@ def markdown(campaign: Campaign, table, doc: dict, figure_names: list[str], comm
     for controller in campaign.controllers:
         parts = []
         for scenario in campaign.scenarios:
-            level = robust_level(groups, scenario.name, controller)
-            short = _first_short_level(groups, scenario.name, controller)
+            level, short = _robust_walk(groups, scenario.name, controller)
             # a level short of the mark with every flight a success says the sample was too small
             too_few = short is not None and short["flights"] > 0 and short["successes"] == short["flights"]
             enough = flights_to_show_robust()
             if too_few and level is None:
-                verdict = (
-                    f"all {short['flights']} flights on the nominal model succeeded, too few to call it"
-                    f" robust ({enough} a level could)"
-                )
+                where = "on the nominal model" if short["level"] == 0 else f"at level {100 * short['level']:g} %"
+                verdict = f"all {short['flights']} flights {where} succeeded, too few to call it robust"
+                verdict += f" ({enough} a level could)"
             elif level is None:
                 verdict = "not robust even on the nominal model"
             elif level == 0:

@@ -317,25 +317,20 @@ class Vehicle:
         """Circle ``north``, ``east`` (m, as ``go_to``) at ``radius`` (m, negative counter-clockwise)
         and ``speed`` (m/s; NaN the vehicle's default) at ``altitude`` (m above home; NaN where it
         is), ``turns`` times round (0: for ever): DO_ORBIT as COMMAND_INT, as QGroundControl's Orbit
-        and MAVSDK's do_orbit send it."""
-        self._check_place(north, east)
-        lat, lon, _ = ned_to_geodetic(north, east, 0.0)
-        self.command_int(
-            mavlink.MAV_CMD_DO_ORBIT,
-            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-            (radius, speed, 0.0, 2.0 * math.pi * turns),  # yaw behaviour 0: facing the centre
-            round(lat * 1e7),
-            round(lon * 1e7),
-            altitude,
-        )
+        and MAVSDK's do_orbit send it; yaw behaviour 0, facing the centre."""
+        self._command_at(mavlink.MAV_CMD_DO_ORBIT, (radius, speed, 0.0, 2.0 * math.pi * turns), north, east, altitude)
 
-    @staticmethod
-    def _check_place(north: float, east: float) -> None:
+    def _command_at(self, command: int, params: tuple, north: float, east: float, altitude: float) -> None:
+        """``command`` as COMMAND_INT at a place (m about the origin, altitude above home), in
+        MAV_FRAME_GLOBAL_RELATIVE_ALT_INT; a place no vehicle flies to is refused here."""
         if not math.hypot(north, east) <= POSITION_LIMIT_M:
             raise VehicleError(
                 f"{north:g} m N, {east:g} m E is no place this vehicle flies to: farther than"
                 f" {POSITION_LIMIT_M / 1000:g} km from the origin"
             )
+        lat, lon, _ = ned_to_geodetic(north, east, 0.0)
+        frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+        self.command_int(command, frame, params, round(lat * 1e7), round(lon * 1e7), altitude)
 
     def _reasons_since(self, before: int) -> str:
         """What the vehicle said since text ``before`` that reads as a reason: its warnings (fc
@@ -350,16 +345,8 @@ class Vehicle:
         GPS_ORIGIN's place) at ``altitude`` (m above home): DO_REPOSITION as COMMAND_INT, as
         QGroundControl's "Go to location" and MAVProxy's ``guided`` send it. The vehicle takes GUIDED
         and holds the place when there."""
-        self._check_place(north, east)
-        lat, lon, _ = ned_to_geodetic(north, east, 0.0)
-        self.command_int(
-            mavlink.MAV_CMD_DO_REPOSITION,
-            mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-            (-1.0, 0.0, 0.0, math.nan),  # the default speed; param4 NaN: the heading as the vehicle flies it
-            round(lat * 1e7),
-            round(lon * 1e7),
-            altitude,
-        )
+        # the default speed; param4 NaN: the heading as the vehicle flies it
+        self._command_at(mavlink.MAV_CMD_DO_REPOSITION, (-1.0, 0.0, 0.0, math.nan), north, east, altitude)
 
     def state(self) -> dict:
         hb = self.pump(2.0, "HEARTBEAT", is_vehicle_heartbeat) or self.heartbeat

@@ -22,7 +22,7 @@ import numpy as np
 
 from fc.model.frames import quat_to_euler
 from fc.process.autopilot import ATT_IGNORE_THRUST, POS_PLACE, POS_VERTICAL_ONLY
-from fc.process.autopilot.base import POS_IGNORE_X, POS_IGNORE_Y
+from fc.process.autopilot.base import names_place
 from groundstation.link.client import (
     Vehicle,
     arm_when_ready,
@@ -261,7 +261,7 @@ def _hold_point(v: Vehicle) -> tuple[float, float]:
     cm from the hold point, and the scenario's first target would step there (a 6 deg tilt for a
     tenth of a second, before the scenario's own first change)."""
     target = v.latest("POSITION_TARGET_LOCAL_NED")
-    if target is not None and not target.type_mask & (POS_IGNORE_X | POS_IGNORE_Y):
+    if target is not None and names_place(target.type_mask):
         return target.x, target.y
     here = v.latest("LOCAL_POSITION_NED")
     if here is None:

@@ -20,7 +20,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mavlink  # every dialect: QGroundControl's tlogs, ArduPilot's
 
 from fc.model.frames import GPS_ORIGIN
-from fc.process.autopilot.base import POS_IGNORE_X
+from fc.process.autopilot.base import names_place
 from fc.process.link import tlog_record
 from groundstation.link.client import is_armed, is_vehicle_heartbeat, mode_name, statustext_continues
 from groundstation.metrics import FIXED_BAND, channel_metrics
@@ -243,7 +243,7 @@ def telemetry_series(messages: list) -> dict:
         "horizontal": np.array([[m.x, m.y] for m in pos]).reshape(-1, 2),
         "horizontal_target": np.array([[m.x, m.y] for m in pos_sp]).reshape(-1, 2),
         # which targets named a place (a vertical-only one says north and east 0, to be ignored)
-        "horizontal_targeted": np.array([not m.type_mask & POS_IGNORE_X for m in pos_sp], dtype=bool),
+        "horizontal_targeted": np.array([names_place(m.type_mask) for m in pos_sp], dtype=bool),
         "t_position_target": np.array([m.time_boot_ms for m in pos_sp]) * 1e-3,
         "altitude_target": -np.array([m.z for m in pos_sp]),
         "t_servo": np.array([m.time_usec for m in servo]) * 1e-6,
@@ -259,7 +259,7 @@ def telemetry_series(messages: list) -> dict:
     }
 
 
-def flight_report(messages: list, window: tuple[float, float] | None = None, position: bool | None = False) -> dict:
+def flight_report(messages: list, window: tuple[float, float] | None = None, position: bool = False) -> dict:
     """Modes, events and tracking metrics of a flight, from the vehicle's own telemetry.
 
     The response is ATTITUDE and LOCAL_POSITION_NED; the reference is what the vehicle said it

@@ -39,6 +39,12 @@ POS_PLACE = POS_IGNORE_AX | POS_IGNORE_AY | POS_IGNORE_AZ | POS_IGNORE_YAW_RATE
 """The type_mask of a place to be and a velocity to have there, with a heading: no acceleration,
 no yaw rate (what a position scenario's row sends)."""
 
+
+def names_place(type_mask: int) -> bool:
+    """Whether a position target's type mask gives its north and east (not ignored)."""
+    return not type_mask & (POS_IGNORE_X | POS_IGNORE_Y)
+
+
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
 TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED

@@ -13,8 +13,8 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_product, quat_to_euler, wrap_angle
-from fc.navigation.navigator import AUTO_YAW_SLEW_RADPS, YAW_KEEP, Limits, Navigator, turn_toward
+from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_product, wrap_angle
+from fc.navigation.navigator import AUTO_YAW_SLEW_RADPS, YAW_KEEP, Limits, Navigator, Orbit, turn_toward
 from fc.navigation.position_control import PositionController, PositionGains, heading_of
 from fc.navigation.targets import GLOBAL_AMSL, POSITION_LIMIT_M, Target
 from fc.process.autopilot.base import ACCEPTED, DENIED, TEMPORARILY_REJECTED
@@ -22,6 +22,7 @@ from fc.process.autopilot.commands import whole_number
 from fc.process.modes import AUTO, CIRCLE, GUIDED, HOLD_MODES, LAND, LOITER, POSITION_MODES, RTL
 
 NAV_FLOWN = (*POSITION_MODES, GUIDED, LAND)
+"""The modes in which the position loop flies (when the position is known)."""
 ORBIT_RADIUS_M = 10.0
 """An orbit's radius when DO_ORBIT gives none, and CIRCLE's (ArduCopter's CIRCLE_RADIUS default, 10 m)."""
 ORBIT_SPEED_MPS = 1.0
@@ -32,7 +33,6 @@ measured, fc's position loop then holds the circle within 2-3 % of its radius (a
 2 m/s 0.11 m outside it); a 2 m circle at 2 m/s (1 rad/s) was flown 0.9 m wide of it."""
 ORBIT_RADIUS_MIN_M, ORBIT_RADIUS_MAX_M = 1.0, 1000.0
 """The radii an orbit takes (PX4's Orbit: 1 m, and MC_ORBIT_RAD_MAX's default)."""
-"""The modes in which the position loop flies (when the position is known)."""
 
 
 def navigator_limits(values: dict[str, float], dialect: str) -> Limits:
@@ -55,7 +55,7 @@ class Navigation:
         self.nav = Navigator(navigator_limits(self.params.values, self.gcs_dialect.name))
         self.nav.stopping_point = self.position_loop.stopping_point
         self.horizontal_target: Target | None = None  # GUIDED's own target, from SET_POSITION_TARGET_*
-        self._orbit_asked: tuple | None = None  # DO_ORBIT's circle, for CIRCLE to fly when it starts
+        self._orbit_asked: Orbit | None = None  # DO_ORBIT's circle, for CIRCLE to fly when it starts
 
     def _navigation_params(self) -> None:
         """Parameters changed: the loop's gains and the navigator's limits, keeping their state."""
@@ -106,7 +106,7 @@ class Navigation:
             self.missions.complete = False
             self.nav.fly_mission(plan, max(self.missions.current, first), self.here(), t)
         elif mode == CIRCLE:
-            self.nav.orbit(*(self._orbit_asked or self._circle_ahead()), t)
+            self.nav.orbit(self._orbit_asked or self._circle_ahead(), t)
             self._orbit_asked = None
         elif mode in (*HOLD_MODES, GUIDED, LAND):
             self.nav.hold(self.hold_altitude, None, t)
@@ -229,12 +229,16 @@ class Navigation:
             return "the position is not finite"
         return self.radius_refusal(north, east) or self._fence(altitude)
 
-    def radius_refusal(self, north: float, east: float) -> str | None:
-        """Why a horizontal place is beyond the fence's circle about home (FENCE_RADIUS), or None."""
-        distance = math.hypot(north - self.home[0], east - self.home[1])
-        if distance > min(self.params["FENCE_RADIUS"], POSITION_LIMIT_M):
-            return f"{distance:.0f} m from home is beyond the fence (FENCE_RADIUS {self.params['FENCE_RADIUS']:g} m)"
-        return None
+    def radius_refusal(self, north: float, east: float, circle: float = 0.0) -> str | None:
+        """Why a horizontal place, or a circle of radius ``circle`` about it, is beyond the fence's
+        circle about home (FENCE_RADIUS), or None."""
+        distance = math.hypot(north - self.home[0], east - self.home[1]) + circle
+        if distance <= min(self.params["FENCE_RADIUS"], POSITION_LIMIT_M):
+            return None
+        fence = f"the fence (FENCE_RADIUS {self.params['FENCE_RADIUS']:g} m)"
+        if circle:
+            return f"the circle reaches {distance:.0f} m from home, beyond {fence}"
+        return f"{distance:.0f} m from home is beyond {fence}"
 
     def go_to_command(self, north: float, east: float, altitude: float, t: float, speed: float, yaw_deg: float,
                       what: str) -> tuple[int, str]:  # fmt: skip
@@ -285,11 +289,7 @@ class Navigation:
         if self.dialect.name == "px4":  # PX4's Orbit reads the altitude as AMSL whatever the frame says,
             frame = mavlink.MAV_FRAME_GLOBAL  # and MAVSDK's do_orbit sends AMSL in its default relative frame
         north, east, altitude = self._place(p[4], p[5], p[6], frame)
-        why = self.place_refusal(north, east, altitude)
-        reach = math.hypot(north - self.home[0], east - self.home[1]) + abs(radius)
-        if why is None and reach > self.params["FENCE_RADIUS"]:
-            fence = self.params["FENCE_RADIUS"]
-            why = f"the circle reaches {reach:.0f} m from home, beyond the fence (FENCE_RADIUS {fence:g} m)"
+        why = self.place_refusal(north, east, altitude) or self.radius_refusal(north, east, abs(radius))
         if why:
             return DENIED, f"orbit refused: {why}"
         # v^2 / R within the navigator's acceleration, and v / R within what the position loop follows
@@ -297,10 +297,10 @@ class Navigation:
         if speed > turning:
             self.event(f"orbit: {speed:g} m/s is faster than a {abs(radius):g} m turn allows: {turning:.1f} m/s")
             speed = turning
-        self._orbit_asked = ((north, east), radius, speed, altitude, behaviour, angle)
+        self._orbit_asked = orbit = Orbit((north, east), radius, speed, altitude, behaviour, angle)
         self.event(
             f"orbit: {abs(radius):g} m about {north:.1f} m N, {east:.1f} m E at {speed:.1f} m/s,"
-            f" {'clockwise' if radius > 0 else 'counter-clockwise'}, {altitude:.1f} m up"
+            f" {orbit.way}, {altitude:.1f} m up"
         )
         if self.mode == CIRCLE:  # a new circle while orbiting: flown from here
             self._nav_on_mode(CIRCLE, t, False)
@@ -308,14 +308,13 @@ class Navigation:
             self.set_mode(CIRCLE, t)
         return ACCEPTED, ""
 
-    def _circle_ahead(self) -> tuple:
+    def _circle_ahead(self) -> Orbit:
         """CIRCLE asked for as a mode (ArduCopter's): a circle of ORBIT_RADIUS_M whose centre is that
-        far ahead of the vehicle, at ORBIT_SPEED_MPS, facing the centre, where it is."""
+        far ahead of the vehicle (its heading, which ``set_mode`` holds), at ORBIT_SPEED_MPS, facing
+        the centre, where it is."""
         north, east, altitude = self.here()
-        x = self.state()
-        yaw = 0.0 if x is None else float(quat_to_euler(x[6:10])[2])
-        centre = (north + ORBIT_RADIUS_M * math.cos(yaw), east + ORBIT_RADIUS_M * math.sin(yaw))
-        return centre, ORBIT_RADIUS_M, ORBIT_SPEED_MPS, altitude, 0, math.inf
+        c, s = math.cos(self.hold_yaw), math.sin(self.hold_yaw)
+        return Orbit((north + ORBIT_RADIUS_M * c, east + ORBIT_RADIUS_M * s), ORBIT_RADIUS_M, ORBIT_SPEED_MPS, altitude)
 
     def return_command(self, t: float) -> tuple[int, str]:
         if not self.armed:

@@ -33,13 +33,12 @@ from fc.process.autopilot.base import (
     POS_IGNORE_VX,
     POS_IGNORE_VY,
     POS_IGNORE_VZ,
-    POS_IGNORE_X,
-    POS_IGNORE_Y,
     POS_IGNORE_YAW,
     POS_IGNORE_YAW_RATE,
     POS_IGNORE_Z,
     AltitudeTarget,
     AttitudeTarget,
+    names_place,
 )
 from fc.process.modes import GUIDED_NOGPS, MODE_NAMES, SETPOINT_MODES
 
@@ -162,7 +161,7 @@ class Setpoints:
     def _horizontal_of(self, kind: str, m: int, p: tuple, v: tuple, a: tuple, t: float, msg):
         """The horizontal target of a type mask: None (vertical only), False (refused, counted),
         or a ``Target``. Yaw and yaw rate ride on it."""
-        pos = not m & (POS_IGNORE_X | POS_IGNORE_Y)
+        pos = names_place(m)
         vel = not m & (POS_IGNORE_VX | POS_IGNORE_VY)
         acc = not m & (POS_IGNORE_AX | POS_IGNORE_AY)
         yaw = None if m & POS_IGNORE_YAW else float(msg.yaw)

@@ -238,10 +238,10 @@ class Streams:
         if name == "ORBIT_EXECUTION_STATUS":  # the circle flown (PX4's, while in its Orbit)
             if ap.mode != CIRCLE or ap.nav.task != "orbit":
                 return None
-            (north, east), radius, _, altitude, _, _ = ap.nav.orbit_spec
-            lat, lon, amsl = ned_to_geodetic(north, east, -altitude)
+            orbit = ap.nav.orbit_spec
+            lat, lon, amsl = ned_to_geodetic(*orbit.centre, -orbit.altitude)
             return mavlink.MAVLink_orbit_execution_status_message(
-                int(t * 1e6), radius, mavlink.MAV_FRAME_GLOBAL_INT, round(lat * 1e7), round(lon * 1e7), amsl
+                int(t * 1e6), orbit.radius, mavlink.MAV_FRAME_GLOBAL_INT, round(lat * 1e7), round(lon * 1e7), amsl
             )
         if name == "EXTENDED_SYS_STATE":  # the landed state, which MAVSDK and QGC show
             landed = (
