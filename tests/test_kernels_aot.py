@@ -15,7 +15,15 @@ from fc.kernels import jit
 from fc.model.frames import euler_to_quat
 from fc.model.signals import hover_state, level_setpoint
 from fc.model.vehicle import VehicleParams
-from fc.navigation.position_control import STATE_SIZE, PositionController, PositionGains, gain_array
+from fc.navigation.position_control import (
+    GIVEN_ACCEL,
+    GIVEN_POSITION,
+    GIVEN_VELOCITY,
+    STATE_SIZE,
+    PositionController,
+    PositionGains,
+    gain_array,
+)
 from fc.process.profiles import load_profile
 from sitl.sensors import imu_figures
 
@@ -204,7 +212,7 @@ CASES = {
             0.004,
         )
         for loop_state in (np.zeros(STATE_SIZE), _flown_loop())
-        for has in (1.0, 0.0)
+        for has in (GIVEN_POSITION | GIVEN_VELOCITY, GIVEN_VELOCITY | GIVEN_ACCEL, GIVEN_ACCEL)
         for speed in (math.inf, 1.5)
     ],
     "sitl__sensors__imu_measure": [

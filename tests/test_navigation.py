@@ -149,6 +149,77 @@ def test_loiter_brakes_a_drifting_vehicle_and_holds_where_it_stopped():
     assert np.abs(v.state[3:5]).max() < 0.01 and track[-1, 3] == pytest.approx(5.0, abs=0.05)
 
 
+def test_a_planned_acceleration_is_fed_forward_once_and_an_unplanned_one_is_the_commands_slope():
+    """On a circle streamed with its velocity and centripetal acceleration (0.8 m/s^2), the vehicle
+    exactly on it asks for the same acceleration as when the stream gives none: the sender's
+    acceleration replaces the velocity command's own slope, which is the same v^2 / R. Added to it,
+    the loop asked for 0.8 m/s^2 more. (Neither asks for v^2 / R itself: the D term, on the measured
+    velocity's derivative as PX4's, opposes it, and the integral of a turning error lags it.)"""
+    from fc.navigation.position_control import PositionController, PositionGains
+
+    radius, speed, dt = 5.0, 2.0, 0.004
+    w = speed / radius
+    asked = {}
+    for given_accel in (True, False):
+        loop = PositionController(PositionGains(), 9.81)
+        for k in range(2500):  # 10 s: the velocity command's shaping and the jerk limit settle
+            a = w * k * dt
+            c, s = math.cos(a), math.sin(a)
+            p, v, acc = (radius * c, radius * s), (-speed * s, speed * c), (-speed * w * c, -speed * w * s)
+            loop.update(p, v, (1.0, 0.0), p, v, acc if given_accel else None, dt=dt)
+        asked[given_accel] = np.array(loop.acceleration)
+    centripetal = np.array(acc)
+    assert asked[True] == pytest.approx(asked[False], abs=0.02)
+    inward = asked[True] @ centripetal / (speed * w)  # along the centripetal, m/s^2
+    assert 0.0 < inward < 0.8, inward  # counted twice: 1.24
+
+
+def _stream_circle(v: InProcessVehicle, mask: int, radius: float, speed: float, seconds: float) -> np.ndarray:
+    """Stream a circle through the vehicle's position at 50 Hz in LOCAL_NED (``mask``: what of the
+    position, velocity and acceleration it gives), as MAVSDK's offboard examples stream one; the
+    truth's distance from its centre over the last half of ``seconds``."""
+    w, t0, start = speed / radius, v.t, v.state[0:2].copy()
+    rows: list = []
+
+    def tick(t: float) -> None:
+        s = t - t0
+        c, n = math.cos(w * s), math.sin(w * s)
+        if round(s * v.autopilot.rate_hz) % 5 == 0:
+            target = (start[0] + radius * (c - 1.0), start[1] + radius * n, -5.0, -speed * n, speed * c, 0.0,
+                      -speed * w * c, -speed * w * n, 0.0)  # fmt: skip
+            v.autopilot.handle(
+                mavlink.MAVLink_set_position_target_local_ned_message(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask,
+                                                                      *target, 0, 0),
+                t,
+            )  # fmt: skip
+        if s > seconds / 2:
+            rows.append(math.hypot(v.state[0] - start[0] + radius, v.state[1] - start[1]))
+
+    v.on_tick = tick
+    v.run(seconds)
+    v.on_tick = None
+    return np.array(rows)
+
+
+def test_a_streamed_circle_flies_the_same_with_its_acceleration_as_without_it():
+    """A sender's acceleration that is its velocity's slope changes nothing (added to the loop's
+    own slope, it pulled the vehicle 0.25 m inside a 5 m circle at 2 m/s, 0.42 m from where the
+    stream without it flies); an acceleration alone is integrated into the velocity flown."""
+    with_accel = _stream_circle(_airborne(), 0b110000000000, 5.0, 2.0, 20.0) - 5.0
+    without = _stream_circle(_airborne(), 0b110111000000, 5.0, 2.0, 20.0) - 5.0
+    assert np.abs(with_accel).max() < 0.25 and np.abs(without).max() < 0.25, (with_accel.min(), without.min())
+    assert abs(with_accel.mean() - without.mean()) < 0.1, (with_accel.mean(), without.mean())
+    v = _airborne()  # MAVSDK's set_acceleration_ned: 1 m/s^2 north for 2 s
+    for _ in range(20):
+        v.autopilot.handle(
+            mavlink.MAVLink_set_position_target_local_ned_message(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED,
+                                                                  0b110000111111, 0, 0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0),
+            v.t,
+        )  # fmt: skip
+        v.run(0.1)
+    assert v.state[3] == pytest.approx(2.0, abs=0.3) and abs(v.state[4]) < 0.05  # it fought a velocity of 0: 0.5
+
+
 @pytest.mark.parametrize(
     ("frame", "yaw_first", "expect"),
     [

@@ -259,11 +259,10 @@ class Navigator:
         bearing = self._orbit_bearing = self._orbit_bearing + o.direction * step
         un, ue = math.cos(bearing), math.sin(bearing)
         tn, te = -ue * o.direction, un * o.direction
-        # no acceleration fed: the position loop feeds its velocity command's own slope forward,
-        # which for this turning velocity is the centripetal v^2 / R (fed as well, it counted twice
-        # and pulled the vehicle 0.3 m inside a 5 m circle at 2 m/s)
-        self.target = Target((cn + r * un, ce + r * ue), (o.speed * tn, o.speed * te), altitude=o.altitude,
-                             t=self.target.t)  # fmt: skip
+        # the point's trajectory, with its centripetal v^2 / R toward the centre
+        centripetal = o.speed * o.speed / r
+        self.target = Target((cn + r * un, ce + r * ue), (o.speed * tn, o.speed * te),
+                             (-centripetal * un, -centripetal * ue), altitude=o.altitude, t=self.target.t)  # fmt: skip
 
     def _orbit_heading(self, p: tuple[float, float, float]) -> float | None:
         """The heading an orbit's ORBIT_YAW_BEHAVIOUR gives, or None: keep it."""

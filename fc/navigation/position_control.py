@@ -6,8 +6,17 @@ horizontal plane (the law below holds the altitude, so the vertical stays its ow
     v_sp  = v_ff + sqrt_controller(p_sp - p; MPC_XY_P, a_max),  |v_sp| <= min(speed, MPC_XY_VEL_MAX)
     v_cmd = v_sp, slewed at a_max                                  (no step in the velocity asked)
     s     = dv_cmd/dt, slewed at POS_FF_JERK                       (no step in the acceleration)
-    a_sp  = a_ff + s + K_p (v_cmd - v) + K_i integral(v_cmd - v) - K_d dv/dt
+    a_sp  = (a_ff if the target gives one, else s) + K_p (v_cmd - v) + K_i integral(v_cmd - v) - K_d dv/dt
     |a_sp| <= g tan(MPC_TILTMAX_AIR)
+
+The acceleration fed forward is one of two, never their sum. A target that gives its acceleration
+planned its trajectory, and its acceleration is its velocity's slope: with the command's slope fed
+as well, a circle streamed with its centripetal acceleration counted it twice and flew 0.25 m inside
+a 5 m circle at 2 m/s. A target that gives none (a step, a velocity stream, the navigator's points)
+has the command's own slope fed, as PX4 feeds its trajectory generator's. An acceleration with no
+velocity or position to track (MAVSDK's set_acceleration_ned) is integrated into the velocity
+command, as ArduCopter's GUIDED integrates one: tracking a velocity of zero meanwhile, the PID
+opposed it, and 1 m/s^2 for 2 s reached 0.5 m/s, not 2.
 
 ``sqrt_controller`` is ArduPilot's: proportional near the target, and beyond ``a_max / K^2`` the
 speed from which ``a_max`` stops the vehicle on the target, so that a far target is approached at
@@ -83,6 +92,9 @@ PARAMETERS = (
 )
 """PositionGains' fields by their PX4 parameter names, in field order."""
 
+
+# What a target gives (position_step's ``given``, bits): the velocity fed forward and the acceleration
+GIVEN_POSITION, GIVEN_VELOCITY, GIVEN_ACCEL = 1, 2, 4
 
 # The loop's state, one vehicle's floats (PositionController.state; a row of the engine's scratch).
 S_V_CMD, S_INTEGRAL, S_V_LAST, S_V_DOT, S_SLOPE, S_ACCEL = 0, 2, 4, 6, 8, 10  # each NE
@@ -170,7 +182,7 @@ def _limit(x: float, y: float, limit: float) -> tuple[float, float, bool]:
     return x * limit / n, y * limit / n, True
 
 
-STEP_SIGNATURE = "UniTuple(f8, 4)(f8[::1], f8[::1], f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8)"
+STEP_SIGNATURE = "UniTuple(f8, 4)(f8[::1], f8[::1], f8, f8, f8, f8, f8, f8, i8, f8, f8, f8, f8, f8, f8, f8, f8, f8)"
 """``position_step``'s numba signature, for fc's ahead-of-time kernels."""
 
 
@@ -184,7 +196,7 @@ def position_step(
     v_east: float,
     heading_c: float,
     heading_s: float,
-    has_position: float,
+    given: int,
     target_north: float,
     target_east: float,
     target_v_north: float,
@@ -197,15 +209,18 @@ def position_step(
 ) -> tuple:
     """One tick of the loop (the module's docstring) for the vehicle at (``north``, ``east``) moving
     at (``v_north``, ``v_east``) with the heading whose cosine and sine are ``heading_c`` and
-    ``heading_s`` (``heading_of``): the tilt to fly (``tilt_of``'s quaternion). The target: a position
-    (when ``has_position`` is not 0), a velocity and an acceleration fed forward, a cruise
-    ``speed`` and the ``accel`` its velocity command is slewed at. ``s`` (STATE_SIZE) is the loop's
-    state, ``k`` (GAINS_SIZE) its gains (``gain_array``). fc's autopilot and the batched engine fly
-    this one kernel; it allocates nothing."""
+    ``heading_s`` (``heading_of``): the tilt to fly (``tilt_of``'s quaternion). The target: a position,
+    a velocity and an acceleration fed forward, each flown only when ``given`` (GIVEN_* bits) says
+    the target gives it, a cruise ``speed`` and the ``accel`` its velocity command is slewed at.
+    ``s`` (STATE_SIZE) is the loop's state, ``k`` (GAINS_SIZE) its gains (``gain_array``). fc's
+    autopilot and the batched engine fly this one kernel; it allocates nothing."""
     before_n, before_e = s[S_V_CMD], s[S_V_CMD + 1]
     # the velocity asked: the target's, plus the sqrt controller toward its position
-    vn, ve = target_v_north, target_v_east
-    if has_position != 0.0:
+    vn, ve = (target_v_north, target_v_east) if given & GIVEN_VELOCITY else (0.0, 0.0)
+    integrating = given & (GIVEN_POSITION | GIVEN_VELOCITY | GIVEN_ACCEL) == GIVEN_ACCEL
+    if integrating:  # the command is the acceleration's integral, its slope the acceleration
+        vn, ve = before_n + target_a_north * dt, before_e + target_a_east * dt
+    if given & GIVEN_POSITION:
         en, ee = target_north - north, target_east - east
         distance = math.sqrt(en * en + ee * ee)
         if distance > 0.0:
@@ -214,17 +229,21 @@ def position_step(
             ve += toward * ee / distance
     vn, ve, _ = _limit(vn, ve, min(speed, k[K_VEL_MAX]))
     # the command moves toward it at SHAPE_RATE per second of the gap, and at most at accel
-    shape = min(1.0, SHAPE_RATE * dt)
-    dn, de, _ = _limit(shape * (vn - before_n), shape * (ve - before_e), accel * dt)
+    shape = 1.0 if integrating else min(1.0, SHAPE_RATE * dt)
+    dn, de, _ = _limit(shape * (vn - before_n), shape * (ve - before_e), math.inf if integrating else accel * dt)
     cmd_n, cmd_e = before_n + dn, before_e + de
     s[S_V_CMD], s[S_V_CMD + 1] = cmd_n, cmd_e
-    # its own slope is fed forward, as PX4's trajectory feeds its acceleration, at a limited jerk
-    # (a target's own acceleration is the sender's, fed as it comes)
+    # its own slope, at a limited jerk, is fed forward unless the target gives its acceleration
+    # (the sender's, fed as it comes); kept either way, so that a target that stops giving one
+    # hands over without a step
     want_n, want_e = (cmd_n - before_n) / dt, (cmd_e - before_e) / dt
     jn, je, _ = _limit(want_n - s[S_SLOPE], want_e - s[S_SLOPE + 1], k[K_JERK_MAX] * dt)
     s[S_SLOPE] += jn
     s[S_SLOPE + 1] += je
-    ff_n, ff_e = target_a_north + s[S_SLOPE], target_a_east + s[S_SLOPE + 1]
+    if given & GIVEN_ACCEL:
+        ff_n, ff_e = target_a_north, target_a_east
+    else:
+        ff_n, ff_e = s[S_SLOPE], s[S_SLOPE + 1]
     # the velocity PID, its derivative filtered at D_FILTER_HZ
     if s[S_HAS_LAST] == 0.0:
         s[S_V_LAST], s[S_V_LAST + 1], s[S_HAS_LAST] = v_north, v_east, 1.0
@@ -302,19 +321,21 @@ class PositionController:
         velocity: tuple[float, float],
         heading: tuple[float, float],
         target_position: tuple[float, float] | None,
-        target_velocity: tuple[float, float] = (0.0, 0.0),
-        target_accel: tuple[float, float] = (0.0, 0.0),
+        target_velocity: tuple[float, float] | None = None,
+        target_accel: tuple[float, float] | None = None,
         speed: float = math.inf,
         accel: float | None = None,
         dt: float = 0.004,
     ) -> tuple:
         """One tick (``position_step``): the tilt (``tilt_of``'s quaternion) at ``heading`` (its
         cosine and sine, ``heading_of``) that flies the vehicle at ``position`` and ``velocity`` (NE)
-        to the target (None: velocity only). ``accel`` defaults to MPC_ACC_HOR."""
-        has, (tn, te) = (0.0, (0.0, 0.0)) if target_position is None else (1.0, target_position)
+        to the target; of its position, velocity and acceleration, None is one not given.
+        ``accel`` defaults to MPC_ACC_HOR."""
+        parts = ((GIVEN_POSITION, target_position), (GIVEN_VELOCITY, target_velocity), (GIVEN_ACCEL, target_accel))
+        given = sum(bit for bit, part in parts if part is not None)
+        (tn, te), (tvn, tve), (tan, tae) = (part or (0.0, 0.0) for _, part in parts)
         return position_step(
-            self.state, self._k, position[0], position[1], velocity[0], velocity[1], heading[0], heading[1], has,
-            tn, te,
-            target_velocity[0], target_velocity[1], target_accel[0], target_accel[1], speed,
+            self.state, self._k, position[0], position[1], velocity[0], velocity[1], heading[0], heading[1], given,
+            tn, te, tvn, tve, tan, tae, speed,
             self.gains.acc_max if accel is None else accel, dt,
         )  # fmt: skip

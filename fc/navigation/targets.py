@@ -43,8 +43,8 @@ class Target:
     """One target of the position loop (see the module docstring); None: not asked for."""
 
     position: tuple[float, float] | None = None
-    velocity: tuple[float, float] = (0.0, 0.0)
-    accel: tuple[float, float] = (0.0, 0.0)
+    velocity: tuple[float, float] | None = None  # fed forward with a position
+    accel: tuple[float, float] | None = None  # fed forward instead of the loop's own slope
     altitude: float | None = None  # m, up, about home
     climb: float = 0.0  # m/s, up: feed-forward with an altitude, the target without one
     yaw: float | None = None  # rad; None: the heading is kept

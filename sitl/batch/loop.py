@@ -16,7 +16,7 @@ from fc.model.frames import quat_product, quat_to_euler_of
 from fc.model.signals import STATE_SIZE
 from fc.model.vehicle import P_G, P_KF, P_M, P_WIND_D, P_WIND_E, P_WIND_N
 from fc.navigation import position_control
-from fc.navigation.position_control import K_ACC_MAX, heading_of, position_step
+from fc.navigation.position_control import GIVEN_POSITION, GIVEN_VELOCITY, K_ACC_MAX, heading_of, position_step
 from sitl.batch.air import TURBULENCE_RATE_HZ, dryden_gains, dryden_step, wind_at
 from sitl.batch.layout import (
     A_HEADING,
@@ -344,8 +344,9 @@ def _flight_loop(sensing: bool, guarding: bool, positioning: bool) -> Callable:
                 if positioning:  # fc's GUIDED on a streamed position target: the loop's tilt, the target's heading
                     hc, hs = heading_of(xc[6], xc[7], xc[8], xc[9])
                     tilt = position_step(
-                        loop_state, position_gains, xc[0], xc[1], xc[3], xc[4], hc, hs, 1.0, places[k, 0],
-                        places[k, 1], places[k, 2], places[k, 3], 0.0, 0.0, math.inf, position_gains[K_ACC_MAX], dt,
+                        loop_state, position_gains, xc[0], xc[1], xc[3], xc[4], hc, hs, GIVEN_POSITION | GIVEN_VELOCITY,
+                        places[k, 0], places[k, 1], places[k, 2], places[k, 3], 0.0, 0.0, math.inf,
+                        position_gains[K_ACC_MAX], dt,
                     )  # fmt: skip
                     # the setpoint's quaternion is its heading alone (a position scenario gives no roll or pitch)
                     c[0], c[1], c[2], c[3] = quat_product(c[0], c[1], c[2], c[3], tilt[0], tilt[1], tilt[2], tilt[3])

@@ -202,7 +202,7 @@ class Setpoints:
         position = (p[0], p[1]) if pos else None
         expires = self.params["GUID_TIMEOUT"] if self.dialect.name == "ardupilot" and not pos else math.inf
         return Target(
-            position, tuple(v[0:2]) if vel else (0.0, 0.0), tuple(a[0:2]) if acc else (0.0, 0.0),
+            position, tuple(v[0:2]) if vel else None, tuple(a[0:2]) if acc else None,
             yaw=yaw, yaw_rate=yaw_rate, t=t, expires_s=expires,
         )  # fmt: skip
 
