@@ -146,13 +146,40 @@ def test_offboard_needs_a_stream_first_then_flies_the_one_streamed_before_the_sw
     half = math.radians(20.0) / 2
     roll20 = [math.cos(half), math.sin(half), 0.0, 0.0]
     px4.run(0.5, _stream(0.3, roll20))  # kept, not flown, not refused: PX4 takes setpoints before OFFBOARD
-    assert px4.autopilot.mode == LOITER and px4.autopilot.attitude_target is not None
+    assert px4.autopilot.mode == LOITER and px4.autopilot.setpoints.attitude is not None
     assert abs(math.degrees(px4.messages("ATTITUDE")[-1].roll)) < 0.5
     assert px4.autopilot.refusals.total() == 1  # the refused switch only
     px4.mav.command_long_send(1, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
     px4.run(3.0, _stream(0.3, roll20))
     assert _acks(px4)[-1] == mavlink.MAV_RESULT_ACCEPTED
     assert math.degrees(px4.messages("ATTITUDE")[-1].roll) == pytest.approx(20.0, abs=0.5)
+
+
+def test_a_horizontal_velocity_stream_alone_is_a_stream_for_offboard_and_for_its_failsafe(px4):
+    """A stream of vx, vy with z and vz ignored (no altitude, no attitude target): PX4 takes it as
+    OFFBOARD's stream. It was no stream: OFFBOARD was refused for want of one, and a script that
+    went over to it from an attitude stream in OFFBOARD ended fc (its failsafe found no stream
+    time: "max() arg is an empty sequence" in the tick)."""
+    _hover(px4)
+
+    def north(v):
+        _heartbeats(v)
+        v.mav.set_position_target_local_ned_send(0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b110111100111, 0, 0, 0,
+                                                 1.0, 0, 0, 0, 0, 0, 0, 0)  # fmt: skip
+
+    px4.run(0.5, north)
+    px4.mav.command_long_send(1, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
+    px4.run(4.0, north)
+    assert _acks(px4) == [mavlink.MAV_RESULT_ACCEPTED] and px4.autopilot.mode == GUIDED
+    assert px4.state[3] == pytest.approx(1.0, abs=0.05) and -px4.state[2] == pytest.approx(3.0, abs=0.05)
+    px4.run(px4.autopilot.params["FS_SP_TIMEOUT"] + 0.5, _heartbeats)  # the stream stops
+    assert px4.autopilot.mode == ALT_HOLD
+    assert any("failsafe: setpoints silent" in t for t in px4.statustexts())
+    px4.run(2.0, _stream(0.5, mask=0b111 | 64))  # OFFBOARD on a level attitude stream, thrust ignored
+    px4.mav.command_long_send(1, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
+    px4.run(1.0, _stream(0.5, mask=0b111 | 64))
+    px4.run(3.0, north)  # then the velocity alone
+    assert px4.autopilot.mode == GUIDED and px4.state[3] == pytest.approx(1.0, abs=0.1)
 
 
 def test_the_same_numbers_are_arducopter_modes_on_the_gcs_link_and_px4_set_mode_is_understood(copter):
@@ -177,7 +204,7 @@ def test_arducopter_thrust_is_a_climb_rate_half_holds_and_the_rate_reaches_alt_v
     v_max = copter.autopilot.params["ALT_VEL_MAX"]
     copter.run(3.0, _stream(0.5))
     assert -copter.state[2] == pytest.approx(3.0, abs=0.02)
-    assert copter.autopilot.vertical == "climb"
+    assert copter.autopilot.setpoints.vertical == "climb"
     copter.run(1.0, _stream(0.75))  # a quarter above hold: half of ALT_VEL_MAX, once under way
     h1 = -copter.state[2]
     copter.run(2.0, _stream(0.75))
@@ -195,10 +222,10 @@ def test_an_altitude_stream_while_fresh_commands_the_vertical_axis_over_the_thru
         )
 
     copter.run(4.0, both)
-    assert copter.autopilot.vertical == "altitude"
+    assert copter.autopilot.setpoints.vertical == "altitude"
     assert -copter.state[2] == pytest.approx(4.0, abs=0.05)
     copter.run(copter.autopilot.params["FS_SP_TIMEOUT"] + 1.0, _stream(0.5))  # the altitude stream went stale
-    assert copter.autopilot.vertical == "climb"
+    assert copter.autopilot.setpoints.vertical == "climb"
     assert -copter.state[2] == pytest.approx(4.0, abs=0.05)  # the climb starts from its last altitude
 
 
@@ -212,7 +239,7 @@ def test_direct_thrust_flies_the_collective_px4s_and_with_guid_options_bit_3(dia
             v.run(0.2, _stream(0.3))
             v.mav.command_long_send(1, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
         v.run(0.2, _stream(0.3))
-        assert v.autopilot.vertical == "thrust"
+        assert v.autopilot.setpoints.vertical == "thrust"
         h0, w0 = -v.state[2], -v.state[5]
         v.run(1.0, _stream(0.3))
         # the collective over its maximum, flown level: a = (0.3 T_max - m g) / m, with no law's altitude hold

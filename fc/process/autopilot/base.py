@@ -88,3 +88,11 @@ class AltitudeTarget:
     ddh: float
     t: float
     rate_only: bool = False  # a climb rate without an altitude: h moves at dh each tick
+
+
+def whole_number(value: float) -> int | None:
+    """A COMMAND_LONG parameter read as an integer (a mode, a message id), or None when it is not
+    a finite number in range: MAVSDK sends NaN in every parameter it does not use."""
+    if not abs(value) < 2.0**31:  # NaN and inf fail this too
+        return None
+    return round(value)

@@ -4,12 +4,14 @@ It takes decoded MAVLink messages and sensor frames, and gives back the messages
 each tick, the rotor command of the one ``FlightController.tick`` that also flies in process.
 Time is vehicle time in seconds since boot, given by the caller (the plant's clock in lockstep,
 the wall clock in real time), so every timeout counts vehicle time. Its parts are modules of
-their own. Commands, setpoints and navigation are still mixins on the autopilot's state. The failsafes
+their own. Navigation is still a mixin on the autopilot's state. The commands (``self.commands``,
+with no memory: each is answered at once), the failsafes
 (``self.failsafes``: what fired and since when), the telemetry streams (``self.streams``: each
-stream's interval and when it is next due) and the parameter protocol (``self.parameters``:
-when the last list went out) are parts with their own memory. They read the vehicle through
-the autopilot's queries and act through its calls (``set_mode``, ``event``, ``disarm``,
-``apply_params``).
+stream's interval and when it is next due), the parameter protocol (``self.parameters``: when
+the last list went out) and the setpoint streams (``self.setpoints``: the newest target of
+each stream, what commands the vertical axis) are parts with their own memory. They read the
+vehicle through the autopilot's queries and act through its calls (``set_mode``, ``event``,
+``disarm``, ``apply_params``, ``go_to_command``).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from fc.control.flight_controller import FlightController
 from fc.control.gains import GainError
 from fc.control.guard import Envelope, GuardedController, GuardState
 from fc.estimation.estimator import POSITION_REGAINED, POSITION_RESET, Estimator, SensorFigures
-from fc.model.frames import quat_to_euler, quat_to_rotation
+from fc.model.frames import euler_to_quat, quat_to_euler, quat_to_rotation
 from fc.model.signals import SETPOINT_SIZE
 from fc.model.vehicle import VehicleParams
 from fc.process.autopilot.base import (
@@ -37,8 +39,6 @@ from fc.process.autopilot.base import (
     PREARM_MAX_TILT_DEG,
     SYSTEM_ID,
     TEMPORARILY_REJECTED,
-    AltitudeTarget,
-    AttitudeTarget,
     SensorInput,
 )
 from fc.process.autopilot.commands import Commands
@@ -51,7 +51,7 @@ from fc.process.dialects import DIALECTS, Dialect
 from fc.process.loop_health import LoopHealth
 from fc.process.missions import MESSAGES as MISSION_MESSAGES
 from fc.process.missions import MissionStore
-from fc.process.modes import ALT_HOLD, AUTO, CIRCLE, LAND, MODE_NAMES, RTL
+from fc.process.modes import ALT_HOLD, AUTO, CIRCLE, GUIDED, LAND, LOITER, MODE_NAMES, RTL, SETPOINT_MODES
 from fc.process.params import CONTROLLER_BY_INDEX, PLANT_PARAMETERS, REARM_PARAMETER, ParamTable, gains_for
 from fc.process.position import GPS_TIMEOUT_S, GpsFix
 from fc.process.power import BATTERY_TIMEOUT_S, BatteryReading
@@ -83,7 +83,7 @@ def plausible_state(x: np.ndarray) -> bool:
     )
 
 
-class Autopilot(Commands, Setpoints, Navigation):
+class Autopilot(Navigation):
     def __init__(
         self,
         params: ParamTable,
@@ -111,12 +111,6 @@ class Autopilot(Commands, Setpoints, Navigation):
         self.battery_t = -math.inf
         self.last_sensor_t: float | None = None
         self.gcs_heartbeat_t: float | None = None
-        self.attitude_target: AttitudeTarget | None = None
-        self.altitude_target: AltitudeTarget | None = None
-        self.setpoint_stream_seen = False
-        self.vertical = ""  # what commands the vertical axis in a setpoint mode (fc.process.autopilot.setpoints)
-        self.thrust_climb: tuple[float, float] | None = None  # (altitude target, time) of a climb-rate thrust
-        self.thrust_command: float | None = None  # a direct collective thrust (N), this tick
         self.hold_label = False  # ALT_HOLD as a hold (PX4's AUTO.LOITER; fc.process.dialects)
         self.hold_altitude = 0.0
         self.hold_yaw = 0.0
@@ -136,7 +130,13 @@ class Autopilot(Commands, Setpoints, Navigation):
         self.failsafes = Failsafes(self)
         self.streams = Streams(self)
         self.parameters = ParameterProtocol(self)
-        self._part_handlers = self.parameters.handlers()
+        self.setpoints = Setpoints(self)
+        self.commands = Commands(self)
+        self._part_handlers = {
+            **self.parameters.handlers(),
+            **self.setpoints.handlers(),
+            **self.commands.handlers(),
+        }
         self.fc = self._flight_controller(params.values)
         self.missions = MissionStore()
         self._navigation_init()
@@ -302,12 +302,7 @@ class Autopilot(Commands, Setpoints, Navigation):
         x = self.state()
         self.hold_yaw = quat_to_euler(x[6:10])[2] if x is not None else 0.0
         self.climb = None
-        if not keep_setpoints:
-            self.attitude_target = None
-            self.altitude_target = None
-        self.setpoint_stream_seen = self.attitude_target is not None or self.altitude_target is not None
-        self.vertical = ""
-        self.thrust_climb = None
+        self.setpoints.mode_changed(keep_setpoints)
         self.land_start = (self.hold_altitude, t) if mode == LAND else None
         self.failsafes.mode_changed()
         self.event(
@@ -345,6 +340,59 @@ class Autopilot(Commands, Setpoints, Navigation):
         self.event("armed" + (" (forced)" if force else ""))
         return ACCEPTED, ""
 
+    def takeoff(self, altitude: float, t: float) -> tuple[int, str]:
+        """Climb to ``altitude`` (m above home) at TKOFF_SPEED, then hold there: in GUIDED on
+        ArduCopter's link, where setpoints fly at once; PX4's climbs, then holds (AUTO.LOITER)."""
+        if not self.armed:
+            return TEMPORARILY_REJECTED, "takeoff: arm first"
+        outside = self.fence_refusal(altitude) if math.isfinite(altitude) else "altitude is not a finite number"
+        if outside or altitude <= 0.0:
+            return DENIED, f"takeoff refused: {outside or f'altitude {altitude:g} m is not above the ground'}"
+        if self.dialect.name == "px4":  # no setpoints fly
+            if self.position_known():
+                self.set_mode(LOITER, t)
+            else:
+                self.set_mode(ALT_HOLD, t, hold_label=True)
+        elif self.mode not in SETPOINT_MODES:  # ArduCopter's: GUIDED, which flies setpoints at once
+            self.set_mode(GUIDED, t)
+        self.climb = (self.altitude(), float(altitude), t)
+        self.setpoints.drop_altitude()
+        self.event(f"takeoff to {altitude:g} m")
+        return ACCEPTED, ""
+
+    def stop_takeoff(self) -> None:
+        """A takeoff's climb ends where it is: a streamed altitude takes over."""
+        self.climb = None
+
+    def _build_setpoint(self, t: float, x: np.ndarray) -> tuple[np.ndarray, float | None]:
+        """The setpoint of this tick: the held heading and altitude, what the setpoint streams ask
+        for in a setpoint mode, the navigator's, a takeoff's climb and a landing's descent; and a
+        direct collective thrust (N) that a stream asks for, or None."""
+        sp = np.zeros(SETPOINT_SIZE)
+        sp[0:4] = euler_to_quat(0.0, 0.0, self.hold_yaw)
+        sp[10] = self.hold_altitude
+        thrust = self.setpoints.fly(sp, t, x) if self.mode in SETPOINT_MODES else None
+        self._nav_setpoint(sp, t, x)
+        if self.climb is not None:
+            start, target, t0 = self.climb
+            speed = self.params["TKOFF_SPEED"]
+            h = start + speed * (t - t0)
+            if h >= target:
+                self.climb = None
+                self.hold_altitude = target
+                if self.nav.target is not None and self.nav.target.altitude is not None:
+                    self.nav.target.altitude = target  # the hold goes on up there
+                self.event(f"takeoff complete at {target:g} m")
+                sp[10] = target
+            else:
+                sp[10], sp[11] = h, speed
+        if self.land_start is not None:
+            start, t0 = self.land_start
+            speed = self.params["LAND_SPEED"]
+            sp[10] = max(start - speed * (t - t0), -1.0)
+            sp[11] = -speed if sp[10] > -1.0 else 0.0
+        return sp, thrust
+
     def disarm(self, t: float, force: bool = False, why: str = "") -> tuple[int, str]:
         if not self.armed:
             return ACCEPTED, "already disarmed"
@@ -366,8 +414,8 @@ class Autopilot(Commands, Setpoints, Navigation):
         if not self.armed or x is None:
             self.command = np.zeros(4)
             return self.command
-        self.setpoint = self._build_setpoint(t, x)
-        self.command = self.fc.tick(x, self.setpoint, t, self.thrust_command)
+        self.setpoint, thrust = self._build_setpoint(t, x)
+        self.command = self.fc.tick(x, self.setpoint, t, thrust)
         while self.guard.pending:
             text = self.guard.pending.pop(0)
             self.log(text)
@@ -400,11 +448,18 @@ class Autopilot(Commands, Setpoints, Navigation):
             return
         kind = msg.get_type()
         if kind in ("MISSION_ITEM", "MISSION_ITEM_INT") and msg.current in (2, 3):
-            self._guided_item(msg, t)
+            self.setpoints.guided_item(msg, t)
             return
         self.replies.extend(self.missions.handle(msg, t, self.dialect.name == "ardupilot"))
-        if kind == "MISSION_SET_CURRENT" and self.missions.changed and self.mode == AUTO:
-            self._nav_on_mode(AUTO, t, False)  # fly from the new current item
+        if kind == "MISSION_SET_CURRENT" and self.missions.changed:
+            self.current_item_changed(t)
+        else:
+            self._mission_events(t)
+
+    def current_item_changed(self, t: float) -> None:
+        """The mission's current item changed: AUTO flies from it, and MISSION_CURRENT says it."""
+        if self.mode == AUTO:
+            self._nav_on_mode(AUTO, t, False)
         self._mission_events(t)
 
     def _mission_events(self, t: float = 0.0) -> None:

@@ -43,10 +43,9 @@ class Failsafes:
         self._sensor_failsafe(t)
         self._fence_failsafe(t)
         self._battery_failsafe(t)
-        if ap.armed and ap.mode in SETPOINT_MODES and ap.setpoint_stream_seen:
-            last = max(s.t for s in (ap.attitude_target, ap.altitude_target) if s is not None)
-            if t - last > self.params["FS_SP_TIMEOUT"]:
-                ap.set_mode(ALT_HOLD, t, f"failsafe: setpoints silent for {self.params['FS_SP_TIMEOUT']:g} s")
+        streaming = ap.armed and ap.mode in SETPOINT_MODES and ap.setpoints.stream_seen
+        if streaming and t - ap.setpoints.last_t() > self.params["FS_SP_TIMEOUT"]:
+            ap.set_mode(ALT_HOLD, t, f"failsafe: setpoints silent for {self.params['FS_SP_TIMEOUT']:g} s")
         action = int(self.params["FS_GCS_ENABLE"])
         if (
             action

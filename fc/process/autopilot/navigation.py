@@ -13,12 +13,12 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from fc.control.envelope import fence_violation
 from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_product, wrap_angle
 from fc.navigation.navigator import AUTO_YAW_SLEW_RADPS, YAW_KEEP, Limits, Navigator, Orbit, turn_toward
 from fc.navigation.position_control import PositionController, PositionGains, heading_of
-from fc.navigation.targets import GLOBAL_AMSL, POSITION_LIMIT_M, Target
-from fc.process.autopilot.base import ACCEPTED, DENIED, TEMPORARILY_REJECTED
-from fc.process.autopilot.commands import whole_number
+from fc.navigation.targets import GLOBAL_AMSL, POSITION_LIMIT_M
+from fc.process.autopilot.base import ACCEPTED, DENIED, TEMPORARILY_REJECTED, whole_number
 from fc.process.modes import AUTO, CIRCLE, GUIDED, HOLD_MODES, LAND, LOITER, POSITION_MODES, RTL
 
 NAV_FLOWN = (*POSITION_MODES, GUIDED, LAND)
@@ -54,7 +54,6 @@ class Navigation:
         self.position_loop = PositionController(PositionGains.of(self.params.values), self.vehicle.g)
         self.nav = Navigator(navigator_limits(self.params.values, self.gcs_dialect.name))
         self.nav.stopping_point = self.position_loop.stopping_point
-        self.horizontal_target: Target | None = None  # GUIDED's own target, from SET_POSITION_TARGET_*
         self._orbit_asked: Orbit | None = None  # DO_ORBIT's circle, for CIRCLE to fly when it starts
 
     def _navigation_params(self) -> None:
@@ -96,8 +95,6 @@ class Navigation:
         """A mode starts: the navigator's task for it."""
         x = self.state()
         self.position_loop.reset((0.0, 0.0) if x is None else (float(x[3]), float(x[4])))
-        if not keep_setpoints:
-            self.horizontal_target = None
         self.nav.ceiling = self.params["FENCE_ALT_MAX"]
         if mode == RTL:
             self.nav.return_to_launch(self.here(), t)
@@ -118,7 +115,7 @@ class Navigation:
         attitude target newer than the position's)."""
         if self.mode not in NAV_FLOWN or not self.position_known() or self.nav.target is None:
             return False
-        return self.mode != GUIDED or self._horizontal_source() != "attitude"
+        return self.mode != GUIDED or self.setpoints.horizontal_source() != "attitude"
 
     def _position_reset(self, jump: tuple[float, float], regained: bool) -> None:
         """The estimate's position jumped by ``jump`` (NE, m), an EKF reset to GPS: home and the
@@ -129,33 +126,23 @@ class Navigation:
         self.nav.shift(north, east)
         if regained and not self.armed:  # as ArduPilot: home is where the vehicle is at the first fix
             self.home = self.here()[0:2]
-        if self.horizontal_target is not None and self.horizontal_target.position is not None:
-            n, e = self.horizontal_target.position
-            self.horizontal_target.position = (n + north, e + east)
+        self.setpoints.shift(north, east)
         if regained and self.nav.task == "hold" and self.nav.target is not None:
             self.nav.hold(self.nav.target.altitude, self.nav.target.yaw, 0.0)
         x = self.state()
         if x is not None:
             self.position_loop.reset((float(x[3]), float(x[4])))
 
-    def _horizontal_source(self) -> str:
-        """What flies the horizontal in GUIDED: the newest of an attitude target and a position
-        target, or the navigator (a hold, a go-to)."""
-        att, hor = self.attitude_target, self.horizontal_target
-        if att is not None and (hor is None or att.t > hor.t):
-            return "attitude"
-        return "target" if hor is not None else "navigator"
-
     def _nav_setpoint(self, sp, t: float, x) -> None:
         """The position loop's attitude and altitude in ``sp``, in the modes that fly it."""
         if self.mode not in NAV_FLOWN or not self.position_known():
             return
         if self.mode == GUIDED:
-            source = self._horizontal_source()
+            source = self.setpoints.horizontal_source()
             if source == "attitude":
                 return
-            if source == "target" and self.nav.target is not self.horizontal_target:
-                self.nav.follow(self.horizontal_target)
+            if source == "target" and self.nav.target is not self.setpoints.horizontal:
+                self.nav.follow(self.setpoints.horizontal)
         target = self.nav.step(t, self.here(x), (float(x[3]), float(x[4]), float(-x[5])))
         self._nav_events(t)
         if target is None:
@@ -163,7 +150,7 @@ class Navigation:
         dt = 1.0 / self.rate_hz
         if target.moving and t - target.t > target.expires_s:  # ArduCopter's GUID_TIMEOUT: a silent velocity stops
             self.event(f"GUIDED: no new velocity target for {target.expires_s:g} s (GUID_TIMEOUT): stopping")
-            self.horizontal_target = None
+            self.setpoints.drop_horizontal()
             self.nav.hold(self.altitude(), None, t)
             target = self.nav.target
         if target.yaw is not None:
@@ -187,7 +174,7 @@ class Navigation:
             dt,
         )
         sp[0:4] = quat_product(*euler_to_quat(0.0, 0.0, self.hold_yaw), *tilt)
-        streamed_vertical = self.mode == GUIDED and self.vertical in ("altitude", "climb", "thrust")
+        streamed_vertical = self.mode == GUIDED and self.setpoints.streamed_vertical
         if target.altitude is not None and self.climb is None and not streamed_vertical:
             sp[10], sp[11] = target.altitude, target.climb
             self.hold_altitude = target.altitude
@@ -210,7 +197,7 @@ class Navigation:
 
     # -- commands that name a place -------------------------------------------------------------
 
-    def _place(self, lat: float, lon: float, alt: float, frame: int) -> tuple[float, float, float]:
+    def place(self, lat: float, lon: float, alt: float, frame: int) -> tuple[float, float, float]:
         """A global position (deg, deg, m in ``frame``) as north, east, altitude above home; NaN
         keeps the vehicle's own coordinate (MAVSDK sends NaN for "unchanged"); a latitude or
         longitude that is no place (or only one of the two NaN) comes back infinite, refused."""
@@ -227,7 +214,11 @@ class Navigation:
         """Why a place is no target (beyond the fences, or nowhere), or None."""
         if not all(math.isfinite(v) for v in (north, east, altitude)):
             return "the position is not finite"
-        return self.radius_refusal(north, east) or self._fence(altitude)
+        return self.radius_refusal(north, east) or self.fence_refusal(altitude)
+
+    def fence_refusal(self, altitude: float) -> str | None:
+        """Why an altitude (m, up) is beyond the altitude fence (FENCE_ALT_MIN, FENCE_ALT_MAX), or None."""
+        return fence_violation(altitude, self.params["FENCE_ALT_MIN"], self.params["FENCE_ALT_MAX"])
 
     def radius_refusal(self, north: float, east: float, circle: float = 0.0) -> str | None:
         """Why a horizontal place, or a circle of radius ``circle`` about it, is beyond the fence's
@@ -251,11 +242,8 @@ class Navigation:
         mode = LOITER if self.dialect.name == "px4" else GUIDED
         if self.mode != mode:
             self.set_mode(mode, t)
-        self.horizontal_target = None
-        self.attitude_target = None
-        self.altitude_target = None
+        self.setpoints.drop()
         self.climb = None  # a go-to during a takeoff's climb takes over its altitude too
-        self.setpoint_stream_seen = False
         # ArduCopter's DO_REPOSITION ignores param4 (set_destination with use_yaw false): the
         # heading on the way is WP_YAW_BEHAVIOR's, and MAVProxy's `guided` sends 0 there
         yaw = math.radians(yaw_deg) if math.isfinite(yaw_deg) and self.dialect.name == "px4" else None
@@ -288,7 +276,7 @@ class Navigation:
             return DENIED, f"orbit refused: yaw behaviour {p[2]:g} (0-4) or angle {p[3]:g} rad (above 0) is none"
         if self.dialect.name == "px4":  # PX4's Orbit reads the altitude as AMSL whatever the frame says,
             frame = mavlink.MAV_FRAME_GLOBAL  # and MAVSDK's do_orbit sends AMSL in its default relative frame
-        north, east, altitude = self._place(p[4], p[5], p[6], frame)
+        north, east, altitude = self.place(p[4], p[5], p[6], frame)
         why = self.place_refusal(north, east, altitude) or self.radius_refusal(north, east, abs(radius))
         if why:
             return DENIED, f"orbit refused: {why}"
