@@ -141,7 +141,7 @@ def test_loiter_brakes_a_drifting_vehicle_and_holds_where_it_stopped():
     assert v.state[4] > 1.0
     assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, LOITER) == mavlink.MAV_RESULT_ACCEPTED
     v.run(0.01)
-    stopped = np.array(v.autopilot.nav.target.position)  # where a brake at MPC_ACC_HOR stops it
+    stopped = np.array(v.autopilot.navigation.nav.target.position)  # where a brake at MPC_ACC_HOR stops it
     assert stopped[1] - v.state[1] > 0.5  # ahead, not where LOITER began
     track = _track(v, 20.0)
     assert (track[:, 2] - stopped[1]).max() < 0.2 and np.abs(track[:, 1]).max() < 0.01  # no overshoot past it
@@ -429,7 +429,7 @@ def test_loiter_holds_within_1_5_m_in_5_mps_of_wind_set_in_flight(profile):
     v = _airborne(profile)
     assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, LOITER) == mavlink.MAV_RESULT_ACCEPTED
     v.run(2.0)
-    held = np.array(v.autopilot.nav.target.position)
+    held = np.array(v.autopilot.navigation.nav.target.position)
     for name, value in (("SIM_WIND_SPD", 5.0), ("SIM_WIND_DIR", 270.0), ("SIM_WIND_TURB", 1.0)):  # from the west
         v.autopilot.handle(mavlink.MAVLink_param_set_message(1, 1, name.encode(), value, 9), v.t)
     assert v.autopilot.params["SIM_WIND_SPD"] == 5.0
@@ -557,10 +557,10 @@ def test_do_orbit_refuses_what_it_cannot_fly_and_an_angle_ends_in_a_hold():
     assert _orbit(v, 5.0, 2.0, 1, (0.0, 5.0), 5.0, math.pi / 2) == mavlink.MAV_RESULT_ACCEPTED
     for _ in range(40):
         v.run(1.0)
-        if v.autopilot.nav.task == "hold":
+        if v.autopilot.navigation.nav.task == "hold":
             break
-    assert v.autopilot.nav.task == "hold" and any("deg flown, holding" in line for line in v.lines)
-    assert math.degrees(v.autopilot.nav.turned) == pytest.approx(90.0, abs=3.0)
+    assert v.autopilot.navigation.nav.task == "hold" and any("deg flown, holding" in line for line in v.lines)
+    assert math.degrees(v.autopilot.navigation.nav.turned) == pytest.approx(90.0, abs=3.0)
     landed = InProcessVehicle("ideal", gcs_socket=False)
     landed.run(1.0)
     assert _orbit(landed, 10.0, 1.0, 0, (0.0, 0.0), 5.0) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # not armed

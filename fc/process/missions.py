@@ -84,6 +84,22 @@ class MissionStore:
         self.events: list[str] = []  # what happened, to say
         self.refused: list[str] = []  # requests refused, to count (RJ_MISSION) and say at a bounded rate
 
+    def make_current(self, seq: int, say: bool = True) -> None:
+        """Item ``seq`` is the current one; ``say``: MISSION_CURRENT says so at once (else its
+        stream does, as the vehicle flies on through the plan)."""
+        self.current = seq
+        self.changed = self.changed or say
+
+    def restart(self) -> None:
+        """AUTO flies the mission (again) from its current item: it is not complete."""
+        self.complete = False
+
+    def reached(self, following: int, last: bool) -> None:
+        """An item was reached: ``following`` is current (said at once); ``last``: AUTO reached the
+        last item, and the mission is complete."""
+        self.make_current(following)
+        self.complete = last
+
     def flight_plan(self) -> tuple[list[MissionItem], int]:
         """The mission and the index of its first item to fly (1 when item 0 is home)."""
         return self.plans[MISSION], 1 if self.home_first else 0

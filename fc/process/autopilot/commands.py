@@ -85,16 +85,16 @@ class Commands:
     def _command(self, msg, c: int, p: tuple, frame: int, t: float) -> None:
         ap = self.ap
         if c == mavlink.MAV_CMD_DO_REPOSITION:
-            north, east, altitude = ap.place(p[4], p[5], p[6], frame)
-            self._ack(c, *ap.go_to_command(north, east, altitude, t, p[0], p[3], "go to location"), t)
+            north, east, altitude = ap.navigation.place(p[4], p[5], p[6], frame)
+            self._ack(c, *ap.navigation.go_to_command(north, east, altitude, t, p[0], p[3], "go to location"), t)
         elif c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            self._ack(c, *ap.return_command(t), t)
+            self._ack(c, *ap.navigation.return_command(t), t)
         elif c == mavlink.MAV_CMD_DO_ORBIT:
-            self._ack(c, *ap.orbit_command(p, frame, t), t)
+            self._ack(c, *ap.navigation.orbit_command(p, frame, t), t)
         elif c == mavlink.MAV_CMD_DO_CHANGE_SPEED:
-            self._ack(c, *ap.change_speed_command(p[1]), t)
+            self._ack(c, *ap.navigation.change_speed_command(p[1]), t)
         elif c == mavlink.MAV_CMD_CONDITION_YAW:
-            self._ack(c, *ap.condition_yaw_command(p[0], p[1], p[2], p[3]), t)
+            self._ack(c, *ap.navigation.condition_yaw_command(p[0], p[1], p[2], p[3]), t)
         elif c in (mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, mavlink.MAV_CMD_MISSION_START):
             self._ack(c, *self.mission_command(c, p, t), t)
         else:
@@ -109,8 +109,7 @@ class Commands:
             seq = first if seq is None or seq == 0 else seq
         if seq is None or not 0 <= seq < len(plan):
             return DENIED, f"mission: no item {p[0]:g} (the mission has {len(plan)})"
-        ap.missions.current = seq
-        ap.missions.changed = True
+        ap.missions.make_current(seq)
         if c == mavlink.MAV_CMD_MISSION_START and ap.mode != AUTO:
             return self._request_mode(ModeRequest(AUTO), t)
         ap.current_item_changed(t)

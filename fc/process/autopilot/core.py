@@ -3,15 +3,22 @@
 It takes decoded MAVLink messages and sensor frames, and gives back the messages to send and,
 each tick, the rotor command of the one ``FlightController.tick`` that also flies in process.
 Time is vehicle time in seconds since boot, given by the caller (the plant's clock in lockstep,
-the wall clock in real time), so every timeout counts vehicle time. Its parts are modules of
-their own. Navigation is still a mixin on the autopilot's state. The commands (``self.commands``,
-with no memory: each is answered at once), the failsafes
-(``self.failsafes``: what fired and since when), the telemetry streams (``self.streams``: each
-stream's interval and when it is next due), the parameter protocol (``self.parameters``: when
-the last list went out) and the setpoint streams (``self.setpoints``: the newest target of
-each stream, what commands the vertical axis) are parts with their own memory. They read the
-vehicle through the autopilot's queries and act through its calls (``set_mode``, ``event``,
-``disarm``, ``apply_params``, ``go_to_command``).
+the wall clock in real time), so every timeout counts vehicle time.
+
+Its parts are objects of their own, one module each, each with its own memory:
+
+- ``self.commands``: COMMAND_LONG/INT and SET_MODE, each answered at once (no memory);
+- ``self.setpoints``: the newest target of each setpoint stream, what commands the vertical axis;
+- ``self.navigation``: the position loop, the navigator (its task, target and home), DO_ORBIT's circle;
+- ``self.failsafes``: what fired and since when;
+- ``self.streams``: each telemetry stream's interval and when it is next due;
+- ``self.parameters``: when the last parameter list went out.
+
+They read the vehicle through the autopilot's queries (``state``, ``here``, ``altitude``,
+``position_known``) and act through its calls (``set_mode``, ``event``, ``arm``, ``disarm``,
+``takeoff``, ``hold``, ``start_landing``, ``apply_params``) or each other's (a command's go-to
+is ``navigation.go_to_command``). The autopilot keeps what the vehicle holds (mode, armed, the
+held heading and altitude, a takeoff's climb, a landing) and builds each tick's setpoint.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.control.controllers import make_controller
+from fc.control.envelope import fence_violation
 from fc.control.flight_controller import FlightController
 from fc.control.gains import GainError
 from fc.control.guard import Envelope, GuardedController, GuardState
@@ -83,7 +91,7 @@ def plausible_state(x: np.ndarray) -> bool:
     )
 
 
-class Autopilot(Navigation):
+class Autopilot:
     def __init__(
         self,
         params: ParamTable,
@@ -139,7 +147,7 @@ class Autopilot(Navigation):
         }
         self.fc = self._flight_controller(params.values)
         self.missions = MissionStore()
-        self._navigation_init()
+        self.navigation = Navigation(self)
 
     def _flight_controller(self, values: dict[str, float]) -> FlightController:
         """FC_CTRL's law at FC_RATE_HZ; a user's law (``fc --controller FILE``) under the guard of
@@ -176,7 +184,7 @@ class Autopilot(Navigation):
         if int(self.params["EST_TYPE"]) != self.estimator.kind:  # disarmed only: it starts again
             self.estimator = Estimator(self.vehicle.g, SensorFigures.of(self.profile), int(self.params["EST_TYPE"]))
         self.health.period = 1.0 / self.rate_hz
-        self._navigation_params()
+        self.navigation.params_changed()
         if old.rate_hz == self.fc.rate_hz:
             pairs = [(old.controller, self.fc.controller)]
             if isinstance(old.controller, GuardedController) and isinstance(self.fc.controller, GuardedController):
@@ -246,8 +254,8 @@ class Autopilot(Navigation):
             self.event(text, mavlink.MAV_SEVERITY_WARNING if warning else mavlink.MAV_SEVERITY_INFO)
         events = self.estimator.last_events
         if events & (POSITION_RESET | POSITION_REGAINED):
-            after = self.estimator.north_east
-            self._position_reset((after[0] - before[0], after[1] - before[1]), bool(events & POSITION_REGAINED))
+            (n1, e1), (n0, e0) = self.estimator.north_east, before
+            self.navigation.position_reset((n1 - n0, e1 - e0), bool(events & POSITION_REGAINED))
         self._on_plant_extras(frame, t)
 
     def _on_plant_extras(self, frame: SensorInput, t: float) -> None:
@@ -309,7 +317,7 @@ class Autopilot(Navigation):
             f"mode {MODE_NAMES[mode]}" + (f": {why}" if why else ""),
             mavlink.MAV_SEVERITY_WARNING if why else mavlink.MAV_SEVERITY_INFO,
         )
-        self._nav_on_mode(mode, t, keep_setpoints)
+        self.navigation.on_mode(mode, t)
 
     def arm(self, t: float, force: bool = False) -> tuple[int, str]:
         if self.armed:
@@ -334,7 +342,7 @@ class Autopilot(Navigation):
         self.fc.reset()
         self.guard.clock_s = 0.0
         self.armed = True
-        self.home = self.here()[0:2]
+        self.navigation.home = self.here()[0:2]
         self.outbox.append(self.streams.build("HOME_POSITION", t))  # home is set at arming, as PX4 and ArduPilot say
         self.set_mode(self.mode, t)
         self.event("armed" + (" (forced)" if force else ""))
@@ -360,6 +368,42 @@ class Autopilot(Navigation):
         self.event(f"takeoff to {altitude:g} m")
         return ACCEPTED, ""
 
+    def position_known(self) -> bool:
+        """Whether the controller knows where the vehicle is horizontally: the truth (ideal
+        profile), or an EKF aided by a GPS that is not glitching."""
+        return self.profile.truth_to_controller or self.estimator.position_valid
+
+    def here(self, x=None) -> tuple[float, float, float]:
+        """North, east (m) and altitude (m, up) of what the controller flies on (of ``x``, when the
+        caller has the state already: the tick does)."""
+        x = self.state() if x is None else x
+        return (0.0, 0.0, 0.0) if x is None else (float(x[0]), float(x[1]), float(-x[2]))
+
+    def position_refusal(self, name: str) -> str | None:
+        """Why ``name`` cannot fly now for want of a position, or None."""
+        if self.position_known():
+            return None
+        why = "this profile has no GPS" if self.profile.gps_rate_hz <= 0 else "the estimate has no GPS position yet"
+        return f"{name} needs a horizontal position estimate ({why})"
+
+    def fence_refusal(self, altitude: float) -> str | None:
+        """Why an altitude (m, up) is beyond the altitude fence (FENCE_ALT_MIN, FENCE_ALT_MAX), or None."""
+        return fence_violation(altitude, self.params["FENCE_ALT_MIN"], self.params["FENCE_ALT_MAX"])
+
+    def hold(self, yaw: float | None = None, altitude: float | None = None) -> None:
+        """Hold this heading (rad) or altitude (m, up) from now: what a mode change starts from,
+        and what the setpoint holds when nothing else asks."""
+        if yaw is not None:
+            self.hold_yaw = yaw
+        if altitude is not None:
+            self.hold_altitude = altitude
+
+    def start_landing(self, altitude: float, t: float) -> None:
+        """Descend at LAND_SPEED from ``altitude`` (m, up) from ``t``, unless already descending;
+        on the ground the vehicle disarms (``failsafes.touchdown``)."""
+        if self.land_start is None:
+            self.land_start = (altitude, t)
+
     def stop_takeoff(self) -> None:
         """A takeoff's climb ends where it is: a streamed altitude takes over."""
         self.climb = None
@@ -372,7 +416,7 @@ class Autopilot(Navigation):
         sp[0:4] = euler_to_quat(0.0, 0.0, self.hold_yaw)
         sp[10] = self.hold_altitude
         thrust = self.setpoints.fly(sp, t, x) if self.mode in SETPOINT_MODES else None
-        self._nav_setpoint(sp, t, x)
+        self.navigation.fly(sp, t, x)
         if self.climb is not None:
             start, target, t0 = self.climb
             speed = self.params["TKOFF_SPEED"]
@@ -380,8 +424,7 @@ class Autopilot(Navigation):
             if h >= target:
                 self.climb = None
                 self.hold_altitude = target
-                if self.nav.target is not None and self.nav.target.altitude is not None:
-                    self.nav.target.altitude = target  # the hold goes on up there
+                self.navigation.climbed_to(target)
                 self.event(f"takeoff complete at {target:g} m")
                 sp[10] = target
             else:
@@ -409,7 +452,7 @@ class Autopilot(Navigation):
         self.refusals.flush(t)
         if self.missions.upload is not None:
             self.outbox.extend(self.missions.service(t))
-            self._mission_events(t)
+            self.mission_events(t)
         x = self.state()
         if not self.armed or x is None:
             self.command = np.zeros(4)
@@ -454,15 +497,17 @@ class Autopilot(Navigation):
         if kind == "MISSION_SET_CURRENT" and self.missions.changed:
             self.current_item_changed(t)
         else:
-            self._mission_events(t)
+            self.mission_events(t)
 
     def current_item_changed(self, t: float) -> None:
         """The mission's current item changed: AUTO flies from it, and MISSION_CURRENT says it."""
         if self.mode == AUTO:
-            self._nav_on_mode(AUTO, t, False)
-        self._mission_events(t)
+            self.navigation.on_mode(AUTO, t)
+        self.mission_events(t)
 
-    def _mission_events(self, t: float = 0.0) -> None:
+    def mission_events(self, t: float = 0.0) -> None:
+        """What the mission store has to say: its events, its refusals (counted), and
+        MISSION_CURRENT when the plan or its current item changed."""
         for text in self.missions.events:
             self.event(text)
         for text in self.missions.refused:

@@ -113,7 +113,8 @@ class Failsafes:
         if altitude > fence:
             return f"altitude {altitude:.1f} m above FENCE_ALT_MAX {fence:g} m"
         if self.ap.position_known():
-            away = math.hypot(north - self.ap.home[0], east - self.ap.home[1])
+            home = self.ap.navigation.home
+            away = math.hypot(north - home[0], east - home[1])
             if away > self.params["FENCE_RADIUS"]:
                 return f"{away:.0f} m from home, beyond FENCE_RADIUS {self.params['FENCE_RADIUS']:g} m"
         return None

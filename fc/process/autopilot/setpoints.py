@@ -268,15 +268,15 @@ class Setpoints:
             if on and not all(abs(x) <= bound for x in values):
                 ap.refusals.refuse("RJ_POS", f"{kind} ignored: {names} must be finite and within {bound:g}", t)
                 return False
-        if acc and math.hypot(*a[0:2]) > ap.position_loop.a_tilt_max:
-            limit = ap.position_loop.a_tilt_max
+        if acc and math.hypot(*a[0:2]) > ap.navigation.position_loop.a_tilt_max:
+            limit = ap.navigation.position_loop.a_tilt_max
             ap.refusals.refuse("RJ_POS", f"{kind} ignored: afx, afy above {limit:.1f} m/s^2 (MPC_TILTMAX_AIR)", t)
             return False
         if (yaw is not None and not abs(yaw) <= 2 * math.pi) or (yaw_rate is not None and not abs(yaw_rate) <= 10.0):
             ap.refusals.refuse("RJ_POS", f"{kind} ignored: yaw within 2 pi rad, yaw rate within 10 rad/s", t)
             return False
         if pos:
-            outside = ap.radius_refusal(p[0], p[1])  # finite already; the altitude is checked with z
+            outside = ap.navigation.radius_refusal(p[0], p[1])  # finite already; the altitude is checked with z
             if outside:
                 ap.refusals.refuse("RJ_FENCE", f"{kind} refused: {outside}", t)
                 return False
@@ -298,7 +298,7 @@ class Setpoints:
         if item.frame not in GLOBAL_FRAMES + LOCAL_FRAMES or check(item) != mavlink.MAV_MISSION_ACCEPTED:
             ap.replies.append(mavlink.MAVLink_mission_ack_message(*to, mavlink.MAV_MISSION_INVALID, 0))
             return
-        result, text = ap.go_to_command(north, east, altitude, t, math.nan, math.nan, "guided go-to")
+        result, text = ap.navigation.go_to_command(north, east, altitude, t, math.nan, math.nan, "guided go-to")
         ok = result == mavlink.MAV_RESULT_ACCEPTED
         ap.replies.append(mavlink.MAVLink_mission_ack_message(*to, 0 if ok else mavlink.MAV_MISSION_ERROR, 0))
         if not ok:

@@ -221,7 +221,7 @@ class Streams:
                 caps, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0, [0] * 18
             )
         if name == "HOME_POSITION":  # asked for by MAVSDK and QGC; where the vehicle armed, on the ground
-            north, east = ap.home
+            north, east = ap.navigation.home
             lat, lon, alt = ned_to_geodetic(north, east, 0.0)
             return mavlink.MAVLink_home_position_message(
                 round(lat * 1e7), round(lon * 1e7), round(alt * 1000), north, east, 0, [1.0, 0, 0, 0], 0, 0, 0, 0
@@ -236,9 +236,9 @@ class Streams:
                 state = mavlink.MISSION_STATE_ACTIVE if ap.mode == AUTO else mavlink.MISSION_STATE_NOT_STARTED
             return mavlink.MAVLink_mission_current_message(ap.missions.current, len(plan), state)
         if name == "ORBIT_EXECUTION_STATUS":  # the circle flown (PX4's, while in its Orbit)
-            if ap.mode != CIRCLE or ap.nav.task != "orbit":
+            if ap.mode != CIRCLE or ap.navigation.nav.task != "orbit":
                 return None
-            orbit = ap.nav.orbit_spec
+            orbit = ap.navigation.nav.orbit_spec
             lat, lon, amsl = ned_to_geodetic(*orbit.centre, -orbit.altitude)
             return mavlink.MAVLink_orbit_execution_status_message(
                 int(t * 1e6), orbit.radius, mavlink.MAV_FRAME_GLOBAL_INT, round(lat * 1e7), round(lon * 1e7), amsl
@@ -270,7 +270,7 @@ class Streams:
             return mavlink.MAVLink_local_position_ned_message(ms, x[0], x[1], x[2], x[3], x[4], x[5])
         if name == "POSITION_TARGET_LOCAL_NED":
             sp = ap.setpoint
-            target = ap.nav.target if ap.flying_position() else None
+            target = ap.navigation.nav.target if ap.navigation.flying() else None
             if target is None:
                 return mavlink.MAVLink_position_target_local_ned_message(
                     ms, mavlink.MAV_FRAME_LOCAL_NED, POS_VERTICAL_ONLY, 0, 0, -sp[10], 0, 0, -sp[11], 0, 0, -sp[12],
@@ -281,7 +281,7 @@ class Streams:
             if target.position is None:
                 mask |= POS_IGNORE_X | POS_IGNORE_Y
             yaw = quat_to_euler(sp[0:4])[2]
-            vn, ve = ap.position_loop.v_cmd
+            vn, ve = ap.navigation.position_loop.v_cmd
             return mavlink.MAVLink_position_target_local_ned_message(
                 ms, mavlink.MAV_FRAME_LOCAL_NED, mask, north, east, -sp[10], vn, ve, -sp[11], 0, 0, -sp[12], yaw, 0
             )
