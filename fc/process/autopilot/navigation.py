@@ -1,6 +1,6 @@
 """The autopilot's navigation: the position loop and the navigator (``fc.navigation``) on the
-estimate, the modes that fly them, and the commands that name a place (DO_REPOSITION, RTL,
-DO_CHANGE_SPEED, CONDITION_YAW, a MISSION_ITEM with current = 2).
+estimate, the modes that fly them, and the commands that name a place (DO_REPOSITION, DO_ORBIT,
+RTL, DO_CHANGE_SPEED, CONDITION_YAW; the setpoints' guided MISSION_ITEM goes to ``go_to_command``).
 
 The state lives in its own objects: ``PositionController`` (the loop's integrals), ``Navigator``
 (the task and its target) and ``MissionStore`` (the plans, ``fc.process.missions``). This part
