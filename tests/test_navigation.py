@@ -343,11 +343,11 @@ class _Planner:
         return [self.send(request(1, 1, seq, 0))[0] for seq in range(count.count)]
 
 
-def _item(seq, command, north=0.0, east=0.0, altitude=0.0, p1=0.0, p2=0.0, here=False):
+def _item(seq, command, north=0.0, east=0.0, altitude=0.0, p1=0.0, p2=0.0, here=False, p3=0.0):
     lat, lon, _ = ned_to_geodetic(north, east, 0.0)
     x, y = (0, 0) if here else (round(lat * 1e7), round(lon * 1e7))
     return mavlink.MAVLink_mission_item_int_message(
-        1, 1, seq, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1, p1, p2, 0, 0, x, y, altitude, 0
+        1, 1, seq, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, 0, 1, p1, p2, p3, 0, x, y, altitude, 0
     )
 
 
@@ -379,6 +379,79 @@ def test_a_mission_uploads_downloads_and_flies_takeoff_waypoints_and_land_then_d
     assert not v.autopilot.armed and "disarmed: landed" in v.lines
     assert np.hypot(v.state[0] - 15.0, v.state[1] - 10.0) < 2.0  # lands where item 6 began: within WPNAV_RADIUS
     assert any("item 4 (command 183) skipped" in line for line in v.lines)
+
+
+def test_a_mission_circles_its_loiter_turns_jumps_back_and_loiters_at_its_last_place_for_ever():
+    """ArduCopter's mission items that MAVProxy, QGroundControl and DroneKit plans use beyond
+    waypoints: LOITER_TURNS (circle there, then go on), DO_JUMP (go on at an earlier item, so many
+    times) and LOITER_UNLIM (hold there until moved on). They were refused at upload
+    (UNSUPPORTED), and a DO_JUMP was skipped."""
+    v = InProcessVehicle("ideal", gcs_socket=False)
+    v.run(1.0)
+    centre = (8.0, 6.0)
+    items = [
+        _item(0, mavlink.MAV_CMD_NAV_WAYPOINT),
+        _item(1, mavlink.MAV_CMD_NAV_TAKEOFF, altitude=5.0, here=True),
+        _item(2, mavlink.MAV_CMD_NAV_WAYPOINT, 8.0, 0.0, 5.0),
+        _item(3, mavlink.MAV_CMD_NAV_LOITER_TURNS, *centre, 5.0, p1=0.5, p3=-5.0),  # half a turn, counter-clockwise
+        _item(4, mavlink.MAV_CMD_DO_JUMP, p1=2, p2=1),  # items 2 and 3 once more
+        _item(5, mavlink.MAV_CMD_NAV_LOITER_UNLIM, 0.0, -4.0, 5.0),
+    ]
+    assert _Planner(v).upload(items)[-1].type == mavlink.MAV_MISSION_ACCEPTED
+    assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, AUTO) == mavlink.MAV_RESULT_ACCEPTED
+    assert _command(v, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    rows: list = []
+
+    def tick(_t: float) -> None:
+        nav = v.autopilot.navigation.nav
+        if nav.task == "mission" and nav.phase == "circle":
+            rows.append((v.state[0] - centre[0], v.state[1] - centre[1], v.state[3], v.state[4]))
+
+    v.on_tick = tick
+    for _ in range(120):
+        v.run(1.0)
+        if [m.seq for m in v.messages("MISSION_ITEM_REACHED")][-1:] == [5]:
+            break
+    v.run(10.0)  # LOITER_UNLIM holds: the mission does not end
+    reached = [m.seq for m in v.messages("MISSION_ITEM_REACHED")]
+    assert reached == [1, 2, 3, 2, 3, 5], reached
+    assert sum("3: 0.5 turns flown" in line for line in v.lines) == 2
+    assert any("item 4: jump to item 2 (0 left)" in line for line in v.lines), v.lines
+    dn, de, vn, ve = np.array(rows).T
+    moving = np.hypot(vn, ve) > 1.0  # going round (it begins stopped, its approach settling)
+    # on the circle, within 15 % of its radius while the point speeds up (it was 2.5 m off, when the
+    # turn began at once, at the waypoint's pace and at the orbit's speed)
+    assert np.abs(np.hypot(dn, de) - 5.0).max() < 0.75
+    assert np.all(np.sign(dn * ve - de * vn)[moving] == -1.0) and moving.mean() > 0.8  # counter-clockwise
+    assert v.autopilot.mode == AUTO and v.autopilot.armed and not any("mission complete" in x for x in v.lines)
+    assert np.hypot(v.state[0], v.state[1] + 4.0) < 0.2 and -v.state[2] == pytest.approx(5.0, abs=0.1)
+
+
+def test_loiter_turns_that_cannot_be_flown_are_refused_and_jumps_with_no_place_between_end_in_a_hold():
+    from fc.navigation.mission import MissionItem, check
+
+    def code(command, p1=0.0, p3=0.0):
+        return check(MissionItem(1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, p1, 0.0, p3, z=5.0))
+
+    assert code(mavlink.MAV_CMD_NAV_LOITER_TURNS, 0.0) == mavlink.MAV_MISSION_INVALID_PARAM1  # no turns
+    assert code(mavlink.MAV_CMD_NAV_LOITER_TURNS, NAN) == mavlink.MAV_MISSION_INVALID_PARAM1
+    assert code(mavlink.MAV_CMD_NAV_LOITER_TURNS, 2.0, 0.5) == mavlink.MAV_MISSION_INVALID_PARAM3  # under 1 m
+    assert code(mavlink.MAV_CMD_NAV_LOITER_TURNS, 2.0, NAN) == mavlink.MAV_MISSION_ACCEPTED  # the default radius
+    assert code(mavlink.MAV_CMD_NAV_LOITER_UNLIM) == mavlink.MAV_MISSION_ACCEPTED
+    v = InProcessVehicle("ideal", gcs_socket=False)
+    v.run(1.0)
+    items = [
+        _item(0, mavlink.MAV_CMD_NAV_WAYPOINT),
+        _item(1, mavlink.MAV_CMD_NAV_TAKEOFF, altitude=3.0, here=True),
+        _item(2, mavlink.MAV_CMD_DO_JUMP, p1=2, p2=-1),  # to itself, for ever
+    ]
+    assert _Planner(v).upload(items)[-1].type == mavlink.MAV_MISSION_ACCEPTED
+    assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, AUTO) == mavlink.MAV_RESULT_ACCEPTED
+    assert _command(v, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    v.run(5.0)
+    assert any("item 2: jumps with no place between them" in line for line in v.lines)
+    assert "mission complete: holding" in v.lines and v.autopilot.armed
+    assert -v.state[2] == pytest.approx(3.0, abs=0.1)
 
 
 def test_a_missions_rtl_item_is_announced_before_what_rtl_then_says():
@@ -419,7 +492,7 @@ def test_a_broken_upload_leaves_the_old_plan_and_a_bad_item_gets_its_error_code(
     bad.x = 95 * 10**7  # latitude 95 deg
     answers = planner.upload([_item(0, 16), bad])
     assert answers[-1].type == mavlink.MAV_MISSION_INVALID_PARAM5_X
-    unsupported = _item(1, mavlink.MAV_CMD_NAV_LOITER_TURNS, 1.0, 1.0, 3.0)
+    unsupported = _item(1, mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT, 1.0, 1.0, 3.0)  # not flown here
     assert planner.upload([_item(0, 16), unsupported])[-1].type == mavlink.MAV_MISSION_UNSUPPORTED
     assert len(planner.download()) == 3
 

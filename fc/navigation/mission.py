@@ -6,6 +6,10 @@ MAV_MISSION_UNSUPPORTED; DO_ and CONDITION_ items are accepted and skipped in fl
 - NAV_TAKEOFF (22): climb to z over where the vehicle is;
 - NAV_WAYPOINT (16): fly to x, y, z; param1 hold time (s), param2 acceptance radius (m; 0: WPNAV_RADIUS);
 - NAV_LOITER_TIME (19): fly there, hold param1 seconds;
+- NAV_LOITER_UNLIM (17): fly there, hold until the mission is moved on (MISSION_SET_CURRENT) or left;
+- NAV_LOITER_TURNS (18): circle there param1 turns (a whole or a part), of radius param3 (m; negative
+  counter-clockwise, as ArduCopter; 0 or NaN ORBIT_RADIUS_M), facing the centre, then go on;
+- DO_JUMP (177): go on at item param1, param2 times (-1: for ever), as ArduCopter;
 - NAV_LAND (21): fly there (0, 0: where the vehicle is), land, disarm;
 - NAV_RETURN_TO_LAUNCH (20): as RTL;
 - DO_CHANGE_SPEED (178): param2 the horizontal speed (m/s) from here on.
@@ -28,20 +32,29 @@ from fc.navigation.targets import GLOBAL_AMSL, GLOBAL_FRAMES, POSITION_LIMIT_M
 NAV_COMMANDS = {
     mavlink.MAV_CMD_NAV_WAYPOINT: "WAYPOINT",
     mavlink.MAV_CMD_NAV_LOITER_TIME: "LOITER_TIME",
+    mavlink.MAV_CMD_NAV_LOITER_UNLIM: "LOITER_UNLIM",
+    mavlink.MAV_CMD_NAV_LOITER_TURNS: "LOITER_TURNS",
     mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: "RETURN_TO_LAUNCH",
     mavlink.MAV_CMD_NAV_LAND: "LAND",
     mavlink.MAV_CMD_NAV_TAKEOFF: "TAKEOFF",
 }
 CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
+JUMP = mavlink.MAV_CMD_DO_JUMP
 LOCATED = (
     mavlink.MAV_CMD_NAV_WAYPOINT,
     mavlink.MAV_CMD_NAV_LOITER_TIME,
+    mavlink.MAV_CMD_NAV_LOITER_UNLIM,
+    mavlink.MAV_CMD_NAV_LOITER_TURNS,
     mavlink.MAV_CMD_NAV_LAND,
     mavlink.MAV_CMD_NAV_TAKEOFF,
 )
 """The items that name a place (checked for it at upload)."""
 MISSION_FRAMES = (*GLOBAL_FRAMES, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_MISSION)
 ALTITUDE_LIMIT_M = 10000.0
+LOITER_TURNS_MAX = 255.0
+"""The most turns a LOITER_TURNS item flies (ArduCopter keeps them in a byte)."""
+ORBIT_RADIUS_MIN_M, ORBIT_RADIUS_MAX_M = 1.0, 1000.0
+"""The radii a circle takes (PX4's Orbit: 1 m, and MC_ORBIT_RAD_MAX's default)."""
 
 
 @dataclass(frozen=True)
@@ -131,9 +144,17 @@ def check(item: MissionItem) -> int:
         return mavlink.MAV_MISSION_INVALID_PARAM1 if item.param1 < 0 else mavlink.MAV_MISSION_INVALID_PARAM2
     if c == mavlink.MAV_CMD_NAV_LOITER_TIME and item.param1 < 0:
         return mavlink.MAV_MISSION_INVALID_PARAM1
+    if c == mavlink.MAV_CMD_NAV_LOITER_TURNS:
+        if not 0.0 < item.param1 <= LOITER_TURNS_MAX:  # NaN fails: no turns is no item
+            return mavlink.MAV_MISSION_INVALID_PARAM1
+        radius = abs(item.param3)
+        if (
+            radius and not math.isnan(radius) and not ORBIT_RADIUS_MIN_M <= radius <= ORBIT_RADIUS_MAX_M
+        ):  # NaN, 0: default
+            return mavlink.MAV_MISSION_INVALID_PARAM3
     return mavlink.MAV_MISSION_ACCEPTED
 
 
 def _skippable(command: int) -> bool:
     """A DO_ or CONDITION_ command (MAVLink's numbers 112-159 and 176-252): accepted, skipped in flight."""
-    return 112 <= command <= 159 or 176 <= command <= 252 or command == CHANGE_SPEED
+    return 112 <= command <= 159 or 176 <= command <= 252 or command in (CHANGE_SPEED, JUMP)

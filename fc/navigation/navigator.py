@@ -25,7 +25,12 @@ from typing import NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fc.navigation.mission import CHANGE_SPEED, NAV_COMMANDS, MissionItem
+from fc.navigation.mission import (
+    CHANGE_SPEED,
+    JUMP,
+    NAV_COMMANDS,
+    MissionItem,
+)
 from fc.navigation.targets import Target
 
 ARRIVED_SPEED_MPS = 0.5
@@ -44,10 +49,20 @@ last metres, and GPS noise over the point, do not spin the vehicle: it keeps the
 YAW_LOOK_AHEAD_MIN_SPEED_MPS = 1.0
 """Facing the direction of travel needs at least this speed (ArduCopter's YAW_LOOK_AHEAD_MIN_SPEED)."""
 ORBIT_ON_CIRCLE_M = 1.0
-"""An orbit's approach ends, and its turn begins, this close to the circle."""
+"""Closer than this to an orbit's centre, no heading faces it."""
+ORBIT_JOINED_M = 0.25
+"""An orbit's approach ends, and its turn begins, this close to the circle (and stopped there)."""
 ORBIT_FACE_CENTRE, ORBIT_INITIAL_HEADING, ORBIT_UNCONTROLLED, ORBIT_TANGENT, ORBIT_RC = range(5)
 """MAVLink's ORBIT_YAW_BEHAVIOUR: face the centre (PX4's default), keep the heading the orbit began
 with, leave it (kept here too), face along the circle, or the pilot's (no sticks here: the centre)."""
+ORBIT_RADIUS_M = 10.0
+"""An orbit's radius when DO_ORBIT gives none, and CIRCLE's (ArduCopter's CIRCLE_RADIUS default, 10 m)."""
+ORBIT_SPEED_MPS = 1.0
+"""An orbit's speed when DO_ORBIT gives none (PX4's Orbit: "a slow (1 m/s) clockwise orbit")."""
+ORBIT_TURN_RATE_MAX = 0.4
+"""The fastest an orbit goes round (rad/s, 23 deg/s; ArduCopter's CIRCLE_RATE is 20 deg/s by default):
+measured, fc's position loop then holds the circle within 2-3 % of its radius (a 5 m circle at
+2 m/s 0.11 m outside it); a 2 m circle at 2 m/s (1 rad/s) was flown 0.9 m wide of it."""
 AUTO_YAW_SLEW_RADPS = math.radians(60.0)
 """The heading turns to what WP_YAW_BEHAVIOR gives at most this fast (ArduCopter's AUTO_YAW_SLEW_RATE,
 60 deg/s): a waypoint behind the vehicle is a half turn, not a 180 deg step for the law."""
@@ -86,6 +101,12 @@ class Orbit(NamedTuple):
         return "clockwise" if self.radius > 0 else "counter-clockwise"
 
 
+def orbit_speed(speed: float, radius: float, accel: float) -> float:
+    """``speed`` (m/s) round a circle of ``radius`` (m, either sign), no faster than its centripetal
+    v^2 / R within ``accel`` (m/s^2) and v / R within ORBIT_TURN_RATE_MAX allow."""
+    return min(speed, math.sqrt(accel * abs(radius)), ORBIT_TURN_RATE_MAX * abs(radius))
+
+
 def turn_toward(heading: float, toward: float, most: float) -> float:
     """``heading`` turned toward ``toward`` (rad) the short way, by at most ``most`` (rad)."""
     turn = math.remainder(toward - heading, 2.0 * math.pi)
@@ -117,6 +138,8 @@ class Navigator:
         self.orbit_spec = Orbit()  # the circle an orbit flies
         self.turned = 0.0  # how far an orbit has gone round (rad)
         self._orbit_bearing = 0.0  # where an orbit's point is on its circle (rad from north)
+        self._orbit_pace = 0.0  # how fast it goes round now (m/s), up to the orbit's speed
+        self._jumps: dict[int, int] = {}  # a mission's DO_JUMP items: the jumps each has made
         self.heading: float | None = None
         """WP_YAW_BEHAVIOR's heading this tick (rad) for a target that names none; None: keep it.
         The owner turns to it at AUTO_YAW_SLEW_RADPS (``turn_toward``)."""
@@ -155,11 +178,17 @@ class Navigator:
 
     def fly_mission(self, plan: list[MissionItem], index: int, here: tuple[float, float, float], t: float) -> None:
         self.task, self.plan, self.index = "mission", plan, index
+        self._jumps = {}
         self._start_item(here, t)
 
     def orbit(self, orbit: Orbit, t: float) -> None:
         """Fly to ``orbit``'s circle, then round it for its angle, then hold there."""
-        self.task, self.phase, self.phase_t = "orbit", "approach", t
+        self.task = "orbit"
+        self._start_orbit(orbit, t)
+
+    def _start_orbit(self, orbit: Orbit, t: float) -> None:
+        """The approach to ``orbit``'s circle (DO_ORBIT's, or a mission's LOITER_TURNS)."""
+        self.phase, self.phase_t = "approach", t
         self.orbit_spec = orbit
         self.turned = 0.0
         self.target = Target(orbit.centre, altitude=orbit.altitude, speed=self.speed, t=t)
@@ -167,7 +196,7 @@ class Navigator:
     def shift(self, north: float, east: float) -> None:
         """The position estimate jumped by (north, east): the target (and home) jump with it."""
         self.home = (self.home[0] + north, self.home[1] + east)
-        if self.task == "orbit":  # the circle moves with the estimate, as the target does
+        if self.orbiting:  # the circle moves with the estimate, as the target does
             cn, ce = self.orbit_spec.centre
             self.orbit_spec = self.orbit_spec._replace(centre=(cn + north, ce + east))
         if self.target is not None and self.target.position is not None:
@@ -195,11 +224,11 @@ class Navigator:
         elif self.task == "mission":
             self._mission_step(t, position, velocity)
         elif self.task == "orbit":
-            self._orbit_step(t, position)
+            self._orbit_step(t, position, velocity)
         target = self.target
         names_heading = target is None or target.yaw is not None or target.yaw_rate is not None
         self.heading = None if names_heading else self._auto_yaw(position, velocity)
-        circling = self.task == "orbit" and self.phase == "circle" and self.heading is not None
+        circling = self.orbiting and self.phase == "circle" and self.heading is not None
         # on the circle either heading turns with the point: its rate, fed forward to the law
         self.heading_rate = self.orbit_spec.speed / self.orbit_spec.radius if circling else None
         return target
@@ -207,7 +236,7 @@ class Navigator:
     def _auto_yaw(self, position: tuple[float, float, float], velocity: tuple[float, float, float]) -> float | None:
         """The heading WP_YAW_BEHAVIOR gives a target that names none, on the way to a place
         (a go-to, a position target, a mission's leg, RTL's return), or None: keep the heading."""
-        if self.task == "orbit":
+        if self.orbiting:
             return self._orbit_heading(position)
         behaviour, target = self.limits.yaw_behaviour, self.target
         returning = self.phase == "return"  # RTL's, or a mission's RTL item
@@ -232,7 +261,18 @@ class Navigator:
 
     # -- orbit -------------------------------------------------------------------------------
 
-    def _orbit_step(self, t: float, p: tuple[float, float, float]) -> None:
+    @property
+    def orbiting(self) -> bool:
+        """Whether a circle is flown (an orbit, or a mission's LOITER_TURNS on its way there or round)."""
+        if self.task == "orbit":
+            return True
+        return (
+            self.task == "mission"
+            and self.phase in ("approach", "circle")
+            and self.plan[self.index].command == mavlink.MAV_CMD_NAV_LOITER_TURNS
+        )
+
+    def _orbit_step(self, t: float, p: tuple[float, float, float], v: tuple[float, float, float]) -> None:
         """One tick of an orbit. The approach flies to the circle's nearest point. On the circle the
         target is a point that goes round at the orbit's speed, with that speed tangentially fed
         forward: a vehicle that drags behind the point is pulled on by the position loop, so it goes
@@ -244,25 +284,40 @@ class Navigator:
             distance = math.hypot(dn, de)
             un, ue = (dn / distance, de / distance) if distance > 1e-6 else (1.0, 0.0)
             self.target = replace(self.target, position=(cn + r * un, ce + r * ue), speed=self.speed)
-            if abs(distance - r) <= ORBIT_ON_CIRCLE_M:
+            # on the circle and stopped there: arriving at a waypoint's pace (a mission's LOITER_TURNS
+            # after a waypoint on its edge) the vehicle carried on its way, 2.5 m out of the circle
+            stopped = math.hypot(v[0], v[1]) <= ARRIVED_SPEED_MPS
+            if abs(distance - r) <= ORBIT_JOINED_M and stopped:
                 self.phase, self.phase_t = "circle", t
                 self._orbit_bearing = math.atan2(ue, un)  # where the point starts round
+                self._orbit_pace = 0.0
                 self.events.append(f"orbit: on the circle, {o.way}")
             return
-        step = o.speed / r * max(t - self.phase_t, 0.0)
+        # the point sets off at the navigator's acceleration: off at once at the orbit's speed, it
+        # left the vehicle behind, which cut across and swung out, 2.5 m off a 5 m circle
+        dt = max(t - self.phase_t, 0.0)
+        pace = self._orbit_pace = min(o.speed, self._orbit_pace + self.limits.accel * dt)
+        step = pace / r * dt
         self.phase_t = t
         self.turned += step
         if self.turned >= o.angle:
+            if self.task == "mission":  # LOITER_TURNS: its turns are flown, and the mission goes on
+                turns = o.angle / (2 * math.pi)
+                self.events.append(f"mission: item {self.plan[self.index].seq}: {turns:g} turns flown")
+                self._next_item(p, t, reached=True)
+                return
             self.events.append(f"orbit: {math.degrees(self.turned):.0f} deg flown, holding")
             self.hold(o.altitude, None, t)
             return
         bearing = self._orbit_bearing = self._orbit_bearing + o.direction * step
         un, ue = math.cos(bearing), math.sin(bearing)
         tn, te = -ue * o.direction, un * o.direction
-        # the point's trajectory, with its centripetal v^2 / R toward the centre
-        centripetal = o.speed * o.speed / r
-        self.target = Target((cn + r * un, ce + r * ue), (o.speed * tn, o.speed * te),
-                             (-centripetal * un, -centripetal * ue), altitude=o.altitude, t=self.target.t)  # fmt: skip
+        # the point's trajectory: its centripetal v^2 / R toward the centre, and the speeding up along
+        centripetal = pace * pace / r
+        along = self.limits.accel if pace < o.speed else 0.0
+        self.target = Target((cn + r * un, ce + r * ue), (pace * tn, pace * te),
+                             (-centripetal * un + along * tn, -centripetal * ue + along * te), altitude=o.altitude,
+                             t=self.target.t)  # fmt: skip
 
     def _orbit_heading(self, p: tuple[float, float, float]) -> float | None:
         """The heading an orbit's ORBIT_YAW_BEHAVIOUR gives, or None: keep it."""
@@ -305,9 +360,16 @@ class Navigator:
 
     def _start_item(self, here: tuple[float, float, float], t: float) -> None:
         """Begin item ``index``: its target; DO_ items are done (or skipped) at once."""
+        jumps = 0
         while self.index < len(self.plan):
             item = self.plan[self.index]
             self.phase, self.phase_t = "go", t
+            if item.command == JUMP:
+                jumps += self._jump(item)
+                if jumps > len(self.plan):  # round and round with no place on the way: never one to fly
+                    self.events.append(f"mission: item {item.seq}: jumps with no place between them")
+                    break
+                continue
             if item.command == CHANGE_SPEED:
                 if item.param2 > 0:
                     self.set_speed(item.param2)
@@ -327,6 +389,10 @@ class Navigator:
                 self._rtl_start(here, t)
             elif item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
                 self.target = Target((here[0], here[1]), altitude=max(altitude, here[2]), t=t)
+            elif item.command == mavlink.MAV_CMD_NAV_LOITER_TURNS:
+                radius = item.param3 if item.param3 and not math.isnan(item.param3) else ORBIT_RADIUS_M
+                speed = orbit_speed(self.speed, radius, self.limits.accel)
+                self._start_orbit(Orbit((north, east), radius, speed, altitude, angle=2 * math.pi * item.param1), t)
             else:
                 if item.command == mavlink.MAV_CMD_NAV_LAND and item.here:
                     altitude = here[2]
@@ -341,11 +407,38 @@ class Navigator:
         self.task, self.phase = "hold", "hold"
         self.target = Target(position, altitude=altitude, t=t)
 
+    def _jump(self, item: MissionItem) -> bool:
+        """DO_JUMP: on at item param1 while it has jumps left (param2; -1 for ever), else past it;
+        whether it jumped."""
+        made = self._jumps.get(item.seq, 0)
+        to = next((i for i, other in enumerate(self.plan) if other.seq == round(item.param1)), None)
+        repeat = round(item.param2) if math.isfinite(item.param2) else 0
+        if to is None:
+            self.events.append(f"mission: item {item.seq}: no item {item.param1:g} to jump to, going on")
+        elif repeat < 0 or made < repeat:
+            self._jumps[item.seq] = made + 1
+            left = "for ever" if repeat < 0 else f"{repeat - made - 1} left"
+            self.events.append(f"mission: item {item.seq}: jump to item {self.plan[to].seq} ({left})")
+            self.index = to
+            return True
+        self.index += 1
+        return False
+
+    def _next_item(self, p: tuple[float, float, float], t: float, reached: bool = False) -> None:
+        """Item ``index`` is done (``reached``: said so): the next begins."""
+        if reached:
+            self.reached.append(self.plan[self.index].seq)
+        self.index += 1
+        self._start_item(p, t)
+
     def _mission_step(self, t: float, p: tuple[float, float, float], v: tuple[float, float, float]) -> None:
         item = self.plan[self.index]
         target = self.target
         c = item.command
         done = False
+        if self.orbiting:
+            self._orbit_step(t, p, v)
+            return
         if c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self._rtl_step(t, p, v)
             return  # ends with the landing
@@ -366,9 +459,8 @@ class Navigator:
                 self.phase, self.phase_t = "wait", t
         if self.phase == "wait":
             wait = item.param1 if c in (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) else 0.0
+            if c == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
+                wait = math.inf
             done = not t - self.phase_t < wait  # a NaN hold time (unused) holds nothing
         if done:
-            if c == mavlink.MAV_CMD_NAV_TAKEOFF:
-                self.reached.append(item.seq)
-            self.index += 1
-            self._start_item(p, t)
+            self._next_item(p, t, reached=c == mavlink.MAV_CMD_NAV_TAKEOFF)

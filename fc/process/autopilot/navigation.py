@@ -16,7 +16,18 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_product, wrap_angle
-from fc.navigation.navigator import AUTO_YAW_SLEW_RADPS, YAW_KEEP, Limits, Navigator, Orbit, turn_toward
+from fc.navigation.mission import ORBIT_RADIUS_MAX_M, ORBIT_RADIUS_MIN_M
+from fc.navigation.navigator import (
+    AUTO_YAW_SLEW_RADPS,
+    ORBIT_RADIUS_M,
+    ORBIT_SPEED_MPS,
+    YAW_KEEP,
+    Limits,
+    Navigator,
+    Orbit,
+    orbit_speed,
+    turn_toward,
+)
 from fc.navigation.position_control import PositionController, PositionGains, heading_of
 from fc.navigation.targets import GLOBAL_AMSL, POSITION_LIMIT_M
 from fc.process.autopilot.base import ACCEPTED, DENIED, TEMPORARILY_REJECTED, whole_number
@@ -24,16 +35,6 @@ from fc.process.modes import AUTO, CIRCLE, GUIDED, HOLD_MODES, LAND, LOITER, POS
 
 NAV_FLOWN = (*POSITION_MODES, GUIDED, LAND)
 """The modes in which the position loop flies (when the position is known)."""
-ORBIT_RADIUS_M = 10.0
-"""An orbit's radius when DO_ORBIT gives none, and CIRCLE's (ArduCopter's CIRCLE_RADIUS default, 10 m)."""
-ORBIT_SPEED_MPS = 1.0
-"""An orbit's speed when DO_ORBIT gives none (PX4's Orbit: "a slow (1 m/s) clockwise orbit")."""
-ORBIT_TURN_RATE_MAX = 0.4
-"""The fastest an orbit goes round (rad/s, 23 deg/s; ArduCopter's CIRCLE_RATE is 20 deg/s by default):
-measured, fc's position loop then holds the circle within 2-3 % of its radius (a 5 m circle at
-2 m/s 0.11 m outside it); a 2 m circle at 2 m/s (1 rad/s) was flown 0.9 m wide of it."""
-ORBIT_RADIUS_MIN_M, ORBIT_RADIUS_MAX_M = 1.0, 1000.0
-"""The radii an orbit takes (PX4's Orbit: 1 m, and MC_ORBIT_RAD_MAX's default)."""
 
 
 def navigator_limits(values: dict[str, float], dialect: str) -> Limits:
@@ -283,8 +284,7 @@ class Navigation:
         why = self.place_refusal(north, east, altitude) or self.radius_refusal(north, east, abs(radius))
         if why:
             return DENIED, f"orbit refused: {why}"
-        # v^2 / R within the navigator's acceleration, and v / R within what the position loop follows
-        turning = min(math.sqrt(self.nav.limits.accel * abs(radius)), ORBIT_TURN_RATE_MAX * abs(radius))
+        turning = orbit_speed(speed, radius, self.nav.limits.accel)
         if speed > turning:
             ap.event(f"orbit: {speed:g} m/s is faster than a {abs(radius):g} m turn allows: {turning:.1f} m/s")
             speed = turning
