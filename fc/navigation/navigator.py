@@ -230,7 +230,7 @@ class Navigator:
         self.heading = None if names_heading else self._auto_yaw(position, velocity)
         circling = self.orbiting and self.phase == "circle" and self.heading is not None
         # on the circle either heading turns with the point: its rate, fed forward to the law
-        self.heading_rate = self.orbit_spec.speed / self.orbit_spec.radius if circling else None
+        self.heading_rate = self._orbit_pace / self.orbit_spec.radius if circling else None
         return target
 
     def _auto_yaw(self, position: tuple[float, float, float], velocity: tuple[float, float, float]) -> float | None:
