@@ -331,9 +331,13 @@ class PositionController:
         cosine and sine, ``heading_of``) that flies the vehicle at ``position`` and ``velocity`` (NE)
         to the target; of its position, velocity and acceleration, None is one not given.
         ``accel`` defaults to MPC_ACC_HOR."""
-        parts = ((GIVEN_POSITION, target_position), (GIVEN_VELOCITY, target_velocity), (GIVEN_ACCEL, target_accel))
-        given = sum(bit for bit, part in parts if part is not None)
-        (tn, te), (tvn, tve), (tan, tae) = (part or (0.0, 0.0) for _, part in parts)
+        none = (0.0, 0.0)
+        given = (
+            (GIVEN_POSITION if target_position is not None else 0)
+            | (GIVEN_VELOCITY if target_velocity is not None else 0)
+            | (GIVEN_ACCEL if target_accel is not None else 0)
+        )
+        (tn, te), (tvn, tve), (tan, tae) = target_position or none, target_velocity or none, target_accel or none
         return position_step(
             self.state, self._k, position[0], position[1], velocity[0], velocity[1], heading[0], heading[1], given,
             tn, te, tvn, tve, tan, tae, speed,

@@ -233,15 +233,23 @@ class Navigation:
             return f"the circle reaches {distance:.0f} m from home, beyond {fence}"
         return f"{distance:.0f} m from home is beyond {fence}"
 
+    def _unflyable(self, what: str, advice: str = "") -> tuple[int, str] | None:
+        """A command that flies the position loop, refused: not armed, or no position; or None."""
+        if not self.ap.armed:
+            return TEMPORARILY_REJECTED, f"{what}: not armed"
+        return self._denied(what, self.ap.position_refusal(what), advice)
+
+    @staticmethod
+    def _denied(what: str, why: str | None, advice: str = "") -> tuple[int, str] | None:
+        return (DENIED, f"{what} refused: {why}{advice}") if why else None
+
     def go_to_command(self, north: float, east: float, altitude: float, t: float, speed: float, yaw_deg: float,
                       what: str) -> tuple[int, str]:  # fmt: skip
         """DO_REPOSITION and a guided MISSION_ITEM: fly there in GUIDED (ArduCopter) or Hold (PX4)."""
         ap = self.ap
-        if not ap.armed:
-            return TEMPORARILY_REJECTED, f"{what}: not armed"
-        why = ap.position_refusal(what) or self.place_refusal(north, east, altitude)
-        if why:
-            return DENIED, f"{what} refused: {why}"
+        refused = self._unflyable(what) or self._denied(what, self.place_refusal(north, east, altitude))
+        if refused:
+            return refused
         mode = LOITER if ap.dialect.name == "px4" else GUIDED
         if ap.mode != mode:
             ap.set_mode(mode, t)
@@ -262,11 +270,9 @@ class Navigation:
         its own) in ``frame``. Flown in CIRCLE (PX4's Orbit), a speed no faster than the turn's
         acceleration (WPNAV_ACCEL) and ORBIT_TURN_RATE_MAX allow."""
         ap = self.ap
-        if not ap.armed:
-            return TEMPORARILY_REJECTED, "orbit: not armed"
-        why = ap.position_refusal("orbit")
-        if why:
-            return DENIED, f"orbit refused: {why}"
+        refused = self._unflyable("orbit")
+        if refused:
+            return refused
         radius = ORBIT_RADIUS_M if math.isnan(p[0]) else p[0]
         speed = ORBIT_SPEED_MPS if math.isnan(p[1]) else p[1]
         behaviour = 0 if math.isnan(p[2]) else whole_number(p[2])
@@ -281,9 +287,11 @@ class Navigation:
         if ap.dialect.name == "px4":  # PX4's Orbit reads the altitude as AMSL whatever the frame says,
             frame = mavlink.MAV_FRAME_GLOBAL  # and MAVSDK's do_orbit sends AMSL in its default relative frame
         north, east, altitude = self.place(p[4], p[5], p[6], frame)
-        why = self.place_refusal(north, east, altitude) or self.radius_refusal(north, east, abs(radius))
-        if why:
-            return DENIED, f"orbit refused: {why}"
+        refused = self._denied(
+            "orbit", self.place_refusal(north, east, altitude) or self.radius_refusal(north, east, abs(radius))
+        )
+        if refused:
+            return refused
         turning = orbit_speed(speed, radius, self.nav.limits.accel)
         if speed > turning:
             ap.event(f"orbit: {speed:g} m/s is faster than a {abs(radius):g} m turn allows: {turning:.1f} m/s")
@@ -310,11 +318,9 @@ class Navigation:
 
     def return_command(self, t: float) -> tuple[int, str]:
         ap = self.ap
-        if not ap.armed:
-            return TEMPORARILY_REJECTED, "RTL: not armed"
-        why = ap.position_refusal("RTL")
-        if why:
-            return DENIED, f"RTL refused: {why}; use LAND"
+        refused = self._unflyable("RTL", "; use LAND")
+        if refused:
+            return refused
         if ap.mode != RTL:
             ap.set_mode(RTL, t)
         return ACCEPTED, ""
