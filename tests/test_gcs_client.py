@@ -117,8 +117,8 @@ def test_a_refusals_reason_is_what_the_vehicle_warned_not_what_else_it_said_mean
             chunk = mavlink.MAVLink_statustext_message(severity, text[i : i + 50].encode(), ident, seq)
             (m,) = parser.parse_buffer(chunk.pack(packer))
             v._take(m)
-    assert v._reasons_since(before) == refused
-    assert v._reasons_since(before + 1) == "takeoff complete at 2 m"  # nothing warned: all that was said
+    assert v.reasons_since(before) == refused
+    assert v.reasons_since(before + 1) == "takeoff complete at 2 m"  # nothing warned: all that was said
     with pytest.raises(VehicleError, match="no place this vehicle flies to"):
         v.go_to(1e9, 0.0, 5.0)  # not a traceback from packing a latitude of 9,000 deg
 
@@ -139,3 +139,52 @@ def test_gcs_orbit_circles_a_place_for_the_turns_asked_then_the_vehicle_holds():
         assert tight.returncode == 1 and "radius 0.5 m is not within 1-1000 m" in tight.stderr
         landed = gcs("land", "--wait", *connect)
         assert landed.returncode == 0, landed.stderr
+
+
+def _mission_file(path: Path, *rows: tuple) -> Path:
+    """A QGC WPL 110 file: home, then ``rows`` of (frame, command, p1, p2, p3, p4, x, y, z)."""
+    lines = ["QGC WPL 110", "0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488\t1"]
+    lines += ["\t".join(str(v) for v in (seq, 0, *row, 1)) for seq, row in enumerate(rows, start=1)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_gcs_mission_uploads_a_file_flies_it_in_auto_to_its_landing_and_again_from_its_start(tmp_path):
+    from groundstation.missionfile import read_mission
+
+    north_4m = 47.397742 + 4.0 / 111_194.9  # 4 m north of the origin (fc's sphere: 1 deg = 111.19 km)
+    good = _mission_file(
+        tmp_path / "hop.waypoints",
+        (3, 22, 0, 0, 0, 0, 0, 0, 3),  # takeoff to 3 m
+        (3, 16, 0, 0, 0, 0, north_4m, 8.545594, 3),  # a waypoint 4 m north
+        (2, 177, 2, 0, 0, 0, 0, 0, 0),  # DO_JUMP to it, no times: a jump's number to renumber on PX4's link
+        (3, 21, 0, 0, 0, 0, 0, 0, 0),  # land where it is
+    )
+    spline = _mission_file(tmp_path / "spline.waypoints", (3, 22, 0, 0, 0, 0, 0, 0, 3), (3, 82, 0, 0, 0, 0, 0, 0, 3))
+    with fc_process("--speedup", "2", "--profile", "ideal") as (proc, port):
+        connect = ("--connect", f"udpin:127.0.0.1:{port}")
+        none = gcs("mission", "fly", *connect)
+        assert none.returncode == 1 and "has no mission: gcs mission upload FILE first" in none.stderr, none.stderr
+        refused = gcs("mission", "upload", str(spline), *connect)
+        assert refused.returncode == 1 and "Traceback" not in refused.stderr
+        assert "mission refused at item 2 (SPLINE_WAYPOINT)" in refused.stderr, refused.stderr
+        assert "unsupported" in refused.stderr.lower()
+        # up on PX4's link (no home item: renumbered), down on ArduCopter's, as QGroundControl would
+        up = gcs("mission", "upload", str(good), "--connect", f"udpin:127.0.0.1:{proc.api_port}")
+        assert up.returncode == 0 and up.stdout.strip() == "mission uploaded: 4 items", up.stdout + up.stderr
+        down = gcs("mission", "download", str(tmp_path / "down.plan"), *connect)
+        assert down.returncode == 0, down.stderr
+        assert read_mission(tmp_path / "down.plan").items[1:] == read_mission(good).items[1:]
+        assert "   2  WAYPOINT 4.0 m N, 0.0 m E, 3.0 m up" in down.stdout.splitlines(), down.stdout
+        runs = [gcs("mission", "fly", str(good), *connect), gcs("mission", "fly", *connect)]
+        cleared = gcs("mission", "clear", *connect)
+        listed = gcs("mission", "download", *connect)
+    for flown in runs:
+        lines = flown.stdout.splitlines()
+        assert flown.returncode == 0 and lines[-1] == "landed and disarmed: mission flown", flown.stdout + flown.stderr
+        said = [line for line in lines if line.startswith("item ")]
+        expected = ["item 1: TAKEOFF to 3.0 m", "item 2: WAYPOINT 4.0 m N, 0.0 m E, 3.0 m up"]
+        assert said == [*expected, "item 4: LAND where it is, 0.0 m up"], lines
+        # arming in GUIDED, then AUTO: each said once by the vehicle (arming starts the mode again, unsaid)
+        assert lines.count("vehicle: mode GUIDED") == 1 and lines.count("vehicle: mission: item 1 TAKEOFF") == 1, lines
+    assert cleared.returncode == 0 and listed.stdout.strip() == "no mission", listed.stdout + listed.stderr

@@ -22,7 +22,7 @@ or LOCAL_NED (x, y in metres... as MISSION_ITEM_INT says: x, y times 1e4). Latit
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -76,10 +76,10 @@ class MissionItem:
 
     @classmethod
     def of(cls, msg) -> MissionItem:
-        """A MISSION_ITEM_INT, or a legacy MISSION_ITEM (float degrees), as one item."""
+        """A MISSION_ITEM_INT, or a legacy MISSION_ITEM (float degrees or metres), as one item."""
         x, y = msg.x, msg.y
         if msg.get_type() == "MISSION_ITEM":
-            x, y = _e7(x), _e7(y)
+            x, y = int_xy(msg.frame, x, y)
         fields = (msg.param1, msg.param2, msg.param3, msg.param4)
         return cls(msg.seq, msg.frame, msg.command, *fields, x, y, msg.z, msg.autocontinue,
                    getattr(msg, "mission_type", 0))  # fmt: skip
@@ -107,11 +107,42 @@ class MissionItem:
             self.param1, self.param2, self.param3, self.param4, self.x, self.y, self.z, self.mission_type,
         )  # fmt: skip
 
+    def legacy_message(self, target: tuple[int, int], current: bool = False) -> mavlink.MAVLink_mission_item_message:
+        """The item as the legacy MISSION_ITEM (x, y floats: ``float_xy``), for a legacy MISSION_REQUEST."""
+        x, y = float_xy(self.frame, self.x, self.y)
+        return mavlink.MAVLink_mission_item_message(
+            *target, self.seq, self.frame, self.command, int(current), self.autocontinue,
+            self.param1, self.param2, self.param3, self.param4, x, y, self.z, self.mission_type,
+        )  # fmt: skip
 
-def _e7(degrees: float) -> int:
-    if not math.isfinite(degrees) or abs(degrees) > 214.0:
-        return 2**31 - 1  # out of range: refused by check()
-    return round(degrees * 1e7)
+
+def renumbered(items: list[MissionItem], by: int) -> list[MissionItem]:
+    """``items`` with their numbers moved ``by``, a DO_JUMP's target with them: a plan with
+    ArduPilot's home as item 0 (``by`` +1) or without it (-1), as PX4 keeps one."""
+    return [
+        replace(item, seq=item.seq + by, param1=item.param1 + by if item.command == JUMP else item.param1)
+        for item in items
+    ]
+
+
+def int_xy(frame: int, x: float, y: float) -> tuple[int, int]:
+    """MISSION_ITEM's x, y (and a mission file's) as MISSION_ITEM_INT carries them: latitude and
+    longitude in degrees times 1e7 in the global frames, metres times 1e4 in LOCAL_NED, and as
+    they are (whole numbers) where they are an item's parameters 5 and 6."""
+    scale = 1e7 if frame in GLOBAL_FRAMES else 1e4 if frame == mavlink.MAV_FRAME_LOCAL_NED else 1.0
+    return _int32(x * scale), _int32(y * scale)
+
+
+def float_xy(frame: int, x: int, y: int) -> tuple[float, float]:
+    """MISSION_ITEM_INT's x, y as MISSION_ITEM (and a mission file) carries them (``int_xy``'s inverse)."""
+    scale = 1e-7 if frame in GLOBAL_FRAMES else 1e-4 if frame == mavlink.MAV_FRAME_LOCAL_NED else 1.0
+    return x * scale, y * scale
+
+
+def _int32(value: float) -> int:
+    if not math.isfinite(value) or abs(value) >= 2**31 - 1:
+        return 2**31 - 1  # out of range: no place, refused by check()
+    return round(value)
 
 
 def check(item: MissionItem) -> int:

@@ -19,12 +19,12 @@ with the protocol's code (MAV_MISSION_INVALID_PARAM5_X for a latitude no place h
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import GPS_ORIGIN
-from fc.navigation.mission import MissionItem, check
+from fc.navigation.mission import MissionItem, check, renumbered
 
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
@@ -124,7 +124,7 @@ class MissionStore:
             self.upload = None
             self.plans[mission_type] = []
             if mission_type == MISSION:
-                self.current, self.home_first, self.changed = 0, False, True
+                self.current, self.home_first, self.changed, self.complete = 0, False, True, False
             return [self._ack(to, ACCEPTED, mission_type)]
         if kind == "MISSION_SET_CURRENT":
             if not 0 <= msg.seq < len(self.plans[MISSION]):
@@ -139,7 +139,7 @@ class MissionStore:
     def _listed(self, mission_type: int, ardupilot: bool) -> list[MissionItem]:
         plan = self.plans[mission_type]
         if ardupilot and mission_type == MISSION and not self.home_first:
-            return [home_item(), *(_renumbered(item, item.seq + 1) for item in plan)]
+            return [home_item(), *renumbered(plan, +1)]
         return plan
 
     def _item(self, msg, to: tuple[int, int], mission_type: int, ardupilot: bool, legacy: bool):
@@ -148,10 +148,7 @@ class MissionStore:
             return self._ack(to, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
         item = listed[msg.seq]
         if legacy:
-            return mavlink.MAVLink_mission_item_message(
-                *to, item.seq, item.frame, item.command, int(item.seq == self.current), item.autocontinue,
-                item.param1, item.param2, item.param3, item.param4, *_degrees(item), item.z, item.mission_type,
-            )  # fmt: skip
+            return item.legacy_message(to, item.seq == self.current)
         return item.message(to, item.seq == self.current)
 
     def _start_upload(self, msg, to: tuple[int, int], mission_type: int, t: float, ardupilot: bool) -> list:
@@ -161,7 +158,7 @@ class MissionStore:
             self.upload = None
             self.plans[mission_type] = []
             if mission_type == MISSION:
-                self.current, self.home_first, self.changed = 0, False, True
+                self.current, self.home_first, self.changed, self.complete = 0, False, True, False
             return [self._ack(to, ACCEPTED, mission_type)]
         self.upload = Upload(to, mission_type, msg.count, ardupilot and mission_type == MISSION, asked_t=t)
         return [self._request(0)]
@@ -193,6 +190,7 @@ class MissionStore:
         if mission_type == MISSION:
             self.home_first = up.home_first
             self.current, self.changed = (1 if up.home_first and up.count > 1 else 0), True
+            self.complete = False  # a new plan is not flown yet
         self.upload = None
         self.events.append(f"{TYPES[mission_type]} received: {up.count} items")
         return [self._ack(to, ACCEPTED, mission_type)]
@@ -213,16 +211,6 @@ class MissionStore:
     @staticmethod
     def _ack(to: tuple[int, int], result: int, mission_type: int):
         return mavlink.MAVLink_mission_ack_message(*to, result, mission_type)
-
-
-def _renumbered(item: MissionItem, seq: int) -> MissionItem:
-    return replace(item, seq=seq)
-
-
-def _degrees(item: MissionItem) -> tuple[float, float]:
-    if item.frame == mavlink.MAV_FRAME_LOCAL_NED:
-        return item.x * 1e-4, item.y * 1e-4
-    return item.x * 1e-7, item.y * 1e-7
 
 
 def _result_name(result: int) -> str:

@@ -19,7 +19,7 @@ would answer a bare `fc`):
   env fc --udp 14550
   gcs demo                 # arm, take off to 2 m, hold roll 20 deg for 5 s, land
 Or step by step: gcs status, gcs arm, gcs takeoff 2, gcs attitude --roll 20, gcs goto 10 0,
-gcs land --wait.
+gcs land --wait. A mission: gcs mission fly missions/square.waypoints.
 Each gcs command is a ground station that comes and goes: while armed, fc lands when no ground
 station has sent a heartbeat for FS_GCS_TIMEOUT (5 s), so chain them quickly or raise it first
 (gcs param set FS_GCS_TIMEOUT 60).
@@ -138,6 +138,31 @@ def add_commands(sub) -> None:
     p.add_argument("--altitude", type=positive_number, default=2.0, metavar="M")
     p.add_argument("--roll", type=float, default=20.0, metavar="DEG")
     p.add_argument("--hold", type=positive_number, default=5.0, metavar="S")
+    p = add("mission", "upload, download, clear or fly a mission (QGC WPL 110 or QGroundControl .plan)", _cmd_mission)
+    p.description += (
+        "\n\n  gcs mission upload FILE     the file's items become the vehicle's mission\n"
+        "  gcs mission download [FILE] list the vehicle's mission; write it to FILE too\n"
+        "  gcs mission clear           no mission\n"
+        "  gcs mission fly [FILE]      upload FILE (if given), arm (in GUIDED), fly it in AUTO and\n"
+        "                              say each item as it starts, until it lands or holds at the end\n\n"
+        "FILE is QGC WPL 110 (what MAVProxy's `wp save`, Mission Planner and QGroundControl's export\n"
+        "write; its first item, 0, is home and is not flown) or, by its name, a QGroundControl *.plan.\n"
+        "Items in a global frame name latitude and longitude; fc's origin is 47.397742 N, 8.545594 E\n"
+        "(PX4 SITL's home), and MAV_FRAME_LOCAL_NED (1) items name metres north and east of it.\n"
+        "What fc flies: TAKEOFF, WAYPOINT, LOITER_TIME, LOITER_TURNS, LOITER_UNLIM, LAND,\n"
+        "RETURN_TO_LAUNCH, DO_JUMP, DO_CHANGE_SPEED (docs/navigation.md); it refuses others at upload.\n"
+        "An example: missions/square.waypoints."
+    )
+    p.add_argument("action", choices=("upload", "download", "clear", "fly"))
+    p.add_argument("file", nargs="?", help="the mission file (upload: required; download: where to write it)")
+    p.add_argument(
+        "--watch",
+        type=positive_number,
+        default=None,
+        metavar="S",
+        help="fly: stop watching after S seconds (default: until the vehicle lands or holds at the end);"
+        " fc lands FS_GCS_TIMEOUT after the last ground station leaves",
+    )
     p = add("param", "list parameters, or get or set one", _cmd_param)
     p.add_argument("action", choices=("list", "get", "set"))
     p.add_argument("name", nargs="?")
@@ -313,6 +338,39 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         raise ValueError("--roll must be between -90 and 90 degrees")
     result = demo(_vehicle(args), args.altitude, args.roll, args.hold)
     print(f"flew to {result['altitude_m']:.2f} m and held roll {result['roll_deg']:.1f} deg")
+    return EXIT_OK
+
+
+def _cmd_mission(args: argparse.Namespace) -> int:
+    from groundstation.link import mission
+    from groundstation.missionfile import describe, read_mission, write_mission
+
+    if args.action == "upload" and args.file is None:
+        raise ValueError("mission upload needs a FILE (QGC WPL 110, or a QGroundControl .plan)")
+    if args.action == "clear" and args.file is not None:
+        raise ValueError("mission clear takes no FILE")
+    planned = read_mission(args.file) if args.action in ("upload", "fly") and args.file else None
+    if args.action == "download" and args.file:
+        check_writable(args.file)
+    for note in planned.notes if planned else ():
+        print(f"gcs mission: {args.file}: {note}", file=sys.stderr)
+    v = _vehicle(args)
+    if planned is not None:
+        mission.upload(v, planned.items)
+    if args.action == "clear":
+        mission.clear(v)
+        print("mission cleared")
+    elif args.action == "download":
+        items = mission.download(v)
+        for item in items[1:]:
+            print(f"{item.seq:4d}  {describe(item)}")
+        if args.file:
+            write_mission(args.file, items)
+            print(f"{len(items)} items (item 0 home) written to {args.file}")
+        elif len(items) == 1:
+            print("no mission")
+    elif args.action == "fly":
+        return EXIT_OK if mission.fly(v, args.watch) else EXIT_DIVERGED
     return EXIT_OK
 
 

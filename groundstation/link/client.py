@@ -201,8 +201,10 @@ class Vehicle:
             self._write(buf)
         self._held.clear()
 
-    def pump(self, seconds: float, kind: str | None = None, condition=None):
-        """Receive for up to ``seconds``; return the first ``kind`` message meeting ``condition``."""
+    def pump(self, seconds: float, kind: str | tuple[str, ...] | None = None, condition=None):
+        """Receive for up to ``seconds``; return the first ``kind`` message (of one of the kinds, a
+        tuple) meeting ``condition``."""
+        kinds = (kind,) if isinstance(kind, str) else kind or ()
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.answer_timesync()
@@ -211,7 +213,7 @@ class Vehicle:
             if m is None:
                 continue
             self._take(m)
-            if kind is not None and m.get_type() == kind and (condition is None or condition(m)):
+            if m.get_type() in kinds and (condition is None or condition(m)):
                 return m
         return None
 
@@ -302,7 +304,7 @@ class Vehicle:
             raise VehicleError(f"no answer to command {command} within {timeout:g} s")
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
             self.pump(0.2)
-            reasons = self._reasons_since(before)
+            reasons = self.reasons_since(before)
             if reasons:
                 self._refusals[command] = reasons
             elif command in self._refusals:
@@ -332,7 +334,7 @@ class Vehicle:
         frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
         self.command_int(command, frame, params, round(lat * 1e7), round(lon * 1e7), altitude)
 
-    def _reasons_since(self, before: int) -> str:
+    def reasons_since(self, before: int) -> str:
         """What the vehicle said since text ``before`` that reads as a reason: its warnings (fc
         says a refusal so), or everything when it warned of nothing. A takeoff's "complete"
         arriving meanwhile is no reason for a refusal."""
@@ -428,10 +430,10 @@ class Vehicle:
         )
         m = self.pump(3.0, "PARAM_VALUE", lambda m: m.param_id == name)
         if m is None:
-            raise VehicleError(f"no answer for {name} (unknown parameter?) {self._reasons_since(before)}")
+            raise VehicleError(f"no answer for {name} (unknown parameter?) {self.reasons_since(before)}")
         if not math.isclose(m.param_value, value, rel_tol=1e-6, abs_tol=1e-9):
             self.pump(0.2)
-            reasons = self._reasons_since(before) or "no reason given"
+            reasons = self.reasons_since(before) or "no reason given"
             raise VehicleError(f"{name} kept {m.param_value:g}: {reasons}")
         return m.param_value
 

@@ -299,11 +299,13 @@ class Autopilot:
         self.statustext(severity, text)
 
     def set_mode(
-        self, mode: int, t: float, why: str = "", keep_setpoints: bool = False, hold_label: bool = False
-    ) -> None:
+        self, mode: int, t: float, why: str = "", keep_setpoints: bool = False, hold_label: bool = False,
+        say: bool = True,
+    ) -> None:  # fmt: skip
         """Fly ``mode`` from here. ``keep_setpoints``: the setpoints streamed before the switch fly at
         once (PX4's OFFBOARD, which a script enters while it streams); otherwise they are dropped.
-        ``hold_label``: ALT_HOLD was asked for as a hold, which PX4's heartbeat calls AUTO.LOITER."""
+        ``hold_label``: ALT_HOLD was asked for as a hold, which PX4's heartbeat calls AUTO.LOITER.
+        ``say``: the mode is said (arming starts the mode it is in again, unsaid)."""
         self.mode = mode
         self.hold_label = hold_label and mode == ALT_HOLD
         self.hold_altitude = self.altitude()
@@ -313,10 +315,11 @@ class Autopilot:
         self.setpoints.mode_changed(keep_setpoints)
         self.land_start = (self.hold_altitude, t) if mode == LAND else None
         self.failsafes.mode_changed()
-        self.event(
-            f"mode {MODE_NAMES[mode]}" + (f": {why}" if why else ""),
-            mavlink.MAV_SEVERITY_WARNING if why else mavlink.MAV_SEVERITY_INFO,
-        )
+        if say:
+            self.event(
+                f"mode {MODE_NAMES[mode]}" + (f": {why}" if why else ""),
+                mavlink.MAV_SEVERITY_WARNING if why else mavlink.MAV_SEVERITY_INFO,
+            )
         self.navigation.on_mode(mode, t)
 
     def arm(self, t: float, force: bool = False) -> tuple[int, str]:
@@ -344,8 +347,8 @@ class Autopilot:
         self.armed = True
         self.navigation.home = self.here()[0:2]
         self.outbox.append(self.streams.build("HOME_POSITION", t))  # home is set at arming, as PX4 and ArduPilot say
-        self.set_mode(self.mode, t)
         self.event("armed" + (" (forced)" if force else ""))
+        self.set_mode(self.mode, t, say=False)  # from here: AUTO's mission starts now
         return ACCEPTED, ""
 
     def takeoff(self, altitude: float, t: float) -> tuple[int, str]:

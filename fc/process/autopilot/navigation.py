@@ -98,10 +98,16 @@ class Navigation:
         self.nav.ceiling = ap.params["FENCE_ALT_MAX"]
         if mode == RTL:
             self.nav.return_to_launch(ap.here(), t)
+        elif mode == AUTO and not ap.armed:
+            self.nav.clear()  # the mission starts at arming (which starts the mode again), said once
         elif mode == AUTO:
             plan, first = ap.missions.flight_plan()
+            # a mission flown to its end starts again from its first item, as ArduPilot's
+            # AP_Mission::resume and PX4's navigator do; one broken off resumes where it was
+            start = first if ap.missions.complete else max(ap.missions.current, first)
             ap.missions.restart()
-            self.nav.fly_mission(plan, max(ap.missions.current, first), ap.here(), t)
+            ap.missions.make_current(start)
+            self.nav.fly_mission(plan, start, ap.here(), t)
         elif mode == CIRCLE:
             self.nav.orbit(self._orbit_asked or self._circle_ahead(), t)
             self._orbit_asked = None

@@ -1,0 +1,278 @@
+"""Mission files, read and written: QGC WPL 110 (the text MAVProxy's ``wp save``, Mission Planner
+and QGroundControl's export write) and QGroundControl's ``.plan`` (JSON).
+
+Both hold the items the mission protocol carries (``fc.navigation.mission.MissionItem``) with
+item 0 home, as ArduPilot keeps a mission: a WPL file's first line is home, a ``.plan``'s
+``plannedHomePosition`` is. Home is not flown; on ArduCopter's link it goes up as item 0, as
+MAVProxy and QGroundControl send it, and on PX4's it is left out (``groundstation.link.mission``).
+
+A file's mistakes are errors with the file's line or item, never a mission that flies
+somewhere else: fields that are not numbers, items out of order, a frame or command the file
+format has no room for.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.model.frames import GPS_ORIGIN
+from fc.navigation.mission import JUMP, LOCATED, MissionItem, float_xy, int_xy
+from fc.navigation.targets import GLOBAL_AMSL, GLOBAL_FRAMES
+
+WPL_HEADER = "QGC WPL 110"
+WPL_FIELDS = "seq current frame command param1 param2 param3 param4 x y z autocontinue"
+PLAN_SUFFIX = ".plan"
+HOME_FRAME = mavlink.MAV_FRAME_GLOBAL
+"""Home's frame in a file: its altitude is above mean sea level (MAVProxy writes it so)."""
+
+
+class MissionFileError(ValueError):
+    """A mission file that cannot be read (or written); the message says where and why."""
+
+
+@dataclass
+class MissionFile:
+    """A mission as a file holds it: ``items[0]`` is home; ``notes`` say what in the file is not
+    part of the mission (a ``.plan``'s geofence and rally points)."""
+
+    items: list[MissionItem]
+    notes: list[str] = field(default_factory=list)
+
+
+def home(lat: float = GPS_ORIGIN[0], lon: float = GPS_ORIGIN[1], amsl: float = GPS_ORIGIN[2]) -> MissionItem:
+    """Item 0: home, at ``lat``, ``lon`` (deg) and ``amsl`` (m); by default the local origin's."""
+    x, y = int_xy(HOME_FRAME, lat, lon)
+    return MissionItem(0, HOME_FRAME, mavlink.MAV_CMD_NAV_WAYPOINT, x=x, y=y, z=amsl)
+
+
+def read_mission(path: str | Path) -> MissionFile:
+    """The mission in ``path``: a ``.plan`` by its name, else QGC WPL 110 by its first line."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise MissionFileError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MissionFileError(f"{path}: cannot be read ({exc})") from None
+    if path.suffix.lower() == PLAN_SUFFIX:
+        return _read_plan(text, path)
+    return MissionFile(_read_wpl(text, path))
+
+
+def write_mission(path: str | Path, items: list[MissionItem]) -> None:
+    """Write ``items`` (item 0 home) to ``path``: a ``.plan`` by its name, else QGC WPL 110."""
+    path = Path(path)
+    text = _plan_text(items) if path.suffix.lower() == PLAN_SUFFIX else _wpl_text(items)
+    try:
+        path.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise MissionFileError(f"cannot write {path}: {exc.strerror}") from None
+
+
+def describe(item: MissionItem) -> str:
+    """One line for an operator: what the item does and where (m about the origin, up from home)."""
+    if item.command in LOCATED:
+        north, east, up = item.ned()
+        where = "where it is" if item.here else f"{north:.1f} m N, {east:.1f} m E"
+        if item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
+            return f"TAKEOFF to {up:.1f} m"
+        text = f"{item.name} {where}, {up:.1f} m up"
+        if item.command == mavlink.MAV_CMD_NAV_LOITER_TURNS:
+            text += f", {item.param1:g} turns of {abs(item.param3):g} m"
+        elif item.command == mavlink.MAV_CMD_NAV_LOITER_TIME or (
+            item.command == mavlink.MAV_CMD_NAV_WAYPOINT and item.param1 > 0
+        ):
+            text += f", {item.param1:g} s there"
+        return text
+    if item.command == JUMP:
+        times = "for ever" if item.param2 < 0 else f"{item.param2:g} times"
+        return f"DO_JUMP to item {item.param1:g}, {times}"
+    if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+        return f"DO_CHANGE_SPEED to {item.param2:g} m/s"
+    return command_name(item.command)
+
+
+def command_name(command: int) -> str:
+    """MAV_CMD's name of ``command`` without its prefix (its number when MAVLink has none)."""
+    entry = mavlink.enums["MAV_CMD"].get(command)
+    return entry.name.removeprefix("MAV_CMD_").removeprefix("NAV_") if entry else str(command)
+
+
+# -- QGC WPL 110 ----------------------------------------------------------------------------------
+
+
+def _read_wpl(text: str, path: Path) -> list[MissionItem]:
+    lines = text.splitlines()
+    if not lines or lines[0].strip() != WPL_HEADER:
+        raise MissionFileError(
+            f"{path}: not a mission file: a QGC WPL 110 file starts with the line '{WPL_HEADER}'"
+            f" (a QGroundControl plan is read by its name, *{PLAN_SUFFIX})"
+        )
+    items = []
+    for number, line in enumerate(lines[1:], start=2):
+        fields = line.split()
+        if not fields:
+            continue
+        where = f"{path} line {number}"
+        if len(fields) != 12:
+            raise MissionFileError(f"{where}: {len(fields)} fields, not 12 ({WPL_FIELDS})")
+        try:
+            seq, _, frame, command = (int(v) for v in fields[:4])
+            p1, p2, p3, p4, x, y, z = (float(v) for v in fields[4:11])
+            autocontinue = int(fields[11])
+        except ValueError:
+            raise MissionFileError(f"{where}: a field is not a number ({WPL_FIELDS})") from None
+        if seq != len(items):
+            raise MissionFileError(
+                f"{where}: item {seq} where item {len(items)} was due (items are numbered from 0, home, in order)"
+            )
+        items.append(_item(seq, frame, command, (p1, p2, p3, p4), x, y, z, autocontinue, where))
+    if not items:
+        raise MissionFileError(f"{path}: no items (not even home, line 2)")
+    return items
+
+
+def _wpl_text(items: list[MissionItem]) -> str:
+    lines = [WPL_HEADER]
+    for item in items:
+        x, y = float_xy(item.frame, item.x, item.y)
+        params = (item.param1, item.param2, item.param3, item.param4, x, y, item.z)
+        numbers = "\t".join(_number(v) for v in params)
+        current = int(item.seq == 0)  # Mission Planner marks home so; readers ignore it
+        lines.append(f"{item.seq}\t{current}\t{item.frame}\t{item.command}\t{numbers}\t{item.autocontinue}")
+    return "\n".join(lines) + "\n"
+
+
+def _number(value: float) -> str:
+    """A parameter with eight decimals (1 mm of latitude: MAVProxy's six are 11 cm), NaN as
+    ``nan``; both read back as they were."""
+    return "nan" if math.isnan(value) else f"{value:.8f}"
+
+
+# -- QGroundControl's .plan -----------------------------------------------------------------------
+
+
+def _read_plan(text: str, path: Path) -> MissionFile:
+    try:
+        plan = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise MissionFileError(f"{path}: not JSON ({exc.msg} at line {exc.lineno})") from None
+    if not isinstance(plan, dict) or plan.get("fileType") != "Plan" or not isinstance(plan.get("mission"), dict):
+        raise MissionFileError(f"{path}: not a QGroundControl plan (fileType 'Plan' with a 'mission')")
+    mission = plan["mission"]
+    planned = mission.get("plannedHomePosition")
+    if not (isinstance(planned, list) and len(planned) == 3 and all(_is_number(v) for v in planned)):
+        raise MissionFileError(f"{path}: the mission's plannedHomePosition is not [latitude, longitude, altitude]")
+    items = [home(*planned)]
+    raw = mission.get("items", [])
+    if not isinstance(raw, list):
+        raise MissionFileError(f"{path}: the mission's items are not a list")
+    jump_ids: dict[int, int] = {}
+    for number, entry in enumerate(raw, start=1):
+        where = f"{path} mission item {number}"
+        if not isinstance(entry, dict) or entry.get("type") != "SimpleItem":
+            kind = entry.get("complexItemType", entry.get("type")) if isinstance(entry, dict) else entry
+            raise MissionFileError(
+                f"{where}: a {kind!r}, not a SimpleItem: gcs reads simple items only. QGroundControl"
+                " turns a survey or a scan into simple items as it uploads: upload the plan from it, then"
+                " `gcs mission download FILE` keeps them"
+            )
+        params = entry.get("params")
+        if not (isinstance(params, list) and len(params) == 7 and all(v is None or _is_number(v) for v in params)):
+            raise MissionFileError(f"{where}: params is not a list of 7 numbers (null for none)")
+        try:
+            frame, command = int(entry["frame"]), int(entry["command"])
+        except (KeyError, TypeError, ValueError):
+            raise MissionFileError(f"{where}: no whole-number frame and command") from None
+        p = [math.nan if v is None else float(v) for v in params]
+        seq = len(items)
+        items.append(_item(seq, frame, command, p[:4], p[4], p[5], p[6], int(entry.get("autoContinue", True)), where))
+        if isinstance(entry.get("doJumpId"), int):
+            jump_ids[entry["doJumpId"]] = seq
+    items = [_jump_by_seq(item, jump_ids, path) for item in items]
+    notes = []
+    fence = plan.get("geoFence") or {}
+    shapes = len(fence.get("polygons", [])) + len(fence.get("circles", []))
+    if shapes:
+        notes.append(f"its geofence ({shapes} shapes) is not uploaded: fc's fence is FENCE_RADIUS and FENCE_ALT_MAX")
+    rally = len((plan.get("rallyPoints") or {}).get("points", []))
+    if rally:
+        notes.append(f"its {rally} rally points are not uploaded: fc returns home")
+    return MissionFile(items, notes)
+
+
+def _jump_by_seq(item: MissionItem, jump_ids: dict[int, int], path: Path) -> MissionItem:
+    """A .plan's DO_JUMP names its target by doJumpId; the protocol names it by sequence number."""
+    if item.command != JUMP:
+        return item
+    target = item.param1
+    if not (math.isfinite(target) and target == int(target) and int(target) in jump_ids):
+        raise MissionFileError(f"{path} mission item {item.seq}: DO_JUMP to doJumpId {target:g}, which no item has")
+    return MissionItem(
+        item.seq, item.frame, item.command, float(jump_ids[int(target)]), item.param2, item.param3, item.param4,
+        item.x, item.y, item.z, item.autocontinue,
+    )  # fmt: skip
+
+
+def _plan_text(items: list[MissionItem]) -> str:
+    lat, lon, amsl = _home_of(items)
+    entries = []
+    for item in items[1:]:
+        x, y = float_xy(item.frame, item.x, item.y)
+        params = [item.param1, item.param2, item.param3, item.param4, x, y, item.z]
+        entries.append(
+            {
+                "autoContinue": bool(item.autocontinue),
+                "command": item.command,
+                "doJumpId": item.seq,  # a DO_JUMP's param1 is a sequence number, the same here
+                "frame": item.frame,
+                "params": [None if math.isnan(v) else v for v in params],
+                "type": "SimpleItem",
+            }
+        )
+    plan = {
+        "fileType": "Plan",
+        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "groundStation": "quadsitl gcs",
+        "mission": {
+            "cruiseSpeed": 10,
+            "firmwareType": mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+            "hoverSpeed": 10,
+            "items": entries,
+            "plannedHomePosition": [lat, lon, amsl],
+            "vehicleType": mavlink.MAV_TYPE_QUADROTOR,
+            "version": 2,
+        },
+        "rallyPoints": {"points": [], "version": 2},
+        "version": 1,
+    }
+    return json.dumps(plan, indent=4) + "\n"
+
+
+def _home_of(items: list[MissionItem]) -> tuple[float, float, float]:
+    first = items[0] if items else home()
+    lat, lon = float_xy(first.frame, first.x, first.y)
+    amsl = first.z if first.frame in GLOBAL_AMSL else first.z + GPS_ORIGIN[2]
+    return lat, lon, amsl
+
+
+# -- shared ---------------------------------------------------------------------------------------
+
+
+def _item(seq: int, frame: int, command: int, params, x: float, y: float, z: float, autocontinue: int,
+          where: str) -> MissionItem:  # fmt: skip
+    if not 0 <= frame < 2**8 or not 0 <= command < 2**16:
+        raise MissionFileError(f"{where}: frame {frame} or command {command} is not one MAVLink carries")
+    if frame in GLOBAL_FRAMES and not (abs(x) <= 90.0 and abs(y) <= 180.0) and command in LOCATED:
+        raise MissionFileError(f"{where}: {x:g}, {y:g} is no latitude and longitude")
+    ix, iy = int_xy(frame, x, y)
+    return MissionItem(seq, frame, command, *(float(v) for v in params), ix, iy, float(z), 1 if autocontinue else 0)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
