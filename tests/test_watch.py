@@ -2,6 +2,7 @@
 refreshes it, and Ctrl-C leaves it cleanly (exit 0, no traceback)."""
 
 import contextlib
+import io
 import os
 import pty
 import select
@@ -80,3 +81,50 @@ def test_the_live_view_shows_the_vehicle_and_quits_cleanly_on_ctrl_c():
         os.close(fd)
     assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
     assert "Traceback" not in text + more + tail
+
+
+def _parsed(*messages):
+    """``messages`` packed as fc (system 1, component 1) sends them and parsed as gcs parses them."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    sender, receiver = mavlink.MAVLink(None, srcSystem=1, srcComponent=1), mavlink.MAVLink(None)
+    return [receiver.parse_char(m.pack(sender)) for m in messages]
+
+
+def _screen(w) -> str:
+    from rich.console import Console
+
+    console = Console(record=True, width=100, force_terminal=False, file=io.StringIO())
+    console.print(w.render())
+    return console.export_text()
+
+
+def test_the_live_view_shows_the_missions_item_and_the_place_targeted_only_while_one_is():
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from groundstation.link.watch import Watch
+
+    armed_auto = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 3, 4, 3
+    )
+    given = 0b110111111000  # position given, the rest ignored
+
+    def target(mask):
+        return mavlink.MAVLink_position_target_local_ned_message(0, 1, mask, 10.0, -4.0, -5.0, *[0.0] * 8)
+
+    w = Watch()
+    for m in _parsed(
+        armed_auto,
+        mavlink.MAVLink_mission_current_message(3, 6, mavlink.MISSION_STATE_ACTIVE),
+        mavlink.MAVLink_local_position_ned_message(0, 9.51, -3.87, -4.98, 0.0, 0.0, 0.0),
+        target(given),
+    ):
+        w.take(m)
+    screen = _screen(w)
+    assert "AUTO" in screen and "item 3 of 6, flying" in screen
+    assert "north (m)" in screen and "9.51" in screen and "10.00" in screen and "-4.00" in screen
+    w.take(_parsed(target(given | 0b11))[0])  # the position no longer given: an altitude flight
+    w.take(_parsed(mavlink.MAVLink_mission_current_message(0, 0xFFFF, mavlink.MISSION_STATE_NO_MISSION))[0])
+    screen = _screen(w)
+    assert "10.00" not in screen and "-4.00" not in screen and "9.51" in screen
+    assert "mission" not in screen

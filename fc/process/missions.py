@@ -37,6 +37,8 @@ RETRIES = 5
 MAX_ITEMS = 700
 """ArduPilot keeps about this many on a board with little storage; fc has room, but a count of
 millions is a mistake, answered MAV_MISSION_NO_SPACE."""
+NO_MISSION_TOTAL = 0xFFFF
+"""MISSION_CURRENT's total when the vehicle has no mission (0 says it does not tell)."""
 MESSAGES = (
     "MISSION_REQUEST_LIST",
     "MISSION_COUNT",

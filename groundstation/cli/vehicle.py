@@ -70,7 +70,8 @@ def add_commands(sub) -> None:
     p.add_argument(
         "--watch",
         action="store_true",
-        help="a live view at 10 Hz: mode, attitude and altitude against targets, loop, link, STATUSTEXT (Ctrl-C quits)",
+        help="a live view at 10 Hz: mode, mission item, attitude, position and altitude against targets, loop, link,"
+        " STATUSTEXT (Ctrl-C quits)",
     )
     p = add("arm", "arm the vehicle (pre-arm checks apply)", _cmd_arm)
     p.add_argument("--force", action="store_true", help="skip the pre-arm checks (param2 = 21196)")

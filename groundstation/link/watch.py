@@ -1,8 +1,9 @@
 """``gcs status --watch``: a live view of the vehicle in the terminal, refreshed at 10 Hz (rich).
 
-Mode and arming, attitude and altitude against the targets the vehicle reports, the loop's rate
-and jitter, the link's health (messages per second, the age of the last heartbeat, refused
-input) and the last STATUSTEXT lines. Ctrl-C leaves it cleanly.
+Mode and arming, the mission's current item, attitude, position and altitude against the
+targets the vehicle reports, the loop's rate and jitter, the link's health (messages per second,
+the age of the last heartbeat, refused input) and the last STATUSTEXT lines. Ctrl-C leaves it
+cleanly.
 """
 
 from __future__ import annotations
@@ -13,10 +14,20 @@ import threading
 import time
 from collections import deque
 
+from pymavlink.dialects.v20 import common as mavlink
+
+from fc.process.missions import NO_MISSION_TOTAL
 from groundstation.link.client import Vehicle, is_armed, is_vehicle_heartbeat, mode_name, statustext_continues
 
 REFRESH_HZ = 10.0
 TEXT_LINES = 6
+HORIZONTAL_IGNORED = mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+MISSION_STATES = {
+    mavlink.MISSION_STATE_NOT_STARTED: "not started",
+    mavlink.MISSION_STATE_ACTIVE: "flying",
+    mavlink.MISSION_STATE_PAUSED: "paused",
+    mavlink.MISSION_STATE_COMPLETE: "complete",
+}
 
 
 class Watch:
@@ -27,6 +38,7 @@ class Watch:
         self.counters: dict[str, int] = {}
         self.mode = "?"
         self.armed = False
+        self.mission = ""  # "item 3 of 7, flying": MISSION_CURRENT, when there is a mission
         self.heartbeat_at = -math.inf
         self.texts: deque[str] = deque(maxlen=TEXT_LINES)
         self.arrivals: deque[float] = deque()
@@ -47,8 +59,19 @@ class Watch:
                 self.values[name] = math.degrees(value)
         elif kind == "LOCAL_POSITION_NED":
             self.values["altitude"], self.values["climb"] = -m.z, -m.vz
+            self.values["north"], self.values["east"] = m.x, m.y
         elif kind == "POSITION_TARGET_LOCAL_NED":
             self.values["altitude_t"] = -m.z
+            if m.type_mask & HORIZONTAL_IGNORED:  # no place targeted: an attitude or altitude flight
+                for key in ("north_t", "east_t"):
+                    self.values.pop(key, None)
+            else:
+                self.values["north_t"], self.values["east_t"] = m.x, m.y
+        elif kind == "MISSION_CURRENT":
+            state = MISSION_STATES.get(getattr(m, "mission_state", 0))
+            total = getattr(m, "total", 0)
+            known = 0 < total < NO_MISSION_TOTAL
+            self.mission = f"item {m.seq} of {total}" + (f", {state}" if state else "") if known else ""
         elif kind == "NAMED_VALUE_FLOAT":
             self.values[m.name] = m.value
         elif kind == "NAMED_VALUE_INT":
@@ -79,9 +102,13 @@ class Watch:
 
         state = Table.grid(padding=(0, 2))
         state.add_row("mode", f"[bold]{self.mode}[/bold]", "armed" if self.armed else "disarmed")
+        if self.mission:
+            state.add_row("mission", self.mission, "")
         flight = Table("", "vehicle", "target", title="flight", title_justify="left")
         for name, unit in (("roll", "deg"), ("pitch", "deg"), ("yaw", "deg")):
             flight.add_row(f"{name} ({unit})", f(name), f(f"{name}_t"))
+        flight.add_row("north (m)", f("north", ".2f"), f("north_t", ".2f"))
+        flight.add_row("east (m)", f("east", ".2f"), f("east_t", ".2f"))
         flight.add_row("altitude (m)", f("altitude", ".2f"), f("altitude_t", ".2f"))
         flight.add_row("climb (m/s)", f("climb", ".2f"), "")
         age = time.monotonic() - self.heartbeat_at

@@ -22,6 +22,7 @@ from fc.process.autopilot.base import (
     default_interval,
 )
 from fc.process.dialects import Dialect
+from fc.process.missions import NO_MISSION_TOTAL
 from fc.process.modes import AUTO, CIRCLE
 from fc.process.position import global_position_int, gps_raw_int
 from fc.process.power import battery_status, sys_status_battery
@@ -227,14 +228,17 @@ class Streams:
                 round(lat * 1e7), round(lon * 1e7), round(alt * 1000), north, east, 0, [1.0, 0, 0, 0], 0, 0, 0, 0
             )
         if name == "MISSION_CURRENT":
-            plan = ap.missions.plans[0]
-            if not plan:
+            # total: the items flown, home excluded where the mission keeps it (MAVLink's
+            # MISSION_CURRENT: on the last item seq == total); UINT16_MAX when there are none
+            plan, first = ap.missions.flight_plan()
+            total = len(plan) - first if len(plan) > first else NO_MISSION_TOTAL
+            if total == NO_MISSION_TOTAL:
                 state = mavlink.MISSION_STATE_NO_MISSION
             elif ap.missions.complete:
                 state = mavlink.MISSION_STATE_COMPLETE
             else:
                 state = mavlink.MISSION_STATE_ACTIVE if ap.mode == AUTO else mavlink.MISSION_STATE_NOT_STARTED
-            return mavlink.MAVLink_mission_current_message(ap.missions.current, len(plan), state)
+            return mavlink.MAVLink_mission_current_message(ap.missions.current, total, state)
         if name == "ORBIT_EXECUTION_STATUS":  # the circle flown (PX4's, while in its Orbit)
             if ap.mode != CIRCLE or ap.navigation.nav.task != "orbit":
                 return None
