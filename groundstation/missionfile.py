@@ -78,10 +78,10 @@ def describe(item: MissionItem) -> str:
     """One line for an operator: what the item does and where (m about the origin, up from home)."""
     if item.command in LOCATED:
         north, east, up = item.ned()
-        where = "where it is" if item.here else f"{north:.1f} m N, {east:.1f} m E"
+        where = "where it is" if item.here else f"{_m(north)} m N, {_m(east)} m E"
         if item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
-            return f"TAKEOFF to {up:.1f} m"
-        text = f"{item.name} {where}, {up:.1f} m up"
+            return f"TAKEOFF to {_m(up)} m"
+        text = f"{item.name} {where}, {_m(up)} m up"
         if item.command == mavlink.MAV_CMD_NAV_LOITER_TURNS:
             text += f", {item.param1:g} turns of {abs(item.param3):g} m"
         elif item.command == mavlink.MAV_CMD_NAV_LOITER_TIME or (
@@ -95,6 +95,10 @@ def describe(item: MissionItem) -> str:
     if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
         return f"DO_CHANGE_SPEED to {item.param2:g} m/s"
     return command_name(item.command)
+
+
+def _m(metres: float) -> str:
+    return f"{round(metres, 1) + 0.0:.1f}"  # -0.04 reads as 0.0, not -0.0
 
 
 def command_name(command: int) -> str:
@@ -173,15 +177,8 @@ def _read_plan(text: str, path: Path) -> MissionFile:
     if not isinstance(raw, list):
         raise MissionFileError(f"{path}: the mission's items are not a list")
     jump_ids: dict[int, int] = {}
-    for number, entry in enumerate(raw, start=1):
+    for number, entry in enumerate(_simple_items(raw, path), start=1):
         where = f"{path} mission item {number}"
-        if not isinstance(entry, dict) or entry.get("type") != "SimpleItem":
-            kind = entry.get("complexItemType", entry.get("type")) if isinstance(entry, dict) else entry
-            raise MissionFileError(
-                f"{where}: a {kind!r}, not a SimpleItem: gcs reads simple items only. QGroundControl"
-                " turns a survey or a scan into simple items as it uploads: upload the plan from it, then"
-                " `gcs mission download FILE` keeps them"
-            )
         params = entry.get("params")
         if not (isinstance(params, list) and len(params) == 7 and all(v is None or _is_number(v) for v in params)):
             raise MissionFileError(f"{where}: params is not a list of 7 numbers (null for none)")
@@ -190,20 +187,43 @@ def _read_plan(text: str, path: Path) -> MissionFile:
         except (KeyError, TypeError, ValueError):
             raise MissionFileError(f"{where}: no whole-number frame and command") from None
         p = [math.nan if v is None else float(v) for v in params]
+        x, y = (0.0 if v is None else v for v in params[4:6])  # unused: 0, as MAVSDK's importer reads it
         seq = len(items)
-        items.append(_item(seq, frame, command, p[:4], p[4], p[5], p[6], int(entry.get("autoContinue", True)), where))
+        items.append(_item(seq, frame, command, p[:4], x, y, p[6], int(entry.get("autoContinue", True)), where))
         if isinstance(entry.get("doJumpId"), int):
             jump_ids[entry["doJumpId"]] = seq
     items = [_jump_by_seq(item, jump_ids, path) for item in items]
     notes = []
     fence = plan.get("geoFence") or {}
-    shapes = len(fence.get("polygons", [])) + len(fence.get("circles", []))
+    shapes = len(fence.get("polygons", [])) + len(fence.get("circles", [])) + bool(fence.get("polygon"))  # version 1
     if shapes:
         notes.append(f"its geofence ({shapes} shapes) is not uploaded: fc's fence is FENCE_RADIUS and FENCE_ALT_MAX")
     rally = len((plan.get("rallyPoints") or {}).get("points", []))
     if rally:
         notes.append(f"its {rally} rally points are not uploaded: fc returns home")
     return MissionFile(items, notes)
+
+
+def _simple_items(raw: list, path: Path) -> list[dict]:
+    """A plan's items as the simple items QGroundControl uploads: a survey's or a corridor scan's
+    (a TransectStyleComplexItem) are the ones it saved inside it, in order, as MAVSDK's importer
+    reads them; a complex item without them is an error that says so."""
+    simple = []
+    for number, entry in enumerate(raw, start=1):
+        if isinstance(entry, dict) and entry.get("type") == "SimpleItem":
+            simple.append(entry)
+            continue
+        kind = entry.get("complexItemType", entry.get("type")) if isinstance(entry, dict) else entry
+        inner = (entry.get("TransectStyleComplexItem") or {}).get("Items") if isinstance(entry, dict) else None
+        if isinstance(inner, list) and all(isinstance(e, dict) and e.get("type") == "SimpleItem" for e in inner):
+            simple.extend(inner)
+            continue
+        raise MissionFileError(
+            f"{path} plan item {number}: a {kind!r} with no simple items saved in it: gcs reads simple items,"
+            " and a survey's or a corridor scan's. Upload the plan from QGroundControl, then"
+            " `gcs mission download FILE` keeps what it sent"
+        )
+    return simple
 
 
 def _jump_by_seq(item: MissionItem, jump_ids: dict[int, int], path: Path) -> MissionItem:

@@ -112,7 +112,7 @@ class InProcessVehicle:
         ap.replies = []
         ap.outbox = []
         if out:
-            self.on_send(out)
+            self.on_send(ap.streams.for_link(out, ap.gcs_dialect))
         self.plant.step()
 
     def command(self, command: int, *params: float) -> int:

@@ -177,14 +177,17 @@ def test_gcs_mission_uploads_a_file_flies_it_in_auto_to_its_landing_and_again_fr
         assert read_mission(tmp_path / "down.plan").items[1:] == read_mission(good).items[1:]
         assert "   2  WAYPOINT 4.0 m N, 0.0 m E, 3.0 m up" in down.stdout.splitlines(), down.stdout
         runs = [gcs("mission", "fly", str(good), *connect), gcs("mission", "fly", *connect)]
+        px4 = gcs("mission", "fly", "--connect", f"udpin:127.0.0.1:{proc.api_port}")  # in AUTO.MISSION
         cleared = gcs("mission", "clear", *connect)
         listed = gcs("mission", "download", *connect)
-    for flown in runs:
+    for flown in [*runs, px4]:
         lines = flown.stdout.splitlines()
         assert flown.returncode == 0 and lines[-1] == "landed and disarmed: mission flown", flown.stdout + flown.stderr
         said = [line for line in lines if line.startswith("item ")]
         expected = ["item 1: TAKEOFF to 3.0 m", "item 2: WAYPOINT 4.0 m N, 0.0 m E, 3.0 m up"]
         assert said == [*expected, "item 4: LAND where it is, 0.0 m up"], lines
         # arming in GUIDED, then AUTO: each said once by the vehicle (arming starts the mode again, unsaid)
-        assert lines.count("vehicle: mode GUIDED") == 1 and lines.count("vehicle: mission: item 1 TAKEOFF") == 1, lines
+        # (fc's texts number items as the plan was uploaded: here on ArduCopter's link, home 0)
+        first = "vehicle: mission: item 1 TAKEOFF"
+        assert lines.count("vehicle: mode GUIDED") == (flown is not px4) and lines.count(first) == 1, lines
     assert cleared.returncode == 0 and listed.stdout.strip() == "no mission", listed.stdout + listed.stderr

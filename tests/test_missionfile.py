@@ -83,11 +83,34 @@ BROKEN = [
     ("broken.plan", "{", "not JSON"),
     ("broken.plan", json.dumps({"fileType": "Mission"}), "not a QGroundControl plan"),
     ("broken.plan", json.dumps(_plan([{"type": "ComplexItem", "complexItemType": "survey"}])),
-     "mission item 1: a 'survey', not a SimpleItem"),
+     "plan item 1: a 'survey' with no simple items saved in it"),
     ("broken.plan", json.dumps(_plan([_simple(16, [0, 0, 0], 1)])), "params is not a list of 7 numbers"),
     ("broken.plan", json.dumps(_plan([_simple(177, [9, 1, 0, 0, 0, 0, 0], 1)])),
      "DO_JUMP to doJumpId 9, which no item has"),
 ]  # fmt: skip
+
+
+def test_a_survey_flies_the_simple_items_qgroundcontrol_saved_in_it(tmp_path):
+    """QGroundControl saves a survey's flight inside it (TransectStyleComplexItem's Items), as
+    MAVSDK's importer reads it; its DO_JUMP targets (doJumpId) count those items too."""
+    corners = [ned_to_geodetic(n, e, 0.0)[:2] for n, e in [(30, 0), (30, 20), (40, 20)]]
+    inner = [_simple(16, [0, 0, 0, None, lat, lon, 50], 2 + i) for i, (lat, lon) in enumerate(corners)]
+    inner.insert(1, _simple(206, [25, 0, 1, 0, 0, 0, 0], 9, frame=mavlink.MAV_FRAME_MISSION))  # camera trigger
+    survey = {"type": "ComplexItem", "complexItemType": "survey", "version": 5,
+              "TransectStyleComplexItem": {"Items": inner, "version": 1}, "polygon": []}  # fmt: skip
+    items = [
+        _simple(530, [0, 2, None, None, None, None, None], 1, frame=mavlink.MAV_FRAME_MISSION),  # camera mode
+        survey,
+        _simple(mavlink.MAV_CMD_DO_JUMP, [3, 1, 0, 0, 0, 0, 0], 10, frame=mavlink.MAV_FRAME_MISSION),
+    ]
+    path = tmp_path / "survey.plan"
+    path.write_text(json.dumps(_plan(items)))
+    read = read_mission(path).items
+    assert [item.command for item in read] == [16, 530, 16, 206, 16, 16, 177]
+    assert (read[1].x, read[1].y) == (0, 0)  # null: unused, 0 on the wire
+    assert [read[i].ned()[:2] for i in (2, 4, 5)] == [pytest.approx(c, abs=0.01) for c in [(30, 0), (30, 20), (40, 20)]]
+    assert read[6].param1 == 4.0  # doJumpId 3, the survey's second corner, is item 4
+    assert all(check(item) == mavlink.MAV_MISSION_ACCEPTED for item in read[1:])
 
 
 @pytest.mark.parametrize(("name", "text", "said"), BROKEN)

@@ -1,7 +1,8 @@
 """A mission's items, as the MAVLink mission protocol carries them (MISSION_ITEM_INT), checked.
 
 What fc flies (the rest of MAVLink's NAV_ commands are refused at upload with
-MAV_MISSION_UNSUPPORTED; DO_ and CONDITION_ items are accepted and skipped in flight, said):
+MAV_MISSION_UNSUPPORTED; DO_ and CONDITION_ items, and a camera's, a gimbal's and a video's
+(``PAYLOAD_COMMANDS``), are accepted and skipped in flight, said):
 
 - NAV_TAKEOFF (22): climb to z over where the vehicle is;
 - NAV_WAYPOINT (16): fly to x, y, z; param1 hold time (s), param2 acceptance radius (m; 0: WPNAV_RADIUS);
@@ -186,6 +187,14 @@ def check(item: MissionItem) -> int:
     return mavlink.MAV_MISSION_ACCEPTED
 
 
+PAYLOAD_COMMANDS = frozenset(
+    (*range(530, 535), 1000, 1001, *range(2000, 2006), 2010, *range(2500, 2504))
+)  # fmt: skip
+"""Camera, gimbal and video commands (SET_CAMERA_MODE ... VIDEO_STOP_STREAMING) that a survey
+from QGroundControl carries: this vehicle has no payload, so they are skipped, as DO_ items are."""
+
+
 def _skippable(command: int) -> bool:
-    """A DO_ or CONDITION_ command (MAVLink's numbers 112-159 and 176-252): accepted, skipped in flight."""
-    return 112 <= command <= 159 or 176 <= command <= 252 or command in (CHANGE_SPEED, JUMP)
+    """A DO_ or CONDITION_ command (MAVLink's numbers 112-159 and 176-252) or a payload's: accepted,
+    skipped in flight."""
+    return 112 <= command <= 159 or 176 <= command <= 252 or command in PAYLOAD_COMMANDS

@@ -263,9 +263,10 @@ class FlightControllerProcess:
         telemetry: a ground station that stops reading at the HEARTBEAT that shows a disarm must
         already have the "disarmed: landed" that says why (gcs fly's report once lacked it)."""
         ap = self.autopilot
-        out = ap.outbox
+        outbox = ap.outbox
         ap.outbox = []
-        for link, _ in self.links:
+        for link, dialect in self.links:
+            out = ap.streams.for_link(outbox, dialect)  # a mission's item numbers are the link's
             for i in range(0, len(out), 8):  # a few packets per datagram
                 link.send(*out[i : i + 8])
 
@@ -287,10 +288,7 @@ class FlightControllerProcess:
         if not messages:
             return
         for link, dialect in self.links:
-            out = messages
-            if dialect is not self.gcs_dialect:  # the same streams; the heartbeat in the link's dialect
-                out = [streams.heartbeat(dialect) if m.get_type() == "HEARTBEAT" else m for m in messages]
-            link.send(*out)
+            link.send(*streams.for_link(messages, dialect))  # the same streams, in the link's dialect
 
     # ---- loops -----------------------------------------------------------------------------
     def run(self) -> int:

@@ -129,19 +129,30 @@ class MissionStore:
                 self.current, self.home_first, self.changed, self.complete = 0, False, True, False
             return [self._ack(to, ACCEPTED, mission_type)]
         if kind == "MISSION_SET_CURRENT":
-            if not 0 <= msg.seq < len(self.plans[MISSION]):
+            seq = msg.seq - self.shift(ardupilot)  # the link's numbering, the store's
+            if not 0 <= seq < len(self.plans[MISSION]):
                 self.refused.append(f"mission: no item {msg.seq} to make current")
                 return []
-            self.current, self.changed = msg.seq, True
+            self.current, self.changed = seq, True
             return []
         if kind == "MISSION_COUNT":
             return self._start_upload(msg, to, mission_type, t, ardupilot)
         return self._receive_item(msg, to, t)
 
+    def shift(self, ardupilot: bool) -> int:
+        """How far a link numbers the mission's items from the store: ArduCopter's link counts home
+        as item 0 (+1 for a plan uploaded without it), PX4's does not (-1 for one uploaded with it)."""
+        if ardupilot != self.home_first:
+            return 1 if ardupilot else -1
+        return 0
+
     def _listed(self, mission_type: int, ardupilot: bool) -> list[MissionItem]:
         plan = self.plans[mission_type]
-        if ardupilot and mission_type == MISSION and not self.home_first:
+        shift = self.shift(ardupilot) if mission_type == MISSION else 0
+        if shift > 0:
             return [home_item(), *renumbered(plan, +1)]
+        if shift < 0:
+            return renumbered(plan[1:], -1)
         return plan
 
     def _item(self, msg, to: tuple[int, int], mission_type: int, ardupilot: bool, legacy: bool):

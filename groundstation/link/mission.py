@@ -23,6 +23,7 @@ import time
 from pymavlink import mavutil
 
 from fc.navigation.mission import MissionItem, renumbered
+from fc.process.dialects import PX4_AUTO, PX4_AUTO_MISSION
 from fc.process.missions import ITEM_TIMEOUT_S, RETRIES
 from groundstation.link.client import Vehicle, VehicleError, arm_when_ready, is_armed, is_vehicle_heartbeat, mode_name
 from groundstation.missionfile import describe, home
@@ -105,10 +106,11 @@ def clear(v: Vehicle) -> None:
 
 def fly(v: Vehicle, watch_s: float | None = None, say=print) -> bool:
     """Fly the vehicle's mission in AUTO: armed first if it is not (in GUIDED, as MAVProxy's
-    users do), then AUTO, then each item as the vehicle starts it, and what it says, until it
-    disarms (a mission that ends in LAND or RTL) or holds at the end, or ``watch_s`` pass. Whether the mission
-    was flown to its end; a vehicle that leaves AUTO (a failsafe, another ground station) ends
-    the watch with the mode it took."""
+    users do; on PX4's link in the hold it is in), then AUTO (PX4's AUTO.MISSION), then each
+    item as the vehicle starts it (numbered as the file numbers it, home 0), and what it says,
+    until it disarms (a mission that ends in LAND or RTL) or holds at the end, or ``watch_s``
+    pass. Whether the mission was flown to its end; a vehicle that leaves AUTO (a failsafe,
+    another ground station) ends the watch with the mode it took."""
     items = download(v)
     flown = items[1:]
     if not flown:
@@ -117,10 +119,16 @@ def fly(v: Vehicle, watch_s: float | None = None, say=print) -> bool:
     lands = flown[-1].command in LANDING
     said = len(v.statustexts)
     state = v.latest("HEARTBEAT", 2.0) or v.heartbeat
+    px4 = not home_first(v)
+    auto = "AUTO.MISSION" if px4 else "AUTO"
     if not is_armed(state):
-        v.set_mode("GUIDED")
+        if not px4:  # PX4 arms in the hold it is in
+            v.set_mode("GUIDED")
         arm_when_ready(v, say)
-    v.set_mode("AUTO")  # the vehicle says so
+    if px4:  # as MAVSDK's start_mission: PX4's custom mode AUTO, sub mode MISSION
+        v.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_AUTO, PX4_AUTO_MISSION)
+    else:
+        v.set_mode("AUTO")  # the vehicle says so
     end = math.inf if watch_s is None else time.monotonic() + watch_s
     current = None
     flying = False  # an armed heartbeat in AUTO seen (MISSION_CURRENT after the mode's ACK is AUTO's)
@@ -132,12 +140,12 @@ def fly(v: Vehicle, watch_s: float | None = None, say=print) -> bool:
         if m is None:
             continue
         if m.get_type() == "HEARTBEAT":
-            in_auto = mode_name(m) == "AUTO"
+            in_auto = mode_name(m) == auto
             if flying and not is_armed(m):
                 say("landed and disarmed: mission flown")
                 return True
             if flying and not in_auto:
-                say(f"left AUTO for {mode_name(m)}: no longer watching the mission")
+                say(f"left {auto} for {mode_name(m)}: no longer watching the mission")
                 return False
             flying = flying or (in_auto and is_armed(m))
             continue

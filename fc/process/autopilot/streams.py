@@ -106,6 +106,26 @@ class Streams:
             0.0, 0.0,
         )  # fmt: skip
 
+    def for_link(self, messages: list, dialect: Dialect) -> list:
+        """``messages`` as ``dialect``'s link has them: the heartbeat in its autopilot's numbers, a
+        mission's item numbers in its own (ArduCopter's link counts home as item 0, PX4's does not)."""
+        ap = self.ap
+        shift = ap.missions.shift(dialect.name == "ardupilot")
+        ours = dialect is not ap.gcs_dialect
+        if not shift and not ours:
+            return messages
+        out = []
+        for m in messages:
+            kind = m.get_type()
+            if kind == "HEARTBEAT" and ours:
+                m = self.heartbeat(dialect)
+            elif kind == "MISSION_CURRENT" and shift:
+                m = mavlink.MAVLink_mission_current_message(max(m.seq + shift, 0), m.total, m.mission_state)
+            elif kind == "MISSION_ITEM_REACHED" and shift:
+                m = mavlink.MAVLink_mission_item_reached_message(max(m.seq + shift, 0))
+            out.append(m)
+        return out
+
     def heartbeat(self, dialect: Dialect) -> mavlink.MAVLink_heartbeat_message:
         """HEARTBEAT in a link's dialect (``fc.process.dialects``): its autopilot and mode numbers."""
         ap = self.ap
