@@ -646,3 +646,19 @@ def test_an_orbits_circle_moves_with_the_estimate_when_it_jumps():
     nav.orbit(Orbit((10.0, -5.0), 6.0, 2.0, 4.0, 0, math.inf), 0.0)
     nav.shift(1.5, -2.0)  # an EKF reset to the GPS moved the estimate's frame
     assert nav.orbit_spec[0] == (11.5, -7.0) and nav.home == (1.5, -2.0)
+
+
+def test_a_missions_change_of_speed_beyond_the_loops_limit_is_flown_at_the_limit_and_said():
+    """DO_CHANGE_SPEED as a command beyond MPC_XY_VEL_MAX is refused; in a mission (QGroundControl's
+    sample plan asks 25 m/s) it cannot be, so it is flown at the limit and the vehicle says so."""
+    from fc.navigation.mission import MissionItem
+    from fc.navigation.navigator import Limits, Navigator
+
+    nav = Navigator(Limits(speed_max=12.0))
+    plan = [
+        MissionItem(0, mavlink.MAV_FRAME_MISSION, mavlink.MAV_CMD_DO_CHANGE_SPEED, 1.0, 25.0, -1.0),
+        MissionItem(1, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_CMD_NAV_WAYPOINT, x=400_000, z=-5.0),
+    ]
+    nav.fly_mission(plan, 0, (0.0, 0.0, 5.0), 0.0)
+    assert nav.speed == 12.0 and nav.target.speed == 12.0 and nav.target.position == (40.0, 0.0)
+    assert nav.events[0] == "mission: item 0: speed 25 m/s asked, 12 flown (MPC_XY_VEL_MAX)"

@@ -77,6 +77,7 @@ class Limits:
     radius: float = 2.0  # WPNAV_RADIUS (m)
     rtl_altitude: float = 15.0  # RTL_ALT (m)
     yaw_behaviour: int = YAW_KEEP  # WP_YAW_BEHAVIOR (YAW_*)
+    speed_max: float = 12.0  # MPC_XY_VEL_MAX (m/s): the position loop flies no faster
 
 
 class Orbit(NamedTuple):
@@ -372,8 +373,10 @@ class Navigator:
                 continue
             if item.command == CHANGE_SPEED:
                 if item.param2 > 0:
-                    self.set_speed(item.param2)
-                    self.events.append(f"mission: item {item.seq}: speed {item.param2:g} m/s")
+                    speed = min(item.param2, self.limits.speed_max)
+                    self.set_speed(speed)
+                    capped = f" asked, {speed:g} flown (MPC_XY_VEL_MAX)" if speed < item.param2 else ""
+                    self.events.append(f"mission: item {item.seq}: speed {item.param2:g} m/s{capped}")
                 self.reached.append(item.seq)
                 self.index += 1
                 continue

@@ -46,6 +46,7 @@ def navigator_limits(values: dict[str, float], dialect: str) -> Limits:
         values["WPNAV_RADIUS"] / 100.0,
         values["RTL_ALT"] / 100.0,
         int(values["WP_YAW_BEHAVIOR"]) if dialect == "ardupilot" else YAW_KEEP,
+        values["MPC_XY_VEL_MAX"],
     )
 
 
