@@ -21,12 +21,16 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import GPS_ORIGIN
+from fc.navigation.fence import CIRCLE, VERTEX
 from fc.navigation.mission import JUMP, LOCATED, MissionItem, float_xy, int_xy
 from fc.navigation.targets import GLOBAL_AMSL, GLOBAL_FRAMES
 
 WPL_HEADER = "QGC WPL 110"
 WPL_FIELDS = "seq current frame command param1 param2 param3 param4 x y z autocontinue"
 PLAN_SUFFIX = ".plan"
+FENCE_VERTEX = {inclusion: command for command, inclusion in VERTEX.items()}
+FENCE_CIRCLE = {inclusion: command for command, inclusion in CIRCLE.items()}
+"""A geofence shape's command, by whether it includes (fc.navigation.fence's, inverted)."""
 HOME_FRAME = mavlink.MAV_FRAME_GLOBAL
 """Home's frame in a file: its altitude is above mean sea level (MAVProxy writes it so)."""
 
@@ -37,10 +41,14 @@ class MissionFileError(ValueError):
 
 @dataclass
 class MissionFile:
-    """A mission as a file holds it: ``items[0]`` is home; ``notes`` say what in the file is not
-    part of the mission (a ``.plan``'s geofence and rally points)."""
+    """A mission as a file holds it: ``items[0]`` is home; a ``.plan``'s geofence and rally points
+    as the fence and rally plans that go up beside it (mission types 1 and 2; empty ones too, as
+    QGroundControl uploads a plan whole), None for a file that says nothing of them; ``notes``
+    say what the vehicle does not do with them."""
 
     items: list[MissionItem]
+    fence: list[MissionItem] | None = None
+    rally: list[MissionItem] | None = None
     notes: list[str] = field(default_factory=list)
 
 
@@ -193,15 +201,55 @@ def _read_plan(text: str, path: Path) -> MissionFile:
         if isinstance(entry.get("doJumpId"), int):
             jump_ids[entry["doJumpId"]] = seq
     items = [_jump_by_seq(item, jump_ids, path) for item in items]
-    notes = []
-    fence = plan.get("geoFence") or {}
-    shapes = len(fence.get("polygons", [])) + len(fence.get("circles", [])) + bool(fence.get("polygon"))  # version 1
-    if shapes:
-        notes.append(f"its geofence ({shapes} shapes) is not uploaded: fc's fence is FENCE_RADIUS and FENCE_ALT_MAX")
-    rally = len((plan.get("rallyPoints") or {}).get("points", []))
-    if rally:
-        notes.append(f"its {rally} rally points are not uploaded: fc returns home")
-    return MissionFile(items, notes)
+    fence = _fence_items(plan.get("geoFence") or {}, path)
+    rally = _rally_items(plan.get("rallyPoints") or {}, path)
+    notes = [f"its {len(rally)} rally points go up, but fc's RTL returns home, not to them"] if rally else []
+    return MissionFile(items, fence, rally, notes)
+
+
+def _fence_items(fence: dict, path: Path) -> list[MissionItem]:
+    """A plan's geoFence (version 2: polygons and circles, inclusion or not) as a fence plan's items,
+    as QGroundControl uploads it: one NAV_FENCE_POLYGON_VERTEX_* a vertex (param1 their count),
+    one NAV_FENCE_CIRCLE_* a circle (param1 its radius)."""
+    if fence.get("polygon"):  # version 1's one polygon
+        raise MissionFileError(f"{path}: its geofence is QGroundControl's version 1; open and save it in a newer one")
+    items: list[MissionItem] = []
+    for number, shape in enumerate(fence.get("polygons", []), start=1):
+        points = shape.get("polygon") if isinstance(shape, dict) else None
+        if not (isinstance(points, list) and len(points) >= 3 and all(_is_point(p) for p in points)):
+            raise MissionFileError(f"{path} geofence polygon {number}: not three or more [latitude, longitude]")
+        command = FENCE_VERTEX[bool(shape.get("inclusion", True))]
+        for lat, lon in points:
+            items.append(_fence_item(len(items), command, float(len(points)), lat, lon))
+    for number, shape in enumerate(fence.get("circles", []), start=1):
+        circle = shape.get("circle") if isinstance(shape, dict) else None
+        centre, radius = (circle.get("center"), circle.get("radius")) if isinstance(circle, dict) else (None, None)
+        if not (_is_point(centre) and _is_number(radius) and radius > 0):
+            raise MissionFileError(f"{path} geofence circle {number}: no center [latitude, longitude] and radius")
+        command = FENCE_CIRCLE[bool(shape.get("inclusion", True))]
+        items.append(_fence_item(len(items), command, float(radius), *centre))
+    return items
+
+
+def _rally_items(rally: dict, path: Path) -> list[MissionItem]:
+    items = []
+    for number, point in enumerate(rally.get("points", []), start=1):
+        if not (isinstance(point, list) and len(point) == 3 and all(_is_number(v) for v in point)):
+            raise MissionFileError(f"{path} rally point {number}: not [latitude, longitude, altitude]")
+        x, y = int_xy(mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, point[0], point[1])
+        items.append(MissionItem(len(items), mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_CMD_NAV_RALLY_POINT,
+                                 x=x, y=y, z=float(point[2]), mission_type=mavlink.MAV_MISSION_TYPE_RALLY))  # fmt: skip
+    return items
+
+
+def _fence_item(seq: int, command: int, param1: float, lat: float, lon: float) -> MissionItem:
+    x, y = int_xy(mavlink.MAV_FRAME_GLOBAL, lat, lon)
+    return MissionItem(seq, mavlink.MAV_FRAME_GLOBAL, command, param1, x=x, y=y,
+                       mission_type=mavlink.MAV_MISSION_TYPE_FENCE)  # fmt: skip
+
+
+def _is_point(value) -> bool:
+    return isinstance(value, list) and len(value) == 2 and all(_is_number(v) for v in value) and abs(value[0]) <= 90
 
 
 def _simple_items(raw: list, path: Path) -> list[dict]:

@@ -178,8 +178,19 @@ def test_gcs_mission_uploads_a_file_flies_it_in_auto_to_its_landing_and_again_fr
         assert "   2  WAYPOINT 4.0 m N, 0.0 m E, 3.0 m up" in down.stdout.splitlines(), down.stdout
         runs = [gcs("mission", "fly", str(good), *connect), gcs("mission", "fly", *connect)]
         px4 = gcs("mission", "fly", "--connect", f"udpin:127.0.0.1:{proc.api_port}")  # in AUTO.MISSION
-        cleared = gcs("mission", "clear", *connect)
+        # a QGroundControl plan goes up whole: its mission, and its geofence, which fc enforces
+        fenced = tmp_path / "fenced.plan"
+        hole = {"circle": {"center": [47.397742, 8.545594], "radius": 10}, "inclusion": False, "version": 1}
+        fenced.write_text(json.dumps({
+            "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
+            "mission": {"version": 2, "items": [], "plannedHomePosition": [47.397742, 8.545594, 488]},
+            "geoFence": {"version": 2, "polygons": [], "circles": [hole]}, "rallyPoints": {"version": 2, "points": []},
+        }))  # fmt: skip
+        plan_up = gcs("mission", "upload", str(fenced), *connect)
+        refused_arm = gcs("arm", *connect)
+        cleared = gcs("mission", "clear", *connect)  # the fence too, as QGroundControl's Plan > Clear
         listed = gcs("mission", "download", *connect)
+        armed = gcs("arm", *connect)
     for flown in [*runs, px4]:
         lines = flown.stdout.splitlines()
         assert flown.returncode == 0 and lines[-1] == "landed and disarmed: mission flown", flown.stdout + flown.stderr
@@ -191,3 +202,7 @@ def test_gcs_mission_uploads_a_file_flies_it_in_auto_to_its_landing_and_again_fr
         first = "vehicle: mission: item 1 TAKEOFF"
         assert lines.count("vehicle: mode GUIDED") == (flown is not px4) and lines.count(first) == 1, lines
     assert cleared.returncode == 0 and listed.stdout.strip() == "no mission", listed.stdout + listed.stderr
+    assert armed.returncode == 0, armed.stderr  # no fence left
+    assert plan_up.returncode == 0 and "fence uploaded: 1 items" in plan_up.stdout, plan_up.stdout + plan_up.stderr
+    assert refused_arm.returncode == 1, refused_arm.stdout
+    assert "pre-arm: the vehicle is inside the fence's exclusion circle of 10 m" in refused_arm.stderr, refused_arm

@@ -11,6 +11,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import GPS_ORIGIN, ned_to_geodetic
+from fc.navigation.fence import zones_of
 from fc.navigation.mission import MissionItem, check
 from groundstation.missionfile import MissionFileError, describe, read_mission, write_mission
 
@@ -61,7 +62,9 @@ def test_a_qgroundcontrol_plan_reads_with_home_first_null_as_unused_and_jumps_by
     fence = {"circles": [], "polygons": [{"inclusion": True, "polygon": [[47.39, 8.54], [47.40, 8.54], [47.40, 8.55]],
                                           "version": 1}], "version": 2}  # fmt: skip
     path = tmp_path / "qgc.plan"
-    path.write_text(json.dumps(_plan(items, geoFence=fence)))
+    fence["circles"] = [{"circle": {"center": [lat, lon], "radius": 4.5}, "inclusion": False, "version": 1}]
+    rally = {"points": [[lat, lon, 12.0]], "version": 2}
+    path.write_text(json.dumps(_plan(items, geoFence=fence, rallyPoints=rally)))
     read = read_mission(path)
     home, takeoff, waypoint, jump, rtl = read.items
     assert home.seq == 0 and home.frame == mavlink.MAV_FRAME_GLOBAL and home.z == GPS_ORIGIN[2]
@@ -69,7 +72,18 @@ def test_a_qgroundcontrol_plan_reads_with_home_first_null_as_unused_and_jumps_by
     assert waypoint.ned() == (pytest.approx(20.0, abs=0.01), pytest.approx(-5.0, abs=0.01), 8.0)
     assert (jump.param1, jump.param2) == (2.0, 2.0)  # doJumpId 4 is item 2
     assert rtl.seq == 4
-    assert read.notes == ["its geofence (1 shapes) is not uploaded: fc's fence is FENCE_RADIUS and FENCE_ALT_MAX"]
+    # the geofence as QGroundControl uploads it: a vertex an item (param1 their count), a circle an item
+    assert [(f.seq, f.command, f.param1, f.mission_type) for f in read.fence] == [
+        (0, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 3.0, 1),
+        (1, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 3.0, 1),
+        (2, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 3.0, 1),
+        (3, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 4.5, 1),
+    ]
+    zones = zones_of(read.fence)  # fc's reading of it
+    assert [z.inclusion for z in zones] == [True, False] and zones[1].centre == pytest.approx((20.0, -5.0), abs=0.01)
+    assert [(r.command, r.z, r.mission_type) for r in read.rally] == [(mavlink.MAV_CMD_NAV_RALLY_POINT, 12.0, 2)]
+    assert read.notes == ["its 1 rally points go up, but fc's RTL returns home, not to them"]
+    assert read_mission(EXAMPLE).fence is None  # a waypoints file says nothing of a fence: the vehicle's stays
 
 
 HOME = "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t47.4\t8.5\t488\t1\n"

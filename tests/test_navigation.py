@@ -327,8 +327,8 @@ class _Planner:
         out, self.v.autopilot.replies = self.v.autopilot.replies, []
         return out
 
-    def upload(self, items: list, stop_after: int | None = None) -> list:
-        answers = self.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0))
+    def upload(self, items: list, stop_after: int | None = None, mission_type: int = 0) -> list:
+        answers = self.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), mission_type))
         sent = 0
         while answers and answers[-1].get_type() == "MISSION_REQUEST_INT":
             if stop_after is not None and sent == stop_after:
@@ -662,3 +662,51 @@ def test_a_missions_change_of_speed_beyond_the_loops_limit_is_flown_at_the_limit
     nav.fly_mission(plan, 0, (0.0, 0.0, 5.0), 0.0)
     assert nav.speed == 12.0 and nav.target.speed == 12.0 and nav.target.position == (40.0, 0.0)
     assert nav.events[0] == "mission: item 0: speed 25 m/s asked, 12 flown (MPC_XY_VEL_MAX)"
+
+
+def _fence_item(seq: int, command: int, north: float, east: float, p1: float):
+    lat, lon, _ = ned_to_geodetic(north, east, 0.0)
+    return mavlink.MAVLink_mission_item_int_message(
+        1, 1, seq, mavlink.MAV_FRAME_GLOBAL, command, 0, 1, p1, 0, 0, 0, round(lat * 1e7), round(lon * 1e7), 0, 1
+    )
+
+
+def _square_and_hole(hole: tuple[float, float]) -> list:
+    """An inclusion square 40 m across about the origin and an exclusion circle of 3 m at ``hole``,
+    as QGroundControl's geofence uploads them."""
+    corners = [(-20.0, -20.0), (20.0, -20.0), (20.0, 20.0), (-20.0, 20.0)]
+    vertex = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+    items = [_fence_item(i, vertex, n, e, 4) for i, (n, e) in enumerate(corners)]
+    return [*items, _fence_item(4, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, *hole, 3.0)]
+
+
+def test_an_uploaded_fence_refuses_places_outside_it_ends_a_breach_with_rtl_and_keeps_a_vehicle_in_it_from_arming():
+    fence = mavlink.MAV_MISSION_TYPE_FENCE
+    grounded = InProcessVehicle("ideal", gcs_socket=False)
+    grounded.run(2.0)
+    (ack,) = _Planner(grounded).upload(_square_and_hole((0.0, 0.0)), mission_type=fence)  # a hole where it stands
+    assert ack.type == mavlink.MAV_MISSION_ACCEPTED
+    assert _command(grounded, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    assert "pre-arm: the vehicle is inside the fence's exclusion circle of 3 m about 0 m N, 0 m E" in grounded.lines
+
+    v = _airborne("ideal", altitude=3.0)
+    planner = _Planner(v)
+    broken = _square_and_hole((-10.0, 10.0))[:3]  # a square's fourth vertex missing
+    (ack,) = planner.upload(broken, mission_type=fence)
+    assert ack.type == mavlink.MAV_MISSION_INVALID_PARAM1 and v.autopilot.missions.fence == []
+    (ack,) = planner.upload(_square_and_hole((-10.0, 10.0)), mission_type=fence)
+    assert ack.type == mavlink.MAV_MISSION_ACCEPTED and len(v.autopilot.missions.fence) == 2
+    go_to = (mavlink.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN)
+    for north, east, why in [(30.0, 0.0, "the place is outside the fence's inclusion polygon of 4 vertices"),
+                             (-10.0, 11.0, "the place is inside the fence's exclusion circle of 3 m")]:  # fmt: skip
+        lat, lon, _ = ned_to_geodetic(north, east, 0.0)
+        assert _command(v, *go_to, lat, lon, 3.0) == mavlink.MAV_RESULT_DENIED
+        assert any(why in line for line in v.lines), v.lines[-3:]
+        v.run(1.1)  # a refusal's reason is said at most once a second
+    # a velocity stream north, as a script flies it: out through the square's edge, and back home
+    v.on_tick = lambda t: _target(v, mavlink.MAV_FRAME_LOCAL_NED, VELOCITY_ONLY, vx=3.0)
+    v.run(12.0)
+    v.on_tick = None
+    breach = [line for line in v.lines if line.startswith("fence breach")]
+    assert breach == ["fence breach: outside the fence's inclusion polygon of 4 vertices"], v.lines[-12:]
+    assert v.autopilot.mode == RTL and v.state[0] < 25.0  # turned back within a few metres of the edge

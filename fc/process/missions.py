@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import GPS_ORIGIN
+from fc.navigation.fence import FenceError, Zone, zones_of
 from fc.navigation.mission import MissionItem, check, renumbered
 
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
@@ -78,6 +79,7 @@ class MissionStore:
 
     def __init__(self) -> None:
         self.plans: dict[int, list[MissionItem]] = {t: [] for t in TYPES}
+        self.fence: list[Zone] = []  # the fence plan's zones (fc.navigation.fence), enforced
         self.home_first = False  # the mission was uploaded with ArduCopter's home as item 0
         self.current = 0
         self.upload: Upload | None = None
@@ -124,7 +126,7 @@ class MissionStore:
             return [self._item(msg, to, mission_type, ardupilot, legacy=kind == "MISSION_REQUEST")]
         if kind == "MISSION_CLEAR_ALL":
             self.upload = None
-            self.plans[mission_type] = []
+            self._replace(mission_type, [])
             if mission_type == MISSION:
                 self.current, self.home_first, self.changed, self.complete = 0, False, True, False
             return [self._ack(to, ACCEPTED, mission_type)]
@@ -169,7 +171,7 @@ class MissionStore:
             return [self._ack(to, mavlink.MAV_MISSION_NO_SPACE, mission_type)]
         if msg.count == 0:
             self.upload = None
-            self.plans[mission_type] = []
+            self._replace(mission_type, [])
             if mission_type == MISSION:
                 self.current, self.home_first, self.changed, self.complete = 0, False, True, False
             return [self._ack(to, ACCEPTED, mission_type)]
@@ -199,7 +201,12 @@ class MissionStore:
         up.asked_t, up.retries = t, 0
         if len(up.items) < up.count:
             return [self._request(len(up.items))]
-        self.plans[mission_type] = up.items
+        try:
+            self._replace(mission_type, up.items)
+        except FenceError as exc:  # a fence is checked whole: a polygon's vertices come one by one
+            self.upload = None
+            self.refused.append(f"fence upload refused: {exc}")
+            return [self._ack(to, exc.result, mission_type)]
         if mission_type == MISSION:
             self.home_first = up.home_first
             self.current, self.changed = (1 if up.home_first and up.count > 1 else 0), True
@@ -207,6 +214,13 @@ class MissionStore:
         self.upload = None
         self.events.append(f"{TYPES[mission_type]} received: {up.count} items")
         return [self._ack(to, ACCEPTED, mission_type)]
+
+    def _replace(self, mission_type: int, items: list[MissionItem]) -> None:
+        """``items`` are the plan of ``mission_type``; a fence's zones with them (FenceError if
+        they are none, and the old fence stays)."""
+        if mission_type == FENCE:
+            self.fence = zones_of(items)
+        self.plans[mission_type] = items
 
     def service(self, t: float) -> list:
         """An upload's request again when its answer is late; the upload abandoned after RETRIES."""

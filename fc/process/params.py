@@ -144,6 +144,9 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("RTL_ALT", 1500.0, 200.0, 8000.0, "RTL climbs to this altitude first, unless higher (cm)"),
     ParamSpec("GUID_TIMEOUT", 3.0, 0.1, 5.0, "GUIDED: a velocity or acceleration target older than this stops (s)"),
     ParamSpec("FENCE_RADIUS", 300.0, 30.0, 10000.0, "circular fence about home: targets beyond it are refused (m)"),
+    ParamSpec(
+        "FENCE_MARGIN", 2.0, 0.0, 100.0, "a horizontal breach is over once the vehicle is this far back inside (m)"
+    ),
     # the simulator's air (sitl.wind), ArduPilot SITL's names: fc sends them to the plant
     ParamSpec("SIM_WIND_SPD", 0.0, 0.0, 50.0, "simulated wind speed (m/s), settable in flight"),
     ParamSpec("SIM_WIND_DIR", 180.0, 0.0, 360.0, "simulated wind: where it blows from (deg, clockwise from north)"),

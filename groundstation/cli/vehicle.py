@@ -143,11 +143,12 @@ def add_commands(sub) -> None:
     p.description += (
         "\n\n  gcs mission upload FILE     the file's items become the vehicle's mission\n"
         "  gcs mission download [FILE] list the vehicle's mission; write it to FILE too\n"
-        "  gcs mission clear           no mission\n"
+        "  gcs mission clear           no mission, fence or rally points\n"
         "  gcs mission fly [FILE]      upload FILE (if given), arm (in GUIDED), fly it in AUTO and\n"
         "                              say each item as it starts, until it lands or holds at the end\n\n"
         "FILE is QGC WPL 110 (what MAVProxy's `wp save`, Mission Planner and QGroundControl's export\n"
-        "write; its first item, 0, is home and is not flown) or, by its name, a QGroundControl *.plan.\n"
+        "write; its first item, 0, is home and is not flown) or, by its name, a QGroundControl *.plan,\n"
+        "which goes up whole as QGroundControl sends it: its geofence (fc enforces it) and rally points too.\n"
         "Items in a global frame name latitude and longitude; fc's origin is 47.397742 N, 8.545594 E\n"
         "(PX4 SITL's home), and MAV_FRAME_LOCAL_NED (1) items name metres north and east of it.\n"
         "What fc flies: TAKEOFF, WAYPOINT, LOITER_TIME, LOITER_TURNS, LOITER_UNLIM, LAND,\n"
@@ -343,6 +344,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_mission(args: argparse.Namespace) -> int:
+    from fc.process.missions import FENCE, MISSION, RALLY
     from groundstation.link import mission
     from groundstation.missionfile import describe, read_mission, write_mission
 
@@ -358,9 +360,13 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     v = _vehicle(args)
     if planned is not None:
         mission.upload(v, planned.items)
-    if args.action == "clear":
-        mission.clear(v)
-        print("mission cleared")
+        for plan, kind in ((planned.fence, FENCE), (planned.rally, RALLY)):
+            if plan is not None:  # a .plan goes up whole, as QGroundControl sends it: an empty fence clears
+                mission.upload(v, plan, mission_type=kind)
+    if args.action == "clear":  # all three, as QGroundControl's Plan > Clear
+        for kind in (MISSION, FENCE, RALLY):
+            mission.clear(v, kind)
+        print("mission, fence and rally points cleared")
     elif args.action == "download":
         items = mission.download(v)
         for item in items[1:]:

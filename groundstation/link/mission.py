@@ -24,7 +24,7 @@ from pymavlink import mavutil
 
 from fc.navigation.mission import MissionItem, renumbered
 from fc.process.dialects import PX4_AUTO, PX4_AUTO_MISSION
-from fc.process.missions import ITEM_TIMEOUT_S, RETRIES
+from fc.process.missions import ITEM_TIMEOUT_S, RETRIES, TYPES
 from groundstation.link.client import Vehicle, VehicleError, arm_when_ready, is_armed, is_vehicle_heartbeat, mode_name
 from groundstation.missionfile import describe, home
 
@@ -41,38 +41,45 @@ def home_first(v: Vehicle) -> bool:
     return v.heartbeat.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
 
 
-def upload(v: Vehicle, items: list[MissionItem], say=print) -> int:
-    """Upload ``items`` (item 0 home) as the vehicle's mission; the number of items it took. A
-    refusal raises with the item, what it is, and the vehicle's reason."""
-    sent = items if home_first(v) else renumbered(items[1:], -1)
+def upload(v: Vehicle, items: list[MissionItem], say=print, mission_type: int = MISSION) -> int:
+    """Upload ``items`` as the vehicle's plan of ``mission_type``: a mission (item 0 home), or a
+    fence or rally points as they are; the number of items it took. A refusal raises with the
+    item, what it is, and the vehicle's reason."""
+    mission = mission_type == MISSION
+    sent = renumbered(items[1:], -1) if mission and not home_first(v) else items
+    kind = TYPES[mission_type]
     before = len(v.statustexts)
     count = len(sent)
     asked = None
+    ours = _for(v, mission_type)
     for _ in range(RETRIES + 1):
         v.keepalive(now=True)
-        v.mav.mission_count_send(v.conn.target_system, v.conn.target_component, count, MISSION)
-        m = v.pump(ITEM_TIMEOUT_S, ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), _for(v))
+        v.mav.mission_count_send(v.conn.target_system, v.conn.target_component, count, mission_type)
+        m = v.pump(ITEM_TIMEOUT_S, ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), ours)
         if m is not None:
             break
     else:
-        raise VehicleError(f"no answer to the mission's upload (MISSION_COUNT {count}) within {ANSWER_TIMEOUT_S:g} s")
+        raise VehicleError(f"no answer to the {kind}'s upload (MISSION_COUNT {count}) within {ANSWER_TIMEOUT_S:g} s")
     while m.get_type() != "MISSION_ACK":
         if not 0 <= m.seq < count:
-            raise VehicleError(f"the vehicle asked for item {m.seq} of a mission of {count}")
+            raise VehicleError(f"the vehicle asked for item {m.seq} of a {kind} of {count}")
         asked = m.seq
         item = sent[m.seq]
         v.mav.send(item.legacy_message(_target(v)) if m.get_type() == "MISSION_REQUEST" else item.message(_target(v)))
-        m = v.pump(ANSWER_TIMEOUT_S, ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), _for(v))
+        m = v.pump(ANSWER_TIMEOUT_S, ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), ours)
         if m is None:
             raise VehicleError(f"the upload stopped: no request after item {asked} within {ANSWER_TIMEOUT_S:g} s")
     if m.type != mavlink.MAV_MISSION_ACCEPTED:
         v.pump(0.2)
         reasons = v.reasons_since(before)
-        at = "" if asked is None else f" at item {_file_seq(v, asked)} ({describe(sent[asked])})"
-        raise VehicleError(f"mission refused{at}: {_result(m.type)}" + (f"; {reasons}" if reasons else ""))
+        at = ""
+        if asked is not None:
+            at = f" at item {_file_seq(v, asked) if mission else asked} ({describe(sent[asked])})"
+        raise VehicleError(f"{kind} refused{at}: {_result(m.type)}" + (f"; {reasons}" if reasons else ""))
     if count and asked != count - 1:
-        raise VehicleError(f"the vehicle accepted the mission after item {asked} of {count}")
-    say(f"mission uploaded: {count} items" + (" (item 0 home, not flown)" if home_first(v) and count else ""))
+        raise VehicleError(f"the vehicle accepted the {kind} after item {asked} of {count}")
+    home = " (item 0 home, not flown)" if mission and home_first(v) and count else ""
+    say(f"{kind} uploaded: {count} items{home}")
     return count
 
 
@@ -97,11 +104,15 @@ def download(v: Vehicle) -> list[MissionItem]:
     return [first, *renumbered(items, +1)]
 
 
-def clear(v: Vehicle) -> None:
-    """MISSION_CLEAR_ALL: the vehicle has no mission."""
-    m = _ask(v, lambda: v.mav.mission_clear_all_send(*_target(v), MISSION), "MISSION_ACK", "the clear")
+def clear(v: Vehicle, mission_type: int = MISSION) -> None:
+    """MISSION_CLEAR_ALL: the vehicle has no plan of ``mission_type``."""
+
+    def send() -> None:
+        v.mav.mission_clear_all_send(*_target(v), mission_type)
+
+    m = _ask(v, send, "MISSION_ACK", f"the {TYPES[mission_type]}'s clear", mission_type=mission_type)
     if m.type != mavlink.MAV_MISSION_ACCEPTED:
-        raise VehicleError(f"mission not cleared: {_result(m.type)}")
+        raise VehicleError(f"{TYPES[mission_type]} not cleared: {_result(m.type)}")
 
 
 def fly(v: Vehicle, watch_s: float | None = None, say=print) -> bool:
@@ -175,19 +186,20 @@ def _target(v: Vehicle) -> tuple[int, int]:
     return v.conn.target_system, v.conn.target_component
 
 
-def _for(v: Vehicle):
-    """Whether a mission message is meant for us (another ground station's are not) and of a mission."""
+def _for(v: Vehicle, mission_type: int = MISSION):
+    """Whether a mission message is meant for us (another ground station's are not) and of a
+    plan of ``mission_type``."""
 
     def ours(m) -> bool:
         to_us = getattr(m, "target_system", 0) in (0, v.mav.srcSystem)
-        return to_us and getattr(m, "mission_type", MISSION) == MISSION
+        return to_us and getattr(m, "mission_type", MISSION) == mission_type
 
     return ours
 
 
-def _ask(v: Vehicle, send, kind: str, what: str, condition=None):
+def _ask(v: Vehicle, send, kind: str, what: str, condition=None, mission_type: int = MISSION):
     """``send`` a request until its ``kind`` answer comes (RETRIES times again, ITEM_TIMEOUT_S apart)."""
-    ours = _for(v)
+    ours = _for(v, mission_type)
 
     def answer(m) -> bool:  # the answer asked for, or a refusal
         return ours(m) and (m.get_type() == "MISSION_ACK" or condition is None or condition(m))

@@ -39,6 +39,7 @@ from fc.estimation.estimator import POSITION_REGAINED, POSITION_RESET, Estimator
 from fc.model.frames import euler_to_quat, quat_to_euler, quat_to_rotation
 from fc.model.signals import SETPOINT_SIZE
 from fc.model.vehicle import VehicleParams
+from fc.navigation.fence import outside
 from fc.process.autopilot.base import (
     ACCEPTED,
     COMPONENT_ID,
@@ -342,6 +343,9 @@ class Autopilot:
                 return TEMPORARILY_REJECTED, (
                     f"pre-arm: not on the ground or hovering (tilt {tilt:.0f} deg, climb {-x[5]:.1f} m/s)"
                 )
+            outside_fence = outside(self.missions.fence, float(x[0]), float(x[1])) if self.position_known() else None
+            if outside_fence:  # as ArduPilot's "PreArm: Vehicle outside fence"
+                return TEMPORARILY_REJECTED, f"pre-arm: the vehicle is {outside_fence}"
         self.fc.reset()
         self.guard.clock_s = 0.0
         self.armed = True

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from fc.navigation.fence import outside
 from fc.process.autopilot.base import (
     ON_GROUND_ALTITUDE_M,
     TOUCHDOWN_S,
@@ -86,8 +87,9 @@ class Failsafes:
             self._failsafe_action(action == 2, t, "failsafe: battery low (BATT_FS_LOW_ACT)")
 
     def _fence_failsafe(self, t: float) -> None:
-        """Above FENCE_ALT_MAX, or farther than FENCE_RADIUS from home (with a position), while
-        armed: said, and FENCE_ACTION's mode brings the vehicle back (ArduPilot's breach action).
+        """Above FENCE_ALT_MAX, or farther than FENCE_RADIUS from home or outside an uploaded fence's
+        zones (with a position), while armed: said, and FENCE_ACTION's mode brings the vehicle
+        back (ArduPilot's breach action).
         Targets beyond the fence are refused before they fly, so a breach comes from thrust the
         script flies itself, an attitude stream, an overshoot or the wind. Said again when the
         vehicle is back inside."""
@@ -95,7 +97,7 @@ class Failsafes:
         if not ap.armed:
             self.fence_breached = False
             return
-        why = self.fence_breach()
+        why = self.fence_breach(self.params["FENCE_MARGIN"] if self.fence_breached else 0.0)
         if why and not self.fence_breached:
             self.fence_breached = True
             ap.event(f"fence breach: {why}", mavlink.MAV_SEVERITY_CRITICAL)
@@ -106,17 +108,19 @@ class Failsafes:
             self.fence_breached = False
             ap.event("back inside the fence")
 
-    def fence_breach(self) -> str | None:
-        """How the vehicle is outside the fence now, or None."""
+    def fence_breach(self, margin: float = 0.0) -> str | None:
+        """How the vehicle is outside the fence now (or less than ``margin`` m inside a horizontal
+        one: RTL after an altitude breach flies a metre under FENCE_ALT_MAX), or None."""
         fence = self.params["FENCE_ALT_MAX"]
-        north, east, altitude = self.ap.here()  # one look at the estimate for both fences
+        north, east, altitude = self.ap.here()  # one look at the estimate for every fence
         if altitude > fence:
             return f"altitude {altitude:.1f} m above FENCE_ALT_MAX {fence:g} m"
         if self.ap.position_known():
             home = self.ap.navigation.home
             away = math.hypot(north - home[0], east - home[1])
-            if away > self.params["FENCE_RADIUS"]:
+            if away > self.params["FENCE_RADIUS"] - margin:
                 return f"{away:.0f} m from home, beyond FENCE_RADIUS {self.params['FENCE_RADIUS']:g} m"
+            return outside(self.ap.missions.fence, north, east, margin)
         return None
 
     def _failsafe_action(self, rtl: bool, t: float, why: str) -> None:

@@ -16,6 +16,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_product, wrap_angle
+from fc.navigation.fence import circle_outside, outside
 from fc.navigation.mission import ORBIT_RADIUS_MAX_M, ORBIT_RADIUS_MIN_M
 from fc.navigation.navigator import (
     AUTO_YAW_SLEW_RADPS,
@@ -226,15 +227,17 @@ class Navigation:
         ap = self.ap
         if not all(math.isfinite(v) for v in (north, east, altitude)):
             return "the position is not finite"
-        return self.radius_refusal(north, east) or ap.fence_refusal(altitude)
+        return self.beyond_fence(north, east) or ap.fence_refusal(altitude)
 
-    def radius_refusal(self, north: float, east: float, circle: float = 0.0) -> str | None:
+    def beyond_fence(self, north: float, east: float, circle: float = 0.0) -> str | None:
         """Why a horizontal place, or a circle of radius ``circle`` about it, is beyond the fence's
-        circle about home (FENCE_RADIUS), or None."""
+        circle about home (FENCE_RADIUS) or outside an uploaded fence's zones, or None."""
         ap = self.ap
         distance = math.hypot(north - self.home[0], east - self.home[1]) + circle
         if distance <= min(ap.params["FENCE_RADIUS"], POSITION_LIMIT_M):
-            return None
+            zones = ap.missions.fence
+            why = circle_outside(zones, north, east, circle) if circle else outside(zones, north, east)
+            return None if why is None else ("the circle is " if circle else "the place is ") + why
         fence = f"the fence (FENCE_RADIUS {ap.params['FENCE_RADIUS']:g} m)"
         if circle:
             return f"the circle reaches {distance:.0f} m from home, beyond {fence}"
@@ -295,7 +298,7 @@ class Navigation:
             frame = mavlink.MAV_FRAME_GLOBAL  # and MAVSDK's do_orbit sends AMSL in its default relative frame
         north, east, altitude = self.place(p[4], p[5], p[6], frame)
         refused = self._denied(
-            "orbit", self.place_refusal(north, east, altitude) or self.radius_refusal(north, east, abs(radius))
+            "orbit", self.place_refusal(north, east, altitude) or self.beyond_fence(north, east, abs(radius))
         )
         if refused:
             return refused

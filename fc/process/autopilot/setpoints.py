@@ -276,7 +276,7 @@ class Setpoints:
             ap.refusals.refuse("RJ_POS", f"{kind} ignored: yaw within 2 pi rad, yaw rate within 10 rad/s", t)
             return False
         if pos:
-            outside = ap.navigation.radius_refusal(p[0], p[1])  # finite already; the altitude is checked with z
+            outside = ap.navigation.beyond_fence(p[0], p[1])  # finite already; the altitude is checked with z
             if outside:
                 ap.refusals.refuse("RJ_FENCE", f"{kind} refused: {outside}", t)
                 return False
