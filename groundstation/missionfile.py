@@ -44,7 +44,7 @@ class MissionFile:
     """A mission as a file holds it: ``items[0]`` is home; a ``.plan``'s geofence and rally points
     as the fence and rally plans that go up beside it (mission types 1 and 2; empty ones too, as
     QGroundControl uploads a plan whole), None for a file that says nothing of them; ``notes``
-    say what the vehicle does not do with them."""
+    say what in the file the vehicle will not do."""
 
     items: list[MissionItem]
     fence: list[MissionItem] | None = None
@@ -203,8 +203,7 @@ def _read_plan(text: str, path: Path) -> MissionFile:
     items = [_jump_by_seq(item, jump_ids, path) for item in items]
     fence = _fence_items(plan.get("geoFence") or {}, path)
     rally = _rally_items(plan.get("rallyPoints") or {}, path)
-    notes = [f"its {len(rally)} rally points go up, but fc's RTL returns home, not to them"] if rally else []
-    return MissionFile(items, fence, rally, notes)
+    return MissionFile(items, fence, rally)
 
 
 def _fence_items(fence: dict, path: Path) -> list[MissionItem]:

@@ -82,7 +82,7 @@ def test_a_qgroundcontrol_plan_reads_with_home_first_null_as_unused_and_jumps_by
     zones = zones_of(read.fence)  # fc's reading of it
     assert [z.inclusion for z in zones] == [True, False] and zones[1].centre == pytest.approx((20.0, -5.0), abs=0.01)
     assert [(r.command, r.z, r.mission_type) for r in read.rally] == [(mavlink.MAV_CMD_NAV_RALLY_POINT, 12.0, 2)]
-    assert read.notes == ["its 1 rally points go up, but fc's RTL returns home, not to them"]
+    assert read.notes == []
     assert read_mission(EXAMPLE).fence is None  # a waypoints file says nothing of a fence: the vehicle's stays
 
 

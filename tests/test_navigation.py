@@ -710,3 +710,35 @@ def test_an_uploaded_fence_refuses_places_outside_it_ends_a_breach_with_rtl_and_
     breach = [line for line in v.lines if line.startswith("fence breach")]
     assert breach == ["fence breach: outside the fence's inclusion polygon of 4 vertices"], v.lines[-12:]
     assert v.autopilot.mode == RTL and v.state[0] < 25.0  # turned back within a few metres of the edge
+
+
+def test_rtl_returns_to_the_nearest_rally_point_or_home_when_home_is_nearer():
+    from fc.navigation.navigator import Limits, Navigator
+
+    nav = Navigator(Limits())
+    nav.rally = [(35.0, 5.0), (80.0, 0.0)]
+    nav.return_to_launch((30.0, 0.0, 5.0), 0.0)
+    assert nav.rtl_to == (35.0, 5.0) and nav.events[-1] == "RTL: climbing to 15.0 m, then rally point 1"
+    nav.return_to_launch((10.0, 0.0, 5.0), 0.0)  # home is nearer: RALLY_INCL_HOME
+    assert nav.rtl_to == (0.0, 0.0) and nav.events[-1].endswith("then home")
+    nav.limits = Limits(rally_home=False)
+    nav.return_to_launch((10.0, 0.0, 5.0), 0.0)
+    assert nav.rtl_to == (35.0, 5.0)
+
+    # flown: a rally plan uploaded as QGroundControl's rally points are, then RTL from 25 m north
+    v = _airborne("ideal", altitude=3.0)
+    v.autopilot.handle(mavlink.MAVLink_param_set_message(1, 1, b"RTL_ALT", 300.0, 9), v.t)  # no climb: a short test
+    point = _fence_item(0, mavlink.MAV_CMD_NAV_RALLY_POINT, 30.0, 6.0, 0.0)
+    point.frame, point.z, point.mission_type = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 3.0, 2
+    (ack,) = _Planner(v).upload([point], mission_type=mavlink.MAV_MISSION_TYPE_RALLY)
+    assert ack.type == mavlink.MAV_MISSION_ACCEPTED
+    lat, lon, _ = ned_to_geodetic(25.0, 0.0, 0.0)
+    assert _command(v, mavlink.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, lat, lon, 3.0) == mavlink.MAV_RESULT_ACCEPTED
+    v.run(8.0)
+    assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, RTL) == mavlink.MAV_RESULT_ACCEPTED
+    for _ in range(40):
+        v.run(1.0)
+        if not v.autopilot.armed:
+            break
+    assert "RTL: rally point 1, landing" in v.lines and not v.autopilot.armed, v.lines[-6:]
+    assert math.hypot(v.state[0] - 30.0, v.state[1] - 6.0) < 1.0  # landed there, not home

@@ -112,8 +112,12 @@ def outside(zones: list[Zone], north: float, east: float, margin: float = 0.0) -
     None; with ``margin`` (m), less than that far inside it counts as outside (a breach is over
     once the vehicle is back by FENCE_MARGIN, not at the edge it would cross again and again)."""
     for zone in zones:
-        depth = zone.depth(north, east)
-        if (depth < margin) if zone.inclusion else (depth > -margin):
+        if margin > 0.0:  # the edges' distances only when they count: fc checks every tick
+            depth = zone.depth(north, east)
+            out = (depth < margin) if zone.inclusion else (depth > -margin)
+        else:
+            out = zone.contains(north, east) != zone.inclusion
+        if out:
             return f"{'outside' if zone.inclusion else 'inside'} the fence's {zone.name}"
     return None
 

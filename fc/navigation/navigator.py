@@ -78,6 +78,7 @@ class Limits:
     rtl_altitude: float = 15.0  # RTL_ALT (m)
     yaw_behaviour: int = YAW_KEEP  # WP_YAW_BEHAVIOR (YAW_*)
     speed_max: float = 12.0  # MPC_XY_VEL_MAX (m/s): the position loop flies no faster
+    rally_home: bool = True  # RALLY_INCL_HOME: RTL goes home when it is nearer than every rally point
 
 
 class Orbit(NamedTuple):
@@ -128,6 +129,9 @@ class Navigator:
         self.events: list[str] = []
         self.reached: list[int] = []
         self.home = (0.0, 0.0)
+        self.rally: list[tuple[float, float]] = []
+        """The rally points (NE, m), set by the owner: RTL returns to the nearest (or home)."""
+        self.rtl_to, self.rtl_name = (0.0, 0.0), "home"  # where RTL returns, and what it is called
         self.plan: list[MissionItem] = []
         self.index = 0  # the current mission item
         self.phase = ""
@@ -197,6 +201,7 @@ class Navigator:
     def shift(self, north: float, east: float) -> None:
         """The position estimate jumped by (north, east): the target (and home) jump with it."""
         self.home = (self.home[0] + north, self.home[1] + east)
+        self.rtl_to = (self.rtl_to[0] + north, self.rtl_to[1] + east)
         if self.orbiting:  # the circle moves with the estimate, as the target does
             cn, ce = self.orbit_spec.centre
             self.orbit_spec = self.orbit_spec._replace(centre=(cn + north, ce + east))
@@ -339,21 +344,32 @@ class Navigator:
         altitude = min(max(self.limits.rtl_altitude, here[2]), self.ceiling - 1.0)
         self.phase, self.phase_t = "climb", t
         self.target = Target((here[0], here[1]), altitude=altitude, t=t)
+        self.rtl_to, self.rtl_name = self._rtl_destination(here)
         verb = "climbing" if altitude >= here[2] else "descending"
-        self.events.append(f"RTL: {verb} to {altitude:.1f} m, then home")
+        self.events.append(f"RTL: {verb} to {altitude:.1f} m, then {self.rtl_name}")
+
+    def _rtl_destination(self, here: tuple[float, float, float]) -> tuple[tuple[float, float], str]:
+        """The nearest rally point, or home when there are none or (RALLY_INCL_HOME) it is nearer,
+        as ArduCopter's RTL chooses; and how it is called."""
+        places = [(point, f"rally point {i + 1}") for i, point in enumerate(self.rally)]
+        if not places:
+            return self.home, "home"
+        if self.limits.rally_home:
+            places.append((self.home, "home"))
+        return min(places, key=lambda place: math.hypot(place[0][0] - here[0], place[0][1] - here[1]))
 
     def _rtl_step(self, t: float, p: tuple[float, float, float], v: tuple[float, float, float]) -> None:
         """One tick of RTL: climb, return, then land (the autopilot disarms on the ground)."""
         target = self.target
         if self.phase == "climb" and abs(p[2] - target.altitude) <= ALTITUDE_REACHED_M:
             self.phase = "return"
-            self.target = replace(target, position=self.home, speed=self.speed)
+            self.target = replace(target, position=self.rtl_to, speed=self.speed)
         elif self.phase == "return":
-            away = math.hypot(p[0] - self.home[0], p[1] - self.home[1])
+            away = math.hypot(p[0] - self.rtl_to[0], p[1] - self.rtl_to[1])
             if away <= HOME_REACHED_M and math.hypot(v[0], v[1]) <= ARRIVED_SPEED_MPS:
                 self.phase = "land"
                 self.target = replace(target, land=True)
-                self.events.append("RTL: home, landing")
+                self.events.append(f"RTL: {self.rtl_name}, landing")
                 if self.task == "mission":  # a mission's RTL item is reached when it lands
                     self.reached.append(self.plan[self.index].seq)
 

@@ -80,6 +80,7 @@ class MissionStore:
     def __init__(self) -> None:
         self.plans: dict[int, list[MissionItem]] = {t: [] for t in TYPES}
         self.fence: list[Zone] = []  # the fence plan's zones (fc.navigation.fence), enforced
+        self.rally: list[tuple[float, float]] = []  # the rally plan's points (NE, m): RTL's choice
         self.home_first = False  # the mission was uploaded with ArduCopter's home as item 0
         self.current = 0
         self.upload: Upload | None = None
@@ -216,10 +217,12 @@ class MissionStore:
         return [self._ack(to, ACCEPTED, mission_type)]
 
     def _replace(self, mission_type: int, items: list[MissionItem]) -> None:
-        """``items`` are the plan of ``mission_type``; a fence's zones with them (FenceError if
-        they are none, and the old fence stays)."""
+        """``items`` are the plan of ``mission_type``; a fence's zones (FenceError if they are none,
+        and the old fence stays) and the rally points with them."""
         if mission_type == FENCE:
             self.fence = zones_of(items)
+        elif mission_type == RALLY:
+            self.rally = [item.ned()[:2] for item in items]
         self.plans[mission_type] = items
 
     def service(self, t: float) -> list:

@@ -142,6 +142,14 @@ SPECS: tuple[ParamSpec, ...] = (
         integer=True,
     ),
     ParamSpec("RTL_ALT", 1500.0, 200.0, 8000.0, "RTL climbs to this altitude first, unless higher (cm)"),
+    ParamSpec(
+        "RALLY_INCL_HOME",
+        1.0,
+        0.0,
+        1.0,
+        "RTL returns home when nearer than every rally point (0: a rally point)",
+        integer=True,
+    ),
     ParamSpec("GUID_TIMEOUT", 3.0, 0.1, 5.0, "GUIDED: a velocity or acceleration target older than this stops (s)"),
     ParamSpec("FENCE_RADIUS", 300.0, 30.0, 10000.0, "circular fence about home: targets beyond it are refused (m)"),
     ParamSpec(

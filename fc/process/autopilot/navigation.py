@@ -48,6 +48,7 @@ def navigator_limits(values: dict[str, float], dialect: str) -> Limits:
         values["RTL_ALT"] / 100.0,
         int(values["WP_YAW_BEHAVIOR"]) if dialect == "ardupilot" else YAW_KEEP,
         values["MPC_XY_VEL_MAX"],
+        values["RALLY_INCL_HOME"] != 0,
     )
 
 
@@ -98,6 +99,7 @@ class Navigation:
         x = ap.state()
         self.position_loop.reset((0.0, 0.0) if x is None else (float(x[3]), float(x[4])))
         self.nav.ceiling = ap.params["FENCE_ALT_MAX"]
+        self.nav.rally = ap.missions.rally
         if mode == RTL:
             self.nav.return_to_launch(ap.here(), t)
         elif mode == AUTO and not ap.armed:
@@ -154,6 +156,7 @@ class Navigation:
                 return
             if source == "target" and self.nav.target is not ap.setpoints.horizontal:
                 self.nav.follow(ap.setpoints.horizontal)
+        self.nav.rally = ap.missions.rally  # a rally plan uploaded in flight counts from the next RTL
         target = self.nav.step(t, ap.here(x), (float(x[3]), float(x[4]), float(-x[5])))
         self._events(t)
         if target is None:

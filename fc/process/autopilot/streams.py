@@ -231,7 +231,7 @@ class Streams:
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                # fence plans are enforced, rally plans stored (and shown): the bits say they are taken
+                # fence plans are enforced and rally points flown to by RTL: the bits say they are taken
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
             )
