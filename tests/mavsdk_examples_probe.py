@@ -1,6 +1,6 @@
 """MAVSDK-Python's own examples against fc, each driven as the example drives it (examples/goto.py,
 do_orbit.py, mission.py, offboard_position_ned.py, offboard_velocity_body.py, offboard_velocity_ned.py,
-return_to_launch.py), on fc's offboard API port where the examples listen for PX4's SITL. Smaller
+return_to_launch.py, geofence.py), on fc's offboard API port where the examples listen for PX4's SITL. Smaller
 distances and heights than the examples' so that a test takes seconds; the calls are theirs.
 One JSON line a step, for tests/test_mavsdk_examples.py.
 
@@ -13,9 +13,11 @@ import asyncio
 import sys
 
 from mavsdk_grpc import System
-from mavsdk_grpc.action import OrbitYawBehavior
+from mavsdk_grpc.action import ActionError, OrbitYawBehavior
+from mavsdk_grpc.geofence import FenceType, GeofenceData, Point, Polygon
 from mavsdk_grpc.mission import MissionItem, MissionPlan
 from mavsdk_grpc.offboard import PositionNedYaw, VelocityBodyYawspeed, VelocityNedYaw
+from mavsdk_grpc.telemetry import FlightMode
 from mavsdk_probe import first, say
 
 STEP_S = 90.0
@@ -165,8 +167,36 @@ async def return_to_launch(drone) -> None:
     say(step="landed")
 
 
+async def geofence(drone) -> None:
+    """examples/geofence.py: an inclusion polygon 0.0001 deg either way of home (11 m north, 7.5 m
+    east), uploaded; then a go-to beyond it, and a velocity north out through its edge."""
+    await asyncio.wait_for(first(drone.telemetry.health(), lambda h: h.is_global_position_ok and h.is_home_position_ok),
+                           STEP_S)  # fmt: skip
+    home = await first(drone.telemetry.home())
+    lat, lon = home.latitude_deg, home.longitude_deg
+    corners = [(lat - 0.0001, lon - 0.0001), (lat + 0.0001, lon - 0.0001), (lat + 0.0001, lon + 0.0001),
+               (lat - 0.0001, lon + 0.0001)]  # fmt: skip
+    polygon = Polygon([Point(*c) for c in corners], FenceType.INCLUSION)
+    await drone.geofence.upload_geofence(GeofenceData(polygons=[polygon], circles=[]))
+    say(step="uploaded")
+    await _up(drone)
+    try:
+        await drone.action.goto_location(lat + 0.0002, lon, home.absolute_altitude_m + 2.5, 0)
+        say(step="goto beyond", result="accepted")
+    except ActionError as exc:
+        say(step="goto beyond", result=str(exc._result.result))
+    await drone.offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
+    await drone.offboard.start()
+    await drone.offboard.set_velocity_ned(VelocityNedYaw(2.0, 0.0, 0.0, 0.0))
+    await asyncio.wait_for(first(drone.telemetry.flight_mode(), lambda m: m == FlightMode.RETURN_TO_LAUNCH), STEP_S)
+    await _report(drone, "breached")
+    await asyncio.wait_for(first(drone.telemetry.armed(), lambda a: not a), 2 * STEP_S)
+    await _report(drone, "home")
+    say(step="landed")
+
+
 EXAMPLES = {f.__name__: f for f in (goto, do_orbit, mission, offboard_position_ned, offboard_velocity_body,
-                                    offboard_velocity_ned, return_to_launch)}  # fmt: skip
+                                    offboard_velocity_ned, return_to_launch, geofence)}  # fmt: skip
 
 
 async def main(api_port: int, grpc_port: int, example: str) -> None:

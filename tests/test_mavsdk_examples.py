@@ -1,5 +1,6 @@
 """MAVSDK-Python's own examples fly fc on its offboard API port (tests/mavsdk_examples_probe.py):
-go-to, a mission with its return, offboard position and velocity (body and NED), and RTL, each
+go-to, a mission with its return, offboard position and velocity (body and NED), RTL and a
+geofence, each
 ending landed and disarmed where the example should leave the vehicle."""
 
 from __future__ import annotations
@@ -74,3 +75,11 @@ def test_mavsdks_do_orbit_example_flies_round_its_centre_facing_it(tmp_path):
     # time is about 2 s of the vehicle's, 38 deg of a 6 m circle at 2 m/s (not asserted: the wall clock)
     turns = [math.remainder(b - a, 2 * math.pi) for a, b in itertools.pairwise(bearings)]
     assert all(turn > 0.0 for turn in turns) and sum(turns) > math.pi, turns
+
+
+def test_mavsdks_geofence_example_is_kept_a_go_to_beyond_it_refused_and_a_flight_out_returned(tmp_path):
+    steps = _fly("geofence", tmp_path, speedup=2)  # the velocity is streamed at 20 Hz of wall time
+    assert steps["goto beyond"]["result"] == "COMMAND_DENIED", steps
+    assert 10.0 < steps["breached"]["north"] < 14.0, steps  # the polygon's edge is 11 m north of home
+    assert math.hypot(steps["home"]["north"], steps["home"]["east"]) < 1.5, steps
+    assert "fence breach: outside the fence's inclusion polygon of 4 vertices" in steps["fc says"], steps
