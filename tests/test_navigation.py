@@ -742,3 +742,32 @@ def test_rtl_returns_to_the_nearest_rally_point_or_home_when_home_is_nearer():
             break
     assert "RTL: rally point 1, landing" in v.lines and not v.autopilot.armed, v.lines[-6:]
     assert math.hypot(v.state[0] - 30.0, v.state[1] - 6.0) < 1.0  # landed there, not home
+
+
+def test_auto_does_not_start_a_mission_whose_places_are_beyond_the_fence():
+    """As PX4's geofence check of a mission: a waypoint outside an uploaded fence, or an altitude
+    above FENCE_ALT_MAX, and AUTO is refused with the item named, not flown to a breach."""
+    v = InProcessVehicle("ideal", gcs_socket=False)
+    v.run(1.0)
+    planner = _Planner(v)
+    (ack,) = planner.upload(_square_and_hole((-10.0, 10.0)), mission_type=mavlink.MAV_MISSION_TYPE_FENCE)
+    assert ack.type == mavlink.MAV_MISSION_ACCEPTED
+    home = _item(0, mavlink.MAV_CMD_NAV_WAYPOINT)
+    takeoff = _item(1, mavlink.MAV_CMD_NAV_TAKEOFF, altitude=4.0, here=True)
+    circling = _item(2, mavlink.MAV_CMD_NAV_LOITER_TURNS, -10.0, 3.0, 4.0, p1=1.0, p3=5.0)  # passes 2 m from the hole
+    for last, why in [
+        (_item(2, mavlink.MAV_CMD_NAV_WAYPOINT, 30.0, 0.0, 4.0), "the place is outside the fence's inclusion polygon"),
+        (circling, "the circle is inside the fence's exclusion circle"),
+        (_item(2, mavlink.MAV_CMD_NAV_WAYPOINT, 5.0, 0.0, 150.0), "150 m is above the fence (FENCE_ALT_MAX 100 m)"),
+    ]:
+        (ack,) = planner.upload([home, takeoff, last])
+        assert ack.type == mavlink.MAV_MISSION_ACCEPTED
+        assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, AUTO) == mavlink.MAV_RESULT_DENIED
+        said = v.lines[-1]
+        assert said.startswith(
+            f"AUTO refused: mission item 2 ({'WAYPOINT' if last.command == 16 else 'LOITER_TURNS'})"
+        ), said
+        assert why in said, said
+        v.run(1.1)  # a refusal's reason is said at most once a second
+    (ack,) = planner.upload([home, takeoff, _item(2, mavlink.MAV_CMD_NAV_WAYPOINT, 15.0, -15.0, 4.0)])
+    assert _command(v, mavlink.MAV_CMD_DO_SET_MODE, 1, AUTO) == mavlink.MAV_RESULT_ACCEPTED  # inside: flown

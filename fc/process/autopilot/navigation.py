@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_product, wrap_angle
 from fc.navigation.fence import circle_outside, outside
-from fc.navigation.mission import ORBIT_RADIUS_MAX_M, ORBIT_RADIUS_MIN_M
+from fc.navigation.mission import LOCATED, ORBIT_RADIUS_MAX_M, ORBIT_RADIUS_MIN_M
 from fc.navigation.navigator import (
     AUTO_YAW_SLEW_RADPS,
     ORBIT_RADIUS_M,
@@ -245,6 +245,25 @@ class Navigation:
         if circle:
             return f"the circle reaches {distance:.0f} m from home, beyond {fence}"
         return f"{distance:.0f} m from home is beyond {fence}"
+
+    def mission_beyond_fence(self) -> str | None:
+        """Which of the mission's places (a LOITER_TURNS's circle too) is beyond the fence, and how,
+        or None: AUTO does not start a mission that would breach it on the way (PX4's geofence
+        check of a mission; ArduPilot flies it and breaches)."""
+        plan, first = self.ap.missions.flight_plan()
+        for item in plan[first:]:
+            if item.command not in LOCATED:
+                continue
+            north, east, altitude = item.ned()
+            circle = 0.0
+            if item.command == mavlink.MAV_CMD_NAV_LOITER_TURNS:  # its radius as the navigator flies it
+                circle = abs(item.param3) if item.param3 and not math.isnan(item.param3) else ORBIT_RADIUS_M
+            why = self.ap.fence_refusal(altitude) if item.command != mavlink.MAV_CMD_NAV_LAND else None
+            if not item.here:
+                why = why or self.beyond_fence(north, east, circle)
+            if why:
+                return f"mission item {item.seq} ({item.name}): {why}"
+        return None
 
     def _unflyable(self, what: str, advice: str = "") -> tuple[int, str] | None:
         """A command that flies the position loop, refused: not armed, or no position; or None."""
