@@ -72,10 +72,14 @@ def read_mission(path: str | Path) -> MissionFile:
     return MissionFile(_read_wpl(text, path))
 
 
-def write_mission(path: str | Path, items: list[MissionItem]) -> None:
-    """Write ``items`` (item 0 home) to ``path``: a ``.plan`` by its name, else QGC WPL 110."""
+def write_mission(
+    path: str | Path, items: list[MissionItem], fence: list[MissionItem] = (), rally: list[MissionItem] = ()
+) -> None:
+    """Write ``items`` (item 0 home) to ``path``: a ``.plan`` by its name, with the ``fence`` and
+    ``rally`` plans' items as its geoFence and rallyPoints; else QGC WPL 110, which holds a mission
+    only."""
     path = Path(path)
-    text = _plan_text(items) if path.suffix.lower() == PLAN_SUFFIX else _wpl_text(items)
+    text = _plan_text(items, fence, rally) if path.suffix.lower() == PLAN_SUFFIX else _wpl_text(items)
     try:
         path.write_text(text, encoding="utf-8")
     except OSError as exc:
@@ -286,7 +290,7 @@ def _jump_by_seq(item: MissionItem, jump_ids: dict[int, int], path: Path) -> Mis
     )  # fmt: skip
 
 
-def _plan_text(items: list[MissionItem]) -> str:
+def _plan_text(items: list[MissionItem], fence=(), rally=()) -> str:
     lat, lon, amsl = _home_of(items)
     entries = []
     for item in items[1:]:
@@ -304,7 +308,7 @@ def _plan_text(items: list[MissionItem]) -> str:
         )
     plan = {
         "fileType": "Plan",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "geoFence": _geofence(list(fence)),
         "groundStation": "quadsitl gcs",
         "mission": {
             "cruiseSpeed": 10,
@@ -315,10 +319,30 @@ def _plan_text(items: list[MissionItem]) -> str:
             "vehicleType": mavlink.MAV_TYPE_QUADROTOR,
             "version": 2,
         },
-        "rallyPoints": {"points": [], "version": 2},
+        "rallyPoints": {"points": [[*float_xy(p.frame, p.x, p.y), p.z] for p in rally], "version": 2},
         "version": 1,
     }
     return json.dumps(plan, indent=4) + "\n"
+
+
+def _geofence(items: list[MissionItem]) -> dict:
+    """A fence plan's items as a .plan's geoFence (``_fence_items``'s inverse): a polygon from each
+    run of its vertices, a circle from each circle item; other items (a return point) have no place."""
+    polygons, circles, i = [], [], 0
+    while i < len(items):
+        item = items[i]
+        lat, lon = float_xy(item.frame, item.x, item.y)
+        if item.command in CIRCLE:
+            circles.append({"circle": {"center": [lat, lon], "radius": item.param1}, "inclusion": CIRCLE[item.command],
+                            "version": 1})  # fmt: skip
+        if item.command in VERTEX:
+            run = items[i : i + max(1, int(item.param1))]
+            polygons.append({"inclusion": VERTEX[item.command], "version": 1,
+                             "polygon": [list(float_xy(v.frame, v.x, v.y)) for v in run]})  # fmt: skip
+            i += len(run)
+            continue
+        i += 1
+    return {"circles": circles, "polygons": polygons, "version": 2}
 
 
 def _home_of(items: list[MissionItem]) -> tuple[float, float, float]:

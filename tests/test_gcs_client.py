@@ -187,6 +187,7 @@ def test_gcs_mission_uploads_a_file_flies_it_in_auto_to_its_landing_and_again_fr
             "geoFence": {"version": 2, "polygons": [], "circles": [hole]}, "rallyPoints": {"version": 2, "points": []},
         }))  # fmt: skip
         plan_up = gcs("mission", "upload", str(fenced), *connect)
+        plan_down = gcs("mission", "download", str(tmp_path / "back.plan"), *connect)
         refused_arm = gcs("arm", *connect)
         cleared = gcs("mission", "clear", *connect)  # the fence too, as QGroundControl's Plan > Clear
         listed = gcs("mission", "download", *connect)
@@ -204,5 +205,7 @@ def test_gcs_mission_uploads_a_file_flies_it_in_auto_to_its_landing_and_again_fr
     assert cleared.returncode == 0 and listed.stdout.strip() == "no mission", listed.stdout + listed.stderr
     assert armed.returncode == 0, armed.stderr  # no fence left
     assert plan_up.returncode == 0 and "fence uploaded: 1 items" in plan_up.stdout, plan_up.stdout + plan_up.stderr
+    assert plan_down.returncode == 0 and "1 fence items, 0 rally points" in plan_down.stdout, plan_down.stderr
+    assert read_mission(tmp_path / "back.plan").fence == read_mission(fenced).fence  # the whole plan, back
     assert refused_arm.returncode == 1, refused_arm.stdout
     assert "pre-arm: the vehicle is inside the fence's exclusion circle of 10 m" in refused_arm.stderr, refused_arm

@@ -83,6 +83,10 @@ def test_a_qgroundcontrol_plan_reads_with_home_first_null_as_unused_and_jumps_by
     assert [z.inclusion for z in zones] == [True, False] and zones[1].centre == pytest.approx((20.0, -5.0), abs=0.01)
     assert [(r.command, r.z, r.mission_type) for r in read.rally] == [(mavlink.MAV_CMD_NAV_RALLY_POINT, 12.0, 2)]
     assert read.notes == []
+    again = tmp_path / "again.plan"  # written back (gcs mission download x.plan), read the same
+    write_mission(again, read.items, read.fence, read.rally)
+    back = read_mission(again)
+    assert (back.fence, back.rally) == (read.fence, read.rally) and back.items[1:] == read.items[1:]
     assert read_mission(EXAMPLE).fence is None  # a waypoints file says nothing of a fence: the vehicle's stays
 
 

@@ -7,6 +7,7 @@ import json
 import math
 import sys
 import time
+from pathlib import Path
 
 from fc.process.inputs import positive_number, signing_key, system_id
 from fc.process.modes import MODE_BY_NAME
@@ -142,7 +143,8 @@ def add_commands(sub) -> None:
     p = add("mission", "upload, download, clear or fly a mission (QGC WPL 110 or QGroundControl .plan)", _cmd_mission)
     p.description += (
         "\n\n  gcs mission upload FILE     the file's items become the vehicle's mission\n"
-        "  gcs mission download [FILE] list the vehicle's mission; write it to FILE too\n"
+        "  gcs mission download [FILE] list the vehicle's mission; write it to FILE too (a .plan:\n"
+        "                              with the vehicle's fence and rally points)\n"
         "  gcs mission clear           no mission, fence or rally points\n"
         "  gcs mission fly [FILE]      upload FILE (if given), arm (in GUIDED), fly it in AUTO and\n"
         "                              say each item as it starts, until it lands or holds at the end\n\n"
@@ -346,7 +348,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def _cmd_mission(args: argparse.Namespace) -> int:
     from fc.process.missions import FENCE, MISSION, RALLY
     from groundstation.link import mission
-    from groundstation.missionfile import describe, read_mission, write_mission
+    from groundstation.missionfile import PLAN_SUFFIX, describe, read_mission, write_mission
 
     if args.action == "upload" and args.file is None:
         raise ValueError("mission upload needs a FILE (QGC WPL 110, or a QGroundControl .plan)")
@@ -372,8 +374,11 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         for item in items[1:]:
             print(f"{item.seq:4d}  {describe(item)}")
         if args.file:
-            write_mission(args.file, items)
-            print(f"{len(items)} items (item 0 home) written to {args.file}")
+            whole = Path(args.file).suffix.lower() == PLAN_SUFFIX  # a .plan holds the fence and rally points too
+            fence, rally = (mission.download(v, FENCE), mission.download(v, RALLY)) if whole else ((), ())
+            write_mission(args.file, items, fence, rally)
+            also = f", {len(fence)} fence items, {len(rally)} rally points" if whole else ""
+            print(f"{len(items)} items (item 0 home){also} written to {args.file}")
         elif len(items) == 1:
             print("no mission")
     elif args.action == "fly":

@@ -83,20 +83,27 @@ def upload(v: Vehicle, items: list[MissionItem], say=print, mission_type: int = 
     return count
 
 
-def download(v: Vehicle) -> list[MissionItem]:
-    """The vehicle's mission, item 0 home (PX4's link has none: its HOME_POSITION, else the origin)."""
-    m = _ask(v, lambda: v.mav.mission_request_list_send(*_target(v), MISSION), "MISSION_COUNT", "the mission's count")
+def download(v: Vehicle, mission_type: int = MISSION) -> list[MissionItem]:
+    """The vehicle's plan of ``mission_type``: a mission with item 0 home (PX4's link has none: its
+    HOME_POSITION, else the origin), or a fence's or rally points' items as they are."""
+    kind = TYPES[mission_type]
+
+    def ask(send, answer: str, what: str, condition=None):
+        return _ask(v, send, answer, what, condition, mission_type=mission_type)
+
+    m = ask(lambda: v.mav.mission_request_list_send(*_target(v), mission_type), "MISSION_COUNT", f"the {kind}'s count")
     items = []
     for seq in range(m.count):
-        item = _ask(
-            v,
-            lambda seq=seq: v.mav.mission_request_int_send(*_target(v), seq, MISSION),
+        item = ask(
+            lambda seq=seq: v.mav.mission_request_int_send(*_target(v), seq, mission_type),
             "MISSION_ITEM_INT",
-            f"item {seq}",
+            f"{kind} item {seq}",
             lambda msg, seq=seq: msg.seq == seq,
         )
         items.append(MissionItem.of(item))
-    v.mav.mission_ack_send(*_target(v), mavlink.MAV_MISSION_ACCEPTED, MISSION)
+    v.mav.mission_ack_send(*_target(v), mavlink.MAV_MISSION_ACCEPTED, mission_type)
+    if mission_type != MISSION:
+        return items
     if home_first(v):
         return items or [home()]
     place = v.pump(2.0, "HOME_POSITION")
