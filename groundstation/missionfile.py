@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -284,10 +284,7 @@ def _jump_by_seq(item: MissionItem, jump_ids: dict[int, int], path: Path) -> Mis
     target = item.param1
     if not (math.isfinite(target) and target == int(target) and int(target) in jump_ids):
         raise MissionFileError(f"{path} mission item {item.seq}: DO_JUMP to doJumpId {target:g}, which no item has")
-    return MissionItem(
-        item.seq, item.frame, item.command, float(jump_ids[int(target)]), item.param2, item.param3, item.param4,
-        item.x, item.y, item.z, item.autocontinue,
-    )  # fmt: skip
+    return replace(item, param1=float(jump_ids[int(target)]))
 
 
 def _plan_text(items: list[MissionItem], fence=(), rally=()) -> str:

@@ -103,6 +103,12 @@ class Orbit(NamedTuple):
         return "clockwise" if self.radius > 0 else "counter-clockwise"
 
 
+def loiter_radius(item: MissionItem) -> float:
+    """A LOITER_TURNS item's radius as it is flown (m; negative counter-clockwise): param3, or
+    ORBIT_RADIUS_M for 0 or NaN."""
+    return item.param3 if item.param3 and not math.isnan(item.param3) else ORBIT_RADIUS_M
+
+
 def orbit_speed(speed: float, radius: float, accel: float) -> float:
     """``speed`` (m/s) round a circle of ``radius`` (m, either sign), no faster than its centripetal
     v^2 / R within ``accel`` (m/s^2) and v / R within ORBIT_TURN_RATE_MAX allow."""
@@ -409,7 +415,7 @@ class Navigator:
             elif item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
                 self.target = Target((here[0], here[1]), altitude=max(altitude, here[2]), t=t)
             elif item.command == mavlink.MAV_CMD_NAV_LOITER_TURNS:
-                radius = item.param3 if item.param3 and not math.isnan(item.param3) else ORBIT_RADIUS_M
+                radius = loiter_radius(item)
                 speed = orbit_speed(self.speed, radius, self.limits.accel)
                 self._start_orbit(Orbit((north, east), radius, speed, altitude, angle=2 * math.pi * item.param1), t)
             else:

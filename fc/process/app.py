@@ -264,6 +264,8 @@ class FlightControllerProcess:
         already have the "disarmed: landed" that says why (gcs fly's report once lacked it)."""
         ap = self.autopilot
         outbox = ap.outbox
+        if not outbox:
+            return
         ap.outbox = []
         for link, dialect in self.links:
             out = ap.streams.for_link(outbox, dialect)  # a mission's item numbers are the link's

@@ -194,8 +194,8 @@ class Commands:
                 return DENIED, f"{name} refused: {why}" + ("; use LAND" if mode != AUTO else "")
             elif mode == AUTO and len(ap.missions.flight_plan()[0]) <= ap.missions.flight_plan()[1]:
                 return DENIED, f"{name} refused: no mission (upload one first)"
-            elif mode == AUTO and ap.navigation.mission_beyond_fence():  # as PX4's geofence feasibility check
-                return DENIED, f"{name} refused: {ap.navigation.mission_beyond_fence()}"
+            elif mode == AUTO and (beyond := ap.navigation.mission_beyond_fence()):  # PX4's geofence check
+                return DENIED, f"{name} refused: {beyond}"
             elif mode in (RTL, CIRCLE) and not ap.armed:
                 return TEMPORARILY_REJECTED, f"{name}: not armed"
         offboard = mode in SETPOINT_MODES and ap.dialect.name == "px4"

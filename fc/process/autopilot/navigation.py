@@ -26,6 +26,7 @@ from fc.navigation.navigator import (
     Limits,
     Navigator,
     Orbit,
+    loiter_radius,
     orbit_speed,
     turn_toward,
 )
@@ -255,9 +256,7 @@ class Navigation:
             if item.command not in LOCATED:
                 continue
             north, east, altitude = item.ned()
-            circle = 0.0
-            if item.command == mavlink.MAV_CMD_NAV_LOITER_TURNS:  # its radius as the navigator flies it
-                circle = abs(item.param3) if item.param3 and not math.isnan(item.param3) else ORBIT_RADIUS_M
+            circle = abs(loiter_radius(item)) if item.command == mavlink.MAV_CMD_NAV_LOITER_TURNS else 0.0
             why = self.ap.fence_refusal(altitude) if item.command != mavlink.MAV_CMD_NAV_LAND else None
             if not item.here:
                 why = why or self.beyond_fence(north, east, circle)
