@@ -247,8 +247,7 @@ def test_the_engines_estimator_is_fcs_frame_for_frame():
     state[13:] = v.hover_rotor_speed
     scratch = np.zeros(sensing_scratch(sense))
     sensed, noise, d = np.zeros((6, 3)), np.zeros(13), np.zeros(13)
-    np.random.seed(7)
-    start_sensing(state, sense, scratch, kind)
+    start_sensing(state, sense, scratch, kind, 7)
     fc_side = Estimator(v.g, SensorFigures.of(profile))
     fc_side.memory[ekf.K_H0], fc_side.memory[ekf.K_HAS_H0] = FIELD_ALTITUDE_MSL_M, 1.0  # as the engine's
     fc_side.memory[ekf.K_BARO_N] = ekf.BARO_ORIGIN_SAMPLES

@@ -141,12 +141,22 @@ IMU_ENTRY = 14
 OUT_ENTRY = 11  # the output ring: time, q, v, p
 
 
+def frames_per_step(imu_rate_hz: float) -> int:
+    """IMU frames accumulated into one filter step: ``EKF_PERIOD_S`` in whole frames, the nearest
+    (half to even): a 250 Hz IMU steps every 2 frames (8 ms). EKF2's down-sampler rounds the half
+    up (3 frames, 12 ms). Tried on fc-realistic.toml: the engine 10 % faster, but with a third
+    fewer compass fusions the heading drifted further in the held 45 deg bank (flight 4808: -1.96
+    deg at 10 s, against -1.75), and cascade and nonlinear3 missed the roll band in 2.5 % of the
+    nominal flights (none at 8 ms)."""
+    return max(1, round(EKF_PERIOD_S * imu_rate_hz))
+
+
 def ring_lengths(imu_rate_hz: float, delay_s: float) -> tuple[int, int]:
     """(filter steps, IMU frames) the ring buffers hold for a GPS ``delay_s`` late."""
     if not 0.0 <= delay_s <= MAX_DELAY_S:
         raise ValueError(f"the GPS delay must be in [0, {MAX_DELAY_S:g}] s, got {delay_s:g}")
     frame = 1.0 / imu_rate_hz
-    per_step = max(1, round(EKF_PERIOD_S / frame))
+    per_step = frames_per_step(imu_rate_hz)
     steps = math.ceil(delay_s / (per_step * frame) - 1e-9)
     return steps + 1, (steps + 1) * per_step + 2
 
@@ -182,7 +192,7 @@ def ekf_configure(
     m[K_G] = g
     m[K_DT_IMU] = frame
     m[K_DELAY] = gps_delay_s
-    m[K_PERIOD] = max(1, round(EKF_PERIOD_S / frame)) * frame
+    m[K_PERIOD] = frames_per_step(imu_rate_hz) * frame
     # white noise on a rate sampled every `frame`: its integral's variance grows by sigma^2 frame per second
     m[K_VAR_GYRO] = max(gyro_noise, 1e-4) ** 2 * frame
     # the accelerometer's white noise, or what the filter does not model if that is more: the bias of

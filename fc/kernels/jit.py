@@ -66,6 +66,7 @@ KERNEL_MODULES = (
     "sitl.sensors",
     "sitl.batch.layout",
     "sitl.batch.air",
+    "sitl.batch.noise",
     "sitl.batch.sensing",
     "sitl.batch.loop",
 )

@@ -169,6 +169,8 @@ def fly(
     delay_ticks = np.round(delays * rate_hz).astype(np.int64)
     air = np.zeros((b, AIR_SIZE)) if air is None else np.ascontiguousarray(air, dtype=float)
     seeds = np.zeros(b, dtype=np.int64) if noise_seeds is None else np.asarray(noise_seeds, dtype=np.int64)
+    if seeds.shape != (b,) or ((seeds < 0) | (seeds >= 2**32)).any():
+        raise ValueError(f"noise_seeds must be {b} integers, one a vehicle, each in [0, 2^32) (sitl.batch.noise)")
     out = np.empty((b, len(CHANNELS), len(METRICS)))
     status = np.empty((b, STATUS_SIZE)) if status is None else status
     path = np.full((setpoints.shape[0] if trace else 0, PLANT_STATE_SIZE + 4), np.nan)

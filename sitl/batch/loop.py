@@ -299,7 +299,7 @@ def _flight_loop(sensing: bool, guarding: bool, positioning: bool) -> Callable:
             slot = 0
             turbulence_tick = 0
             if sensing:  # fc's estimator has had SETTLE_TICKS of the hover before the flight starts
-                start_sensing(state, sense, estimate, estimator)
+                start_sensing(state, sense, estimate, estimator, noise_seeds[b])
                 for _ in range(int(sense[SENSE_SETTLE_TICKS])):
                     sense_step(
                         state, vp, nominal_vp[P_G], sense, frame, dt, estimate, sensed, sensor_noise, d_work, estimator

@@ -38,6 +38,7 @@ from sitl.batch.layout import (
     SENSE_SETTLE_TICKS,
     SENSE_SIZE,
 )
+from sitl.batch.noise import STREAM_SIZE, normal, normals_into, start_stream
 from sitl.plant import (
     derivative_into,
 )
@@ -71,8 +72,9 @@ def _sense(
 
     The IMU reads the truth every tick; its noise is drawn at the profile's IMU rate (every
     ``SENSE_IMU_EVERY`` ticks, held between: band-limited as a real IMU's low-pass filter makes
-    it), the baro's and the GPS's only on their own frames. A normal draw costs 40 ns here: 13 of
-    them a tick were 520 of the 790 ns a tick of sensing cost at 2 kHz, and held they are 1.2.
+    it), the baro's and the GPS's only on their own frames, all from the vehicle's own stream
+    (sitl.batch.noise). numba's normal draw cost 40 ns here: 13 of them a tick were 520 of the
+    790 ns a tick of sensing cost at 2 kHz; held they are 1.2.
 
     Compiled once and called, not inlined into the flight loop: the loop then compiled in 14 s
     instead of 20 s on this VM, and the call costs nothing measurable (2.69 M vehicle-steps/s at
@@ -81,24 +83,23 @@ def _sense(
     derivative_into(x, state[STATE_SIZE:], vp, d_work)
     for i in range(3):
         sensed[4, i] = d_work[3 + i]
-    if frame % int(sense[SENSE_IMU_EVERY]) == 0:
-        for i in range(9):
-            noise[i] = np.random.standard_normal()
-    imu_measure(x, sensed[4], vp[P_G], sense[SENSE_IMU : SENSE_IMU + IMU_SIZE], noise, sensed[0], sensed[1], sensed[2])
-    has_baro = frame % int(sense[SENSE_BARO_EVERY]) == 0
-    if has_baro:
-        noise[9] = np.random.standard_normal()
-    baro = FIELD_ALTITUDE_MSL_M - x[2] + sense[SENSE_BARO_NOISE] * noise[9]
-    every = int(sense[SENSE_GPS_EVERY])
-    has_gps = every > 0 and frame % every == 0
-    if has_gps:
-        for i in range(3):
-            noise[10 + i] = np.random.standard_normal()
-    # the fix of the truth SENSE_GPS_DELAY ticks ago: the ring's slot of this frame holds it
     size = int(sense[SENSE_MEMORY_SIZE])
     delay = int(sense[SENSE_GPS_DELAY])
     ring = size
     wander = size + 6 * max(delay, 1)
+    stream = wander + 3
+    if frame % int(sense[SENSE_IMU_EVERY]) == 0:
+        normals_into(estimate, stream, noise, 0, 9)
+    imu_measure(x, sensed[4], vp[P_G], sense[SENSE_IMU : SENSE_IMU + IMU_SIZE], noise, sensed[0], sensed[1], sensed[2])
+    has_baro = frame % int(sense[SENSE_BARO_EVERY]) == 0
+    if has_baro:
+        noise[9] = normal(estimate, stream)
+    baro = FIELD_ALTITUDE_MSL_M - x[2] + sense[SENSE_BARO_NOISE] * noise[9]
+    every = int(sense[SENSE_GPS_EVERY])
+    has_gps = every > 0 and frame % every == 0
+    if has_gps:
+        normals_into(estimate, stream, noise, 10, 3)
+    # the fix of the truth SENSE_GPS_DELAY ticks ago: the ring's slot of this frame holds it
     slot = ring + 6 * (frame % max(delay, 1))
     for i in range(3):
         then_p, then_v = x[i], x[3 + i]
@@ -111,9 +112,7 @@ def _sense(
         a = sense[SENSE_GPS_WANDER_A]
         for i in range(3):
             sigma = sense[SENSE_GPS_WANDER] * (1.5 if i == 2 else 1.0)
-            estimate[wander + i] = (
-                a * estimate[wander + i] + math.sqrt(1.0 - a * a) * sigma * np.random.standard_normal()
-            )
+            estimate[wander + i] = a * estimate[wander + i] + math.sqrt(1.0 - a * a) * sigma * normal(estimate, stream)
     if kind == SENSE_EKF:
         ekf_update(estimate, sensed[0], sensed[1], sensed[2], baro, has_baro, sensed[5], sensed[3], has_gps, dt)
     else:
@@ -124,9 +123,10 @@ def _sense(
 
 
 @njit
-def start_sensing(state: np.ndarray, sense: np.ndarray, estimate: np.ndarray, kind: int) -> None:
+def start_sensing(state: np.ndarray, sense: np.ndarray, estimate: np.ndarray, kind: int, seed: int) -> None:
     """The estimator's memory as ``sense`` gives it, the GPS ring full of the start (at rest: the
-    truth's position and velocity), the fix's wander drawn stationary."""
+    truth's position and velocity), the sensors' noise stream started from ``seed``
+    (sitl.batch.noise), the fix's wander drawn stationary from it."""
     size = int(sense[SENSE_MEMORY_SIZE])
     for i in range(size):
         estimate[i] = sense[SENSE_MEMORY + i]
@@ -137,9 +137,11 @@ def start_sensing(state: np.ndarray, sense: np.ndarray, estimate: np.ndarray, ki
         for i in range(6):
             estimate[size + 6 * k + i] = state[i]
     wander = size + 6 * delay
+    stream = wander + 3
+    start_stream(estimate, stream, seed)
+    normals_into(estimate, stream, estimate, wander, 3)
     for i in range(3):
-        sigma = sense[SENSE_GPS_WANDER] * (1.5 if i == 2 else 1.0)
-        estimate[wander + i] = sigma * np.random.standard_normal() if sigma > 0.0 else 0.0
+        estimate[wander + i] *= sense[SENSE_GPS_WANDER] * (1.5 if i == 2 else 1.0)
 
 
 @njit
@@ -201,10 +203,11 @@ def sensing_compiled() -> bool:
 
 
 def sensing_scratch(sense: np.ndarray) -> int:
-    """Floats of a flight's estimator scratch: its memory, the GPS ring, the fix's wander."""
+    """Floats of a flight's estimator scratch: its memory, the GPS ring, the fix's wander, the
+    sensors' noise stream (sitl.batch.noise)."""
     if sense[SENSE_ON] == 0.0:
         return 0
-    return int(sense[SENSE_MEMORY_SIZE]) + 6 * max(int(sense[SENSE_GPS_DELAY]), 1) + 3
+    return int(sense[SENSE_MEMORY_SIZE]) + 6 * max(int(sense[SENSE_GPS_DELAY]), 1) + 3 + STREAM_SIZE
 
 
 def sense_array(profile: Profile, rate_hz: float, estimator: str = "ekf") -> np.ndarray:
