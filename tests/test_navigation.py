@@ -13,6 +13,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from fc.model.frames import euler_to_quat, geodetic_to_ned, ned_to_geodetic, quat_product, quat_to_euler
 from fc.model.vehicle import P_WIND_E
 from fc.navigation.position_control import sqrt_controller, tilt_of
+from fc.process.dialects import DIALECTS
 from fc.process.modes import ALT_HOLD, AUTO, CIRCLE, GUIDED, LOITER, RTL
 from sitl.inprocess import InProcessVehicle
 
@@ -316,14 +317,16 @@ def test_without_a_gps_a_hold_flies_as_alt_hold_and_rtl_and_go_to_are_refused():
 
 
 class _Planner:
-    """A ground station's side of the mission protocol, on the autopilot's handle/replies."""
+    """A ground station's side of the mission protocol, on the autopilot's handle/replies, from a
+    link of ``dialect`` (fc.process.dialects.DIALECTS; None: the vehicle's GCS link's)."""
 
-    def __init__(self, v: InProcessVehicle) -> None:
+    def __init__(self, v: InProcessVehicle, dialect: str | None = None) -> None:
         self.v = v
+        self.dialect = None if dialect is None else DIALECTS[dialect]
 
     def send(self, msg) -> list:
         msg._header = mavlink.MAVLink_header(msg.id, 0, 0, 255, 190)  # from system 255, component 190
-        self.v.autopilot.handle(msg, self.v.t)
+        self.v.autopilot.handle(msg, self.v.t, self.dialect)
         out, self.v.autopilot.replies = self.v.autopilot.replies, []
         return out
 
@@ -452,6 +455,53 @@ def test_loiter_turns_that_cannot_be_flown_are_refused_and_jumps_with_no_place_b
     assert any("item 2: jumps with no place between them" in line for line in v.lines)
     assert "mission complete: holding" in v.lines and v.autopilot.armed
     assert -v.state[2] == pytest.approx(3.0, abs=0.1)
+
+
+def test_the_vehicle_numbers_a_missions_items_alike_whichever_link_uploaded_it():
+    """One plan, uploaded by ArduCopter's link (home as item 0) or PX4's (no home, each item one
+    lower, the DO_JUMP's target too): the vehicle's texts number its items from 1, as MAVProxy's and
+    QGroundControl's plan lists and gcs mission fly do, both times."""
+    from fc.process.dialects import PX4_AUTO, PX4_AUTO_MISSION
+
+    plan = [
+        (mavlink.MAV_CMD_NAV_TAKEOFF, {"altitude": 2.0, "here": True}),
+        (mavlink.MAV_CMD_DO_CHANGE_SPEED, {"p1": 1.0, "p2": 3.0}),
+        (mavlink.MAV_CMD_NAV_WAYPOINT, {"north": 2.0, "altitude": 2.0}),
+        (mavlink.MAV_CMD_DO_JUMP, {"p1": 3.0, "p2": 1.0}),  # back to the waypoint, once (ArduCopter's numbers)
+        (mavlink.MAV_CMD_NAV_LAND, {"here": True}),
+    ]
+    said = {}
+    for dialect, first in (("ardupilot", 1), ("px4", 0)):
+        v = InProcessVehicle("ideal", gcs_socket=False)
+        v.run(1.0)
+        items = [_item(0, mavlink.MAV_CMD_NAV_WAYPOINT)] if first else []
+        for n, (command, fields) in enumerate(plan):
+            if command == mavlink.MAV_CMD_DO_JUMP:
+                fields = {**fields, "p1": fields["p1"] - 1 + first}
+            items.append(_item(n + first, command, **fields))
+        planner = _Planner(v, dialect)
+        assert planner.upload(items)[-1].type == mavlink.MAV_MISSION_ACCEPTED
+        mode = (1, PX4_AUTO, PX4_AUTO_MISSION) if dialect == "px4" else (1, AUTO)
+        for command, params in ((mavlink.MAV_CMD_DO_SET_MODE, mode), (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))):
+            (ack,) = planner.send(
+                mavlink.MAVLink_command_long_message(1, 1, command, 0, *params, *[0.0] * (7 - len(params)))
+            )
+            assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        for _ in range(40):
+            v.run(1.0)
+            if not v.autopilot.armed:
+                break
+        assert not v.autopilot.armed, v.lines[-5:]
+        said[dialect] = [line for line in v.lines if line.startswith("mission: item")]
+    assert said["px4"] == said["ardupilot"]
+    assert said["px4"] == [
+        "mission: item 1 TAKEOFF",
+        "mission: item 2: speed 3 m/s",
+        "mission: item 3 WAYPOINT",
+        "mission: item 4: jump to item 3 (0 left)",
+        "mission: item 3 WAYPOINT",
+        "mission: item 5 LAND",
+    ]
 
 
 def test_a_missions_rtl_item_is_announced_before_what_rtl_then_says():
@@ -661,7 +711,7 @@ def test_a_missions_change_of_speed_beyond_the_loops_limit_is_flown_at_the_limit
     ]
     nav.fly_mission(plan, 0, (0.0, 0.0, 5.0), 0.0)
     assert nav.speed == 12.0 and nav.target.speed == 12.0 and nav.target.position == (40.0, 0.0)
-    assert nav.events[0] == "mission: item 0: speed 25 m/s asked, 12 flown (MPC_XY_VEL_MAX)"
+    assert nav.events[0] == "mission: item 1: speed 25 m/s asked, 12 flown (MPC_XY_VEL_MAX)"  # the first item
 
 
 def _fence_item(seq: int, command: int, north: float, east: float, p1: float):

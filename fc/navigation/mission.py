@@ -126,6 +126,14 @@ def renumbered(items: list[MissionItem], by: int) -> list[MissionItem]:
     ]
 
 
+def said_number(seq: float, first: int) -> float:
+    """Item ``seq``'s number as an operator reads it, whichever link uploaded the plan: from 1 for
+    the first item after home, as ArduCopter numbers items and as MAVProxy's and QGroundControl's
+    plan lists show them (QGroundControl's for PX4 too); ``first`` is the plan's index of its first
+    item (1 when home is item 0, as ArduCopter's link uploads it; 0 as PX4's does)."""
+    return seq + 1 - first
+
+
 def int_xy(frame: int, x: float, y: float) -> tuple[int, int]:
     """MISSION_ITEM's x, y (and a mission file's) as MISSION_ITEM_INT carries them: latitude and
     longitude in degrees times 1e7 in the global frames, metres times 1e4 in LOCAL_NED, and as

@@ -30,6 +30,7 @@ from fc.navigation.mission import (
     JUMP,
     NAV_COMMANDS,
     MissionItem,
+    said_number,
 )
 from fc.navigation.targets import Target
 
@@ -140,6 +141,7 @@ class Navigator:
         self.rtl_to, self.rtl_name = (0.0, 0.0), "home"  # where RTL returns, and what it is called
         self.plan: list[MissionItem] = []
         self.index = 0  # the current mission item
+        self.first = 0  # the plan's first item after home: the texts number items from it
         self.phase = ""
         self.phase_t = 0.0
         self.stopping_point = lambda position, _velocity: tuple(position)
@@ -187,8 +189,12 @@ class Navigator:
         self.task = "rtl"
         self._rtl_start(here, t)
 
-    def fly_mission(self, plan: list[MissionItem], index: int, here: tuple[float, float, float], t: float) -> None:
-        self.task, self.plan, self.index = "mission", plan, index
+    def fly_mission(
+        self, plan: list[MissionItem], index: int, here: tuple[float, float, float], t: float, first: int = 0
+    ) -> None:
+        """Fly ``plan`` from its item ``index``; ``first``: its first item after home (1 when home is
+        item 0), from which the vehicle's texts number the items (``said_number``)."""
+        self.task, self.plan, self.index, self.first = "mission", plan, index, first
         self._jumps = {}
         self._start_item(here, t)
 
@@ -315,7 +321,7 @@ class Navigator:
         if self.turned >= o.angle:
             if self.task == "mission":  # LOITER_TURNS: its turns are flown, and the mission goes on
                 turns = o.angle / (2 * math.pi)
-                self.events.append(f"mission: item {self.plan[self.index].seq}: {turns:g} turns flown")
+                self.events.append(f"mission: item {self._number(self.plan[self.index].seq)}: {turns:g} turns flown")
                 self._next_item(p, t, reached=True)
                 return
             self.events.append(f"orbit: {math.degrees(self.turned):.0f} deg flown, holding")
@@ -390,7 +396,7 @@ class Navigator:
             if item.command == JUMP:
                 jumps += self._jump(item)
                 if jumps > len(self.plan):  # round and round with no place on the way: never one to fly
-                    self.events.append(f"mission: item {item.seq}: jumps with no place between them")
+                    self.events.append(f"mission: item {self._number(item.seq)}: jumps with no place between them")
                     break
                 continue
             if item.command == CHANGE_SPEED:
@@ -398,18 +404,21 @@ class Navigator:
                     speed = min(item.param2, self.limits.speed_max)
                     self.set_speed(speed)
                     capped = f" asked, {speed:g} flown (MPC_XY_VEL_MAX)" if speed < item.param2 else ""
-                    self.events.append(f"mission: item {item.seq}: speed {item.param2:g} m/s{capped}")
+                    self.events.append(f"mission: item {self._number(item.seq)}: speed {item.param2:g} m/s{capped}")
                 self.reached.append(item.seq)
                 self.index += 1
                 continue
             if item.command not in NAV_COMMANDS:
-                self.events.append(f"mission: item {item.seq} (command {item.command}) skipped: not flown here")
+                self.events.append(
+                    f"mission: item {self._number(item.seq)} (command {item.command}) skipped: not flown here"
+                )
                 self.index += 1
                 continue
             north, east, altitude = item.ned()
             if item.here:
                 north, east = here[0], here[1]
-            self.events.append(f"mission: item {item.seq} {item.name}")  # before what the item says it does
+            # said before what the item itself says it does
+            self.events.append(f"mission: item {self._number(item.seq)} {item.name}")
             if item.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
                 self._rtl_start(here, t)
             elif item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
@@ -425,6 +434,9 @@ class Navigator:
             return
         self._finish(here, t)
 
+    def _number(self, seq: float) -> float:
+        return said_number(seq, self.first)
+
     def _finish(self, here: tuple[float, float, float], t: float) -> None:
         self.events.append("mission complete: holding")
         position = (here[0], here[1]) if self.target is None else self.target.position
@@ -439,11 +451,15 @@ class Navigator:
         to = next((i for i, other in enumerate(self.plan) if other.seq == round(item.param1)), None)
         repeat = round(item.param2) if math.isfinite(item.param2) else 0
         if to is None:
-            self.events.append(f"mission: item {item.seq}: no item {item.param1:g} to jump to, going on")
+            self.events.append(
+                f"mission: item {self._number(item.seq)}: no item {self._number(item.param1):g} to jump to, going on"
+            )
         elif repeat < 0 or made < repeat:
             self._jumps[item.seq] = made + 1
             left = "for ever" if repeat < 0 else f"{repeat - made - 1} left"
-            self.events.append(f"mission: item {item.seq}: jump to item {self.plan[to].seq} ({left})")
+            self.events.append(
+                f"mission: item {self._number(item.seq)}: jump to item {self._number(self.plan[to].seq)} ({left})"
+            )
             self.index = to
             return True
         self.index += 1

@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fc.model.frames import GPS_ORIGIN, euler_to_quat, geodetic_to_ned, quat_product, wrap_angle
 from fc.navigation.fence import circle_outside, outside
-from fc.navigation.mission import LOCATED, ORBIT_RADIUS_MAX_M, ORBIT_RADIUS_MIN_M
+from fc.navigation.mission import LOCATED, ORBIT_RADIUS_MAX_M, ORBIT_RADIUS_MIN_M, said_number
 from fc.navigation.navigator import (
     AUTO_YAW_SLEW_RADPS,
     ORBIT_RADIUS_M,
@@ -112,7 +112,7 @@ class Navigation:
             start = first if ap.missions.complete else max(ap.missions.current, first)
             ap.missions.restart()
             ap.missions.make_current(start)
-            self.nav.fly_mission(plan, start, ap.here(), t)
+            self.nav.fly_mission(plan, start, ap.here(), t, first)
         elif mode == CIRCLE:
             self.nav.orbit(self._orbit_asked or self._circle_ahead(), t)
             self._orbit_asked = None
@@ -261,7 +261,7 @@ class Navigation:
             if not item.here:
                 why = why or self.beyond_fence(north, east, circle)
             if why:
-                return f"mission item {item.seq} ({item.name}): {why}"
+                return f"mission item {said_number(item.seq, first)} ({item.name}): {why}"
         return None
 
     def _unflyable(self, what: str, advice: str = "") -> tuple[int, str] | None:
