@@ -764,7 +764,11 @@ def test_an_uploaded_fence_refuses_places_outside_it_ends_a_breach_with_rtl_and_
 
 def test_rtl_returns_to_the_nearest_rally_point_or_home_when_home_is_nearer():
     from fc.navigation.navigator import Limits, Navigator
+    from fc.process.autopilot.navigation import navigator_limits
+    from fc.process.params import BY_NAME
 
+    defaults = navigator_limits({name: spec.default for name, spec in BY_NAME.items()}, "ardupilot")
+    assert defaults.rally_home and defaults.rally_limit == 300.0  # ArduPilot's RALLY_LIMIT_KM 0.3
     nav = Navigator(Limits())
     nav.rally = [(35.0, 5.0), (80.0, 0.0)]
     nav.return_to_launch((30.0, 0.0, 5.0), 0.0)
@@ -773,6 +777,16 @@ def test_rtl_returns_to_the_nearest_rally_point_or_home_when_home_is_nearer():
     assert nav.rtl_to == (0.0, 0.0) and nav.events[-1].endswith("then home")
     nav.limits = Limits(rally_home=False)
     nav.return_to_launch((10.0, 0.0, 5.0), 0.0)
+    assert nav.rtl_to == (35.0, 5.0)
+    # a rally point left from another field (every one beyond RALLY_LIMIT_KM): home, and why
+    nav.rally = [(35.0, 5.0), (80.0, 0.0)]
+    nav.return_to_launch((-300.0, 20.0, 5.0), 0.0)
+    assert nav.rtl_to == (0.0, 0.0)
+    assert nav.events[-1] == (
+        "RTL: climbing to 15.0 m, then home (rally point 1, the nearest, is 0.34 km away: beyond RALLY_LIMIT_KM)"
+    )
+    nav.limits = Limits(rally_home=False, rally_limit=0.0)  # no limit
+    nav.return_to_launch((-300.0, 20.0, 5.0), 0.0)
     assert nav.rtl_to == (35.0, 5.0)
 
     # flown: a rally plan uploaded as QGroundControl's rally points are, then RTL from 25 m north

@@ -80,6 +80,7 @@ class Limits:
     yaw_behaviour: int = YAW_KEEP  # WP_YAW_BEHAVIOR (YAW_*)
     speed_max: float = 12.0  # MPC_XY_VEL_MAX (m/s): the position loop flies no faster
     rally_home: bool = True  # RALLY_INCL_HOME: RTL goes home when it is nearer than every rally point
+    rally_limit: float = 300.0  # RALLY_LIMIT_KM (m): RTL goes home when every rally point is farther (0: none)
 
 
 class Orbit(NamedTuple):
@@ -356,19 +357,29 @@ class Navigator:
         altitude = min(max(self.limits.rtl_altitude, here[2]), self.ceiling - 1.0)
         self.phase, self.phase_t = "climb", t
         self.target = Target((here[0], here[1]), altitude=altitude, t=t)
-        self.rtl_to, self.rtl_name = self._rtl_destination(here)
+        self.rtl_to, self.rtl_name, why = self._rtl_destination(here)
         verb = "climbing" if altitude >= here[2] else "descending"
-        self.events.append(f"RTL: {verb} to {altitude:.1f} m, then {self.rtl_name}")
+        self.events.append(f"RTL: {verb} to {altitude:.1f} m, then {self.rtl_name}{why}")
 
-    def _rtl_destination(self, here: tuple[float, float, float]) -> tuple[tuple[float, float], str]:
-        """The nearest rally point, or home when there are none or (RALLY_INCL_HOME) it is nearer,
-        as ArduCopter's RTL chooses; and how it is called."""
-        places = [(point, f"rally point {i + 1}") for i, point in enumerate(self.rally)]
-        if not places:
-            return self.home, "home"
-        if self.limits.rally_home:
-            places.append((self.home, "home"))
-        return min(places, key=lambda place: math.hypot(place[0][0] - here[0], place[0][1] - here[1]))
+    def _rtl_destination(self, here: tuple[float, float, float]) -> tuple[tuple[float, float], str, str]:
+        """The nearest rally point, or home when there are none, when (RALLY_INCL_HOME) home is
+        nearer, or when the nearest is beyond RALLY_LIMIT_KM (a rally point left from another
+        field), as ArduCopter's RTL chooses (AP_Rally); how it is called, and why not the rally
+        point in the last case."""
+
+        def away(point: tuple[float, float]) -> float:
+            return math.hypot(point[0] - here[0], point[1] - here[1])
+
+        if not self.rally:
+            return self.home, "home", ""
+        i, nearest = min(enumerate(self.rally), key=lambda numbered: away(numbered[1]))
+        limit = self.limits.rally_limit
+        if limit > 0.0 and away(nearest) > limit:
+            far = f"{away(nearest) / 1000.0:.2f} km"
+            return self.home, "home", f" (rally point {i + 1}, the nearest, is {far} away: beyond RALLY_LIMIT_KM)"
+        if self.limits.rally_home and away(self.home) < away(nearest):
+            return self.home, "home", ""
+        return nearest, f"rally point {i + 1}", ""
 
     def _rtl_step(self, t: float, p: tuple[float, float, float], v: tuple[float, float, float]) -> None:
         """One tick of RTL: climb, return, then land (the autopilot disarms on the ground)."""

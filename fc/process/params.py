@@ -150,6 +150,13 @@ SPECS: tuple[ParamSpec, ...] = (
         "RTL returns home when nearer than every rally point (0: a rally point)",
         integer=True,
     ),
+    ParamSpec(
+        "RALLY_LIMIT_KM",
+        0.3,
+        0.0,
+        10.0,
+        "RTL returns home when every rally point is farther than this from the vehicle (km; 0: no limit)",
+    ),
     ParamSpec("GUID_TIMEOUT", 3.0, 0.1, 5.0, "GUIDED: a velocity or acceleration target older than this stops (s)"),
     ParamSpec("FENCE_RADIUS", 300.0, 30.0, 10000.0, "circular fence about home: targets beyond it are refused (m)"),
     ParamSpec(

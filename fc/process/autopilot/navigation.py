@@ -50,6 +50,7 @@ def navigator_limits(values: dict[str, float], dialect: str) -> Limits:
         int(values["WP_YAW_BEHAVIOR"]) if dialect == "ardupilot" else YAW_KEEP,
         values["MPC_XY_VEL_MAX"],
         values["RALLY_INCL_HOME"] != 0,
+        values["RALLY_LIMIT_KM"] * 1000.0,
     )
 
 
