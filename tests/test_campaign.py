@@ -179,6 +179,25 @@ def test_resume_flies_only_what_is_missing_and_the_results_are_the_same(one_work
     assert _table(out) == _table(one_worker["out"])
 
 
+def test_resume_refuses_batches_that_other_code_flew(one_worker, tmp_path):
+    """A campaign resumed after a kernel's source changed would mix two versions' flights in one
+    table without a word: refused, and the way out said. Its manifest names the code it flew."""
+    from fc.kernels.jit import cache_key
+
+    out = tmp_path / "stale"
+    shutil.copytree(one_worker["out"], out)
+    manifest = json.loads((out / "campaign.json").read_text())
+    assert manifest["kernels"] == cache_key()
+    manifest["kernels"] = "0" * 64  # as an older checkout of the engine flew them
+    (out / "campaign.json").write_text(json.dumps(manifest))
+    (out / "batches" / "batch-00004.parquet").unlink()
+    resumed = _gcs(str(one_worker["path"]), "--out", str(out), "--workers", "1", "--resume")
+    assert resumed.returncode == 2
+    assert "its batches were flown by other code (kernels 000000000000" in resumed.stderr
+    assert f"remove {out / 'batches'} to fly them all again" in resumed.stderr
+    assert len(list((out / "batches").glob("*.parquet"))) == 5  # nothing flown, nothing removed
+
+
 def _older_rows(one_worker, tmp_path: Path, version: int) -> Path:
     """A copy of the one-worker campaign as an older quadsitl wrote it: without the columns later
     versions added, one batch still to fly, the manifest's ``rows`` as that version said it."""

@@ -25,6 +25,7 @@ import numpy as np
 
 from fc.control.guard import Envelope
 from fc.control.law_loader import tick_seconds
+from fc.kernels.jit import cache_key
 from fc.process.profiles import load_profile
 from groundstation.campaign.draws import Truth, draw
 from groundstation.campaign.engine import BatchResult, channel_judging, fly
@@ -239,10 +240,12 @@ MIGRATIONS = {1: (GUARD_COLUMNS, "success", "guard"), 2: (POSITION_COLUMNS, "div
 
 def prepare_directory(campaign: Campaign, out: Path, resume: bool) -> str | None:
     """Refuse a directory that holds another campaign's results, or results without --resume,
-    or rows of another version that cannot be brought to this one. Rows of an older version are
+    batches that other code flew (``fc.kernels.jit.cache_key``: a resumed campaign would mix two
+    versions' flights), or rows of another version that cannot be brought to this one. Rows of an older version are
     migrated (``MIGRATIONS``); returns the line that says so, or None."""
     manifest = out / MANIFEST
     fingerprint = campaign.fingerprint()
+    code = cache_key()  # the engine's code: batches flown by other code are not resumed into these
     migrated = None
     if manifest.exists():
         try:
@@ -256,16 +259,24 @@ def prepare_directory(campaign: Campaign, out: Path, resume: bool) -> str | None
             )
         if not resume:
             raise CampaignError(f"{out}: holds this campaign's results already; add --resume to finish it")
+        flown_by = held.get("kernels")  # None: written before quadsitl said, or no batch flown yet
+        batches = any(out.glob("batches/*.parquet"))
+        if batches and flown_by is not None and flown_by != code:
+            raise CampaignError(
+                f"{out}: its batches were flown by other code (kernels {flown_by[:12]}, these are {code[:12]}:"
+                " a kernel's source, numba or Python changed), and --resume would mix the two; remove"
+                f" {out / 'batches'} to fly them all again with this code"
+            )
         migrated = _bring_rows_up_to_date(out, held)
-        if held.get("rows") != ROWS_VERSION:
-            held["rows"] = ROWS_VERSION
+        if held.get("rows") != ROWS_VERSION or (not batches and flown_by != code):
+            held["rows"], held["kernels"] = ROWS_VERSION, held.get("kernels") if batches else code
             manifest.write_text(json.dumps(held, indent=1) + "\n", encoding="utf-8")
     elif any(out.glob("batches/*.parquet")) or (out / "flights.parquet").exists():
         raise CampaignError(f"{out}: holds results that are not from a campaign file; choose another --out")
     (out / "batches").mkdir(parents=True, exist_ok=True)
     if not manifest.exists():
-        doc = {"name": campaign.name, "fingerprint": fingerprint, "rows": ROWS_VERSION, "file": str(campaign.path),
-               "runs": []}  # fmt: skip
+        doc = {"name": campaign.name, "fingerprint": fingerprint, "rows": ROWS_VERSION, "kernels": code,
+               "file": str(campaign.path), "runs": []}  # fmt: skip
         manifest.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     return migrated
 
