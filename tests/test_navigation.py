@@ -770,7 +770,7 @@ def test_rtl_returns_to_the_nearest_rally_point_or_home_when_home_is_nearer():
     defaults = navigator_limits({name: spec.default for name, spec in BY_NAME.items()}, "ardupilot")
     assert defaults.rally_home and defaults.rally_limit == 300.0  # ArduPilot's RALLY_LIMIT_KM 0.3
     nav = Navigator(Limits())
-    nav.rally = [(35.0, 5.0), (80.0, 0.0)]
+    nav.rally_points = lambda: [(35.0, 5.0), (80.0, 0.0)]
     nav.return_to_launch((30.0, 0.0, 5.0), 0.0)
     assert nav.rtl_to == (35.0, 5.0) and nav.events[-1] == "RTL: climbing to 15.0 m, then rally point 1"
     nav.return_to_launch((10.0, 0.0, 5.0), 0.0)  # home is nearer: RALLY_INCL_HOME
@@ -779,7 +779,7 @@ def test_rtl_returns_to_the_nearest_rally_point_or_home_when_home_is_nearer():
     nav.return_to_launch((10.0, 0.0, 5.0), 0.0)
     assert nav.rtl_to == (35.0, 5.0)
     # a rally point left from another field (every one beyond RALLY_LIMIT_KM): home, and why
-    nav.rally = [(35.0, 5.0), (80.0, 0.0)]
+    nav.rally_points = lambda: [(35.0, 5.0), (80.0, 0.0)]
     nav.return_to_launch((-300.0, 20.0, 5.0), 0.0)
     assert nav.rtl_to == (0.0, 0.0)
     assert nav.events[-1] == (

@@ -20,6 +20,7 @@ No I/O: ``step`` takes the time and the estimate and gives the target, and what 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import NamedTuple
 
@@ -137,8 +138,9 @@ class Navigator:
         self.events: list[str] = []
         self.reached: list[int] = []
         self.home = (0.0, 0.0)
-        self.rally: list[tuple[float, float]] = []
-        """The rally points (NE, m), set by the owner: RTL returns to the nearest (or home)."""
+        self.rally_points: Callable[[], list[tuple[float, float]]] = list
+        """The rally points (NE, m) as they are now (the owner's; none by default): RTL returns to
+        the nearest (or home), so a rally plan uploaded in flight counts from the next RTL."""
         self.rtl_to, self.rtl_name = (0.0, 0.0), "home"  # where RTL returns, and what it is called
         self.plan: list[MissionItem] = []
         self.index = 0  # the current mission item
@@ -370,9 +372,10 @@ class Navigator:
         def away(point: tuple[float, float]) -> float:
             return math.hypot(point[0] - here[0], point[1] - here[1])
 
-        if not self.rally:
+        rally = self.rally_points()
+        if not rally:
             return self.home, "home", ""
-        i, nearest = min(enumerate(self.rally), key=lambda numbered: away(numbered[1]))
+        i, nearest = min(enumerate(rally), key=lambda numbered: away(numbered[1]))
         limit = self.limits.rally_limit
         if limit > 0.0 and away(nearest) > limit:
             far = f"{away(nearest) / 1000.0:.2f} km"

@@ -109,6 +109,11 @@ class MissionStore:
         """The mission and the index of its first item to fly (1 when item 0 is home)."""
         return self.plans[MISSION], 1 if self.home_first else 0
 
+    def flown_count(self) -> int:
+        """How many of the mission's items are flown (home not counted): 0 for no mission."""
+        plan, first = self.flight_plan()
+        return max(len(plan) - first, 0)
+
     def handle(self, msg, t: float, ardupilot: bool) -> list:
         """The answers to one mission message (``MESSAGES``) from a link that speaks ArduCopter's
         dialect (``ardupilot``) or PX4's."""
@@ -126,11 +131,7 @@ class MissionStore:
         if kind in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
             return [self._item(msg, to, mission_type, ardupilot, legacy=kind == "MISSION_REQUEST")]
         if kind == "MISSION_CLEAR_ALL":
-            self.upload = None
-            self._replace(mission_type, [])
-            if mission_type == MISSION:
-                self.current, self.home_first, self.changed, self.complete = 0, False, True, False
-            return [self._ack(to, ACCEPTED, mission_type)]
+            return self._clear(to, mission_type)
         if kind == "MISSION_SET_CURRENT":
             seq = msg.seq - self.shift(ardupilot)  # the link's numbering, the store's
             if not 0 <= seq < len(self.plans[MISSION]):
@@ -170,12 +171,8 @@ class MissionStore:
     def _start_upload(self, msg, to: tuple[int, int], mission_type: int, t: float, ardupilot: bool) -> list:
         if not 0 <= msg.count <= MAX_ITEMS:
             return [self._ack(to, mavlink.MAV_MISSION_NO_SPACE, mission_type)]
-        if msg.count == 0:
-            self.upload = None
-            self._replace(mission_type, [])
-            if mission_type == MISSION:
-                self.current, self.home_first, self.changed, self.complete = 0, False, True, False
-            return [self._ack(to, ACCEPTED, mission_type)]
+        if msg.count == 0:  # an empty upload clears, as MISSION_CLEAR_ALL does
+            return self._clear(to, mission_type)
         self.upload = Upload(to, mission_type, msg.count, ardupilot and mission_type == MISSION, asked_t=t)
         return [self._request(0)]
 
@@ -214,6 +211,13 @@ class MissionStore:
             self.complete = False  # a new plan is not flown yet
         self.upload = None
         self.events.append(f"{TYPES[mission_type]} received: {up.count} items")
+        return [self._ack(to, ACCEPTED, mission_type)]
+
+    def _clear(self, to: tuple[int, int], mission_type: int) -> list:
+        self.upload = None
+        self._replace(mission_type, [])
+        if mission_type == MISSION:
+            self.current, self.home_first, self.changed, self.complete = 0, False, True, False
         return [self._ack(to, ACCEPTED, mission_type)]
 
     def _replace(self, mission_type: int, items: list[MissionItem]) -> None:

@@ -192,7 +192,7 @@ class Commands:
                 mode = ALT_HOLD
             elif why:
                 return DENIED, f"{name} refused: {why}" + ("; use LAND" if mode != AUTO else "")
-            elif mode == AUTO and len(ap.missions.flight_plan()[0]) <= ap.missions.flight_plan()[1]:
+            elif mode == AUTO and not ap.missions.flown_count():
                 return DENIED, f"{name} refused: no mission (upload one first)"
             elif mode == AUTO and (beyond := ap.navigation.mission_beyond_fence()):  # PX4's geofence check
                 return DENIED, f"{name} refused: {beyond}"

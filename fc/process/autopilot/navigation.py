@@ -70,6 +70,7 @@ class Navigation:
         self.position_loop = PositionController(PositionGains.of(values), autopilot.vehicle.g)
         self.nav = Navigator(navigator_limits(values, autopilot.gcs_dialect.name))
         self.nav.stopping_point = self.position_loop.stopping_point
+        self.nav.rally_points = lambda: autopilot.missions.rally
         self._orbit_asked: Orbit | None = None  # DO_ORBIT's circle, for CIRCLE to fly when it starts
 
     def climbed_to(self, altitude: float) -> None:
@@ -101,7 +102,6 @@ class Navigation:
         x = ap.state()
         self.position_loop.reset((0.0, 0.0) if x is None else (float(x[3]), float(x[4])))
         self.nav.ceiling = ap.params["FENCE_ALT_MAX"]
-        self.nav.rally = ap.missions.rally
         if mode == RTL:
             self.nav.return_to_launch(ap.here(), t)
         elif mode == AUTO and not ap.armed:
@@ -158,7 +158,6 @@ class Navigation:
                 return
             if source == "target" and self.nav.target is not ap.setpoints.horizontal:
                 self.nav.follow(ap.setpoints.horizontal)
-        self.nav.rally = ap.missions.rally  # a rally plan uploaded in flight counts from the next RTL
         target = self.nav.step(t, ap.here(x), (float(x[3]), float(x[4]), float(-x[5])))
         self._events(t)
         if target is None:

@@ -250,8 +250,7 @@ class Streams:
         if name == "MISSION_CURRENT":
             # total: the items flown, home excluded where the mission keeps it (MAVLink's
             # MISSION_CURRENT: on the last item seq == total); UINT16_MAX when there are none
-            plan, first = ap.missions.flight_plan()
-            total = len(plan) - first if len(plan) > first else NO_MISSION_TOTAL
+            total = ap.missions.flown_count() or NO_MISSION_TOTAL
             if total == NO_MISSION_TOTAL:
                 state = mavlink.MISSION_STATE_NO_MISSION
             elif ap.missions.complete:
