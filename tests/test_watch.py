@@ -128,3 +128,15 @@ def test_the_live_view_shows_the_missions_item_and_the_place_targeted_only_while
     screen = _screen(w)
     assert "10.00" not in screen and "-4.00" not in screen and "9.51" in screen
     assert "mission" not in screen
+    # PX4's link counts a mission's items from 0: its seq 2 is the vehicle's "item 3", as fc says it
+    px4 = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR,
+        mavlink.MAV_AUTOPILOT_PX4,
+        mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+        4 << 16 | 4 << 24,
+        4,
+        3,
+    )
+    for m in _parsed(px4, mavlink.MAVLink_mission_current_message(2, 6, mavlink.MISSION_STATE_ACTIVE)):
+        w.take(m)
+    assert "item 3 of 6, flying" in _screen(w)

@@ -74,7 +74,7 @@ def upload(v: Vehicle, items: list[MissionItem], say=print, mission_type: int = 
         reasons = v.reasons_since(before)
         at = ""
         if asked is not None:
-            at = f" at item {_file_seq(v, asked) if mission else asked} ({describe(sent[asked])})"
+            at = f" at item {file_seq(asked, home_first(v)) if mission else asked} ({describe(sent[asked])})"
         raise VehicleError(f"{kind} refused{at}: {_result(m.type)}" + (f"; {reasons}" if reasons else ""))
     if count and asked != count - 1:
         raise VehicleError(f"the vehicle accepted the {kind} after item {asked} of {count}")
@@ -167,7 +167,7 @@ def fly(v: Vehicle, watch_s: float | None = None, say=print) -> bool:
                 return False
             flying = flying or (in_auto and is_armed(m))
             continue
-        seq = _file_seq(v, m.seq)
+        seq = file_seq(m.seq, home_first(v))
         if seq != current and 0 < seq < len(items):
             current = seq
             say(f"item {seq}: {describe(items[seq])}")
@@ -184,9 +184,10 @@ def _not_another_gcs(m) -> bool:
     return m.get_type() != "HEARTBEAT" or is_vehicle_heartbeat(m)
 
 
-def _file_seq(v: Vehicle, seq: int) -> int:
-    """The vehicle's item number as the file numbers it (home 0)."""
-    return seq if home_first(v) else seq + 1
+def file_seq(seq: int, home_first: bool) -> int:
+    """A vehicle's item number as a file numbers it and as fc's texts say it (home 0, the first item
+    1): a vehicle that keeps no home in its mission (PX4; ``home_first`` False) counts from 0."""
+    return seq if home_first else seq + 1
 
 
 def _target(v: Vehicle) -> tuple[int, int]:

@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fc.process.missions import NO_MISSION_TOTAL
 from groundstation.link.client import Vehicle, is_armed, is_vehicle_heartbeat, mode_name, statustext_continues
+from groundstation.link.mission import file_seq
 
 REFRESH_HZ = 10.0
 TEXT_LINES = 6
@@ -39,6 +40,7 @@ class Watch:
         self.mode = "?"
         self.armed = False
         self.mission = ""  # "item 3 of 7, flying": MISSION_CURRENT, when there is a mission
+        self.home_first = True  # the vehicle keeps home as its mission's item 0 (ArduPilot's heartbeat)
         self.heartbeat_at = -math.inf
         self.texts: deque[str] = deque(maxlen=TEXT_LINES)
         self.arrivals: deque[float] = deque()
@@ -49,6 +51,7 @@ class Watch:
         kind = m.get_type()
         if kind == "HEARTBEAT" and is_vehicle_heartbeat(m):
             self.mode, self.armed, self.heartbeat_at = mode_name(m), is_armed(m), now
+            self.home_first = m.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
         elif kind == "ATTITUDE":
             for name in ("roll", "pitch", "yaw"):
                 self.values[name] = math.degrees(getattr(m, name))
@@ -71,7 +74,8 @@ class Watch:
             state = MISSION_STATES.get(getattr(m, "mission_state", 0))
             total = getattr(m, "total", 0)
             known = 0 < total < NO_MISSION_TOTAL
-            self.mission = f"item {m.seq} of {total}" + (f", {state}" if state else "") if known else ""
+            item = file_seq(m.seq, self.home_first)  # as the vehicle's texts number it, on either link
+            self.mission = f"item {item} of {total}" + (f", {state}" if state else "") if known else ""
         elif kind == "NAMED_VALUE_FLOAT":
             self.values[m.name] = m.value
         elif kind == "NAMED_VALUE_INT":
